@@ -1,0 +1,157 @@
+"""The absolute compass: image -> features -> matches -> per-match votes -> heading.
+
+A thin class over the functional pieces: it holds the map's search index, the detector that
+made the map, and the query camera, and keeps the per-stage timings that ``bench`` reports.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..camera import CameraModel
+from ..errors import ViscompassError
+from ..features import Features, detector_from_spec
+from ..geometry import wrap_2pi
+from ..matching import DEFAULT_RATIO, DescriptorIndex, consistent_ratio_test, ratio_test
+from .estimators import (
+    DEFAULT_EVIDENCE_SCALE,
+    DEFAULT_INLIER_WINDOW,
+    HeadingEstimate,
+    seed_estimate,
+    vote_estimate,
+)
+from .feature_map import FeatureMap
+
+ESTIMATORS = ("default", "seed")
+
+
+@dataclass(frozen=True)
+class CompassSettings:
+    """Options of :class:`AbsoluteCompass`.
+
+    estimator : ``default`` (robust vote of ``map bearing - image bearing``) or ``seed``.
+    ratio : Lowe's ratio threshold.
+    min_elevation : horizon mask (rad): keep only features whose ray is at least this far above
+        the horizon, in the map and in the image; ``None`` keeps all.
+    matcher : ``auto``, ``bf`` or ``flann`` (see :class:`viscompass.matching.DescriptorIndex`).
+    max_features : feature budget per query image; ``None`` takes the map's.
+    """
+
+    estimator: str = "default"
+    ratio: float = DEFAULT_RATIO
+    min_elevation: float | None = None
+    matcher: str = "auto"
+    max_features: int | None = None
+    inlier_window: float = DEFAULT_INLIER_WINDOW
+    evidence_scale: float = DEFAULT_EVIDENCE_SCALE
+
+    def __post_init__(self) -> None:
+        if self.estimator not in ESTIMATORS:
+            raise ViscompassError(f"unknown estimator {self.estimator!r}; choose one of {', '.join(ESTIMATORS)}")
+        if not 0.0 < self.ratio <= 1.0:
+            raise ViscompassError(f"ratio threshold {self.ratio} is out of range; give a value in (0, 1]")
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """The compass's answer for one image, with per-stage timings (seconds) and match data."""
+
+    estimate: HeadingEstimate
+    n_features: int
+    detect_s: float
+    match_s: float
+    estimate_s: float
+    points: NDArray[np.float32] = field(repr=False)  # (M, 2) matched query pixels
+    votes: NDArray[np.float64] = field(repr=False)  # (M,) heading each match votes for (rad)
+
+    @property
+    def heading(self) -> float | None:
+        return self.estimate.heading
+
+    @property
+    def heading_deg(self) -> float | None:
+        h = self.estimate.heading
+        return None if h is None else math.degrees(h)
+
+    @property
+    def confidence(self) -> float:
+        return self.estimate.confidence
+
+
+class AbsoluteCompass:
+    """Heading and confidence of images against a :class:`FeatureMap`."""
+
+    def __init__(
+        self,
+        feature_map: FeatureMap,
+        settings: CompassSettings | None = None,
+        camera: CameraModel | None = None,
+        mask: NDArray[np.uint8] | None = None,
+    ):
+        self.map = feature_map
+        self.settings = settings or CompassSettings()
+        spec = dict(feature_map.detector)
+        if self.settings.max_features is not None:
+            spec = {"name": spec["name"], "params": {**spec.get("params", {}), "max_features": self.settings.max_features}}
+        self.detector = detector_from_spec(spec)
+        if camera is None:
+            if not feature_map.cameras:
+                raise ViscompassError("the map has no camera model; give one with --camera or --hfov")
+            camera = feature_map.cameras[0]
+        self.camera = camera
+        self.mask = mask
+        keep = np.ones(len(feature_map), dtype=bool)
+        if self.settings.min_elevation is not None:
+            keep &= feature_map.elevations >= self.settings.min_elevation
+        self._map_rows = np.flatnonzero(keep)
+        self._map_bearings = feature_map.world_bearings[self._map_rows]
+        self.index = DescriptorIndex(feature_map.descriptors[self._map_rows], self.detector.norm, self.settings.matcher)
+        self._seed_scale = max(1.0, feature_map.mean_features_per_image)
+
+    def _camera_for(self, image: NDArray) -> CameraModel:
+        return self.camera.scaled_to(image.shape[1], image.shape[0])
+
+    def detect(self, image: NDArray) -> tuple[Features, NDArray[np.float64]]:
+        """Features of an image (after the horizon mask) and their bearings in the robot frame."""
+        camera = self._camera_for(image)
+        feats = self.detector.detect(image, self.mask)
+        bearing, elevation = camera.bearings(feats.points)
+        if self.settings.min_elevation is not None and len(feats):
+            keep = elevation >= self.settings.min_elevation
+            feats, bearing = feats.subset(keep), bearing[keep]
+        return feats, bearing
+
+    def predict(self, image: NDArray) -> Prediction:
+        """Heading, confidence and field side of one image (colour or grey)."""
+        t0 = time.perf_counter()
+        feats, bearing = self.detect(image)
+        t1 = time.perf_counter()
+        neighbours = self.index.knn(feats.descriptors, k=2)
+        if self.settings.estimator == "seed":
+            good = ratio_test(neighbours.distances, self.settings.ratio)
+        else:
+            good = consistent_ratio_test(neighbours, self._map_bearings, self.settings.ratio)
+        query = np.flatnonzero(good)
+        map_bearings = self._map_bearings[neighbours.indices[query, 0]]
+        t2 = time.perf_counter()
+        if self.settings.estimator == "seed":
+            votes = map_bearings
+            estimate = seed_estimate(map_bearings, self._seed_scale)
+        else:
+            votes = wrap_2pi(map_bearings - bearing[query])
+            estimate = vote_estimate(votes, self.settings.inlier_window, self.settings.evidence_scale)
+        t3 = time.perf_counter()
+        return Prediction(
+            estimate=estimate,
+            n_features=len(feats),
+            detect_s=t1 - t0,
+            match_s=t2 - t1,
+            estimate_s=t3 - t2,
+            points=feats.points[query],
+            votes=np.asarray(votes, dtype=np.float64),
+        )

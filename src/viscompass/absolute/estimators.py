@@ -1,0 +1,207 @@
+"""From matched features to a heading, a confidence and a field side.
+
+Two estimators work on per-match angles (radians):
+
+* :func:`seed_estimate`, exactly the seed paper's (section 3.2): the circular mean of the
+  matched features' *map* bearings, confidence = mean resultant length x ``1 - exp(-n/s)``
+  (eq. 1). Its answer is bounded by the camera's field of view: a match at the image edge
+  votes for the bearing of the feature, not for the robot's heading.
+* :func:`vote_estimate`, the default: each match votes for ``map bearing - bearing of the
+  feature in the current image``, the correction of section 5.1 (eqs. 2-4), so all votes of a
+  correct view agree. The votes are combined by a robust circular mode: a kernel-density peak
+  on the circle, refined by a Tukey-biweight M-estimate of the mean direction. The confidence
+  combines the evidence (effective inlier count) with the peak's dominance over the strongest
+  competing direction: two equal peaks (a symmetric field's two goals) give ~0, not a guess.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..geometry import TWO_PI, angle_diff, circular_mean, circular_std, probability_within, wrap_2pi
+
+#: Half-width of the Tukey kernel for the default estimator (rad).
+DEFAULT_INLIER_WINDOW = math.radians(5.0)
+#: Evidence scale (effective inliers) of the default estimator's confidence.
+DEFAULT_EVIDENCE_SCALE = 6.0
+#: Error floor of the default estimator's heading standard deviation (rad): camera-model
+#: error, tilt and parallax make single-frame errors correlated, so they do not average away.
+DEFAULT_STD_FLOOR = math.radians(1.0)
+_HIST_BIN = math.radians(0.25)
+_N_BINS = 1440
+
+
+@dataclass(frozen=True)
+class HeadingEstimate:
+    """A heading answer.
+
+    heading : robot heading in ``[0, 2*pi)`` rad (CCW from field +x), ``None`` for no answer.
+    confidence : in ``[0, 1]``; 0 when there is no answer.
+    matches : number of matches the estimate used.
+    inliers : effective number of agreeing matches (Tukey weights summed; seed: ``R * n``).
+    heading_std : standard deviation of the heading (rad), ``inf`` for no answer.
+    p_opponent_half : probability that the heading is within 90 degrees of 0 (section 3.3's
+        binary question), 0.5 when there is no answer.
+    """
+
+    heading: float | None
+    confidence: float
+    matches: int
+    inliers: float
+    heading_std: float
+    p_opponent_half: float
+    estimator: str
+
+    @staticmethod
+    def none(matches: int, estimator: str) -> "HeadingEstimate":
+        return HeadingEstimate(None, 0.0, matches, 0.0, math.inf, 0.5, estimator)
+
+
+def seed_confidence(resultant_length: float, n: int, scale: float) -> float:
+    """Seed paper eq. 1: ``R * (1 - exp(-n / s))``."""
+    if scale <= 0:
+        raise ValueError("the confidence scale s must be positive")
+    return float(resultant_length * (1.0 - math.exp(-n / scale)))
+
+
+def seed_estimate(map_bearings: ArrayLike, scale: float) -> HeadingEstimate:
+    """The seed paper's estimator (section 3.2): circular mean of matched map bearings.
+
+    ``scale`` is the ``s`` of eq. 1; the compass passes the map's mean feature count per image.
+    Fewer than 2 matches give no answer.
+    """
+    b = np.asarray(map_bearings, dtype=np.float64).ravel()
+    n = int(b.size)
+    if n < 2:
+        return HeadingEstimate.none(n, "seed")
+    mean, r = circular_mean(b)
+    if mean is None:
+        return HeadingEstimate.none(n, "seed")
+    confidence = seed_confidence(r, n, scale)
+    std = circular_std(r)
+    return HeadingEstimate(
+        heading=mean,
+        confidence=confidence,
+        matches=n,
+        inliers=r * n,
+        heading_std=std,
+        p_opponent_half=field_side_probability(mean, std, confidence, b),
+        estimator="seed",
+    )
+
+
+def tukey_weights(residuals: NDArray[np.floating], window: float) -> NDArray[np.float64]:
+    """Tukey biweight ``(1 - (r/c)^2)^2`` for ``|r| < c``, else 0."""
+    u = np.asarray(residuals, dtype=np.float64) / window
+    return np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
+
+
+def vote_density(votes: NDArray[np.float64], window: float, weights: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    """Kernel density of votes on the circle: a histogram convolved with the Tukey kernel.
+
+    Returns one value per ``0.25`` degree bin (bin ``i`` centred at ``(i + 0.5) * 0.25`` deg);
+    each value approximates ``sum_i w_i * tukey(theta - v_i)``.
+    """
+    idx = np.floor(wrap_2pi(votes) / _HIST_BIN).astype(np.int64) % _N_BINS
+    hist = np.bincount(idx, weights=weights, minlength=_N_BINS).astype(np.float64)
+    return np.fft.irfft(np.fft.rfft(hist) * _kernel_spectrum(window), n=_N_BINS)
+
+
+@lru_cache(maxsize=8)
+def _kernel_spectrum(window: float) -> NDArray[np.complex128]:
+    offsets = np.arange(_N_BINS) * _HIST_BIN
+    return np.fft.rfft(tukey_weights(angle_diff(offsets, 0.0), window))
+
+
+def robust_mode(
+    votes: NDArray[np.float64], window: float, iterations: int = 20
+) -> tuple[float, NDArray[np.float64], NDArray[np.float64]]:
+    """Mode of circular votes: density peak, then Tukey M-estimate of the mean direction.
+
+    Returns ``(mode, weights, density)``: the mode in ``[0, 2*pi)``, the final Tukey weight of
+    each vote and the vote density of :func:`vote_density`.
+    """
+    density = vote_density(votes, window)
+    mode = (int(np.argmax(density)) + 0.5) * _HIST_BIN
+    # Iterate on residuals about the current mode: no wrapping needed inside the window.
+    residuals = angle_diff(votes, mode)
+    weights = tukey_weights(residuals, window)
+    for _ in range(iterations):
+        total = float(weights.sum())
+        if total <= 0.0:
+            break
+        step = math.atan2(float(weights @ np.sin(residuals)), float(weights @ np.cos(residuals)))
+        mode += step
+        residuals = angle_diff(residuals, step)
+        weights = tukey_weights(residuals, window)
+        if abs(step) < 1e-10:
+            break
+    return float(wrap_2pi(mode)), weights, density
+
+
+def vote_estimate(
+    votes: ArrayLike,
+    window: float = DEFAULT_INLIER_WINDOW,
+    evidence_scale: float = DEFAULT_EVIDENCE_SCALE,
+    std_floor: float = DEFAULT_STD_FLOOR,
+) -> HeadingEstimate:
+    """The default estimator: robust circular mode of per-match heading votes.
+
+    ``confidence = (1 - exp(-m / s)) * max(0, 1 - m_alt / m)`` where ``m`` is the effective
+    inlier count of the chosen mode (its Tukey weights summed), ``m_alt`` the kernel density of
+    the strongest direction at least ``2 * window`` away, and ``s = evidence_scale``. The first
+    factor is eq. 1 of the seed paper applied to the inliers; the second is near 1 when one
+    direction dominates and near 0 when two directions (e.g. both goals) are equally supported.
+    Random matches spread evenly and add about the same density everywhere, so they lower the
+    dominance factor only as much as they could mislead.
+    """
+    v = wrap_2pi(np.asarray(votes, dtype=np.float64).ravel())
+    n = int(v.size)
+    if n < 2:
+        return HeadingEstimate.none(n, "default")
+    mode, weights, density = robust_mode(v, window)
+    m = float(weights.sum())
+    if m < 1.0:  # no two votes agree within the window
+        return HeadingEstimate.none(n, "default")
+    centres = (np.arange(density.size) + 0.5) * _HIST_BIN
+    far = np.abs(angle_diff(centres, mode)) >= 2.0 * window
+    m_alt = float(density[far].max()) if np.any(far) else 0.0
+    dominance = max(0.0, 1.0 - m_alt / m)
+    evidence = 1.0 - math.exp(-m / evidence_scale)
+    confidence = float(evidence * dominance)
+    residuals = angle_diff(v, mode)
+    spread = math.sqrt(float((weights * residuals**2).sum()) / m)
+    std = math.hypot(spread / math.sqrt(m), std_floor)
+    return HeadingEstimate(
+        heading=mode,
+        confidence=confidence,
+        matches=n,
+        inliers=m,
+        heading_std=std,
+        p_opponent_half=field_side_probability(mode, std, confidence, v),
+        estimator="default",
+    )
+
+
+def field_side_probability(
+    heading: float, heading_std: float, confidence: float, votes: ArrayLike
+) -> float:
+    """Probability that the robot faces the opponent half (heading within 90 deg of 0).
+
+    The binary question of the seed paper (section 3.3), answered from the same estimate as a
+    mixture: with probability ``confidence`` the heading is right and wrapped-normal with
+    ``heading_std``, so the half follows from its mass inside ``(-90, 90)`` degrees; otherwise
+    the answer falls back to the (Laplace-smoothed) share of votes in the opponent half, which
+    is 0.5 when the votes split evenly, as on a symmetric field.
+    """
+    v = np.asarray(votes, dtype=np.float64).ravel()
+    inside = float(np.sum(np.abs(angle_diff(v, 0.0)) < 0.5 * math.pi))
+    share = (inside + 1.0) / (v.size + 2.0)
+    p_model = probability_within(heading, heading_std, 0.0, 0.5 * math.pi)
+    c = min(1.0, max(0.0, confidence))
+    return float(c * p_model + (1.0 - c) * share)

@@ -1,0 +1,191 @@
+"""The map file: one safetensors file with a JSON metadata block and a SHA-256 digest.
+
+Why safetensors: it stores raw arrays behind a JSON header and nothing else, so loading an
+untrusted map cannot run code (unlike pickle, which the seed used, section 3.1). The header's
+``__metadata__`` holds:
+
+* ``format`` = ``viscompass-map`` and ``format_version`` (an integer; maps from a newer
+  version are refused with a message to upgrade);
+* ``viscompass``: JSON with the detector and its parameters, the cameras, the images (file,
+  heading, position, camera, feature count), creation time, package version and provenance;
+* ``sha256``: digest of the JSON and of every array (name, dtype, shape, bytes), so a corrupt
+  or edited file is detected. The digest catches accidents and naive edits, not a forger who
+  recomputes it: the file is safe to *load*, its *content* is only as trusted as its source.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import struct
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..camera import CameraModel
+from ..errors import CameraModelError, MapFormatError, MapMismatchError
+from ..io.atomic import write_bytes_atomic
+from .feature_map import FeatureMap, MapImage
+
+FORMAT_NAME = "viscompass-map"
+FORMAT_VERSION = 1
+_ARRAYS = ("descriptors", "world_bearings", "image_bearings", "elevations", "points", "image_ids")
+_DTYPES = {
+    "world_bearings": np.float64,
+    "image_bearings": np.float32,
+    "elevations": np.float32,
+    "points": np.float32,
+    "image_ids": np.int32,
+}
+
+
+def _digest(meta_json: str, arrays: dict[str, np.ndarray]) -> str:
+    h = hashlib.sha256()
+    h.update(meta_json.encode("utf-8"))
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"|{name}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def map_to_bytes(fmap: FeatureMap) -> bytes:
+    """Serialise a map (see the module docstring for the layout)."""
+    from safetensors.numpy import save
+
+    meta = {
+        "detector": fmap.detector,
+        "cameras": [c.to_dict() for c in fmap.cameras],
+        "images": [
+            {"file": i.file, "heading_deg": math.degrees(i.heading), "x": i.x, "y": i.y, "camera": i.camera, "n_features": i.n_features}
+            for i in fmap.images
+        ],
+        "mean_features_per_image": fmap.mean_features_per_image,
+        "created": fmap.created,
+        "package_version": fmap.package_version,
+        "provenance": fmap.provenance,
+        "build_options": fmap.build_options,
+    }
+    meta_json = json.dumps(meta, sort_keys=True)
+    arrays = {name: np.ascontiguousarray(getattr(fmap, name)) for name in _ARRAYS}
+    header = {
+        "format": FORMAT_NAME,
+        "format_version": str(FORMAT_VERSION),
+        "viscompass": meta_json,
+        "sha256": _digest(meta_json, arrays),
+    }
+    return save(arrays, metadata=header)
+
+
+def save_map(fmap: FeatureMap, path: str | Path) -> None:
+    """Write a map file atomically (temporary file + rename)."""
+    write_bytes_atomic(path, map_to_bytes(fmap))
+
+
+def _read_header(data: bytes, origin: str) -> dict[str, Any]:
+    if len(data) < 8:
+        raise MapFormatError(f"{origin} is not a viscompass map (file too short); rebuild it with 'viscompass map build'")
+    (length,) = struct.unpack("<Q", data[:8])
+    if length > len(data) - 8 or length > 100_000_000:
+        raise MapFormatError(f"{origin} is truncated or not a viscompass map; rebuild or copy it again")
+    try:
+        header = json.loads(data[8 : 8 + length].decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        raise MapFormatError(f"{origin} has a corrupt header; it is not a viscompass map or it is damaged") from None
+    if not isinstance(header, dict):
+        raise MapFormatError(f"{origin} has a corrupt header")
+    return header
+
+
+def map_from_bytes(data: bytes, origin: str = "map", detector: str | None = None) -> FeatureMap:
+    """Parse and verify a map; refuse it if its detector is not ``detector`` (when given)."""
+    from safetensors import SafetensorError
+    from safetensors.numpy import load
+
+    header = _read_header(data, origin)
+    meta_block = header.get("__metadata__")
+    if not isinstance(meta_block, dict) or meta_block.get("format") != FORMAT_NAME:
+        raise MapFormatError(f"{origin} is not a viscompass map (no '{FORMAT_NAME}' marker)")
+    try:
+        version = int(meta_block.get("format_version", ""))
+    except ValueError:
+        raise MapFormatError(f"{origin} has an unreadable format version") from None
+    if version > FORMAT_VERSION:
+        raise MapFormatError(
+            f"{origin} is map format {version}, newer than this viscompass reads ({FORMAT_VERSION}); upgrade viscompass"
+        )
+    if version < 1:
+        raise MapFormatError(f"{origin} has an invalid format version {version}")
+    try:
+        arrays = load(data)
+    except (SafetensorError, ValueError, TypeError) as exc:
+        raise MapFormatError(f"{origin} is corrupt or truncated ({exc}); rebuild or copy it again") from None
+    meta_json = meta_block.get("viscompass", "")
+    missing = [n for n in _ARRAYS if n not in arrays]
+    if missing or not isinstance(meta_json, str):
+        raise MapFormatError(f"{origin} lacks {', '.join(missing) or 'metadata'}; it is damaged")
+    if _digest(meta_json, {n: arrays[n] for n in _ARRAYS}) != meta_block.get("sha256"):
+        raise MapFormatError(f"{origin} fails its integrity check (edited or damaged); rebuild it")
+    try:
+        meta = json.loads(meta_json)
+        fmap = _assemble(meta, arrays)
+    except (KeyError, TypeError, ValueError, CameraModelError) as exc:
+        raise MapFormatError(f"{origin} has inconsistent content ({exc}); rebuild it") from None
+    if detector is not None and fmap.detector_name != detector.lower():
+        raise MapMismatchError(
+            f"{origin} was built with {fmap.detector_name}, not {detector}; rebuild the map with "
+            f"--detector {detector} or drop the detector option"
+        )
+    return fmap
+
+
+def _assemble(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> FeatureMap:
+    for name, dtype in _DTYPES.items():
+        if arrays[name].dtype != dtype:
+            raise ValueError(f"{name} has dtype {arrays[name].dtype}, expected {np.dtype(dtype)}")
+    desc = arrays["descriptors"]
+    if desc.ndim != 2 or desc.dtype not in (np.uint8, np.float32):
+        raise ValueError("descriptors must be a 2-D uint8 or float32 array")
+    images = [
+        MapImage(
+            file=str(i["file"]),
+            heading=math.radians(float(i["heading_deg"])),
+            x=None if i.get("x") is None else float(i["x"]),
+            y=None if i.get("y") is None else float(i["y"]),
+            camera=int(i.get("camera", 0)),
+            n_features=int(i.get("n_features", 0)),
+        )
+        for i in meta["images"]
+    ]
+    detector = meta["detector"]
+    if not isinstance(detector, dict) or "name" not in detector:
+        raise ValueError("detector description missing")
+    return FeatureMap(
+        detector=detector,
+        descriptors=desc,
+        world_bearings=arrays["world_bearings"],
+        image_bearings=arrays["image_bearings"],
+        elevations=arrays["elevations"],
+        points=arrays["points"],
+        image_ids=arrays["image_ids"],
+        images=images,
+        cameras=[CameraModel.from_dict(c) for c in meta["cameras"]],
+        created=str(meta.get("created", "")),
+        package_version=str(meta.get("package_version", "")),
+        provenance=list(meta.get("provenance", [])),
+        build_options=dict(meta.get("build_options", {})),
+    )
+
+
+def load_map(path: str | Path, detector: str | None = None) -> FeatureMap:
+    """Load and verify a map file. See :func:`map_from_bytes`."""
+    path = Path(path)
+    if not path.is_file():
+        raise MapFormatError(f"map file {path} does not exist; build one with 'viscompass map build'")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise MapFormatError(f"cannot read map file {path}: {exc.strerror or exc}") from exc
+    return map_from_bytes(data, origin=str(path), detector=detector)

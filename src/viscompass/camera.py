@@ -1,0 +1,347 @@
+"""Camera model: intrinsics, distortion, mount; pixel -> undistorted ray -> bearing.
+
+Frames (REP 103 / REP 105): the *optical* frame has x right, y down, z forward; the robot
+*base* frame has x forward, y left, z up. The camera *mount* is the rotation of the camera body
+(x forward, y left, z up) in the base frame, given as yaw, pitch, roll (intrinsic Z-Y'-X'').
+Positive pitch tilts the optical axis down (right-hand rule about +y, the left axis).
+
+A bearing is the counter-clockwise angle of a ray's horizontal projection from the base +x axis;
+an elevation is the ray's angle above the horizontal plane. The seed paper (section 3.1) derives
+the same angle from the camera calibration and the tf transform of the camera.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import CameraModelError
+
+#: Camera body axes (x fwd, y left, z up) expressed from optical axes (x right, y down, z fwd).
+_OPTICAL_TO_BODY = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+_SUPPORTED_DISTORTION = ("plumb_bob", "rational_polynomial", "none", "")
+
+
+@dataclass(frozen=True)
+class CameraMount:
+    """Rotation of the camera body in the robot base frame (radians)."""
+
+    yaw: float = 0.0
+    pitch: float = 0.0
+    roll: float = 0.0
+
+    def rotation(self) -> NDArray[np.float64]:
+        """``R = Rz(yaw) Ry(pitch) Rx(roll)``: camera-body vectors to base-frame vectors."""
+        return rotation_zyx(self.yaw, self.pitch, self.roll)
+
+
+def rotation_zyx(yaw: float, pitch: float, roll: float) -> NDArray[np.float64]:
+    """Rotation matrix ``Rz(yaw) @ Ry(pitch) @ Rx(roll)`` (intrinsic Z-Y'-X'')."""
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cr, sr = math.cos(roll), math.sin(roll)
+    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    return rz @ ry @ rx
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """Pinhole camera with optional plumb_bob / rational_polynomial distortion and a mount.
+
+    Build one with :meth:`from_camera_info` (ROS ``camera_info`` YAML) or :meth:`from_fov`.
+    """
+
+    width: int
+    height: int
+    matrix: tuple[float, ...]  # row-major 3x3
+    distortion: tuple[float, ...] = ()
+    distortion_model: str = "plumb_bob"
+    mount: CameraMount = field(default_factory=CameraMount)
+    name: str = ""
+    source: str = "fov"  # "camera_info" or "fov": where the intrinsics came from
+
+    def __post_init__(self) -> None:
+        if self.width < 2 or self.height < 2:
+            raise CameraModelError(
+                f"camera size {self.width}x{self.height} is too small; give the real image size"
+            )
+        if len(self.matrix) != 9:
+            raise CameraModelError("camera_matrix must have 9 values (3x3, row-major)")
+        k = self.camera_matrix
+        if not (k[0, 0] > 0 and k[1, 1] > 0) or not np.all(np.isfinite(k)):
+            raise CameraModelError("camera_matrix needs positive finite focal lengths fx, fy")
+        if self.distortion_model not in _SUPPORTED_DISTORTION:
+            raise CameraModelError(
+                f"distortion_model {self.distortion_model!r} is not supported; use plumb_bob "
+                "or rational_polynomial (or convert the calibration)"
+            )
+        if not all(math.isfinite(d) for d in self.distortion):
+            raise CameraModelError("distortion_coefficients must be finite numbers")
+
+    # ----------------------------------------------------------------- constructors
+    @classmethod
+    def from_fov(
+        cls,
+        width: int,
+        height: int,
+        hfov_deg: float,
+        mount: CameraMount | None = None,
+    ) -> "CameraModel":
+        """Ideal pinhole with square pixels and the principal point at the image centre."""
+        if not 1.0 <= hfov_deg < 179.0:
+            raise CameraModelError(
+                f"horizontal field of view {hfov_deg} deg is out of range; give 1 to 179 degrees"
+            )
+        fx = (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
+        cx, cy = (width - 1) / 2.0, (height - 1) / 2.0
+        return cls(
+            width=int(width),
+            height=int(height),
+            matrix=(fx, 0.0, cx, 0.0, fx, cy, 0.0, 0.0, 1.0),
+            distortion=(),
+            distortion_model="none",
+            mount=mount or CameraMount(),
+            source="fov",
+        )
+
+    @classmethod
+    def from_camera_info(
+        cls, path: str | Path, mount: CameraMount | None = None
+    ) -> "CameraModel":
+        """Read a ROS ``camera_info`` YAML as written by ``camera_calibration``."""
+        path = Path(path)
+        try:
+            import yaml  # type: ignore[import-untyped]
+        except ImportError:  # pragma: no cover - PyYAML is a dependency
+            raise CameraModelError("PyYAML is needed to read camera files: pip install pyyaml")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise CameraModelError(f"camera file {path} does not exist; check the path") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise CameraModelError(f"cannot read camera file {path}: {exc}") from exc
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            line = getattr(getattr(exc, "problem_mark", None), "line", None)
+            where = f" (line {line + 1})" if line is not None else ""
+            raise CameraModelError(
+                f"camera file {path} is not valid YAML{where}; expected ROS camera_info YAML"
+            ) from exc
+        return cls.from_camera_info_dict(data, mount=mount, origin=str(path))
+
+    @classmethod
+    def from_camera_info_dict(
+        cls, data: Any, mount: CameraMount | None = None, origin: str = "camera_info"
+    ) -> "CameraModel":
+        """Build from the mapping of a ``camera_info`` YAML (keys as ROS writes them)."""
+        if not isinstance(data, dict):
+            raise CameraModelError(f"{origin}: expected a camera_info mapping, not {type(data).__name__}")
+        missing = [k for k in ("image_width", "image_height", "camera_matrix") if k not in data]
+        if missing:
+            raise CameraModelError(
+                f"{origin}: missing {', '.join(missing)}; a ROS camera_info YAML has image_width, "
+                "image_height, camera_matrix, distortion_model, distortion_coefficients"
+            )
+        try:
+            width = int(data["image_width"])
+            height = int(data["image_height"])
+            matrix = _matrix_values(data["camera_matrix"], 9, "camera_matrix", origin)
+            dist_entry = data.get("distortion_coefficients", {"data": []})
+            distortion = _matrix_values(dist_entry, None, "distortion_coefficients", origin)
+        except (TypeError, ValueError) as exc:
+            raise CameraModelError(f"{origin}: malformed camera_info ({exc})") from exc
+        model = str(data.get("distortion_model", "plumb_bob") or "plumb_bob")
+        if model == "plumb_bob" and len(distortion) not in (0, 4, 5, 8):
+            raise CameraModelError(
+                f"{origin}: plumb_bob needs 5 distortion coefficients, got {len(distortion)}"
+            )
+        return cls(
+            width=width,
+            height=height,
+            matrix=tuple(matrix),
+            distortion=tuple(distortion),
+            distortion_model=model,
+            mount=mount or CameraMount(),
+            name=str(data.get("camera_name", "") or ""),
+            source="camera_info",
+        )
+
+    # ----------------------------------------------------------------- (de)serialisation
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able description (used in map metadata)."""
+        return {
+            "width": self.width,
+            "height": self.height,
+            "camera_matrix": list(self.matrix),
+            "distortion_model": self.distortion_model,
+            "distortion_coefficients": list(self.distortion),
+            "mount_rpy_deg": [
+                math.degrees(self.mount.roll),
+                math.degrees(self.mount.pitch),
+                math.degrees(self.mount.yaw),
+            ],
+            "name": self.name,
+            "source": self.source,
+            "hfov_deg": self.hfov_deg,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "CameraModel":
+        """Inverse of :meth:`to_dict`."""
+        try:
+            roll, pitch, yaw = (math.radians(float(v)) for v in data.get("mount_rpy_deg", [0, 0, 0]))
+            return cls(
+                width=int(data["width"]),
+                height=int(data["height"]),
+                matrix=tuple(float(v) for v in data["camera_matrix"]),
+                distortion=tuple(float(v) for v in data.get("distortion_coefficients", [])),
+                distortion_model=str(data.get("distortion_model", "plumb_bob")),
+                mount=CameraMount(yaw=yaw, pitch=pitch, roll=roll),
+                name=str(data.get("name", "")),
+                source=str(data.get("source", "camera_info")),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CameraModelError(f"malformed camera description ({exc})") from exc
+
+    # ----------------------------------------------------------------- derived values
+    @property
+    def camera_matrix(self) -> NDArray[np.float64]:
+        """3x3 intrinsic matrix ``K``."""
+        return np.asarray(self.matrix, dtype=np.float64).reshape(3, 3)
+
+    @property
+    def dist_coeffs(self) -> NDArray[np.float64]:
+        """Distortion coefficients as OpenCV expects them (empty when there are none)."""
+        return np.asarray(self.distortion, dtype=np.float64)
+
+    @property
+    def hfov_deg(self) -> float:
+        """Horizontal field of view of the undistorted pinhole (degrees)."""
+        k = self.camera_matrix
+        left = math.atan2(k[0, 2] + 0.5, k[0, 0])
+        right = math.atan2(self.width - 0.5 - k[0, 2], k[0, 0])
+        return math.degrees(left + right)
+
+    def with_mount(self, mount: CameraMount) -> "CameraModel":
+        """A copy of this camera with another mount."""
+        return CameraModel(
+            width=self.width,
+            height=self.height,
+            matrix=self.matrix,
+            distortion=self.distortion,
+            distortion_model=self.distortion_model,
+            mount=mount,
+            name=self.name,
+            source=self.source,
+        )
+
+    def scaled_to(self, width: int, height: int) -> "CameraModel":
+        """This calibration for images of another resolution with the same aspect ratio.
+
+        Raises :class:`CameraModelError` when the aspect ratio differs (a crop, not a scaling).
+        """
+        if (width, height) == (self.width, self.height):
+            return self
+        sx, sy = width / self.width, height / self.height
+        if abs(sx - sy) > 0.01 * max(sx, sy):
+            raise CameraModelError(
+                f"image size {width}x{height} does not match the camera calibration "
+                f"{self.width}x{self.height}; calibrate at this resolution or resize the images"
+            )
+        k = self.camera_matrix.copy()
+        k[0, 0] *= sx
+        k[1, 1] *= sy
+        k[0, 2] = (k[0, 2] + 0.5) * sx - 0.5
+        k[1, 2] = (k[1, 2] + 0.5) * sy - 0.5
+        return CameraModel(
+            width=width,
+            height=height,
+            matrix=tuple(float(v) for v in k.ravel()),
+            distortion=self.distortion,
+            distortion_model=self.distortion_model,
+            mount=self.mount,
+            name=self.name,
+            source=self.source,
+        )
+
+    # ----------------------------------------------------------------- projections
+    def normalized_points(self, points: NDArray[np.floating]) -> NDArray[np.float64]:
+        """Undistorted normalised image coordinates ``(x/z, y/z)`` of pixels, shape (N, 2)."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        if pts.shape[0] == 0:
+            return np.zeros((0, 2), dtype=np.float64)
+        dist = self.dist_coeffs
+        if dist.size == 0 or not np.any(dist):
+            k = self.camera_matrix
+            x = (pts[:, 0] - k[0, 2]) / k[0, 0]
+            y = (pts[:, 1] - k[1, 2]) / k[1, 1]
+            x = x - (k[0, 1] / k[0, 0]) * y  # skew
+            return np.stack([x, y], axis=1)
+        criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-12)
+        src = pts.reshape(-1, 1, 2)
+        if hasattr(cv2, "undistortPointsIter"):  # OpenCV 4
+            und = cv2.undistortPointsIter(src, self.camera_matrix, dist, None, None, criteria)
+        else:  # OpenCV 5 takes the criteria in undistortPoints itself
+            und = cv2.undistortPoints(src, self.camera_matrix, dist, None, None, None, criteria)
+        return und.reshape(-1, 2).astype(np.float64)
+
+    def rays(self, points: NDArray[np.floating]) -> NDArray[np.float64]:
+        """Unit rays of pixels in the robot base frame, shape (N, 3)."""
+        xy = self.normalized_points(points)
+        optical = np.column_stack([xy, np.ones(len(xy))])
+        optical /= np.linalg.norm(optical, axis=1, keepdims=True)
+        rotation = self.mount.rotation() @ _OPTICAL_TO_BODY
+        return optical @ rotation.T
+
+    def bearings(
+        self, points: NDArray[np.floating]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Bearing (CCW from base +x, in ``[-pi, pi)``) and elevation (rad) of each pixel."""
+        r = self.rays(points)
+        bearing = np.arctan2(r[:, 1], r[:, 0])
+        elevation = np.arctan2(r[:, 2], np.hypot(r[:, 0], r[:, 1]))
+        return bearing, elevation
+
+    def project(self, rays_base: NDArray[np.floating]) -> NDArray[np.float64]:
+        """Pixels of base-frame rays (inverse of :meth:`rays`); NaN for rays behind the camera."""
+        r = np.asarray(rays_base, dtype=np.float64).reshape(-1, 3)
+        rotation = self.mount.rotation() @ _OPTICAL_TO_BODY
+        optical = r @ rotation  # inverse rotation: R^T applied to row vectors
+        out = np.full((len(r), 2), np.nan)
+        front = optical[:, 2] > 1e-9
+        if np.any(front):
+            pts, _ = cv2.projectPoints(
+                optical[front].reshape(-1, 1, 3),
+                np.zeros(3),
+                np.zeros(3),
+                self.camera_matrix,
+                self.dist_coeffs if self.dist_coeffs.size else None,
+            )
+            out[front] = pts.reshape(-1, 2)
+        return out
+
+
+def _matrix_values(entry: Any, expected: int | None, key: str, origin: str) -> list[float]:
+    """Values of a ROS YAML matrix entry (``{rows, cols, data}``) or of a plain list."""
+    values = entry.get("data") if isinstance(entry, dict) else entry
+    if values is None:
+        values = []
+    if not isinstance(values, (list, tuple)):
+        raise CameraModelError(f"{origin}: {key} must hold a list of numbers under 'data'")
+    try:
+        numbers = [float(v) for v in values]
+    except (TypeError, ValueError):
+        raise CameraModelError(f"{origin}: {key} holds a value that is not a number") from None
+    if expected is not None and len(numbers) != expected:
+        raise CameraModelError(f"{origin}: {key} must have {expected} values, got {len(numbers)}")
+    return numbers

@@ -1,0 +1,56 @@
+"""The ``viscompass`` command: parser, error handling, subcommand dispatch."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from .. import __version__
+from ..errors import ViscompassError
+from . import bench_cmd, live_cmd, map_cmd, predict_cmd
+from .common import CliContext
+
+EXIT_USER_ERROR = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with exit code 2 and a one-line message (its default, made explicit)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="viscompass", description="Which way the robot faces, from camera images alone.")
+    parser.add_argument("--version", action="version", version=f"viscompass {__version__}")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars or info messages")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    map_cmd.register(sub)
+    predict_cmd.register(sub)
+    live_cmd.register(sub)
+    bench_cmd.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    ctx = CliContext(quiet=args.quiet)
+    try:
+        return int(args.func(args, ctx) or 0)
+    except ViscompassError as exc:
+        print(f"viscompass: error: {exc}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        print("viscompass: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # e.g. `viscompass predict ... | head`
+        return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

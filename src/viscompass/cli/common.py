@@ -1,0 +1,95 @@
+"""Helpers shared by the subcommands: output, progress bars, camera and option parsing."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TypeVar
+
+from tqdm import tqdm
+
+from ..camera import CameraModel, CameraMount
+from ..errors import ViscompassError
+
+T = TypeVar("T")
+
+
+@dataclass
+class CliContext:
+    quiet: bool = False
+
+    def info(self, message: str) -> None:
+        if not self.quiet:
+            print(message, file=sys.stderr)
+
+    def warn(self, message: str) -> None:
+        print(f"viscompass: warning: {message}", file=sys.stderr)
+
+    def progress(self, items: Iterable[T], desc: str, total: int | None = None) -> Iterator[T]:
+        return iter(tqdm(items, desc=desc, total=total, unit="img", disable=self.quiet, file=sys.stderr, leave=False))
+
+
+def add_camera_options(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("camera (a ROS camera_info YAML, or a field of view as fallback)")
+    group.add_argument("--camera", metavar="YAML", type=Path, help="ROS camera_info YAML (intrinsics + distortion)")
+    group.add_argument("--hfov", metavar="DEG", type=float, help="horizontal field of view when there is no calibration")
+    group.add_argument(
+        "--mount",
+        metavar="YAW,PITCH,ROLL",
+        type=parse_triple,
+        help="camera mount in the robot base frame, degrees (pitch > 0 looks down); default 0,0,0",
+    )
+
+
+def parse_triple(text: str) -> tuple[float, float, float]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not three numbers YAW,PITCH,ROLL") from None
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"{text!r} is not three numbers YAW,PITCH,ROLL")
+    return values  # type: ignore[return-value]
+
+
+def parse_key_values(items: list[str] | None) -> dict[str, Any]:
+    """``KEY=VALUE`` options into a dict with numbers converted."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ViscompassError(f"detector parameter {item!r} is not KEY=VALUE")
+        try:
+            out[key] = int(value)
+        except ValueError:
+            try:
+                out[key] = float(value)
+            except ValueError:
+                raise ViscompassError(f"detector parameter {key} needs a number, got {value!r}") from None
+    return out
+
+
+def camera_from_args(
+    args: argparse.Namespace, fallback_yaml: Path | None = None, image_size: tuple[int, int] | None = None
+) -> CameraModel | None:
+    """The camera the options describe: ``--camera`` first, then ``fallback_yaml``, then ``--hfov``.
+
+    ``--hfov`` needs the image size (taken from the first image). Returns ``None`` when
+    nothing describes a camera.
+    """
+    mount = CameraMount()
+    if getattr(args, "mount", None):
+        yaw, pitch, roll = (math.radians(v) for v in args.mount)
+        mount = CameraMount(yaw=yaw, pitch=pitch, roll=roll)
+    if args.camera is not None:
+        return CameraModel.from_camera_info(args.camera, mount)
+    if args.hfov is not None:
+        if image_size is None:
+            raise ViscompassError("--hfov needs the image size; give images or use --camera")
+        return CameraModel.from_fov(image_size[0], image_size[1], args.hfov, mount)
+    if fallback_yaml is not None:
+        return CameraModel.from_camera_info(fallback_yaml, mount)
+    return None

@@ -1,0 +1,170 @@
+"""``viscompass map build|append|info|merge``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from ..absolute.compaction import compact_map
+from ..absolute.feature_map import FeatureMap, MapView, build_feature_map
+from ..absolute.mapfile import load_map, save_map
+from ..camera import CameraModel
+from ..errors import ViscompassError
+from ..features import DEFAULT_MAX_FEATURES, DETECTOR_NAMES, FeatureDetector, create_detector, detector_from_spec
+from ..io.dataset import Dataset, load_dataset
+from ..io.images import read_image, read_mask
+from .common import CliContext, add_camera_options, camera_from_args, parse_key_values
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("map", help="build, extend, inspect and merge feature maps")
+    msub = parser.add_subparsers(dest="map_command", metavar="ACTION", parser_class=type(parser))
+    msub.required = True
+
+    build = msub.add_parser("build", help="build a feature map from a dataset folder (index.csv)")
+    build.add_argument("dataset", type=Path, metavar="DIR", help="dataset folder with index.csv (file,heading_deg[,x,y])")
+    build.add_argument("-o", "--output", type=Path, required=True, metavar="MAP", help="map file to write")
+    build.add_argument("--detector", choices=DETECTOR_NAMES, default="orb", help="feature detector (default orb)")
+    build.add_argument("--features", type=int, default=DEFAULT_MAX_FEATURES, metavar="N", help="features per image (default 1000)")
+    build.add_argument("--param", action="append", metavar="KEY=VALUE", help="detector parameter, e.g. fast_threshold=10")
+    build.add_argument("--mask", type=Path, metavar="IMG", help="mask image: features only where it is non-zero")
+    add_keep_duplicates(build)
+    add_camera_options(build)
+    build.set_defaults(func=cmd_build)
+
+    append = msub.add_parser("append", help="add the images of another dataset folder to a map")
+    append.add_argument("map", type=Path, metavar="MAP")
+    append.add_argument("dataset", type=Path, metavar="DIR")
+    append.add_argument("-o", "--output", type=Path, metavar="OUT", help="write here instead of replacing MAP")
+    append.add_argument("--mask", type=Path, metavar="IMG")
+    add_keep_duplicates(append)
+    add_camera_options(append)
+    append.set_defaults(func=cmd_append)
+
+    info = msub.add_parser("info", help="show a map's metadata and counts")
+    info.add_argument("map", type=Path, metavar="MAP")
+    info.add_argument("--json", action="store_true", help="print JSON")
+    info.set_defaults(func=cmd_info)
+
+    merge = msub.add_parser("merge", help="merge maps built with the same detector")
+    merge.add_argument("maps", type=Path, nargs="+", metavar="MAP")
+    merge.add_argument("-o", "--output", type=Path, required=True, metavar="OUT")
+    add_keep_duplicates(merge)
+    merge.set_defaults(func=cmd_merge)
+
+
+def add_keep_duplicates(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--keep-duplicates",
+        action="store_true",
+        help="keep every copy of a landmark seen in overlapping views (default: one copy, faster matching)",
+    )
+
+
+def _compacted(fmap: FeatureMap, args: argparse.Namespace) -> FeatureMap:
+    return fmap if args.keep_duplicates else compact_map(fmap)
+
+
+def _first_image_size(dataset: Dataset) -> tuple[int, int]:
+    for entry in dataset.entries:
+        try:
+            image = read_image(entry.path)
+        except ViscompassError:
+            continue
+        return image.shape[1], image.shape[0]
+    raise ViscompassError(f"no image in {dataset.root} can be read; check index.csv")
+
+
+def _map_from_dataset(
+    args: argparse.Namespace, ctx: CliContext, detector: FeatureDetector, default_camera: CameraModel | None = None
+) -> tuple[FeatureMap, int]:
+    """Build a map of the dataset folder ``args.dataset``; returns it and the skipped count."""
+    dataset = load_dataset(args.dataset)
+    size = _first_image_size(dataset) if args.hfov is not None else None
+    camera = camera_from_args(args, dataset.camera_file, size) or default_camera
+    if camera is None:
+        raise ViscompassError(
+            f"no camera model for {args.dataset}: add {args.dataset}/camera.yaml, or pass --camera YAML or --hfov DEG"
+        )
+    mask = read_mask(args.mask) if args.mask else None
+    views = [
+        MapView(e.file, math.radians(e.heading_deg or 0.0), (lambda p=e.path: read_image(p)), e.x, e.y)
+        for e in dataset.entries
+    ]
+    skipped: list[str] = []
+
+    def skip(file: str, reason: str) -> None:
+        skipped.append(file)
+        ctx.warn(f"skipping {file}: {reason}")
+
+    bar = ctx.progress(range(len(views)), desc="map images", total=len(views))
+    fmap = build_feature_map(
+        views,
+        detector,
+        camera,
+        mask=mask,
+        source=str(Path(args.dataset).resolve()),
+        on_progress=lambda _f: next(bar, None),
+        on_skip=skip,
+    )
+    return fmap, len(skipped)
+
+
+def cmd_build(args: argparse.Namespace, ctx: CliContext) -> int:
+    detector = create_detector(args.detector, args.features, **parse_key_values(args.param))
+    fmap, skipped = _map_from_dataset(args, ctx, detector)
+    fmap = _compacted(fmap, args)
+    save_map(fmap, args.output)
+    ctx.info(
+        f"wrote {args.output}: {len(fmap)} {fmap.detector_name} features from {len(fmap.images)} images"
+        + (f" ({skipped} skipped)" if skipped else "")
+    )
+    return 2 if skipped else 0
+
+
+def cmd_append(args: argparse.Namespace, ctx: CliContext) -> int:
+    base = load_map(args.map)
+    extra, skipped = _map_from_dataset(args, ctx, detector_from_spec(base.detector), default_camera=base.cameras[0])
+    merged = _compacted(base.merged(extra), args)
+    out = args.output or args.map
+    save_map(merged, out)
+    ctx.info(f"wrote {out}: {len(merged)} features from {len(merged.images)} images (+{len(extra.images)})")
+    return 2 if skipped else 0
+
+
+def cmd_info(args: argparse.Namespace, ctx: CliContext) -> int:
+    fmap = load_map(args.map)
+    summary = fmap.summary()
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return 0
+    det = summary["detector"]
+    params = ", ".join(f"{k}={v}" for k, v in det.get("params", {}).items())
+    print(f"map:         {args.map}")
+    print(f"detector:    {det['name']} ({params})")
+    print(f"features:    {summary['features']} ({summary['descriptor']})")
+    print(f"images:      {summary['images']} (mean {summary['mean_features_per_image']} features each)")
+    if summary["heading_range_deg"]:
+        lo, hi = summary["heading_range_deg"]
+        print(f"headings:    {lo:.1f} .. {hi:.1f} deg")
+    print(f"positions:   {len(summary['positions'])}" + (f" {summary['positions']}" if summary["positions"] else ""))
+    for i, cam in enumerate(summary["cameras"]):
+        print(f"camera {i}:    {cam['width']}x{cam['height']}, hfov {cam['hfov_deg']:.1f} deg, {cam['source']}, mount rpy {cam['mount_rpy_deg']}")
+    print(f"created:     {summary['created']} (viscompass {summary['package_version']})")
+    for p in summary["provenance"]:
+        print(f"source:      {p.get('source')} ({p.get('images')} images, {p.get('created')})")
+    return 0
+
+
+def cmd_merge(args: argparse.Namespace, ctx: CliContext) -> int:
+    if len(args.maps) < 2:
+        raise ViscompassError("merge needs at least two maps")
+    merged = load_map(args.maps[0])
+    for path in args.maps[1:]:
+        merged = merged.merged(load_map(path))
+    merged = _compacted(merged, args)
+    save_map(merged, args.output)
+    ctx.info(f"wrote {args.output}: {len(merged)} features from {len(merged.images)} images")
+    return 0

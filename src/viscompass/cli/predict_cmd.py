@@ -1,0 +1,149 @@
+"""``viscompass predict``: headings of images against a map, as the predictions CSV."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+
+from ..absolute.compass import ESTIMATORS, AbsoluteCompass, CompassSettings, Prediction
+from ..absolute.mapfile import load_map
+from ..errors import ViscompassError
+from ..features import DETECTOR_NAMES
+from ..io.atomic import write_bytes_atomic
+from ..io.dataset import INDEX_NAME, load_dataset
+from ..io.images import read_image, read_mask
+from ..io.predictions import PredictionRow, format_rows, save_rows
+from ..matching import DEFAULT_RATIO, MATCHER_METHODS
+from .common import CliContext, add_camera_options, camera_from_args
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("predict", help="heading + confidence of images against a map")
+    parser.add_argument("inputs", nargs="+", metavar="INPUT", help="image files or dataset folders (index.csv order)")
+    parser.add_argument("--map", type=Path, required=True, metavar="MAP", help="feature map file")
+    parser.add_argument("-o", "--output", type=Path, metavar="CSV", help="write the predictions CSV here (default: stdout)")
+    add_compass_options(parser)
+    parser.add_argument("--details", action="store_true", help="add heading_std_deg, p_opponent_half, estimator columns")
+    parser.add_argument("--debug-dir", type=Path, metavar="DIR", help="write images with the matched features drawn")
+    add_camera_options(parser)
+    parser.set_defaults(func=cmd_predict)
+
+
+def add_compass_options(parser: argparse.ArgumentParser) -> None:
+    """Options of the compass shared by ``predict`` and ``live``."""
+    parser.add_argument("--estimator", choices=ESTIMATORS, default="default", help="default (vote) or seed (the paper's)")
+    parser.add_argument("--detector", choices=DETECTOR_NAMES, help="require a map built with this detector")
+    parser.add_argument("--ratio", type=float, default=DEFAULT_RATIO, help=f"Lowe ratio threshold (default {DEFAULT_RATIO})")
+    parser.add_argument("--features", type=int, metavar="N", help="features per image (default: the map's)")
+    parser.add_argument(
+        "--horizon",
+        type=float,
+        nargs="?",
+        const=0.0,
+        metavar="DEG",
+        help="keep only features at least DEG above the horizon (default when given: 0)",
+    )
+    parser.add_argument("--mask", type=Path, metavar="IMG", help="mask image: features only where it is non-zero")
+    parser.add_argument("--matcher", choices=MATCHER_METHODS, default="auto", help="nearest-neighbour search")
+
+
+def compass_from_args(args: argparse.Namespace, image_size: tuple[int, int] | None = None) -> AbsoluteCompass:
+    fmap = load_map(args.map, detector=args.detector)
+    settings = CompassSettings(
+        estimator=args.estimator,
+        ratio=args.ratio,
+        min_elevation=None if args.horizon is None else math.radians(args.horizon),
+        matcher=args.matcher,
+        max_features=args.features,
+    )
+    if args.hfov is not None and image_size is None and fmap.cameras:
+        image_size = (fmap.cameras[0].width, fmap.cameras[0].height)
+    camera = camera_from_args(args, None, image_size)
+    mask = read_mask(args.mask) if args.mask else None
+    return AbsoluteCompass(fmap, settings, camera=camera, mask=mask)
+
+
+@dataclass(frozen=True)
+class _Input:
+    label: str  # the 'file' column
+    path: Path
+
+
+def collect_inputs(items: list[str]) -> list[_Input]:
+    """Image files as given; dataset folders expanded in their index.csv order."""
+    out: list[_Input] = []
+    for item in items:
+        path = Path(item)
+        if path.is_dir():
+            if not (path / INDEX_NAME).is_file():
+                raise ViscompassError(f"{path} is a folder without {INDEX_NAME}; give image files or a dataset folder")
+            dataset = load_dataset(path, require_heading=False)
+            out.extend(_Input(e.file, e.path) for e in dataset.entries)
+        elif not path.exists():
+            raise ViscompassError(f"input {path} does not exist; check the path")
+        else:
+            out.append(_Input(item, path))
+    return out
+
+
+def to_row(label: str, prediction: Prediction) -> PredictionRow:
+    est = prediction.estimate
+    return PredictionRow(
+        file=label,
+        heading_deg=prediction.heading_deg,
+        confidence=est.confidence,
+        matches=est.matches,
+        heading_std_deg=math.degrees(est.heading_std) if est.heading is not None else None,
+        p_opponent_half=est.p_opponent_half,
+        estimator=est.estimator,
+    )
+
+
+def cmd_predict(args: argparse.Namespace, ctx: CliContext) -> int:
+    inputs = collect_inputs(args.inputs)
+    compass = compass_from_args(args)
+    if args.debug_dir:
+        args.debug_dir.mkdir(parents=True, exist_ok=True)
+    rows: list[PredictionRow] = []
+    failed = 0
+    used_names: set[str] = set()
+    for item in ctx.progress(inputs, desc="predict", total=len(inputs)):
+        try:
+            image = read_image(item.path)
+            prediction = compass.predict(image)
+        except ViscompassError as exc:
+            ctx.warn(f"{item.label}: {exc}")
+            rows.append(PredictionRow.failed(item.label))
+            failed += 1
+            continue
+        rows.append(to_row(item.label, prediction))
+        if args.debug_dir:
+            from ..evaluation.debug_images import draw_prediction
+
+            name = _unique_name(Path(item.label).stem, used_names)
+            ok, png = cv2.imencode(".png", draw_prediction(image, prediction, compass.settings.inlier_window))
+            if ok:
+                write_bytes_atomic(args.debug_dir / f"{name}.png", png.tobytes())
+    if args.output:
+        save_rows(args.output, rows, args.details)
+        ctx.info(f"wrote {args.output}: {len(rows)} rows, {sum(r.heading_deg is not None for r in rows)} with a heading")
+    else:
+        sys.stdout.write(format_rows(rows, args.details))
+    if failed:
+        ctx.warn(f"{failed} of {len(inputs)} inputs could not be used (empty rows)")
+        return 2
+    return 0
+
+
+def _unique_name(stem: str, used: set[str]) -> str:
+    name, k = stem, 1
+    while name in used:
+        k += 1
+        name = f"{stem}_{k}"
+    used.add(name)
+    return name

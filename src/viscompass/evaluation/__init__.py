@@ -1,0 +1,1 @@
+"""Debug images, benchmarks and (later) evaluation reports."""

@@ -1,0 +1,184 @@
+"""Local feature detectors behind one interface, chosen by name (``orb``, ``akaze``, ``sift``).
+
+The seed paper (section 2.2) compares SIFT, ORB and AKAZE; like the OpenCV sample
+``find_obj.py``, each detector is paired here with the norm its descriptors are compared in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import ViscompassError
+from .io.images import to_gray
+
+NORM_HAMMING = "hamming"
+NORM_L2 = "l2"
+
+
+@dataclass(frozen=True)
+class Features:
+    """Keypoints and descriptors of one image.
+
+    Attributes
+    ----------
+    points : (N, 2) float32 pixel coordinates (x, y).
+    descriptors : (N, D) uint8 (binary) or float32 descriptors.
+    responses : (N,) float32 detector responses.
+    sizes : (N,) float32 keypoint diameters in pixels.
+    """
+
+    points: NDArray[np.float32]
+    descriptors: NDArray[Any]
+    responses: NDArray[np.float32]
+    sizes: NDArray[np.float32]
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+    def subset(self, keep: NDArray[np.bool_]) -> "Features":
+        """The features where ``keep`` is true."""
+        return Features(self.points[keep], self.descriptors[keep], self.responses[keep], self.sizes[keep])
+
+
+@dataclass(frozen=True)
+class DetectorSpec:
+    """Name and parameters of a detector: enough to recreate it and to check compatibility."""
+
+    name: str
+    params: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "params": dict(self.params)}
+
+
+class FeatureDetector:
+    """An OpenCV detector+descriptor with a feature budget.
+
+    Use :func:`create_detector` to make one. ``detect`` accepts colour or grey images of any
+    supported dtype and an optional 8-bit mask (non-zero = keep).
+    """
+
+    def __init__(self, spec: DetectorSpec, impl: Any, norm: str, descriptor_dtype: type, max_features: int):
+        self.spec = spec
+        self._impl = impl
+        self.norm = norm
+        self.descriptor_dtype = descriptor_dtype
+        self.max_features = max_features
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    def detect(self, image: NDArray, mask: NDArray[np.uint8] | None = None) -> Features:
+        """Detect keypoints and compute descriptors, strongest ``max_features`` first."""
+        gray = to_gray(image)
+        if mask is not None and mask.shape != gray.shape:
+            raise ViscompassError(
+                f"mask is {mask.shape[1]}x{mask.shape[0]} but the image is "
+                f"{gray.shape[1]}x{gray.shape[0]}; give a mask of the image size"
+            )
+        keypoints, descriptors = self._impl.detectAndCompute(gray, mask)
+        if descriptors is None or len(keypoints) == 0:
+            return empty_features(self.descriptor_dtype, descriptor_width(self.spec.name))
+        responses = np.array([k.response for k in keypoints], dtype=np.float32)
+        if len(keypoints) > self.max_features:
+            order = np.argsort(-responses, kind="stable")[: self.max_features]
+            keypoints = [keypoints[i] for i in order]
+            descriptors = descriptors[order]
+            responses = responses[order]
+        points = np.array([k.pt for k in keypoints], dtype=np.float32).reshape(-1, 2)
+        sizes = np.array([k.size for k in keypoints], dtype=np.float32)
+        return Features(points, np.ascontiguousarray(descriptors, dtype=self.descriptor_dtype), responses, sizes)
+
+
+def empty_features(dtype: type, width: int) -> Features:
+    """A typed empty feature set."""
+    return Features(
+        np.zeros((0, 2), np.float32), np.zeros((0, width), dtype), np.zeros(0, np.float32), np.zeros(0, np.float32)
+    )
+
+
+def descriptor_width(name: str) -> int:
+    """Descriptor length in elements (bytes for binary descriptors)."""
+    return {"orb": 32, "akaze": 61, "sift": 128}[name]
+
+
+def _akaze_factory() -> Callable[..., Any]:
+    # AKAZE lives in the main module on OpenCV 4 and in xfeatures2d (contrib) on OpenCV 5.
+    if hasattr(cv2, "AKAZE_create"):
+        return cv2.AKAZE_create
+    xf = getattr(cv2, "xfeatures2d", None)
+    if xf is not None and hasattr(xf, "AKAZE_create"):
+        return xf.AKAZE_create
+    raise ViscompassError(  # pragma: no cover - depends on the OpenCV build
+        "this OpenCV build has no AKAZE; install opencv-contrib-python-headless"
+    )
+
+
+def _make_orb(max_features: int, params: dict[str, Any]) -> Any:
+    return cv2.ORB_create(
+        nfeatures=max_features,
+        scaleFactor=float(params.get("scale_factor", 1.2)),
+        nlevels=int(params.get("n_levels", 8)),
+        edgeThreshold=int(params.get("edge_threshold", 31)),
+        fastThreshold=int(params.get("fast_threshold", 20)),
+    )
+
+
+def _make_akaze(max_features: int, params: dict[str, Any]) -> Any:
+    return _akaze_factory()(threshold=float(params.get("threshold", 0.001)))
+
+
+def _make_sift(max_features: int, params: dict[str, Any]) -> Any:
+    return cv2.SIFT_create(
+        nfeatures=max_features,
+        contrastThreshold=float(params.get("contrast_threshold", 0.04)),
+        edgeThreshold=float(params.get("edge_threshold", 10.0)),
+    )
+
+
+_BACKENDS: dict[str, tuple[Callable[[int, dict[str, Any]], Any], str, type, dict[str, Any]]] = {
+    "orb": (_make_orb, NORM_HAMMING, np.uint8, {"scale_factor": 1.2, "n_levels": 8, "edge_threshold": 31, "fast_threshold": 20}),
+    "akaze": (_make_akaze, NORM_HAMMING, np.uint8, {"threshold": 0.001}),
+    "sift": (_make_sift, NORM_L2, np.float32, {"contrast_threshold": 0.04, "edge_threshold": 10.0}),
+}
+
+DETECTOR_NAMES: tuple[str, ...] = tuple(_BACKENDS)
+DEFAULT_MAX_FEATURES = 1000
+
+
+def create_detector(name: str = "orb", max_features: int = DEFAULT_MAX_FEATURES, **params: Any) -> FeatureDetector:
+    """Create a detector by name with a feature budget and backend parameters.
+
+    Parameters not given take the backend's defaults; unknown ones are refused so a typo is
+    not silently ignored. ``max_features`` keeps the strongest responses (AKAZE has no budget
+    of its own, so it is applied after detection).
+    """
+    key = name.lower()
+    if key not in _BACKENDS:
+        raise ViscompassError(f"unknown detector {name!r}; choose one of {', '.join(DETECTOR_NAMES)}")
+    if not isinstance(max_features, (int, np.integer)) or max_features < 1:
+        raise ViscompassError(f"feature count must be a positive integer, got {max_features!r}")
+    make, norm, dtype, defaults = _BACKENDS[key]
+    unknown = sorted(set(params) - set(defaults))
+    if unknown:
+        raise ViscompassError(
+            f"unknown {key} parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(defaults))}"
+        )
+    merged = {**defaults, **params}
+    spec = DetectorSpec(key, {"max_features": int(max_features), **merged})
+    return FeatureDetector(spec, make(int(max_features), merged), norm, dtype, int(max_features))
+
+
+def detector_from_spec(spec: DetectorSpec | dict[str, Any]) -> FeatureDetector:
+    """Recreate a detector from a stored :class:`DetectorSpec` (or its dict)."""
+    if isinstance(spec, dict):
+        spec = DetectorSpec(str(spec.get("name", "")), dict(spec.get("params", {})))
+    params = dict(spec.params)
+    max_features = int(params.pop("max_features", DEFAULT_MAX_FEATURES))
+    return create_detector(spec.name, max_features, **params)

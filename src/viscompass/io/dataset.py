@@ -1,0 +1,133 @@
+"""Absolute dataset folders (``DESIGN.md`` section 2).
+
+A folder holds ``index.csv`` with a header containing ``file`` and ``heading_deg`` (degrees,
+counter-clockwise from the field's +x axis), optional ``x,y`` (metres, field frame) and any
+other columns; image paths are relative to the folder; an optional ``camera.yaml`` lies beside it.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import DatasetError
+
+INDEX_NAME = "index.csv"
+CAMERA_NAME = "camera.yaml"
+
+
+@dataclass(frozen=True)
+class DatasetEntry:
+    """One row of ``index.csv``."""
+
+    file: str
+    path: Path
+    heading_deg: float | None
+    x: float | None = None
+    y: float | None = None
+    extra: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Dataset:
+    """A dataset folder: its entries and optional camera file."""
+
+    root: Path
+    entries: tuple[DatasetEntry, ...]
+
+    @property
+    def camera_file(self) -> Path | None:
+        path = self.root / CAMERA_NAME
+        return path if path.is_file() else None
+
+    def __len__(self) -> int:
+        return len(self.entries)
+
+
+def _optional_float(value: str | None, column: str, where: str) -> float | None:
+    if value is None or value.strip() == "":
+        return None
+    try:
+        number = float(value)
+    except ValueError:
+        raise DatasetError(f"{where}: {column} {value!r} is not a number") from None
+    if not math.isfinite(number):
+        raise DatasetError(f"{where}: {column} {value!r} is not a finite number")
+    return number
+
+
+def load_dataset(root: str | Path, require_heading: bool = True) -> Dataset:
+    """Read a dataset folder's ``index.csv``, checking columns, numbers and files.
+
+    With ``require_heading`` every row needs a heading (map building); without it the heading
+    column may be missing or empty (prediction of unlabelled images).
+    """
+    root = Path(root)
+    if not root.exists():
+        raise DatasetError(f"dataset folder {root} does not exist; check the path")
+    if not root.is_dir():
+        raise DatasetError(f"{root} is not a folder; give a dataset folder holding {INDEX_NAME}")
+    index = root / INDEX_NAME
+    if not index.is_file():
+        raise DatasetError(
+            f"{root} has no {INDEX_NAME}; create one with the header 'file,heading_deg'"
+        )
+    try:
+        text = index.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DatasetError(f"cannot read {index}: {exc}") from exc
+    reader = csv.DictReader(text.splitlines())
+    columns = [c.strip() for c in (reader.fieldnames or [])]
+    reader.fieldnames = columns
+    needed = ["file"] + (["heading_deg"] if require_heading else [])
+    missing = [c for c in needed if c not in columns]
+    if missing:
+        raise DatasetError(
+            f"{index}: missing column {', '.join(missing)}; the header must contain 'file,heading_deg'"
+        )
+    entries: list[DatasetEntry] = []
+    for line_no, row in enumerate(reader, start=2):
+        where = f"{index} line {line_no}"
+        if None in row:
+            raise DatasetError(f"{where}: more values than header columns")
+        name = (row.get("file") or "").strip()
+        if not name:
+            raise DatasetError(f"{where}: empty file name")
+        heading = _optional_float(row.get("heading_deg"), "heading_deg", where)
+        if require_heading and heading is None:
+            raise DatasetError(f"{where}: heading_deg is empty; every map image needs a heading")
+        x = _optional_float(row.get("x"), "x", where)
+        y = _optional_float(row.get("y"), "y", where)
+        if (x is None) != (y is None):
+            raise DatasetError(f"{where}: give both x and y or neither")
+        path = (root / name).resolve()
+        if not path.is_file():
+            raise DatasetError(f"{where}: image {name!r} not found in {root}")
+        extra = {k: v for k, v in row.items() if k not in ("file", "heading_deg", "x", "y") and v is not None}
+        entries.append(DatasetEntry(name, path, heading, x, y, extra))
+    if not entries:
+        raise DatasetError(f"{index} lists no images; add rows 'file,heading_deg'")
+    return Dataset(root=root, entries=tuple(entries))
+
+
+def write_index(root: str | Path, entries: list[DatasetEntry]) -> None:
+    """Write ``index.csv`` atomically for ``entries`` (used by recording tools)."""
+    from .atomic import atomic_writer
+
+    root = Path(root)
+    has_xy = any(e.x is not None for e in entries)
+    header = ["file", "heading_deg"] + (["x", "y"] if has_xy else [])
+    with atomic_writer(root / INDEX_NAME, "w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(header)
+        for e in entries:
+            row = [e.file, _fmt(e.heading_deg)]
+            if has_xy:
+                row += [_fmt(e.x), _fmt(e.y)]
+            writer.writerow(row)
+
+
+def _fmt(value: float | None) -> str:
+    return "" if value is None else f"{value:.6g}"

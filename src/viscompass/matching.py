@@ -1,0 +1,182 @@
+"""k-nearest-neighbour descriptor matching with Lowe's ratio test.
+
+The functional core (:func:`ratio_test`, :func:`consistent_ratio_test`) works on plain arrays;
+:class:`DescriptorIndex` wraps the nearest-neighbour search over a fixed set of map descriptors.
+Empty inputs give typed empty results, never an exception.
+
+References
+----------
+D. G. Lowe, "Distinctive image features from scale-invariant keypoints", IJCV 60(2), 2004,
+section 7.1 (ratio of the nearest to the second-nearest neighbour distance).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from .features import NORM_HAMMING, NORM_L2
+from .geometry import angle_diff
+
+DEFAULT_RATIO = 0.8
+MATCHER_METHODS = ("auto", "approx", "exact", "opencv")
+
+
+@dataclass(frozen=True)
+class Neighbours:
+    """k nearest map descriptors of each query descriptor.
+
+    indices : (N, k) int64 map indices, -1 where fewer than k neighbours exist.
+    distances : (N, k) float32 distances (Hamming bit count or L2), ``inf`` where missing.
+    """
+
+    indices: NDArray[np.int64]
+    distances: NDArray[np.float32]
+
+    @staticmethod
+    def empty(k: int = 2) -> "Neighbours":
+        return Neighbours(np.full((0, k), -1, np.int64), np.full((0, k), np.inf, np.float32))
+
+
+def ratio_test(distances: NDArray[np.floating], ratio: float = DEFAULT_RATIO) -> NDArray[np.bool_]:
+    """Lowe's test ``d1 < ratio * d2`` on an (N, 2) distance array (Lowe 2004, section 7.1).
+
+    A query whose second neighbour is missing (``inf``) passes when its first exists.
+    """
+    d = np.asarray(distances, dtype=np.float64).reshape(-1, 2)
+    return np.isfinite(d[:, 0]) & (d[:, 0] < ratio * d[:, 1])
+
+
+def consistent_ratio_test(
+    neighbours: Neighbours,
+    map_bearings: NDArray[np.floating],
+    ratio: float = DEFAULT_RATIO,
+    same_direction: float = np.radians(2.0),
+) -> NDArray[np.bool_]:
+    """Ratio test that does not reject a match for a runner-up pointing the same way.
+
+    A map recorded with overlapping views holds the same landmark once per view; then the first
+    and second neighbour are one physical point and Lowe's test would reject a perfectly good
+    match. Both candidates vote for the same heading when their world bearings agree within
+    ``same_direction`` (rad), so such a match is kept; an ambiguity between *different*
+    directions is still rejected.
+    """
+    passed = ratio_test(neighbours.distances, ratio)
+    idx = neighbours.indices
+    if idx.shape[0] == 0:
+        return passed
+    first, second = idx[:, 0], idx[:, 1]
+    both = (first >= 0) & (second >= 0)
+    bearings = np.asarray(map_bearings, dtype=np.float64)
+    agree = np.zeros_like(passed)
+    agree[both] = np.abs(angle_diff(bearings[first[both]], bearings[second[both]])) < same_direction
+    return passed | agree
+
+
+class DescriptorIndex:
+    """Nearest-neighbour search over a fixed set of (map) descriptors.
+
+    ``method``:
+
+    * ``exact``: faiss brute force (``IndexBinaryFlat`` for Hamming, ``IndexFlatL2``);
+    * ``approx``: faiss inverted lists for binary descriptors (``IndexBinaryIVF``, ``2 sqrt(N)``
+      lists, 6 probed) and HNSW for float ones (``IndexHNSWFlat``, M=16, efSearch=32). On a
+      compacted 16-image ORB map (~10,000 descriptors, 1000 queries) the IVF search takes
+      ~1.8 ms against ~40 ms for OpenCV's brute force and keeps ~97% of the matches that pass
+      the ratio test with exact search; HNSW keeps >99% for SIFT at 6-7x BF speed;
+    * ``opencv``: OpenCV's ``BFMatcher`` (the seed's matcher, kept as a reference);
+    * ``auto``: ``approx`` for maps of 2,000 descriptors or more, else ``exact``.
+
+    faiss runs single-threaded here: on a small robot computer a second thread mostly adds
+    latency jitter (``omp_set_num_threads`` is process-wide, so this is set once on first use).
+    """
+
+    APPROX_MIN_SIZE = 2000
+
+    def __init__(self, descriptors: NDArray, norm: str, method: str = "auto"):
+        if method not in MATCHER_METHODS:
+            raise ValueError(f"unknown matcher {method!r}; choose one of {', '.join(MATCHER_METHODS)}")
+        if norm not in (NORM_HAMMING, NORM_L2):
+            raise ValueError(f"unknown norm {norm!r}")
+        self.norm = norm
+        dtype = np.uint8 if norm == NORM_HAMMING else np.float32
+        self.descriptors = np.ascontiguousarray(descriptors, dtype=dtype)
+        self.size = int(self.descriptors.shape[0])
+        if method == "auto":
+            method = "approx" if self.size >= self.APPROX_MIN_SIZE else "exact"
+        self.method = method
+        self._index = self._build() if self.size else None
+
+    def _build(self) -> object:
+        if self.method == "opencv":
+            matcher = cv2.BFMatcher(cv2.NORM_HAMMING if self.norm == NORM_HAMMING else cv2.NORM_L2)
+            matcher.add([self.descriptors])
+            matcher.train()
+            return matcher
+        faiss = _faiss()
+        dim = self.descriptors.shape[1]
+        if self.norm == NORM_HAMMING:
+            bits = dim * 8
+            if self.method == "exact":
+                index = faiss.IndexBinaryFlat(bits)
+            else:
+                nlist = int(np.clip(round(2.0 * np.sqrt(self.size)), 16, 4096))
+                self._quantizer = faiss.IndexBinaryFlat(bits)  # the IVF index borrows it: keep it alive
+                index = faiss.IndexBinaryIVF(self._quantizer, bits, nlist)
+                index.train(self.descriptors)
+                index.nprobe = 6
+        elif self.method == "exact":
+            index = faiss.IndexFlatL2(dim)
+        else:
+            index = faiss.IndexHNSWFlat(dim, 16)
+            index.hnsw.efConstruction = 40
+            index.hnsw.efSearch = 32
+        index.add(self.descriptors)
+        return index
+
+    def knn(self, query: NDArray, k: int = 2) -> Neighbours:
+        """The ``k`` nearest map descriptors of each row of ``query``."""
+        n = 0 if query is None else int(query.shape[0])
+        if n == 0 or self._index is None:
+            return Neighbours(np.full((n, k), -1, np.int64), np.full((n, k), np.inf, np.float32))
+        q = np.ascontiguousarray(query, dtype=self.descriptors.dtype)
+        if q.ndim != 2 or q.shape[1] != self.descriptors.shape[1]:
+            raise ValueError(f"query descriptors have shape {q.shape}, the map has {self.descriptors.shape[1]} columns")
+        if self.method == "opencv":
+            return self._knn_opencv(q, k)
+        distances, indices = self._index.search(q, k)  # type: ignore[attr-defined]
+        indices = indices.astype(np.int64)
+        distances = distances.astype(np.float32)
+        if self.norm == NORM_L2:
+            distances = np.sqrt(np.maximum(distances, 0.0))  # faiss returns squared L2
+        distances[indices < 0] = np.inf
+        return Neighbours(indices, distances)
+
+    def _knn_opencv(self, q: NDArray, k: int) -> Neighbours:
+        rows = self._index.knnMatch(q, k=k)  # type: ignore[attr-defined]
+        indices = np.full((len(q), k), -1, np.int64)
+        distances = np.full((len(q), k), np.inf, np.float32)
+        for i, row in enumerate(rows):
+            for j, m in enumerate(row[:k]):
+                indices[i, j] = m.trainIdx
+                distances[i, j] = m.distance
+        return Neighbours(indices, distances)
+
+
+_FAISS = None
+
+
+def _faiss():  # type: ignore[no-untyped-def]
+    """Import faiss once and make it single-threaded (see :class:`DescriptorIndex`)."""
+    global _FAISS
+    if _FAISS is None:
+        import faiss
+
+        faiss.omp_set_num_threads(1)
+        # IndexFlatL2 leaves its BLAS path below 20 queries by default (5x slower at 730).
+        faiss.cvar.distance_compute_blas_threshold = 20
+        _FAISS = faiss
+    return _FAISS

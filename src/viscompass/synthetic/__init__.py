@@ -1,0 +1,1 @@
+"""Test and demo images rendered in code from real photographs."""

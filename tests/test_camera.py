@@ -1,0 +1,107 @@
+import math
+
+import numpy as np
+import pytest
+
+from viscompass.camera import CameraModel, CameraMount
+from viscompass.errors import CameraModelError
+
+
+@pytest.fixture()
+def cam90() -> CameraModel:
+    # fx = 320 / tan(45 deg) = 320, principal point at the centre (319.5, 239.5)
+    return CameraModel.from_fov(640, 480, 90.0)
+
+
+def test_fov_camera_pixel_bearings_exact(cam90):
+    bearing, elevation = cam90.bearings(np.array([[319.5, 239.5], [639.5, 239.5], [-0.5, 239.5], [319.5, -80.5]]))
+    np.testing.assert_allclose(np.degrees(bearing), [0.0, -45.0, 45.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(np.degrees(elevation), [0.0, 0.0, 0.0, 45.0], atol=1e-12)
+    assert cam90.hfov_deg == pytest.approx(90.0)
+
+
+def test_mount_yaw_and_pitch(cam90):
+    cam = cam90.with_mount(CameraMount(yaw=math.radians(30), pitch=math.radians(10)))
+    bearing, elevation = cam.bearings(np.array([[319.5, 239.5]]))
+    assert math.degrees(bearing[0]) == pytest.approx(30.0, abs=1e-12)
+    assert math.degrees(elevation[0]) == pytest.approx(-10.0, abs=1e-12)  # pitch > 0 looks down
+
+
+def test_mount_roll_moves_a_side_pixel_up(cam90):
+    # Rolling the camera 90 deg about its optical axis: the image right edge points up or down.
+    cam = cam90.with_mount(CameraMount(roll=math.radians(90)))
+    _, elevation = cam.bearings(np.array([[639.5, 239.5]]))
+    assert abs(math.degrees(elevation[0])) == pytest.approx(45.0, abs=1e-9)
+
+
+def test_pixel_bearing_with_plumb_bob_distortion():
+    k1, k2, p1, p2, k3 = -0.25, 0.08, 0.001, -0.0015, -0.01
+    fx, fy, cx, cy = 500.0, 505.0, 322.0, 241.0
+    cam = CameraModel(640, 480, (fx, 0, cx, 0, fy, cy, 0, 0, 1), (k1, k2, p1, p2, k3), "plumb_bob", source="camera_info")
+    # Undistorted normalised points and their distorted pixels from the plumb_bob forward model.
+    xs = np.array([0.0, 0.3, -0.5, 0.2])
+    ys = np.array([0.0, -0.1, 0.25, 0.35])
+    r2 = xs**2 + ys**2
+    radial = 1 + k1 * r2 + k2 * r2**2 + k3 * r2**3
+    xd = xs * radial + 2 * p1 * xs * ys + p2 * (r2 + 2 * xs**2)
+    yd = ys * radial + p1 * (r2 + 2 * ys**2) + 2 * p2 * xs * ys
+    pixels = np.column_stack([fx * xd + cx, fy * yd + cy])
+    bearing, elevation = cam.bearings(pixels)
+    np.testing.assert_allclose(bearing, np.arctan2(-xs, 1.0), atol=1e-9)
+    np.testing.assert_allclose(elevation, np.arctan2(-ys, np.hypot(1.0, xs)), atol=1e-9)
+    # project() is the inverse of rays()
+    np.testing.assert_allclose(cam.project(cam.rays(pixels)), pixels, atol=1e-6)
+
+
+def test_camera_info_yaml_round_trip(tmp_path):
+    path = tmp_path / "cam.yaml"
+    path.write_text(
+        "image_width: 768\nimage_height: 512\ncamera_name: c\n"
+        "camera_matrix: {rows: 3, cols: 3, data: [689.87, 0.0, 379.7975, 0.0, 691.04, 251.3275, 0.0, 0.0, 1.0]}\n"
+        "distortion_model: plumb_bob\ndistortion_coefficients: {rows: 1, cols: 5, data: [0.1, -0.01, 0, 0, 0]}\n"
+    )
+    cam = CameraModel.from_camera_info(path)
+    assert (cam.width, cam.height, cam.camera_matrix[0, 0]) == (768, 512, 689.87)
+    assert cam.distortion == (0.1, -0.01, 0.0, 0.0, 0.0)
+    assert CameraModel.from_dict(cam.to_dict()) == cam
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("image_width: 640\n", "missing image_height, camera_matrix"),
+        ("image_width: 640\nimage_height: 480\ncamera_matrix: {data: [1, 2, 3]}\n", "9 values"),
+        ("image_width: 640\nimage_height: 480\ncamera_matrix: {data: [a, 0, 1, 0, 1, 1, 0, 0, 1]}\n", "not a number"),
+        ("image_width: 640\n  bad: [\n", "not valid YAML"),
+        ("- just\n- a list\n", "expected a camera_info mapping"),
+        (
+            "image_width: 640\nimage_height: 480\ncamera_matrix: {data: [1, 0, 1, 0, 1, 1, 0, 0, 1]}\n"
+            "distortion_model: fisheye\n",
+            "not supported",
+        ),
+    ],
+)
+def test_malformed_camera_files_are_refused(tmp_path, text, message):
+    path = tmp_path / "cam.yaml"
+    path.write_text(text)
+    with pytest.raises(CameraModelError, match=message):
+        CameraModel.from_camera_info(path)
+
+
+def test_missing_camera_file(tmp_path):
+    with pytest.raises(CameraModelError, match="does not exist"):
+        CameraModel.from_camera_info(tmp_path / "nope.yaml")
+
+
+def test_scaled_calibration_keeps_bearings(cam90):
+    half = cam90.scaled_to(320, 240)
+    b_full, _ = cam90.bearings(np.array([[639.5, 239.5]]))
+    b_half, _ = half.bearings(np.array([[319.5, 119.5]]))
+    assert b_half[0] == pytest.approx(b_full[0], abs=1e-12)
+    with pytest.raises(CameraModelError, match="does not match the camera calibration"):
+        cam90.scaled_to(640, 640)
+
+
+def test_bad_fov_refused():
+    with pytest.raises(CameraModelError, match="field of view"):
+        CameraModel.from_fov(640, 480, 200.0)
