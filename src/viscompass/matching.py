@@ -56,24 +56,30 @@ def consistent_ratio_test(
     ratio: float = DEFAULT_RATIO,
     same_direction: float = np.radians(2.0),
 ) -> NDArray[np.bool_]:
-    """Ratio test that does not reject a match for a runner-up pointing the same way.
+    """Lowe's test against the nearest neighbour that points in a *different* direction.
 
-    A map recorded with overlapping views holds the same landmark once per view; then the first
-    and second neighbour are one physical point and Lowe's test would reject a perfectly good
-    match. Both candidates vote for the same heading when their world bearings agree within
-    ``same_direction`` (rad), so such a match is kept; an ambiguity between *different*
-    directions is still rejected.
+    A map recorded with overlapping views may hold one landmark once per view; then the first
+    and second neighbour are one physical point and Lowe's test would reject a good match. Here
+    the reference distance is that of the first of the k neighbours whose world bearing differs
+    from the best one's by at least ``same_direction`` (rad); when all k point the same way,
+    the k-th distance is used (the test then is at least as strict as Lowe's with that
+    neighbour). Give k >= 3 neighbours for the test to see past one duplicate.
     """
-    passed = ratio_test(neighbours.distances, ratio)
     idx = neighbours.indices
-    if idx.shape[0] == 0:
-        return passed
-    first, second = idx[:, 0], idx[:, 1]
-    both = (first >= 0) & (second >= 0)
+    dist = neighbours.distances.astype(np.float64)
+    n, k = idx.shape
+    if n == 0:
+        return np.zeros(0, dtype=bool)
+    if k < 2:
+        return np.isfinite(dist[:, 0])
     bearings = np.asarray(map_bearings, dtype=np.float64)
-    agree = np.zeros_like(passed)
-    agree[both] = np.abs(angle_diff(bearings[first[both]], bearings[second[both]])) < same_direction
-    return passed | agree
+    first = np.where(idx[:, 0] >= 0, idx[:, 0], 0)
+    others = np.where(idx[:, 1:] >= 0, idx[:, 1:], 0)
+    differs = np.abs(angle_diff(bearings[others], bearings[first][:, None])) >= same_direction
+    differs |= idx[:, 1:] < 0  # a missing neighbour: compare against inf
+    differs[:, -1] = True  # fall back on the k-th neighbour
+    reference = dist[np.arange(n), 1 + np.argmax(differs, axis=1)]
+    return (idx[:, 0] >= 0) & (dist[:, 0] < ratio * reference)
 
 
 class DescriptorIndex:
@@ -123,7 +129,8 @@ class DescriptorIndex:
             if self.method == "exact":
                 index = faiss.IndexBinaryFlat(bits)
             else:
-                nlist = int(np.clip(round(2.0 * np.sqrt(self.size)), 16, 4096))
+                # faiss k-means wants >= 39 training points per list
+                nlist = int(np.clip(min(2.0 * np.sqrt(self.size), self.size // 39), 8, 4096))
                 self._quantizer = faiss.IndexBinaryFlat(bits)  # the IVF index borrows it: keep it alive
                 index = faiss.IndexBinaryIVF(self._quantizer, bits, nlist)
                 index.train(self.descriptors)

@@ -131,10 +131,11 @@ class AbsoluteCompass:
         t0 = time.perf_counter()
         feats, bearing = self.detect(image)
         t1 = time.perf_counter()
-        neighbours = self.index.knn(feats.descriptors, k=2)
-        if self.settings.estimator == "seed":
+        if self.settings.estimator == "seed":  # the paper's: k = 2 and Lowe's test
+            neighbours = self.index.knn(feats.descriptors, k=2)
             good = ratio_test(neighbours.distances, self.settings.ratio)
         else:
+            neighbours = self.index.knn(feats.descriptors, k=3)
             good = consistent_ratio_test(neighbours, self._map_bearings, self.settings.ratio)
         query = np.flatnonzero(good)
         map_bearings = self._map_bearings[neighbours.indices[query, 0]]

@@ -152,13 +152,14 @@ def vote_estimate(
 ) -> HeadingEstimate:
     """The default estimator: robust circular mode of per-match heading votes.
 
-    ``confidence = (1 - exp(-m / s)) * max(0, 1 - m_alt / m)`` where ``m`` is the effective
-    inlier count of the chosen mode (its Tukey weights summed), ``m_alt`` the kernel density of
-    the strongest direction at least ``2 * window`` away, and ``s = evidence_scale``. The first
-    factor is eq. 1 of the seed paper applied to the inliers; the second is near 1 when one
-    direction dominates and near 0 when two directions (e.g. both goals) are equally supported.
-    Random matches spread evenly and add about the same density everywhere, so they lower the
-    dominance factor only as much as they could mislead.
+    ``confidence = (1 - exp(-(m - m_alt) / s)) * max(0, 1 - m_alt / m)`` where ``m`` is the
+    effective inlier count of the chosen mode (its Tukey weights summed), ``m_alt`` the kernel
+    density of the strongest direction at least ``2 * window`` away, and ``s = evidence_scale``.
+    The first factor is eq. 1 of the seed paper applied to the inliers the mode has *beyond*
+    its strongest rival; the second is near 1 when one direction dominates and near 0 when two
+    directions (e.g. both goals) are equally supported. Chance matches from an unknown scene
+    pile up a few votes here and there, so their best and second-best peaks are alike and the
+    confidence stays low, where a raw inlier count would call a chance peak an answer.
     """
     v = wrap_2pi(np.asarray(votes, dtype=np.float64).ravel())
     n = int(v.size)
@@ -172,7 +173,7 @@ def vote_estimate(
     far = np.abs(angle_diff(centres, mode)) >= 2.0 * window
     m_alt = float(density[far].max()) if np.any(far) else 0.0
     dominance = max(0.0, 1.0 - m_alt / m)
-    evidence = 1.0 - math.exp(-m / evidence_scale)
+    evidence = 1.0 - math.exp(-max(0.0, m - m_alt) / evidence_scale)
     confidence = float(evidence * dominance)
     residuals = angle_diff(v, mode)
     spread = math.sqrt(float((weights * residuals**2).sum()) / m)

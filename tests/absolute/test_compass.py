@@ -1,0 +1,122 @@
+"""End to end: views rendered from real 360-degree photographs at known headings."""
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from tests.conftest import shared
+from tests.helpers_map import make_map
+from viscompass.absolute.compaction import compact_map
+from viscompass.absolute.compass import AbsoluteCompass, CompassSettings
+from viscompass.camera import CameraModel, CameraMount
+from viscompass.errors import ViscompassError
+from viscompass.geometry import angle_diff
+from viscompass.synthetic.panorama import ViewJitter, random_jitter, render_view
+
+BETWEEN = [22.5 * i + 11.25 for i in range(16)]  # halfway between the map views
+
+
+def errors_deg(compass, panorama, camera, headings_deg, jitter=None, seed=0):
+    rng = np.random.default_rng(seed)
+    out, conf = [], []
+    for h in headings_deg:
+        j = jitter(rng) if jitter else None
+        p = compass.predict(render_view(panorama, camera, math.radians(h), j, rng))
+        out.append(180.0 if p.heading is None else abs(math.degrees(float(angle_diff(p.heading, math.radians(h))))))
+        conf.append(p.confidence)
+    return np.array(out), np.array(conf)
+
+
+def test_default_estimator_is_sub_degree_between_map_views(orb_map, panorama, small_camera):
+    compass = AbsoluteCompass(compact_map(orb_map))
+    err, conf = errors_deg(compass, panorama, small_camera, BETWEEN)
+    assert np.median(err) < 1.0
+    assert np.max(err) < 3.0
+    assert np.median(conf) > 0.8
+
+
+def test_default_beats_seed_estimator_by_far(orb_map, panorama, small_camera):
+    jitter = lambda rng: random_jitter(rng, tilt_deg=2.0)  # noqa: E731
+    default, _ = errors_deg(AbsoluteCompass(orb_map), panorama, small_camera, BETWEEN, jitter)
+    seed, _ = errors_deg(AbsoluteCompass(orb_map, CompassSettings(estimator="seed")), panorama, small_camera, BETWEEN, jitter)
+    assert np.median(default) < 1.0
+    assert np.median(seed) > 5.0 * np.median(default)
+
+
+def test_real_panorama_with_distorted_lens_and_tilted_mount():
+    """Another real photo (tests only), a lens with plumb_bob distortion and a pitched mount."""
+    pano = cv2.imread(str(shared("panoramas", "pannellum-examplepano.jpg")))
+    pano = cv2.resize(pano, (2048, 1024), interpolation=cv2.INTER_AREA)
+    mount = CameraMount(pitch=math.radians(12.0))
+    camera = CameraModel(400, 300, (260.0, 0, 201.0, 0, 262.0, 148.0, 0, 0, 1), (-0.28, 0.09, 0.0005, -0.0007, -0.012), "plumb_bob", mount)
+    fmap = make_map(pano, camera, [22.5 * i for i in range(16)], features=500)
+    compass = AbsoluteCompass(fmap)
+    err, conf = errors_deg(compass, pano, camera, BETWEEN[::2])
+    assert np.median(err) < 1.0
+    # The same views read with a camera model that ignores the distortion are clearly worse.
+    wrong = CameraModel.from_fov(400, 300, camera.hfov_deg, mount)
+    err_wrong, _ = errors_deg(AbsoluteCompass(fmap, camera=wrong), pano, camera, BETWEEN[::2])
+    assert np.median(err_wrong) > 1.5 * np.median(err)
+
+
+def test_prediction_reports_stage_times_and_field_side(orb_map, panorama, small_camera):
+    compass = AbsoluteCompass(orb_map)
+    facing_opponent = compass.predict(render_view(panorama, small_camera, math.radians(10.0)))
+    facing_own = compass.predict(render_view(panorama, small_camera, math.radians(190.0)))
+    assert facing_opponent.estimate.p_opponent_half > 0.9
+    assert facing_own.estimate.p_opponent_half < 0.1
+    assert facing_opponent.detect_s > 0 and facing_opponent.match_s > 0 and facing_opponent.estimate_s > 0
+    assert len(facing_opponent.points) == facing_opponent.estimate.matches == len(facing_opponent.votes)
+
+
+def test_image_of_another_scene_gets_low_confidence(orb_map, small_camera):
+    other = cv2.imread(str(shared("panoramas", "pmndrs-warehouse.png")))
+    p = AbsoluteCompass(orb_map).predict(render_view(other, small_camera, 1.0))
+    assert p.confidence < 0.3
+
+
+def test_featureless_image_gives_no_answer(orb_map):
+    ramp = np.tile(np.linspace(0, 255, 320).astype(np.uint8), (240, 1))
+    p = AbsoluteCompass(orb_map).predict(ramp)
+    assert p.heading is None and p.confidence == 0.0 and p.estimate.matches == 0
+
+
+def test_horizon_mask_drops_features_below_the_horizon(orb_map, panorama, small_camera):
+    compass = AbsoluteCompass(orb_map, CompassSettings(min_elevation=math.radians(5.0)))
+    image = render_view(panorama, small_camera, math.radians(33.0))
+    feats, _ = compass.detect(image)
+    # With a level camera the horizon is the middle row; +5 deg is ~18 px above it.
+    assert len(feats) > 0 and feats.points[:, 1].max() < small_camera.height / 2 - 15
+    assert compass.index.size == int((orb_map.elevations >= math.radians(5.0)).sum())
+    assert abs(math.degrees(float(angle_diff(compass.predict(image).heading, math.radians(33.0))))) < 1.5
+
+
+def test_user_mask_keeps_features_inside(orb_map, panorama, small_camera):
+    mask = np.zeros((240, 320), np.uint8)
+    mask[:, 160:] = 255
+    compass = AbsoluteCompass(orb_map, mask=mask)
+    feats, _ = compass.detect(render_view(panorama, small_camera, 0.5))
+    assert feats.points[:, 0].min() >= 150
+
+
+def test_query_image_of_other_size_uses_the_scaled_calibration(orb_map, panorama, small_camera):
+    big = CameraModel.from_fov(640, 480, 70.0)
+    p = AbsoluteCompass(orb_map).predict(render_view(panorama, big, math.radians(200.0)))
+    assert abs(math.degrees(float(angle_diff(p.heading, math.radians(200.0))))) < 1.5
+    with pytest.raises(ViscompassError, match="does not match the camera calibration"):
+        AbsoluteCompass(orb_map).predict(np.random.default_rng(0).integers(0, 255, (240, 240), np.uint8))
+
+
+def test_bad_settings_are_refused():
+    with pytest.raises(ViscompassError, match="unknown estimator"):
+        CompassSettings(estimator="magic")
+    with pytest.raises(ViscompassError, match="ratio"):
+        CompassSettings(ratio=1.5)
+
+
+def test_tilt_jitter_keeps_errors_small(orb_map, panorama, small_camera):
+    jitter = lambda rng: ViewJitter(pitch_deg=float(rng.uniform(-3, 3)), roll_deg=float(rng.uniform(-3, 3)))  # noqa: E731
+    err, _ = errors_deg(AbsoluteCompass(orb_map), panorama, small_camera, BETWEEN, jitter, seed=4)
+    assert np.median(err) < 1.0

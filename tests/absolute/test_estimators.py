@@ -1,0 +1,91 @@
+import math
+
+import numpy as np
+import pytest
+
+from viscompass.absolute.estimators import (
+    field_side_probability,
+    robust_mode,
+    seed_confidence,
+    seed_estimate,
+    tukey_weights,
+    vote_estimate,
+)
+
+
+def test_seed_estimator_reproduces_the_paper_formula_on_a_hand_made_case():
+    # Three matches with map bearings 0, 90 and 0 degrees; s = 4 (the map's mean feature count).
+    est = seed_estimate(np.radians([0.0, 90.0, 0.0]), scale=4.0)
+    # Sum of unit vectors = (2, 1): direction atan2(1, 2), length sqrt(5), normalised by n = 3.
+    assert est.heading == pytest.approx(math.atan2(1.0, 2.0))
+    r = math.sqrt(5.0) / 3.0
+    assert est.confidence == pytest.approx(r * (1.0 - math.exp(-3.0 / 4.0)))
+    assert est.matches == 3 and est.estimator == "seed"
+
+
+def test_seed_confidence_eq1():
+    assert seed_confidence(1.0, 0, 10.0) == 0.0
+    assert seed_confidence(0.5, 10, 10.0) == pytest.approx(0.5 * (1 - math.exp(-1)))
+    with pytest.raises(ValueError):
+        seed_confidence(1.0, 3, 0.0)
+
+
+@pytest.mark.parametrize("estimator", [seed_estimate, vote_estimate])
+def test_fewer_than_two_matches_give_no_answer(estimator):
+    args = (1.0,) if estimator is seed_estimate else ()
+    for votes in ([], [0.3]):
+        est = estimator(np.array(votes), *args)
+        assert est.heading is None and est.confidence == 0.0 and est.p_opponent_half == 0.5
+
+
+def test_seed_opposite_pair_has_no_direction():
+    assert seed_estimate(np.array([0.0, math.pi]), 1.0).heading is None
+
+
+def test_tukey_weights_exact():
+    np.testing.assert_allclose(tukey_weights(np.array([0.0, 0.5, 1.0, -2.0]), 1.0), [1.0, 0.5625, 0.0, 0.0])
+
+
+def test_vote_estimate_ignores_outliers_and_wraps():
+    inliers = np.radians([359.0, 359.5, 0.0, 0.5, 1.0]) + 0.0
+    outliers = np.radians([120.0, 200.0, 250.0])
+    est = vote_estimate(np.concatenate([inliers, outliers]))
+    assert abs(math.degrees(math.remainder(est.heading, 2 * math.pi))) < 1e-6  # symmetric inliers: exactly 0
+    assert est.inliers == pytest.approx(float(tukey_weights(np.radians([-1.0, -0.5, 0.0, 0.5, 1.0]), math.radians(5)).sum()))
+    assert est.p_opponent_half > 0.5
+
+
+def test_robust_mode_converges_to_the_weighted_fixed_point():
+    rng = np.random.default_rng(3)
+    votes = np.concatenate([rng.normal(2.0, 0.01, 200), rng.uniform(0, 2 * math.pi, 50)])
+    mode, weights, _ = robust_mode(votes, math.radians(5.0))
+    r = np.angle(np.exp(1j * (votes - mode)))
+    assert float(weights @ np.sin(r)) == pytest.approx(0.0, abs=1e-8)  # stationary point of the M-estimate
+    assert abs(mode - 2.0) < 0.005
+
+
+def test_two_equal_peaks_give_near_zero_confidence():
+    # A symmetric field: the same landmarks vote for 10 and 190 degrees equally.
+    votes = np.radians(np.concatenate([np.full(40, 10.0), np.full(40, 190.0)]))
+    est = vote_estimate(votes)
+    assert est.confidence < 0.05
+    assert est.p_opponent_half == pytest.approx(0.5, abs=0.05)
+
+
+def test_confidence_grows_with_support_and_dominance():
+    few = vote_estimate(np.radians([30.0, 30.2, 31.0]))
+    many = vote_estimate(np.radians(np.full(60, 30.0)))
+    contested = vote_estimate(np.radians(np.concatenate([np.full(60, 30.0), np.full(30, 150.0)])))
+    assert few.confidence < many.confidence
+    assert contested.confidence == pytest.approx(many.confidence * 0.5, rel=0.02)
+    assert many.confidence > 0.99
+
+
+def test_field_side_probability_limits():
+    votes = np.radians([170.0, 175.0, 180.0])
+    # confident and far from the boundary: near 0 (facing the own half)
+    assert field_side_probability(math.pi, math.radians(2), 1.0, votes) == pytest.approx(0.0, abs=1e-9)
+    # no confidence: Laplace-smoothed share of votes in the opponent half: (0 + 1) / (3 + 2)
+    assert field_side_probability(math.pi, math.radians(2), 0.0, votes) == pytest.approx(0.2)
+    # exactly on the boundary with full confidence: one half each
+    assert field_side_probability(math.pi / 2, math.radians(2), 1.0, votes) == pytest.approx(0.5, abs=1e-6)

@@ -1,0 +1,75 @@
+import json
+import struct
+
+import numpy as np
+import pytest
+
+from viscompass.absolute import mapfile
+from viscompass.absolute.mapfile import load_map, map_from_bytes, map_to_bytes, save_map
+from viscompass.errors import MapFormatError, MapMismatchError
+
+
+def test_round_trip_is_exact(tmp_path, orb_map):
+    path = tmp_path / "m.vcmap"
+    save_map(orb_map, path)
+    loaded = load_map(path)
+    for name in ("descriptors", "world_bearings", "image_bearings", "elevations", "points", "image_ids"):
+        np.testing.assert_array_equal(getattr(loaded, name), getattr(orb_map, name))
+        assert getattr(loaded, name).dtype == getattr(orb_map, name).dtype
+    assert loaded.images == orb_map.images
+    assert loaded.cameras == orb_map.cameras
+    assert loaded.detector == orb_map.detector
+    assert [p["source"] for p in loaded.provenance] == ["test"]
+    assert list(tmp_path.iterdir()) == [path]  # no temporary file left behind
+
+
+def test_file_holds_no_pickle_and_names_its_format(orb_map):
+    data = map_to_bytes(orb_map)
+    (length,) = struct.unpack("<Q", data[:8])
+    header = json.loads(data[8 : 8 + length])
+    assert header["__metadata__"]["format"] == "viscompass-map"
+    assert header["__metadata__"]["format_version"] == "1"
+    assert b"\x80\x04\x95" not in data[:64]  # no pickle protocol header
+
+
+def test_truncated_file_is_refused(orb_map):
+    data = map_to_bytes(orb_map)
+    for cut in (4, 200, len(data) // 2, len(data) - 1):
+        with pytest.raises(MapFormatError):
+            map_from_bytes(data[:cut])
+
+
+def test_flipped_byte_in_arrays_is_detected(orb_map):
+    data = bytearray(map_to_bytes(orb_map))
+    data[-100] ^= 0xFF
+    with pytest.raises(MapFormatError, match="integrity"):
+        map_from_bytes(bytes(data))
+
+
+def test_edited_metadata_is_detected(orb_map):
+    data = map_to_bytes(orb_map)
+    tampered = data.replace(b'\\"heading_deg\\": 22.5', b'\\"heading_deg\\": 99.5', 1)
+    assert tampered != data
+    with pytest.raises(MapFormatError, match="integrity"):
+        map_from_bytes(tampered)
+
+
+def test_future_version_is_refused_with_upgrade_hint(orb_map, monkeypatch):
+    monkeypatch.setattr(mapfile, "FORMAT_VERSION", 7)
+    data = map_to_bytes(orb_map)
+    monkeypatch.setattr(mapfile, "FORMAT_VERSION", 1)
+    with pytest.raises(MapFormatError, match="newer than this viscompass reads.*upgrade"):
+        map_from_bytes(data)
+
+
+def test_not_a_map(tmp_path):
+    with pytest.raises(MapFormatError, match="not a viscompass map|corrupt"):
+        map_from_bytes(b"hello world, this is not a map at all" * 3)
+    with pytest.raises(MapFormatError, match="does not exist"):
+        load_map(tmp_path / "missing.vcmap")
+
+
+def test_detector_mismatch(orb_map):
+    with pytest.raises(MapMismatchError, match="built with orb, not sift"):
+        map_from_bytes(map_to_bytes(orb_map), detector="sift")
+    assert map_from_bytes(map_to_bytes(orb_map), detector="ORB").detector_name == "orb"

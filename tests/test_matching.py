@@ -1,0 +1,65 @@
+import numpy as np
+import pytest
+
+from viscompass.matching import DescriptorIndex, Neighbours, consistent_ratio_test, ratio_test
+
+
+def test_ratio_test_exact():
+    d = np.array([[10.0, 20.0], [16.0, 20.0], [15.9, 20.0], [5.0, np.inf], [np.inf, np.inf]])
+    np.testing.assert_array_equal(ratio_test(d, 0.8), [True, False, True, True, False])
+
+
+def test_consistent_ratio_test_compares_with_the_nearest_other_direction():
+    bearings = np.radians([10.0, 10.5, 200.0])
+    nb = Neighbours(
+        np.array([[0, 1, 2], [0, 2, 1], [0, 1, -1], [0, 1, 1]]),
+        np.array([[10, 11, 20], [10, 11, 12], [10, 11, np.inf], [10, 11, 12]], np.float32),
+    )
+    # row 0: runner-up is a copy (same direction), the nearest other direction is at 20 -> pass
+    # row 1: another direction at 11 -> ambiguous -> reject
+    # row 2: copy, then nothing -> pass; row 3: all copies -> falls back on the 3rd (12) -> reject
+    np.testing.assert_array_equal(consistent_ratio_test(nb, bearings, 0.8), [True, False, True, False])
+    # plain Lowe (first two columns) rejects all four
+    assert not ratio_test(nb.distances[:, :2], 0.8).any()
+
+
+def _binary(n, seed):
+    return np.random.default_rng(seed).integers(0, 256, (n, 32), dtype=np.uint8)
+
+
+@pytest.mark.parametrize("method", ["exact", "opencv", "approx"])
+def test_binary_knn_finds_planted_neighbours(method):
+    train = _binary(3000, 0)
+    query = train[[5, 17, 2999]].copy()
+    query[:, 0] ^= 0b1  # one bit off
+    nb = DescriptorIndex(train, "hamming", method).knn(query, k=2)
+    np.testing.assert_array_equal(nb.indices[:, 0], [5, 17, 2999])
+    np.testing.assert_array_equal(nb.distances[:, 0], [1, 1, 1])
+    assert np.all(nb.distances[:, 1] > 60)  # random 256-bit strings differ by ~128 bits
+
+
+@pytest.mark.parametrize("method", ["exact", "opencv", "approx"])
+def test_float_knn_returns_l2_distances(method):
+    rng = np.random.default_rng(1)
+    train = rng.normal(size=(2500, 128)).astype(np.float32)
+    query = train[[3, 400]] + 0.3  # faiss computes |x|^2+|y|^2-2xy: tiny distances lose digits
+    nb = DescriptorIndex(train, "l2", method).knn(query, k=2)
+    np.testing.assert_array_equal(nb.indices[:, 0], [3, 400])
+    expected = np.linalg.norm(query - train[[3, 400]], axis=1)
+    np.testing.assert_allclose(nb.distances[:, 0], expected, rtol=1e-3)
+
+
+def test_degenerate_inputs_give_typed_empty_results():
+    empty_index = DescriptorIndex(np.zeros((0, 32), np.uint8), "hamming")
+    nb = empty_index.knn(_binary(4, 2))
+    assert nb.indices.shape == (4, 2) and np.all(nb.indices == -1) and np.all(np.isinf(nb.distances))
+    nb = DescriptorIndex(_binary(10, 3), "hamming").knn(np.zeros((0, 32), np.uint8))
+    assert nb.indices.shape == (0, 2)
+    one = DescriptorIndex(_binary(1, 4), "hamming").knn(_binary(2, 5))
+    assert np.all(one.indices[:, 1] == -1) and np.all(np.isinf(one.distances[:, 1]))
+    assert np.all(ratio_test(one.distances))  # a lone neighbour passes
+
+
+def test_auto_picks_approximate_search_for_large_maps():
+    assert DescriptorIndex(_binary(100, 6), "hamming").method == "exact"
+    assert DescriptorIndex(_binary(5000, 7), "hamming").method == "approx"
