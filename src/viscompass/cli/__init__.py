@@ -45,11 +45,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ViscompassError as exc:
         print(f"viscompass: error: {exc}", file=sys.stderr)
         return EXIT_USER_ERROR
+    except BrokenPipeError:  # e.g. `viscompass predict ... | head`
+        return 0
+    except OSError as exc:  # a file system problem: unwritable output, full disk, a folder as file
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"viscompass: error: cannot access{where}: {exc.strerror or exc}; check the path and permissions", file=sys.stderr)
+        return EXIT_USER_ERROR
     except KeyboardInterrupt:
         print("viscompass: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:  # e.g. `viscompass predict ... | head`
-        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

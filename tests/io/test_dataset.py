@@ -1,0 +1,29 @@
+import pytest
+
+from viscompass.errors import DatasetError
+from viscompass.io.dataset import DatasetEntry, load_dataset, write_index
+from tests.conftest import shared
+
+
+def test_reads_the_shared_fountain_layout_with_any_column_order():
+    ds = load_dataset(shared("fountain-P11", "map"))
+    assert [e.file for e in ds.entries] == ["0000.png", "0003.png", "0006.png", "0009.png"]
+    assert ds.entries[0].heading_deg == pytest.approx(153.156)
+    assert (ds.entries[0].x, ds.entries[0].y) == pytest.approx((-7.281, 7.577))
+    assert ds.camera_file is not None
+
+
+def test_headings_optional_for_prediction(tmp_path):
+    (tmp_path / "a.png").write_bytes(b"x")
+    (tmp_path / "index.csv").write_text("file\na.png\n")
+    assert load_dataset(tmp_path, require_heading=False).entries[0].heading_deg is None
+    with pytest.raises(DatasetError, match="missing column heading_deg"):
+        load_dataset(tmp_path)
+
+
+def test_write_index_round_trip(tmp_path):
+    for name in ("a.png", "b.png"):
+        (tmp_path / name).write_bytes(b"x")
+    write_index(tmp_path, [DatasetEntry("a.png", tmp_path / "a.png", 10.0, 1.0, 2.0), DatasetEntry("b.png", tmp_path / "b.png", 355.5)])
+    ds = load_dataset(tmp_path)
+    assert [(e.file, e.heading_deg, e.x, e.y) for e in ds.entries] == [("a.png", 10.0, 1.0, 2.0), ("b.png", 355.5, None, None)]
