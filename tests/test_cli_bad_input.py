@@ -22,7 +22,7 @@ import pytest
 import viscompass.absolute.mapfile as mapfile
 from viscompass.camera import CameraModel
 from viscompass.cli import main
-from viscompass.errors import InvalidImageError
+from viscompass.errors import InvalidImageError, ViscompassError
 from viscompass.io.images import to_gray
 from viscompass.synthetic.panorama import render_view
 
@@ -184,12 +184,6 @@ def test_predict_single_bad_image(kind, capsys, tmp_path, orb_map, bad_images):
     assert int(rows[0]["matches"]) == 0
 
 
-@pytest.mark.xfail(
-    reason="a 1x1 image is reported as 'image size 1x1 does not match the camera calibration 320x240; "
-    "calibrate at this resolution' instead of 'too small, at least 16x16': AbsoluteCompass.detect "
-    "(absolute/compass.py) calls camera.scaled_to before detector.detect/to_gray validates the image",
-    strict=True,
-)
 def test_predict_one_pixel_image(capsys, tmp_path, orb_map, bad_images):
     path = bad_images["one_pixel"]
     out_csv = tmp_path / "out.csv"
@@ -197,11 +191,6 @@ def test_predict_one_pixel_image(capsys, tmp_path, orb_map, bad_images):
     assert_warned(code, err, path.name, "1x1 pixels", "16x16")
 
 
-@pytest.mark.xfail(
-    reason="map build: a 1x1 image is skipped as a camera-calibration mismatch, not as too small: "
-    "build_feature_map (absolute/feature_map.py) calls camera.scaled_to before detector.detect",
-    strict=True,
-)
 def test_map_build_one_pixel_image_reason(capsys, tmp_path, small_map_dataset, bad_images):
     root = make_dataset(tmp_path / "ds", small_map_dataset, None, n=2)
     shutil.copyfile(bad_images["one_pixel"], root / "dot.png")
@@ -604,10 +593,6 @@ def test_map_info_on_a_folder(capsys, tmp_path):
     assert_user_error(code, err, "dir.vcmap")
 
 
-@pytest.mark.xfail(
-    reason="load_map says 'does not exist' for a path that is a folder (mapfile.py load_map: is_file check)",
-    strict=True,
-)
 def test_map_info_on_a_folder_says_folder(capsys, tmp_path):
     (tmp_path / "dir.vcmap").mkdir()
     code, _, err = run(capsys, "map", "info", str(tmp_path / "dir.vcmap"))
@@ -694,16 +679,12 @@ def test_write_failure_midway_leaves_no_temp_and_keeps_old_map(capsys, tmp_path,
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(atomic.os, "fsync", disk_full)
-    with pytest.raises(OSError):
+    with pytest.raises(ViscompassError, match="cannot write .*m.vcmap: No space left"):
         mapfile.save_map(mapfile.load_map(orb_map), target)
     assert target.read_bytes() == before
     assert listing(tmp_path) == ["m.vcmap"]
 
 
-@pytest.mark.xfail(
-    reason="an OSError while writing the output (disk full) escapes cli.main as a traceback",
-    strict=True,
-)
 def test_cli_write_failure_is_a_user_error(capsys, tmp_path, orb_map, small_map_dataset, monkeypatch):
     import viscompass.io.atomic as atomic
 
@@ -723,10 +704,6 @@ def test_cli_write_failure_is_a_user_error(capsys, tmp_path, orb_map, small_map_
     assert_user_error(code, err, "m.vcmap", "No space left")
 
 
-@pytest.mark.xfail(
-    reason="map build -o DIR: os.replace raises IsADirectoryError, which escapes cli.main as a traceback",
-    strict=True,
-)
 def test_map_build_output_is_a_folder(capsys, tmp_path, small_map_dataset):
     out = tmp_path / "out"
     out.mkdir()
@@ -735,13 +712,10 @@ def test_map_build_output_is_a_folder(capsys, tmp_path, small_map_dataset):
     finally:
         assert listing(tmp_path) == ["out"]  # no temporary file left beside it
         assert listing(out) == []
-    assert_user_error(code, err, "out")
+    message = assert_user_error(code, err, str(out))
+    assert ".tmp" not in message
 
 
-@pytest.mark.xfail(
-    reason="predict -o DIR: os.replace raises IsADirectoryError, which escapes cli.main as a traceback",
-    strict=True,
-)
 def test_predict_output_is_a_folder(capsys, tmp_path, orb_map, queries):
     out = tmp_path / "out"
     out.mkdir()
@@ -749,7 +723,8 @@ def test_predict_output_is_a_folder(capsys, tmp_path, orb_map, queries):
         code, _, err = run(capsys, "predict", str(queries[10.0]), "--map", str(orb_map), "-o", str(out))
     finally:
         assert listing(tmp_path) == ["out"]
-    assert_user_error(code, err, "out")
+    message = assert_user_error(code, err, str(out))
+    assert ".tmp" not in message
 
 
 def test_predict_failed_run_keeps_existing_csv(capsys, tmp_path, queries):

@@ -118,8 +118,8 @@ class AbsoluteCompass:
 
     def detect(self, image: NDArray) -> tuple[Features, NDArray[np.float64]]:
         """Features of an image (after the horizon mask) and their bearings in the robot frame."""
+        feats = self.detector.detect(image, self.mask)  # validates the image first
         camera = self._camera_for(image)
-        feats = self.detector.detect(image, self.mask)
         bearing, elevation = camera.bearings(feats.points)
         if self.settings.min_elevation is not None and len(feats):
             keep = elevation >= self.settings.min_elevation

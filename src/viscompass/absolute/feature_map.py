@@ -206,8 +206,8 @@ def build_feature_map(
     for view in views:
         try:
             image = view.load()
+            feats = detector.detect(image, mask)  # validates the image first
             cam = camera.scaled_to(image.shape[1], image.shape[0])
-            feats = detector.detect(image, mask)
         except ViscompassError as exc:
             if on_skip is None:
                 raise

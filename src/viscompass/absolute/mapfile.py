@@ -182,6 +182,8 @@ def _assemble(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> FeatureMap
 def load_map(path: str | Path, detector: str | None = None) -> FeatureMap:
     """Load and verify a map file. See :func:`map_from_bytes`."""
     path = Path(path)
+    if path.is_dir():
+        raise MapFormatError(f"{path} is a folder, not a map file; give the .vcmap file 'map build' wrote")
     if not path.is_file():
         raise MapFormatError(f"map file {path} does not exist; build one with 'viscompass map build'")
     try:

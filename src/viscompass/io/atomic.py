@@ -9,25 +9,35 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
+from ..errors import ViscompassError
+
 
 @contextlib.contextmanager
 def atomic_writer(path: str | Path, mode: str = "wb", **kwargs: object) -> Iterator[IO]:
     """Open a temporary file beside ``path``; on success rename it over ``path``.
 
-    On an exception the temporary file is removed and ``path`` is left untouched.
+    On an exception the temporary file is removed and ``path`` is left untouched; a file
+    system error becomes a :class:`ViscompassError` that names ``path``.
     """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    except OSError as exc:
+        raise ViscompassError(f"cannot write {target}: {exc.strerror or exc}; check the folder and permissions") from exc
     try:
         with os.fdopen(fd, mode, **kwargs) as handle:  # type: ignore[call-overload]
             yield handle
             handle.flush()
             os.fsync(handle.fileno())
+        if target.is_dir():
+            raise IsADirectoryError(21, "is a folder", str(target))
         os.replace(tmp_name, target)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp_name)
+        if isinstance(exc, OSError):
+            raise ViscompassError(f"cannot write {target}: {exc.strerror or exc}; check the path and free space") from exc
         raise
 
 
