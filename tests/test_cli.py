@@ -93,7 +93,23 @@ def test_append_and_merge(built_map, test_dataset, small_map_dataset, tmp_path, 
     a = load_map(appended)
     assert len(a.images) == 16 + len(BETWEEN) and a.cameras[0] == load_map(built_map).cameras[0]
     other = tmp_path / "other.vcmap"
-    assert main(["-q", "map", "build", str(test_dataset), "-o", str(other), "--features", "400", "--camera", str(small_map_dataset / "camera.yaml")]) == 0
+    assert (
+        main(
+            [
+                "-q",
+                "map",
+                "build",
+                str(test_dataset),
+                "-o",
+                str(other),
+                "--features",
+                "400",
+                "--camera",
+                str(small_map_dataset / "camera.yaml"),
+            ]
+        )
+        == 0
+    )
     merged = tmp_path / "merged.vcmap"
     assert main(["-q", "map", "merge", str(built_map), str(other), "-o", str(merged), "--keep-duplicates"]) == 0
     m = load_map(merged)
@@ -139,7 +155,9 @@ def test_live_record_mode_builds_a_dataset(video, tmp_path, monkeypatch, small_m
 
 def test_bench_runs_and_reports_all_stages(tmp_path, capsys):
     out = tmp_path / "bench.json"
-    assert main(["-q", "bench", "--detectors", "orb", "--frames", "2", "--repeats", "1", "--features", "300", "-o", str(out)]) == 0
+    assert (
+        main(["-q", "bench", "--detectors", "orb", "--frames", "2", "--repeats", "1", "--features", "300", "-o", str(out)]) == 0
+    )
     table = capsys.readouterr().out
     assert "orb" in table and "speedup" in table
     result = json.loads(out.read_text())["results"][0]

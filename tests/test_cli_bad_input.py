@@ -20,13 +20,12 @@ import numpy as np
 import pytest
 
 import viscompass.absolute.mapfile as mapfile
+from tests.conftest import camera_yaml
 from viscompass.camera import CameraModel
 from viscompass.cli import main
 from viscompass.errors import InvalidImageError, ViscompassError
 from viscompass.io.images import to_gray
 from viscompass.synthetic.panorama import render_view
-
-from tests.conftest import camera_yaml
 
 # --------------------------------------------------------------------------- helpers
 
@@ -291,9 +290,22 @@ def test_predict_batch_to_stdout_with_several_bad_images(capsys, orb_map, querie
 def test_predict_subprocess_bad_image_no_traceback(tmp_path, orb_map, queries, bad_images):
     out_csv = tmp_path / "out.csv"
     proc = subprocess.run(
-        [sys.executable, "-m", "viscompass.cli", "-q", "predict", str(queries[10.0]), str(bad_images["int32"]),
-         "--map", str(orb_map), "-o", str(out_csv)],
-        capture_output=True, text=True, timeout=60,
+        [
+            sys.executable,
+            "-m",
+            "viscompass.cli",
+            "-q",
+            "predict",
+            str(queries[10.0]),
+            str(bad_images["int32"]),
+            "--map",
+            str(orb_map),
+            "-o",
+            str(out_csv),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert proc.returncode == 2, proc.stderr
     assert "Traceback" not in proc.stderr
@@ -536,7 +548,9 @@ def test_map_info_subprocess_truncated_no_traceback(tmp_path, orb_map):
     path.write_bytes(data[: len(data) // 2])
     proc = subprocess.run(
         [sys.executable, "-m", "viscompass.cli", "map", "info", str(path)],
-        capture_output=True, text=True, timeout=60,
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr

@@ -71,9 +71,7 @@ class CameraModel:
 
     def __post_init__(self) -> None:
         if self.width < 2 or self.height < 2:
-            raise CameraModelError(
-                f"camera size {self.width}x{self.height} is too small; give the real image size"
-            )
+            raise CameraModelError(f"camera size {self.width}x{self.height} is too small; give the real image size")
         if len(self.matrix) != 9:
             raise CameraModelError("camera_matrix must have 9 values (3x3, row-major)")
         k = self.camera_matrix
@@ -95,12 +93,10 @@ class CameraModel:
         height: int,
         hfov_deg: float,
         mount: CameraMount | None = None,
-    ) -> "CameraModel":
+    ) -> CameraModel:
         """Ideal pinhole with square pixels and the principal point at the image centre."""
         if not 1.0 <= hfov_deg < 179.0:
-            raise CameraModelError(
-                f"horizontal field of view {hfov_deg} deg is out of range; give 1 to 179 degrees"
-            )
+            raise CameraModelError(f"horizontal field of view {hfov_deg} deg is out of range; give 1 to 179 degrees")
         fx = (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
         cx, cy = (width - 1) / 2.0, (height - 1) / 2.0
         return cls(
@@ -114,15 +110,13 @@ class CameraModel:
         )
 
     @classmethod
-    def from_camera_info(
-        cls, path: str | Path, mount: CameraMount | None = None
-    ) -> "CameraModel":
+    def from_camera_info(cls, path: str | Path, mount: CameraMount | None = None) -> CameraModel:
         """Read a ROS ``camera_info`` YAML as written by ``camera_calibration``."""
         path = Path(path)
         try:
             import yaml  # type: ignore[import-untyped]
-        except ImportError:  # pragma: no cover - PyYAML is a dependency
-            raise CameraModelError("PyYAML is needed to read camera files: pip install pyyaml")
+        except ImportError as exc:  # pragma: no cover - PyYAML is a dependency
+            raise CameraModelError("PyYAML is needed to read camera files: pip install pyyaml") from exc
         try:
             text = path.read_text(encoding="utf-8")
         except FileNotFoundError:
@@ -134,15 +128,11 @@ class CameraModel:
         except yaml.YAMLError as exc:
             line = getattr(getattr(exc, "problem_mark", None), "line", None)
             where = f" (line {line + 1})" if line is not None else ""
-            raise CameraModelError(
-                f"camera file {path} is not valid YAML{where}; expected ROS camera_info YAML"
-            ) from exc
+            raise CameraModelError(f"camera file {path} is not valid YAML{where}; expected ROS camera_info YAML") from exc
         return cls.from_camera_info_dict(data, mount=mount, origin=str(path))
 
     @classmethod
-    def from_camera_info_dict(
-        cls, data: Any, mount: CameraMount | None = None, origin: str = "camera_info"
-    ) -> "CameraModel":
+    def from_camera_info_dict(cls, data: Any, mount: CameraMount | None = None, origin: str = "camera_info") -> CameraModel:
         """Build from the mapping of a ``camera_info`` YAML (keys as ROS writes them)."""
         if not isinstance(data, dict):
             raise CameraModelError(f"{origin}: expected a camera_info mapping, not {type(data).__name__}")
@@ -162,9 +152,7 @@ class CameraModel:
             raise CameraModelError(f"{origin}: malformed camera_info ({exc})") from exc
         model = str(data.get("distortion_model", "plumb_bob") or "plumb_bob")
         if model == "plumb_bob" and len(distortion) not in (0, 4, 5, 8):
-            raise CameraModelError(
-                f"{origin}: plumb_bob needs 5 distortion coefficients, got {len(distortion)}"
-            )
+            raise CameraModelError(f"{origin}: plumb_bob needs 5 distortion coefficients, got {len(distortion)}")
         return cls(
             width=width,
             height=height,
@@ -196,7 +184,7 @@ class CameraModel:
         }
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "CameraModel":
+    def from_dict(cls, data: dict[str, Any]) -> CameraModel:
         """Inverse of :meth:`to_dict`."""
         try:
             roll, pitch, yaw = (math.radians(float(v)) for v in data.get("mount_rpy_deg", [0, 0, 0]))
@@ -232,7 +220,7 @@ class CameraModel:
         right = math.atan2(self.width - 0.5 - k[0, 2], k[0, 0])
         return math.degrees(left + right)
 
-    def with_mount(self, mount: CameraMount) -> "CameraModel":
+    def with_mount(self, mount: CameraMount) -> CameraModel:
         """A copy of this camera with another mount."""
         return CameraModel(
             width=self.width,
@@ -245,7 +233,7 @@ class CameraModel:
             source=self.source,
         )
 
-    def scaled_to(self, width: int, height: int) -> "CameraModel":
+    def scaled_to(self, width: int, height: int) -> CameraModel:
         """This calibration for images of another resolution with the same aspect ratio.
 
         Raises :class:`CameraModelError` when the aspect ratio differs (a crop, not a scaling).
@@ -303,9 +291,7 @@ class CameraModel:
         rotation = self.mount.rotation() @ _OPTICAL_TO_BODY
         return optical @ rotation.T
 
-    def bearings(
-        self, points: NDArray[np.floating]
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def bearings(self, points: NDArray[np.floating]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Bearing (CCW from base +x, in ``[-pi, pi)``) and elevation (rad) of each pixel."""
         r = self.rays(points)
         bearing = np.arctan2(r[:, 1], r[:, 0])

@@ -6,8 +6,9 @@ The seed paper (section 2.2) compares SIFT, ORB and AKAZE; like the OpenCV sampl
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import cv2
 import numpy as np
@@ -40,7 +41,7 @@ class Features:
     def __len__(self) -> int:
         return int(self.points.shape[0])
 
-    def subset(self, keep: NDArray[np.bool_]) -> "Features":
+    def subset(self, keep: NDArray[np.bool_]) -> Features:
         """The features where ``keep`` is true."""
         return Features(self.points[keep], self.descriptors[keep], self.responses[keep], self.sizes[keep])
 
@@ -98,9 +99,7 @@ class FeatureDetector:
 
 def empty_features(dtype: type, width: int) -> Features:
     """A typed empty feature set."""
-    return Features(
-        np.zeros((0, 2), np.float32), np.zeros((0, width), dtype), np.zeros(0, np.float32), np.zeros(0, np.float32)
-    )
+    return Features(np.zeros((0, 2), np.float32), np.zeros((0, width), dtype), np.zeros(0, np.float32), np.zeros(0, np.float32))
 
 
 def descriptor_width(name: str) -> int:
@@ -167,9 +166,7 @@ def create_detector(name: str = "orb", max_features: int = DEFAULT_MAX_FEATURES,
     make, norm, dtype, defaults = _BACKENDS[key]
     unknown = sorted(set(params) - set(defaults))
     if unknown:
-        raise ViscompassError(
-            f"unknown {key} parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(defaults))}"
-        )
+        raise ViscompassError(f"unknown {key} parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(defaults))}")
     merged = {**defaults, **params}
     spec = DetectorSpec(key, {"max_features": int(max_features), **merged})
     return FeatureDetector(spec, make(int(max_features), merged), norm, dtype, int(max_features))

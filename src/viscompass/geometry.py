@@ -55,9 +55,7 @@ def resultant(angles: ArrayLike, weights: ArrayLike | None = None) -> tuple[floa
     return float((w * np.cos(a)).sum()), float((w * np.sin(a)).sum())
 
 
-def circular_mean(
-    angles: ArrayLike, weights: ArrayLike | None = None
-) -> tuple[float | None, float]:
+def circular_mean(angles: ArrayLike, weights: ArrayLike | None = None) -> tuple[float | None, float]:
     """Mean direction in ``[0, 2*pi)`` and mean resultant length ``R`` in ``[0, 1]``.
 
     ``R = |sum w_i e^{i a_i}| / sum w_i`` (Mardia & Jupp eq. 2.2.4). The mean direction is

@@ -37,7 +37,7 @@ class Neighbours:
     distances: NDArray[np.float32]
 
     @staticmethod
-    def empty(k: int = 2) -> "Neighbours":
+    def empty(k: int = 2) -> Neighbours:
         return Neighbours(np.full((0, k), -1, np.int64), np.full((0, k), np.inf, np.float32))
 
 

@@ -50,7 +50,9 @@ def test_real_panorama_with_distorted_lens_and_tilted_mount():
     pano = cv2.imread(str(shared("panoramas", "pannellum-examplepano.jpg")))
     pano = cv2.resize(pano, (2048, 1024), interpolation=cv2.INTER_AREA)
     mount = CameraMount(pitch=math.radians(12.0))
-    camera = CameraModel(400, 300, (260.0, 0, 201.0, 0, 262.0, 148.0, 0, 0, 1), (-0.28, 0.09, 0.0005, -0.0007, -0.012), "plumb_bob", mount)
+    camera = CameraModel(
+        400, 300, (260.0, 0, 201.0, 0, 262.0, 148.0, 0, 0, 1), (-0.28, 0.09, 0.0005, -0.0007, -0.012), "plumb_bob", mount
+    )
     fmap = make_map(pano, camera, [22.5 * i for i in range(16)], features=500)
     compass = AbsoluteCompass(fmap)
     err, conf = errors_deg(compass, pano, camera, BETWEEN[::2])

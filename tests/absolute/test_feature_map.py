@@ -3,11 +3,10 @@ import math
 import numpy as np
 import pytest
 
+from tests.helpers_map import make_map
 from viscompass.absolute.compaction import compact_map, duplicate_mask
 from viscompass.errors import MapMismatchError
 from viscompass.geometry import angle_diff
-
-from tests.helpers_map import make_map
 
 
 def test_world_bearing_is_heading_plus_pixel_bearing(orb_map, small_camera):
@@ -31,7 +30,7 @@ def test_merge_keeps_images_positions_and_offsets(panorama, small_camera, orb_ma
     merged = orb_map.merged(other)
     assert len(merged) == len(orb_map) + len(other)
     assert len(merged.images) == 18 and merged.positions == [(1.5, -2.0)]
-    tail = merged.image_ids[len(orb_map):]
+    tail = merged.image_ids[len(orb_map) :]
     np.testing.assert_array_equal(tail, other.image_ids + 16)
     assert len(merged.cameras) == 1  # the same camera is stored once
 

@@ -1,8 +1,8 @@
 import pytest
 
+from tests.conftest import shared
 from viscompass.errors import DatasetError
 from viscompass.io.dataset import DatasetEntry, load_dataset, write_index
-from tests.conftest import shared
 
 
 def test_reads_the_shared_fountain_layout_with_any_column_order():
@@ -24,6 +24,8 @@ def test_headings_optional_for_prediction(tmp_path):
 def test_write_index_round_trip(tmp_path):
     for name in ("a.png", "b.png"):
         (tmp_path / name).write_bytes(b"x")
-    write_index(tmp_path, [DatasetEntry("a.png", tmp_path / "a.png", 10.0, 1.0, 2.0), DatasetEntry("b.png", tmp_path / "b.png", 355.5)])
+    write_index(
+        tmp_path, [DatasetEntry("a.png", tmp_path / "a.png", 10.0, 1.0, 2.0), DatasetEntry("b.png", tmp_path / "b.png", 355.5)]
+    )
     ds = load_dataset(tmp_path)
     assert [(e.file, e.heading_deg, e.x, e.y) for e in ds.entries] == [("a.png", 10.0, 1.0, 2.0), ("b.png", 355.5, None, None)]

@@ -23,7 +23,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..geometry import TWO_PI, angle_diff, circular_mean, circular_std, probability_within, wrap_2pi
+from ..geometry import angle_diff, circular_mean, circular_std, probability_within, wrap_2pi
 
 #: Half-width of the Tukey kernel for the default estimator (rad).
 DEFAULT_INLIER_WINDOW = math.radians(5.0)
@@ -58,7 +58,7 @@ class HeadingEstimate:
     estimator: str
 
     @staticmethod
-    def none(matches: int, estimator: str) -> "HeadingEstimate":
+    def none(matches: int, estimator: str) -> HeadingEstimate:
         return HeadingEstimate(None, 0.0, matches, 0.0, math.inf, 0.5, estimator)
 
 
@@ -189,9 +189,7 @@ def vote_estimate(
     )
 
 
-def field_side_probability(
-    heading: float, heading_std: float, confidence: float, votes: ArrayLike
-) -> float:
+def field_side_probability(heading: float, heading_std: float, confidence: float, votes: ArrayLike) -> float:
     """Probability that the robot faces the opponent half (heading within 90 deg of 0).
 
     The binary question of the seed paper (section 3.3), answered from the same estimate as a

@@ -115,7 +115,7 @@ class FeatureMap:
         }
 
     # ----------------------------------------------------------------- combining maps
-    def merged(self, other: "FeatureMap") -> "FeatureMap":
+    def merged(self, other: FeatureMap) -> FeatureMap:
         """A new map with the features and images of both (same detector and parameters)."""
         check_compatible(self.detector, other.detector, "merge")
         if self.descriptors.shape[1:] != other.descriptors.shape[1:] or self.descriptors.dtype != other.descriptors.dtype:
@@ -192,8 +192,8 @@ def build_feature_map(
     camera: CameraModel,
     mask: NDArray[np.uint8] | None = None,
     source: str = "",
-    on_progress: Callable[[str], None] | None = None,
-    on_skip: Callable[[str, str], None] | None = None,
+    on_progress: Callable[[str], object] | None = None,
+    on_skip: Callable[[str, str], object] | None = None,
 ) -> FeatureMap:
     """Detect features in every view and tag them with their world bearing.
 

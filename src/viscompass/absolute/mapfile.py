@@ -59,7 +59,14 @@ def map_to_bytes(fmap: FeatureMap) -> bytes:
         "detector": fmap.detector,
         "cameras": [c.to_dict() for c in fmap.cameras],
         "images": [
-            {"file": i.file, "heading_deg": math.degrees(i.heading), "x": i.x, "y": i.y, "camera": i.camera, "n_features": i.n_features}
+            {
+                "file": i.file,
+                "heading_deg": math.degrees(i.heading),
+                "x": i.x,
+                "y": i.y,
+                "camera": i.camera,
+                "n_features": i.n_features,
+            }
             for i in fmap.images
         ],
         "mean_features_per_image": fmap.mean_features_per_image,

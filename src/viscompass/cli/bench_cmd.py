@@ -18,7 +18,9 @@ from .common import CliContext
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("bench", help="speed (detect/match/estimate) and accuracy vs the seed's loop")
-    parser.add_argument("--panorama", type=Path, metavar="IMG", help="equirectangular 360-degree photo (default: shipped CC0 courtyard)")
+    parser.add_argument(
+        "--panorama", type=Path, metavar="IMG", help="equirectangular 360-degree photo (default: shipped CC0 courtyard)"
+    )
     parser.add_argument("--detectors", nargs="+", choices=DETECTOR_NAMES, default=list(DETECTOR_NAMES))
     parser.add_argument("--features", type=int, default=1000, metavar="N")
     parser.add_argument("--frames", type=int, default=30, metavar="N", help="query frames per detector (default 30)")
@@ -40,10 +42,19 @@ def cmd_bench(args: argparse.Namespace, ctx: CliContext) -> int:
     for name in args.detectors:
         bar = ctx.progress(range(args.frames), desc=f"bench {name}", total=args.frames)
         results.append(
-            bench_detector(name, views, frames, camera, args.features, args.matcher, args.repeats, on_step=lambda: next(bar, None))
+            bench_detector(
+                name, views, frames, camera, args.features, args.matcher, args.repeats, on_step=lambda bar=bar: next(bar, None)
+            )
         )
     print(format_table(results))
     if args.output:
-        setup = {"panorama": str(panorama_path), "frames": args.frames, "features": args.features, "hfov_deg": args.hfov, "size": [640, 480], "map_images": 16}
+        setup = {
+            "panorama": str(panorama_path),
+            "frames": args.frames,
+            "features": args.features,
+            "hfov_deg": args.hfov,
+            "size": [640, 480],
+            "map_images": 16,
+        }
         write_bytes_atomic(args.output, json.dumps(results_dict(results, setup), indent=2).encode())
     return 0

@@ -52,7 +52,10 @@ def _run_compass(args: argparse.Namespace, ctx: CliContext, source: FrameSource)
         try:
             p = compass.predict(frame)
             heading = "" if p.heading_deg is None else f"{p.heading_deg:.2f}"
-            print(f"{frame_no},{t:.3f},{heading},{p.confidence:.3f},{p.estimate.p_opponent_half:.3f},{p.estimate.matches}", flush=True)
+            print(
+                f"{frame_no},{t:.3f},{heading},{p.confidence:.3f},{p.estimate.p_opponent_half:.3f},{p.estimate.matches}",
+                flush=True,
+            )
         except ViscompassError as exc:
             ctx.warn(f"frame {frame_no}: {exc}")
             print(f"{frame_no},{t:.3f},,0.000,0.500,0", flush=True)

@@ -27,7 +27,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     build.add_argument("dataset", type=Path, metavar="DIR", help="dataset folder with index.csv (file,heading_deg[,x,y])")
     build.add_argument("-o", "--output", type=Path, required=True, metavar="MAP", help="map file to write")
     build.add_argument("--detector", choices=DETECTOR_NAMES, default="orb", help="feature detector (default orb)")
-    build.add_argument("--features", type=int, default=DEFAULT_MAX_FEATURES, metavar="N", help="features per image (default 1000)")
+    build.add_argument(
+        "--features", type=int, default=DEFAULT_MAX_FEATURES, metavar="N", help="features per image (default 1000)"
+    )
     build.add_argument("--param", action="append", metavar="KEY=VALUE", help="detector parameter, e.g. fast_threshold=10")
     build.add_argument("--mask", type=Path, metavar="IMG", help="mask image: features only where it is non-zero")
     add_keep_duplicates(build)
@@ -90,8 +92,7 @@ def _map_from_dataset(
         )
     mask = read_mask(args.mask) if args.mask else None
     views = [
-        MapView(e.file, math.radians(e.heading_deg or 0.0), (lambda p=e.path: read_image(p)), e.x, e.y)
-        for e in dataset.entries
+        MapView(e.file, math.radians(e.heading_deg or 0.0), (lambda p=e.path: read_image(p)), e.x, e.y) for e in dataset.entries
     ]
     skipped: list[str] = []
 
@@ -151,7 +152,10 @@ def cmd_info(args: argparse.Namespace, ctx: CliContext) -> int:
         print(f"headings:    {lo:.1f} .. {hi:.1f} deg")
     print(f"positions:   {len(summary['positions'])}" + (f" {summary['positions']}" if summary["positions"] else ""))
     for i, cam in enumerate(summary["cameras"]):
-        print(f"camera {i}:    {cam['width']}x{cam['height']}, hfov {cam['hfov_deg']:.1f} deg, {cam['source']}, mount rpy {cam['mount_rpy_deg']}")
+        print(
+            f"camera {i}:    {cam['width']}x{cam['height']}, hfov {cam['hfov_deg']:.1f} deg, {cam['source']}, "
+            f"mount rpy {cam['mount_rpy_deg']}"
+        )
     print(f"created:     {summary['created']} (viscompass {summary['package_version']})")
     for p in summary["provenance"]:
         print(f"source:      {p.get('source')} ({p.get('images')} images, {p.get('created')})")

@@ -19,8 +19,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from ..absolute.compass import AbsoluteCompass, CompassSettings
 from ..absolute.compaction import compact_map
+from ..absolute.compass import AbsoluteCompass, CompassSettings
 from ..absolute.feature_map import FeatureMap, MapView, build_feature_map
 from ..camera import CameraModel
 from ..features import create_detector
@@ -48,7 +48,13 @@ class DetectorBench:
 
 
 def seed_loop(
-    frame: NDArray[np.uint8], detector, map_descriptors: NDArray, map_bearings: Sequence[float], norm: int, ratio: float, scale: float
+    frame: NDArray[np.uint8],
+    detector,
+    map_descriptors: NDArray,
+    map_bearings: Sequence[float],
+    norm: int,
+    ratio: float,
+    scale: float,
 ) -> tuple[float | None, float]:
     """The seed's prediction loop written plainly (the baseline)."""
     feats = detector.detect(frame)
@@ -70,7 +76,9 @@ def seed_loop(
     return math.atan2(y, x) % (2 * math.pi), r * (1 - math.exp(-n / scale))
 
 
-def render_set(panorama: NDArray[np.uint8], camera: CameraModel, n_frames: int, seed: int) -> tuple[list[MapView], list[tuple[NDArray[np.uint8], float]]]:
+def render_set(
+    panorama: NDArray[np.uint8], camera: CameraModel, n_frames: int, seed: int
+) -> tuple[list[MapView], list[tuple[NDArray[np.uint8], float]]]:
     """16 map views at 22.5-degree steps and ``n_frames`` disturbed views at random headings."""
     views = [
         MapView(f"map_{i:02d}", math.radians(22.5 * i), (lambda h=math.radians(22.5 * i): render_view(panorama, camera, h)))
@@ -92,7 +100,7 @@ def bench_detector(
     features: int = 1000,
     matcher: str = "auto",
     repeats: int = 3,
-    on_step: Callable[[], None] | None = None,
+    on_step: Callable[[], object] | None = None,
 ) -> DetectorBench:
     """Time and score one detector on a rendered set (compass vs seed loop, same frames)."""
     detector = create_detector(name, features)
@@ -153,7 +161,8 @@ def format_table(results: Sequence[DetectorBench]) -> str:
     lines = [head, "-" * len(head)]
     for r in results:
         lines.append(
-            f"{r.detector:8} {f'{r.seed_map_features}/{r.map_features}':>13} {r.matcher:7} {r.detect_ms:6.1f}ms {r.match_ms:5.1f}ms {r.estimate_ms:5.2f}ms "
+            f"{r.detector:8} {f'{r.seed_map_features}/{r.map_features}':>13} {r.matcher:7} "
+            f"{r.detect_ms:6.1f}ms {r.match_ms:5.1f}ms {r.estimate_ms:5.2f}ms "
             f"{r.compass_fps:6.1f} {r.seed_loop_fps:8.1f} {r.speedup:6.2f}x {r.match_estimate_over_detect:7.2f} "
             f"{r.median_error_default_deg:6.3f}° {r.median_error_seed_deg:7.3f}° {r.error_ratio_seed_over_default:7.1f}x"
         )

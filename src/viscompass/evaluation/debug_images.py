@@ -15,7 +15,7 @@ from ..geometry import angle_diff
 def vote_colour(vote: float) -> tuple[int, int, int]:
     """BGR colour of a heading vote: hue = heading (red = 0, the opponent goal)."""
     hue = int(round(math.degrees(vote) % 360.0 / 2.0)) % 180
-    bgr = cv2.cvtColor(np.uint8([[[hue, 255, 255]]]), cv2.COLOR_HSV2BGR)[0, 0]
+    bgr = cv2.cvtColor(np.array([[[hue, 255, 255]]], dtype=np.uint8), cv2.COLOR_HSV2BGR)[0, 0]
     return int(bgr[0]), int(bgr[1]), int(bgr[2])
 
 
@@ -28,7 +28,8 @@ def draw_prediction(image: NDArray[np.uint8], prediction: Prediction, window: fl
         cv2.circle(canvas, (int(round(x)), int(round(y))), 5, vote_colour(float(vote)), -1 if agrees else 1, cv2.LINE_AA)
     est = prediction.estimate
     text = (
-        "no answer" if heading is None
+        "no answer"
+        if heading is None
         else f"heading {math.degrees(heading):6.1f} deg  conf {est.confidence:.2f}  P(opp) {est.p_opponent_half:.2f}"
     )
     text += f"  matches {est.matches}"

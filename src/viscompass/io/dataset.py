@@ -71,9 +71,7 @@ def load_dataset(root: str | Path, require_heading: bool = True) -> Dataset:
         raise DatasetError(f"{root} is not a folder; give a dataset folder holding {INDEX_NAME}")
     index = root / INDEX_NAME
     if not index.is_file():
-        raise DatasetError(
-            f"{root} has no {INDEX_NAME}; create one with the header 'file,heading_deg'"
-        )
+        raise DatasetError(f"{root} has no {INDEX_NAME}; create one with the header 'file,heading_deg'")
     try:
         text = index.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
@@ -84,9 +82,7 @@ def load_dataset(root: str | Path, require_heading: bool = True) -> Dataset:
     needed = ["file"] + (["heading_deg"] if require_heading else [])
     missing = [c for c in needed if c not in columns]
     if missing:
-        raise DatasetError(
-            f"{index}: missing column {', '.join(missing)}; the header must contain 'file,heading_deg'"
-        )
+        raise DatasetError(f"{index}: missing column {', '.join(missing)}; the header must contain 'file,heading_deg'")
     entries: list[DatasetEntry] = []
     for line_no, row in enumerate(reader, start=2):
         where = f"{index} line {line_no}"

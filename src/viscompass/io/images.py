@@ -29,9 +29,7 @@ def read_image(path: str | Path) -> NDArray[np.uint8]:
         raise InvalidImageError(f"image {path} is an empty file")
     image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
     if image is None:
-        raise InvalidImageError(
-            f"image {path} cannot be decoded; use PNG, JPEG, TIFF, BMP or another format OpenCV reads"
-        )
+        raise InvalidImageError(f"image {path} cannot be decoded; use PNG, JPEG, TIFF, BMP or another format OpenCV reads")
     return to_uint8(image, str(path))
 
 
@@ -46,9 +44,7 @@ def to_uint8(image: NDArray, name: str = "image") -> NDArray[np.uint8]:
         peak = float(finite.max()) if finite.size else 0.0
         scale = 255.0 if peak <= 1.0 + 1e-6 else 1.0
         return np.clip(np.nan_to_num(image) * scale, 0, 255).astype(np.uint8)
-    raise InvalidImageError(
-        f"{name} has pixel type {image.dtype}; give 8- or 16-bit integer or float images"
-    )
+    raise InvalidImageError(f"{name} has pixel type {image.dtype}; give 8- or 16-bit integer or float images")
 
 
 def to_gray(image: NDArray, name: str = "image") -> NDArray[np.uint8]:
@@ -65,22 +61,16 @@ def to_gray(image: NDArray, name: str = "image") -> NDArray[np.uint8]:
     if image.ndim == 3 and image.shape[2] == 1:
         image = image[:, :, 0]
     if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] not in (3, 4)):
-        raise InvalidImageError(
-            f"{name} has shape {image.shape}; give a grey (H, W) or colour (H, W, 3) image"
-        )
+        raise InvalidImageError(f"{name} has shape {image.shape}; give a grey (H, W) or colour (H, W, 3) image")
     h, w = image.shape[:2]
     if min(h, w) < MIN_IMAGE_SIDE:
-        raise InvalidImageError(
-            f"{name} is {w}x{h} pixels; at least {MIN_IMAGE_SIDE}x{MIN_IMAGE_SIDE} is needed"
-        )
+        raise InvalidImageError(f"{name} is {w}x{h} pixels; at least {MIN_IMAGE_SIDE}x{MIN_IMAGE_SIDE} is needed")
     image = to_uint8(image, name)
     if image.ndim == 3:
         code = cv2.COLOR_BGR2GRAY if image.shape[2] == 3 else cv2.COLOR_BGRA2GRAY
         image = cv2.cvtColor(image, code)
     if int(image.max()) == int(image.min()):
-        raise InvalidImageError(
-            f"{name} is blank (every pixel is {int(image.max())}); check the camera exposure or lens cap"
-        )
+        raise InvalidImageError(f"{name} is blank (every pixel is {int(image.max())}); check the camera exposure or lens cap")
     return np.ascontiguousarray(image)
 
 

@@ -31,7 +31,7 @@ class PredictionRow:
     estimator: str = ""
 
     @staticmethod
-    def failed(file: str) -> "PredictionRow":
+    def failed(file: str) -> PredictionRow:
         return PredictionRow(file, None, 0.0, 0)
 
 

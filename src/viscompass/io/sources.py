@@ -43,7 +43,7 @@ class FrameSource:
     def close(self) -> None:
         self._cap.release()
 
-    def __enter__(self) -> "FrameSource":
+    def __enter__(self) -> FrameSource:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -1,0 +1,53 @@
+"""``viscompass dataset``: make dataset folders from real photographs."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..camera import CameraModel
+from ..data import DEFAULT_PANORAMA, data_path
+from ..errors import ViscompassError
+from ..io.images import read_image
+from ..synthetic.panorama_dataset import render_panorama_dataset
+from .common import CliContext
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("dataset", help="render dataset folders from real photographs")
+    dsub = parser.add_subparsers(dest="dataset_command", metavar="ACTION", parser_class=type(parser))
+    dsub.required = True
+    pano = dsub.add_parser("render-panorama", help="map and test sets rendered from a 360-degree photograph")
+    pano.add_argument("output", type=Path, metavar="DIR", help="writes DIR/map and DIR/test")
+    pano.add_argument("--panorama", type=Path, metavar="IMG", help="equirectangular photo (default: shipped CC0 courtyard)")
+    pano.add_argument("--headings", type=int, default=16, metavar="N", help="map views, evenly spaced (default 16)")
+    pano.add_argument("--test", type=int, default=24, metavar="N", help="test views at random headings (default 24)")
+    pano.add_argument("--size", default="640x480", metavar="WxH", help="image size (default 640x480)")
+    pano.add_argument("--hfov", type=float, default=70.0, metavar="DEG", help="horizontal field of view (default 70)")
+    pano.add_argument("--seed", type=int, default=0)
+    pano.set_defaults(func=cmd_render_panorama)
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ViscompassError(f"size {text!r} is not WIDTHxHEIGHT, e.g. 640x480") from None
+    if w < 16 or h < 16:
+        raise ViscompassError(f"size {text} is too small; give at least 16x16")
+    return w, h
+
+
+def cmd_render_panorama(args: argparse.Namespace, ctx: CliContext) -> int:
+    if args.headings < 2 or args.test < 0:
+        raise ViscompassError("give at least 2 map headings and a non-negative number of test views")
+    panorama = read_image(args.panorama or data_path(DEFAULT_PANORAMA))
+    width, height = parse_size(args.size)
+    camera = CameraModel.from_fov(width, height, args.hfov)
+    total = args.headings + args.test
+    bar = ctx.progress(range(total), desc="render", total=total)
+    map_dir, test_dir = render_panorama_dataset(
+        panorama, args.output, camera, args.headings, args.test, args.seed, on_image=lambda: next(bar, None)
+    )
+    ctx.info(f"wrote {map_dir} ({args.headings} views) and {test_dir} ({args.test} views)")
+    return 0

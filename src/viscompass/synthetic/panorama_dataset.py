@@ -1,0 +1,78 @@
+"""Dataset folders rendered from a 360-degree photograph: a map set and a test set.
+
+The map set holds views at evenly spaced headings from the panorama's standpoint (undisturbed,
+as a careful recording before a game); the test set holds views at random headings with the
+disturbances of a game (tilt, light, blur, noise). Both follow ``DESIGN.md`` section 2, with a
+``camera.yaml`` in ROS ``camera_info`` layout, so ``map build`` and ``predict`` read them as
+they are.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from ..camera import CameraModel
+from ..io.atomic import write_bytes_atomic
+from ..io.dataset import CAMERA_NAME, DatasetEntry, write_index
+from .panorama import random_jitter, render_view
+
+
+def camera_info_yaml(camera: CameraModel) -> str:
+    """The camera as a ROS ``camera_info`` YAML text."""
+    k = ", ".join(f"{v:.6f}" for v in camera.matrix)
+    d = ", ".join(f"{v:.8f}" for v in (camera.distortion or (0.0,) * 5))
+    return (
+        f"image_width: {camera.width}\nimage_height: {camera.height}\ncamera_name: {camera.name or 'rendered'}\n"
+        f"camera_matrix:\n  rows: 3\n  cols: 3\n  data: [{k}]\n"
+        f"distortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [{d}]\n"
+    )
+
+
+def _write_set(root: Path, camera: CameraModel, items: list[tuple[str, float, NDArray[np.uint8]]]) -> None:
+    root.mkdir(parents=True, exist_ok=True)
+    entries = []
+    for name, heading_deg, image in items:
+        ok, png = cv2.imencode(".png", image)
+        if not ok:  # pragma: no cover
+            raise RuntimeError(f"cannot encode {name}")
+        write_bytes_atomic(root / name, png.tobytes())
+        entries.append(DatasetEntry(name, root / name, heading_deg))
+    write_index(root, entries)
+    write_bytes_atomic(root / CAMERA_NAME, camera_info_yaml(camera).encode())
+
+
+def render_panorama_dataset(
+    panorama: NDArray[np.uint8],
+    out: str | Path,
+    camera: CameraModel,
+    map_headings: int = 16,
+    test_views: int = 24,
+    seed: int = 0,
+    on_image: Callable[[], object] | None = None,
+) -> tuple[Path, Path]:
+    """Write ``out/map`` and ``out/test``; returns both folders."""
+    out = Path(out)
+    step = 360.0 / map_headings
+    map_items = []
+    for i in range(map_headings):
+        heading = step * i
+        map_items.append((f"map_{i:03d}.png", heading, render_view(panorama, camera, math.radians(heading))))
+        if on_image:
+            on_image()
+    rng = np.random.default_rng(seed)
+    test_items = []
+    for i in range(test_views):
+        heading = float(rng.uniform(0.0, 360.0))
+        image = render_view(panorama, camera, math.radians(heading), random_jitter(rng), rng)
+        test_items.append((f"test_{i:03d}.png", round(heading, 4), image))
+        if on_image:
+            on_image()
+    _write_set(out / "map", camera, map_items)
+    _write_set(out / "test", camera, test_items)
+    return out / "map", out / "test"
