@@ -89,10 +89,11 @@ class DescriptorIndex:
 
     * ``exact``: faiss brute force (``IndexBinaryFlat`` for Hamming, ``IndexFlatL2``);
     * ``approx``: faiss inverted lists for binary descriptors (``IndexBinaryIVF``, ``2 sqrt(N)``
-      lists, 6 probed) and HNSW for float ones (``IndexHNSWFlat``, M=16, efSearch=32). On a
-      compacted 16-image ORB map (~10,000 descriptors, 1000 queries) the IVF search takes
-      ~1.8 ms against ~40 ms for OpenCV's brute force and keeps ~97% of the matches that pass
-      the ratio test with exact search; HNSW keeps >99% for SIFT at 6-7x BF speed;
+      lists, 5 probed) and HNSW for float ones (``IndexHNSWFlat``, M=16, efSearch=32). On
+      compacted 16-image ORB maps (~10,000 descriptors, 1000 queries, three panoramas) the IVF
+      search takes ~1.6 ms against ~40 ms for OpenCV's brute force and keeps 95-96% of the
+      matches that pass the ratio test with exact search (6 probes: 1.9 ms, 96-97%; 8: 2.3 ms,
+      97-98%); HNSW keeps >99% for SIFT at 6-7x brute-force speed;
     * ``opencv``: OpenCV's ``BFMatcher`` (the seed's matcher, kept as a reference);
     * ``auto``: ``approx`` for maps of 2,000 descriptors or more, else ``exact``.
 
@@ -134,7 +135,7 @@ class DescriptorIndex:
                 self._quantizer = faiss.IndexBinaryFlat(bits)  # the IVF index borrows it: keep it alive
                 index = faiss.IndexBinaryIVF(self._quantizer, bits, nlist)
                 index.train(self.descriptors)
-                index.nprobe = 6
+                index.nprobe = 5
         elif self.method == "exact":
             index = faiss.IndexFlatL2(dim)
         else:
