@@ -163,3 +163,16 @@ def test_bench_runs_and_reports_all_stages(tmp_path, capsys):
     result = json.loads(out.read_text())["results"][0]
     for key in ("detect_ms", "match_ms", "estimate_ms", "seed_loop_ms", "speedup", "median_error_default_deg"):
         assert result[key] > 0
+
+
+def test_predict_uses_the_folder_camera_of_another_robot(built_map, panorama, tmp_path, capsys):
+    from tests.conftest import camera_yaml
+    from viscompass.camera import CameraModel
+
+    wide = CameraModel.from_fov(400, 300, 90.0)  # another lens than the map's 70 degrees
+    images = [render_view(panorama, wide, math.radians(h)) for h in BETWEEN]
+    folder = write_dataset(tmp_path / "wide", images, BETWEEN, camera_yaml(wide))
+    assert main(["-q", "predict", "--map", str(built_map), str(folder)]) == 0
+    rows = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
+    errors = [abs((float(r["heading_deg"]) - h + 180) % 360 - 180) for r, h in zip(rows, BETWEEN)]
+    assert np.median(errors) < 1.0  # with the map camera instead: ~6 degrees

@@ -113,23 +113,26 @@ class AbsoluteCompass:
         self.index = DescriptorIndex(feature_map.descriptors[self._map_rows], self.detector.norm, self.settings.matcher)
         self._seed_scale = max(1.0, feature_map.mean_features_per_image)
 
-    def _camera_for(self, image: NDArray) -> CameraModel:
-        return self.camera.scaled_to(image.shape[1], image.shape[0])
+    def detect(self, image: NDArray, camera: CameraModel | None = None) -> tuple[Features, NDArray[np.float64]]:
+        """Features of an image (after the horizon mask) and their bearings in the robot frame.
 
-    def detect(self, image: NDArray) -> tuple[Features, NDArray[np.float64]]:
-        """Features of an image (after the horizon mask) and their bearings in the robot frame."""
+        ``camera`` overrides the compass's camera for this image (e.g. another robot's).
+        """
         feats = self.detector.detect(image, self.mask)  # validates the image first
-        camera = self._camera_for(image)
+        camera = (camera or self.camera).scaled_to(image.shape[1], image.shape[0])
         bearing, elevation = camera.bearings(feats.points)
         if self.settings.min_elevation is not None and len(feats):
             keep = elevation >= self.settings.min_elevation
             feats, bearing = feats.subset(keep), bearing[keep]
         return feats, bearing
 
-    def predict(self, image: NDArray) -> Prediction:
-        """Heading, confidence and field side of one image (colour or grey)."""
+    def predict(self, image: NDArray, camera: CameraModel | None = None) -> Prediction:
+        """Heading, confidence and field side of one image (colour or grey).
+
+        ``camera`` overrides the compass's camera for this image.
+        """
         t0 = time.perf_counter()
-        feats, bearing = self.detect(image)
+        feats, bearing = self.detect(image, camera)
         t1 = time.perf_counter()
         if self.settings.estimator == "seed":  # the paper's: k = 2 and Lowe's test
             neighbours = self.index.knn(feats.descriptors, k=2)

@@ -12,6 +12,7 @@ import cv2
 
 from ..absolute.compass import ESTIMATORS, AbsoluteCompass, CompassSettings, Prediction
 from ..absolute.mapfile import load_map
+from ..camera import CameraModel
 from ..errors import ViscompassError
 from ..features import DETECTOR_NAMES
 from ..io.atomic import write_bytes_atomic
@@ -24,7 +25,12 @@ from .common import CliContext, add_camera_options, camera_from_args
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("predict", help="heading + confidence of images against a map")
-    parser.add_argument("inputs", nargs="+", metavar="INPUT", help="image files or dataset folders (index.csv order)")
+    parser.add_argument(
+        "inputs",
+        nargs="+",
+        metavar="INPUT",
+        help="image files or dataset folders (index.csv order; their camera.yaml is used unless --camera/--hfov)",
+    )
     parser.add_argument("--map", type=Path, required=True, metavar="MAP", help="feature map file")
     parser.add_argument("-o", "--output", type=Path, metavar="CSV", help="write the predictions CSV here (default: stdout)")
     add_compass_options(parser)
@@ -72,6 +78,7 @@ def compass_from_args(args: argparse.Namespace, image_size: tuple[int, int] | No
 class _Input:
     label: str  # the 'file' column
     path: Path
+    camera_file: Path | None = None  # the dataset folder's camera.yaml
 
 
 def collect_inputs(items: list[str]) -> list[_Input]:
@@ -83,7 +90,7 @@ def collect_inputs(items: list[str]) -> list[_Input]:
             if not (path / INDEX_NAME).is_file():
                 raise ViscompassError(f"{path} is a folder without {INDEX_NAME}; give image files or a dataset folder")
             dataset = load_dataset(path, require_heading=False)
-            out.extend(_Input(e.file, e.path) for e in dataset.entries)
+            out.extend(_Input(e.file, e.path, dataset.camera_file) for e in dataset.entries)
         elif not path.exists():
             raise ViscompassError(f"input {path} does not exist; check the path")
         else:
@@ -107,6 +114,8 @@ def to_row(label: str, prediction: Prediction) -> PredictionRow:
 def cmd_predict(args: argparse.Namespace, ctx: CliContext) -> int:
     inputs = collect_inputs(args.inputs)
     compass = compass_from_args(args)
+    explicit_camera = args.camera is not None or args.hfov is not None
+    folder_cameras: dict[Path, CameraModel] = {}
     if args.debug_dir:
         args.debug_dir.mkdir(parents=True, exist_ok=True)
     rows: list[PredictionRow] = []
@@ -115,7 +124,12 @@ def cmd_predict(args: argparse.Namespace, ctx: CliContext) -> int:
     for item in ctx.progress(inputs, desc="predict", total=len(inputs)):
         try:
             image = read_image(item.path)
-            prediction = compass.predict(image)
+            camera = None
+            if item.camera_file is not None and not explicit_camera:
+                if item.camera_file not in folder_cameras:
+                    folder_cameras[item.camera_file] = CameraModel.from_camera_info(item.camera_file, compass.camera.mount)
+                camera = folder_cameras[item.camera_file]
+            prediction = compass.predict(image, camera)
         except ViscompassError as exc:
             ctx.warn(f"{item.label}: {exc}")
             rows.append(PredictionRow.failed(item.label))
