@@ -1,0 +1,21 @@
+"""The examples are real programs: run them."""
+
+import importlib.util
+from pathlib import Path
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def load(name):
+    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_quickstart_predicts_headings(tmp_path):
+    results = load("quickstart").main(tmp_path, size=(320, 240), queries=3)
+    assert (tmp_path / "quickstart.vcmap").is_file()
+    for truth, predicted, confidence in results:
+        assert predicted is not None and abs((predicted - truth + 180) % 360 - 180) < 2.0
+        assert confidence > 0.5
