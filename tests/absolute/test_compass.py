@@ -122,3 +122,16 @@ def test_tilt_jitter_keeps_errors_small(orb_map, panorama, small_camera):
     jitter = lambda rng: ViewJitter(pitch_deg=float(rng.uniform(-3, 3)), roll_deg=float(rng.uniform(-3, 3)))  # noqa: E731
     err, _ = errors_deg(AbsoluteCompass(orb_map), panorama, small_camera, BETWEEN, jitter, seed=4)
     assert np.median(err) < 1.0
+
+
+def test_perfectly_symmetric_scene_gives_no_confident_answer(panorama, small_camera):
+    """Both halves of the scene identical (an ideal symmetric field): never a confident side."""
+    half = panorama[:, : panorama.shape[1] // 2]
+    symmetric = np.concatenate([half, half], axis=1)
+    fmap = compact_map(make_map(symmetric, small_camera, [22.5 * i for i in range(16)]))
+    for estimator in ("default", "seed"):
+        compass = AbsoluteCompass(fmap, CompassSettings(estimator=estimator))
+        for heading in (10.0, 100.0, 200.0):
+            p = compass.predict(render_view(symmetric, small_camera, math.radians(heading)))
+            assert p.confidence < 0.1
+            assert 0.4 <= p.estimate.p_opponent_half <= 0.6
