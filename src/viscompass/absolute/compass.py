@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,10 +18,12 @@ from ..errors import ViscompassError
 from ..features import Features, detector_from_spec
 from ..geometry import wrap_2pi
 from ..matching import DEFAULT_RATIO, DescriptorIndex, consistent_ratio_test, ratio_test
+from .calibration import ConfidenceCalibration
 from .estimators import (
     DEFAULT_EVIDENCE_SCALE,
     DEFAULT_INLIER_WINDOW,
     HeadingEstimate,
+    field_side_probability,
     seed_estimate,
     vote_estimate,
 )
@@ -40,6 +42,8 @@ class CompassSettings:
         the horizon, in the map and in the image; ``None`` keeps all.
     matcher : ``auto``, ``bf`` or ``flann`` (see :class:`viscompass.matching.DescriptorIndex`).
     max_features : feature budget per query image; ``None`` takes the map's.
+    calibrated : report the map's calibrated confidence for this estimator when it has one
+        (``viscompass eval --calibrate`` stores it); the raw value stays in ``raw_confidence``.
     """
 
     estimator: str = "default"
@@ -49,6 +53,7 @@ class CompassSettings:
     max_features: int | None = None
     inlier_window: float = DEFAULT_INLIER_WINDOW
     evidence_scale: float = DEFAULT_EVIDENCE_SCALE
+    calibrated: bool = True
 
     def __post_init__(self) -> None:
         if self.estimator not in ESTIMATORS:
@@ -68,6 +73,7 @@ class Prediction:
     estimate_s: float
     points: NDArray[np.float32] = field(repr=False)  # (M, 2) matched query pixels
     votes: NDArray[np.float64] = field(repr=False)  # (M,) heading each match votes for (rad)
+    raw_confidence: float = 0.0  # the estimator's confidence before calibration
 
     @property
     def heading(self) -> float | None:
@@ -112,6 +118,8 @@ class AbsoluteCompass:
         self._map_bearings = feature_map.world_bearings[self._map_rows]
         self.index = DescriptorIndex(feature_map.descriptors[self._map_rows], self.detector.norm, self.settings.matcher)
         self._seed_scale = max(1.0, feature_map.mean_features_per_image)
+        entry = feature_map.calibration.get(self.settings.estimator) if self.settings.calibrated else None
+        self.calibration = ConfidenceCalibration.from_dict(entry) if entry else None
 
     def detect(self, image: NDArray, camera: CameraModel | None = None) -> tuple[Features, NDArray[np.float64]]:
         """Features of an image (after the horizon mask) and their bearings in the robot frame.
@@ -133,6 +141,11 @@ class AbsoluteCompass:
         """
         t0 = time.perf_counter()
         feats, bearing = self.detect(image, camera)
+        return self.predict_features(feats, bearing, detect_s=time.perf_counter() - t0)
+
+    def predict_features(self, feats: Features, bearing: NDArray[np.float64], detect_s: float = 0.0) -> Prediction:
+        """The match and estimate stages for features from :meth:`detect` (reusable across
+        compasses that share a detector, e.g. to compare estimators on the same detections)."""
         t1 = time.perf_counter()
         if self.settings.estimator == "seed":  # the paper's: k = 2 and Lowe's test
             neighbours = self.index.knn(feats.descriptors, k=2)
@@ -149,13 +162,24 @@ class AbsoluteCompass:
         else:
             votes = wrap_2pi(map_bearings - bearing[query])
             estimate = vote_estimate(votes, self.settings.inlier_window, self.settings.evidence_scale)
+        raw_confidence = estimate.confidence
+        if self.calibration is not None and estimate.heading is not None:
+            estimate = calibrated_estimate(estimate, float(self.calibration(raw_confidence)), votes)
         t3 = time.perf_counter()
         return Prediction(
             estimate=estimate,
             n_features=len(feats),
-            detect_s=t1 - t0,
+            detect_s=detect_s,
             match_s=t2 - t1,
             estimate_s=t3 - t2,
             points=feats.points[query],
             votes=np.asarray(votes, dtype=np.float64),
+            raw_confidence=raw_confidence,
         )
+
+
+def calibrated_estimate(estimate: HeadingEstimate, confidence: float, votes: NDArray[np.float64]) -> HeadingEstimate:
+    """The estimate with a calibrated confidence and the field side recomputed from it."""
+    assert estimate.heading is not None
+    p_side = field_side_probability(estimate.heading, estimate.heading_std, confidence, votes)
+    return replace(estimate, confidence=confidence, p_opponent_half=p_side)

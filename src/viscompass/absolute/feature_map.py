@@ -61,6 +61,8 @@ class FeatureMap:
     package_version: str = __version__
     provenance: list[dict[str, Any]] = field(default_factory=list)
     build_options: dict[str, Any] = field(default_factory=dict)
+    #: Confidence calibrations per estimator name (see ``viscompass.absolute.calibration``).
+    calibration: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n = self.descriptors.shape[0]

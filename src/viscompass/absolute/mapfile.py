@@ -74,6 +74,7 @@ def map_to_bytes(fmap: FeatureMap) -> bytes:
         "package_version": fmap.package_version,
         "provenance": fmap.provenance,
         "build_options": fmap.build_options,
+        "calibration": fmap.calibration,
     }
     meta_json = json.dumps(meta, sort_keys=True)
     arrays = {name: np.ascontiguousarray(getattr(fmap, name)) for name in _ARRAYS}
@@ -183,7 +184,21 @@ def _assemble(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> FeatureMap
         package_version=str(meta.get("package_version", "")),
         provenance=list(meta.get("provenance", [])),
         build_options=dict(meta.get("build_options", {})),
+        calibration=_calibrations(meta.get("calibration", {})),
     )
+
+
+def _calibrations(data: Any) -> dict[str, dict[str, Any]]:
+    """Validated calibration entries (each must build a ConfidenceCalibration)."""
+    from .calibration import ConfidenceCalibration
+
+    if not isinstance(data, dict):
+        raise ValueError("calibration must be a mapping")
+    for name, entry in data.items():
+        ConfidenceCalibration.from_dict(entry)  # raises on malformed content
+        if name not in ("default", "seed"):
+            raise ValueError(f"calibration for unknown estimator {name!r}")
+    return dict(data)
 
 
 def load_map(path: str | Path, detector: str | None = None) -> FeatureMap:

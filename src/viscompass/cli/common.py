@@ -32,6 +32,10 @@ class CliContext:
     def progress(self, items: Iterable[T], desc: str, total: int | None = None) -> Iterator[T]:
         return iter(tqdm(items, desc=desc, total=total, unit="img", disable=self.quiet, file=sys.stderr, leave=False))
 
+    def progress_fn(self, items: Iterable[T], desc: str, total: int) -> Iterator[T]:
+        """:meth:`progress` with positional arguments, for library callbacks."""
+        return self.progress(items, desc, total)
+
 
 def add_camera_options(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("camera (a ROS camera_info YAML, or a field of view as fallback)")

@@ -1,0 +1,97 @@
+"""``viscompass eval``: the seed paper's evaluation (section 4) as one command."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..absolute.compass import ESTIMATORS
+from ..errors import ViscompassError
+from ..features import DEFAULT_MAX_FEATURES, DETECTOR_NAMES
+from ..io.dataset import load_dataset
+from .common import CliContext, add_camera_options, camera_from_args
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("eval", help="map from a map set, predict a test set, write metrics, plots and report.html")
+    parser.add_argument("--map-set", type=Path, required=True, metavar="DIR", help="dataset folder the map is built from")
+    parser.add_argument("--test-set", type=Path, required=True, metavar="DIR", help="dataset folder with true headings (and x,y)")
+    parser.add_argument("-o", "--output", type=Path, required=True, metavar="REPORT_DIR")
+    add_eval_options(parser)
+    add_camera_options(parser)
+    parser.set_defaults(func=cmd_eval)
+
+
+def add_eval_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--detector", nargs="+", choices=DETECTOR_NAMES, default=["orb", "sift"], help="detectors (default orb sift)"
+    )
+    parser.add_argument("--estimator", nargs="+", choices=ESTIMATORS, default=list(ESTIMATORS), help="estimators (default both)")
+    parser.add_argument("--features", type=int, default=DEFAULT_MAX_FEATURES, metavar="N")
+    parser.add_argument("--threshold", type=float, default=0.5, help="confidence threshold of TP/FP (default 0.5)")
+    parser.add_argument(
+        "--window", type=float, default=45.0, metavar="DEG", help="'correct' = within DEG of the truth (default 45)"
+    )
+    parser.add_argument("--calibrate", action="store_true", help="fit calibrated confidences and store them in the maps")
+    parser.add_argument(
+        "--arrow-heading", type=float, default=0.0, metavar="DEG", help="test heading shown in the arrow field (default 0)"
+    )
+    parser.add_argument("--field", default="9x6", metavar="LxW", help="field size drawn in the arrow field, metres (default 9x6)")
+
+
+def parse_field(text: str) -> tuple[float, float]:
+    try:
+        length, width = (float(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ViscompassError(f"field size {text!r} is not LENGTHxWIDTH in metres, e.g. 9x6") from None
+    return length, width
+
+
+def eval_options(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+    from ..evaluation.protocol import EvalOptions
+
+    if not 0.0 <= args.threshold <= 1.0:
+        raise ViscompassError(f"threshold {args.threshold} is outside [0, 1]")
+    if not 0.0 < args.window <= 180.0:
+        raise ViscompassError(f"window {args.window} is outside (0, 180] degrees")
+    return EvalOptions(
+        detectors=tuple(dict.fromkeys(args.detector)),
+        estimators=tuple(dict.fromkeys(args.estimator)),
+        features=args.features,
+        threshold=args.threshold,
+        window_deg=args.window,
+        calibrate=args.calibrate,
+        arrow_heading_deg=args.arrow_heading,
+        field_size=parse_field(args.field),
+    )
+
+
+def require_eval_extras() -> None:
+    try:
+        import matplotlib  # noqa: F401
+        import sklearn  # noqa: F401
+    except ImportError:
+        raise ViscompassError("evaluation needs matplotlib and scikit-learn: pip install 'viscompass[eval]'") from None
+
+
+def cmd_eval(args: argparse.Namespace, ctx: CliContext) -> int:
+    require_eval_extras()
+    from ..evaluation.protocol import evaluate, summary_table
+
+    options = eval_options(args)
+    map_set = load_dataset(args.map_set)
+    test_set = load_dataset(args.test_set)
+    map_camera = camera_from_args(args, map_set.camera_file, None)
+    if map_camera is None:
+        raise ViscompassError(f"no camera model: add {args.map_set}/camera.yaml, or pass --camera YAML")
+    test_camera = map_camera if (args.camera or args.hfov) else (camera_from_args(args, test_set.camera_file) or map_camera)
+    warnings: list[str] = []
+
+    def warn(message: str) -> None:
+        warnings.append(message)
+        ctx.warn(message)
+
+    runs, files = evaluate(map_set, test_set, map_camera, test_camera, args.output, options, ctx.progress_fn, warn)
+    print(summary_table(runs))
+    ctx.info(f"wrote {args.output / 'report.html'} and {len(files) - 1} more files")
+    return 2 if warnings else 0

@@ -1,0 +1,79 @@
+"""The whole evaluation as one function, shared by ``viscompass eval`` and ``viscompass demo``."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..absolute.mapfile import save_map
+from ..camera import CameraModel
+from ..io.dataset import Dataset
+from .report import summary_table, write_report
+from .runner import Run, build_map, calibrate_run, run_detector, save_calibrated_map, score_run, timing_ms
+
+
+@dataclass(frozen=True)
+class EvalOptions:
+    detectors: tuple[str, ...] = ("orb", "sift")
+    estimators: tuple[str, ...] = ("default", "seed")
+    features: int = 1000
+    threshold: float = 0.5
+    window_deg: float = 45.0
+    calibrate: bool = False
+    arrow_heading_deg: float = 0.0
+    field_size: tuple[float, float] | None = (9.0, 6.0)
+
+
+def evaluate(
+    map_set: Dataset,
+    test_set: Dataset,
+    map_camera: CameraModel,
+    test_camera: CameraModel,
+    out: Path,
+    options: EvalOptions,
+    progress: Callable[[Iterable, str, int], Iterable],
+    warn: Callable[[str], object],
+) -> tuple[list[Run], dict[str, Path]]:
+    """Build a map per detector, predict the test set, score, calibrate, write the report."""
+    runs: list[Run] = []
+    maps: dict[str, Path] = {}
+    for detector in options.detectors:
+        fmap = build_map(map_set, detector, map_camera, options.features, lambda f, r: warn(f"map image {f}: {r}"))
+        det_runs = run_detector(
+            fmap, test_set, options.estimators, test_camera, progress, lambda f, r: warn(f"test image {f}: {r}")
+        )
+        for run in det_runs:
+            run.raw_scores = score_run(run, options.threshold, options.window_deg)
+            if options.calibrate:
+                calibrate_run(run, options.window_deg)
+            run.scores = score_run(run, options.threshold, options.window_deg)
+            run.timing_ms = timing_ms(run)
+        path = out / f"map_{detector}.vcmap"
+        out.mkdir(parents=True, exist_ok=True)
+        if options.calibrate:
+            save_calibrated_map(fmap, det_runs, path)
+        else:
+            save_map(fmap, path)
+        maps[path.name] = path
+        runs.extend(det_runs)
+    setup: dict[str, Any] = {
+        "map_set": str(map_set.root),
+        "test_set": str(test_set.root),
+        "map_images": len(map_set),
+        "test_images": len(test_set),
+        "detectors": list(options.detectors),
+        "estimators": list(options.estimators),
+        "features": options.features,
+        "threshold": options.threshold,
+        "window_deg": options.window_deg,
+        "calibrated": options.calibrate,
+        "camera": f"{test_camera.width}x{test_camera.height}, hfov {test_camera.hfov_deg:.1f} deg",
+    }
+    files = write_report(out, runs, setup, options.arrow_heading_deg, options.field_size)
+    files.update(maps)
+    return runs, files
+
+
+__all__ = ["EvalOptions", "evaluate", "summary_table"]

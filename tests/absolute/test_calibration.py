@@ -1,0 +1,57 @@
+import numpy as np
+import pytest
+
+from viscompass.absolute.calibration import ConfidenceCalibration, cross_validated_confidence, fit_calibration
+from viscompass.absolute.compass import AbsoluteCompass, CompassSettings
+from viscompass.absolute.mapfile import map_from_bytes, map_to_bytes
+from viscompass.errors import MapFormatError
+from viscompass.synthetic.panorama import render_view
+
+
+def test_isotonic_fit_is_monotone_and_probability_like():
+    rng = np.random.default_rng(0)
+    raw = rng.uniform(0, 1, 2000)
+    correct = rng.uniform(0, 1, 2000) < raw**3  # raw confidence over-states P(correct)
+    cal = fit_calibration(raw, correct, 45.0)
+    assert cal.raw[0] == 0.0 and cal.raw[-1] == 1.0
+    grid = np.linspace(0, 1, 11)
+    values = cal(grid)
+    assert np.all(np.diff(values) >= 0) and values.min() >= 0 and values.max() <= 1
+    np.testing.assert_allclose(cal([0.5, 0.9]), [0.125, 0.729], atol=0.08)
+
+
+def test_round_trip_and_validation():
+    cal = ConfidenceCalibration((0.0, 0.5, 1.0), (0.0, 0.2, 0.9), 45.0, 10)
+    assert ConfidenceCalibration.from_dict(cal.to_dict()) == cal
+    assert cal(0.75) == pytest.approx(0.55)
+    with pytest.raises(ValueError):
+        ConfidenceCalibration((0.0, 1.0), (0.8, 0.2), 45.0, 10)  # decreasing
+
+
+def test_cross_validation_uses_other_groups_only():
+    raw = np.array([0.1, 0.9, 0.1, 0.9])
+    correct = np.array([False, True, False, True])
+    out = cross_validated_confidence(raw, correct, ["a", "a", "b", "b"], 45.0, folds=2)
+    np.testing.assert_allclose(out, [0.0, 1.0, 0.0, 1.0])
+
+
+def test_map_carries_calibration_and_compass_applies_it(orb_map, panorama, small_camera):
+    from dataclasses import replace
+
+    cal = ConfidenceCalibration((0.0, 1.0), (0.0, 0.5), 45.0, 100)  # halves every confidence
+    fmap = map_from_bytes(map_to_bytes(replace(orb_map, calibration={"default": cal.to_dict()})))
+    image = render_view(panorama, small_camera, 1.0)
+    p = AbsoluteCompass(fmap).predict(image)
+    assert p.confidence == pytest.approx(0.5 * p.raw_confidence)
+    raw = AbsoluteCompass(fmap, CompassSettings(calibrated=False)).predict(image)
+    assert raw.confidence == pytest.approx(p.raw_confidence)
+    seed = AbsoluteCompass(fmap, CompassSettings(estimator="seed")).predict(image)
+    assert seed.confidence == seed.raw_confidence  # no calibration stored for the seed estimator
+
+
+def test_malformed_calibration_in_a_map_is_refused(orb_map):
+    from dataclasses import replace
+
+    bad = replace(orb_map, calibration={"default": {"raw": [0, 1], "calibrated": [1, 0], "window_deg": 45, "n_samples": 3}})
+    with pytest.raises(MapFormatError, match="inconsistent content"):
+        map_from_bytes(map_to_bytes(bad))
