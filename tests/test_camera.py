@@ -27,11 +27,20 @@ def test_mount_yaw_and_pitch(cam90):
     assert math.degrees(elevation[0]) == pytest.approx(-10.0, abs=1e-12)  # pitch > 0 looks down
 
 
-def test_mount_roll_moves_a_side_pixel_up(cam90):
-    # Rolling the camera 90 deg about its optical axis: the image right edge points up or down.
+def test_mount_roll_turns_the_right_edge_down(cam90):
+    # Roll +90 deg about the forward axis (right-hand rule): the left axis turns up, so the
+    # image's right edge (the robot's -y side) looks down.
     cam = cam90.with_mount(CameraMount(roll=math.radians(90)))
-    _, elevation = cam.bearings(np.array([[639.5, 239.5]]))
-    assert abs(math.degrees(elevation[0])) == pytest.approx(45.0, abs=1e-9)
+    bearing, elevation = cam.bearings(np.array([[639.5, 239.5], [319.5, -80.5]]))
+    assert math.degrees(elevation[0]) == pytest.approx(-45.0, abs=1e-9)
+    assert math.degrees(bearing[1]) == pytest.approx(-45.0, abs=1e-9)  # and the top edge (up) looks right
+
+
+def test_distortion_count_and_mount_are_checked():
+    with pytest.raises(CameraModelError, match="distortion coefficients"):
+        CameraModel(640, 480, (500, 0, 320, 0, 500, 240, 0, 0, 1), (0.1, 0.0, 0.0), "rational_polynomial")
+    with pytest.raises(CameraModelError, match="mount"):
+        CameraModel(640, 480, (500, 0, 320, 0, 500, 240, 0, 0, 1), (), "none", CameraMount(pitch=math.nan))
 
 
 def test_pixel_bearing_with_plumb_bob_distortion():

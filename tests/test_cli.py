@@ -176,3 +176,36 @@ def test_predict_uses_the_folder_camera_of_another_robot(built_map, panorama, tm
     rows = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
     errors = [abs((float(r["heading_deg"]) - h + 180) % 360 - 180) for r, h in zip(rows, BETWEEN)]
     assert np.median(errors) < 1.0  # with the map camera instead: ~6 degrees
+
+
+def test_mount_option_alone_changes_the_map_camera(built_map, test_dataset, capsys):
+    image = str(test_dataset / "0000.png")
+    assert main(["predict", "--map", str(built_map), image, "-q"]) == 0  # -q after the subcommand
+    plain = float(list(csv.DictReader(io.StringIO(capsys.readouterr().out)))[0]["heading_deg"])
+    assert main(["-q", "predict", "--map", str(built_map), image, "--mount", "30,0,0"]) == 0
+    turned = float(list(csv.DictReader(io.StringIO(capsys.readouterr().out)))[0]["heading_deg"])
+    assert (plain - turned) % 360 == pytest.approx(30.0, abs=1e-3)  # camera turned left: robot 30 deg to the right
+
+
+def test_detector_parameters_out_of_range(small_map_dataset, tmp_path, capsys):
+    code = main(["map", "build", str(small_map_dataset), "-o", str(tmp_path / "m.vcmap"), "--param", "n_levels=0"])
+    assert code == 2 and "n_levels=0 is out of range" in capsys.readouterr().err
+
+
+def test_written_files_get_normal_permissions(built_map):
+    assert built_map.stat().st_mode & 0o777 == 0o666 & ~_umask()
+
+
+def _umask():
+    import os
+
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def test_heading_never_prints_as_360():
+    from viscompass.io.predictions import PredictionRow, format_rows, heading_cell
+
+    assert heading_cell(359.99999) == "0.0000" and heading_cell(359.5, 0) == "0"
+    assert format_rows([PredictionRow("a", 359.999999, 0.5, 3)]).splitlines()[1] == "a,0.0000,0.5000,3"

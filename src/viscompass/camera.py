@@ -27,6 +27,7 @@ from .errors import CameraModelError
 _OPTICAL_TO_BODY = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 _SUPPORTED_DISTORTION = ("plumb_bob", "rational_polynomial", "none", "")
+_DISTORTION_COUNTS = (0, 4, 5, 8, 12, 14)
 
 
 @dataclass(frozen=True)
@@ -84,6 +85,13 @@ class CameraModel:
             )
         if not all(math.isfinite(d) for d in self.distortion):
             raise CameraModelError("distortion_coefficients must be finite numbers")
+        if len(self.distortion) not in _DISTORTION_COUNTS:
+            raise CameraModelError(
+                f"{len(self.distortion)} distortion coefficients: OpenCV takes 4, 5, 8, 12 or 14 "
+                f"({self.distortion_model} with 5 is plumb_bob, 8 is rational_polynomial)"
+            )
+        if not all(math.isfinite(a) for a in (self.mount.yaw, self.mount.pitch, self.mount.roll)):
+            raise CameraModelError("the camera mount angles must be finite numbers")
 
     # ----------------------------------------------------------------- constructors
     @classmethod

@@ -161,15 +161,37 @@ def create_detector(name: str = "orb", max_features: int = DEFAULT_MAX_FEATURES,
     key = name.lower()
     if key not in _BACKENDS:
         raise ViscompassError(f"unknown detector {name!r}; choose one of {', '.join(DETECTOR_NAMES)}")
-    if not isinstance(max_features, (int, np.integer)) or max_features < 1:
+    if not isinstance(max_features, (int, np.integer)) or not 1 <= max_features <= 1_000_000:
         raise ViscompassError(f"feature count must be a positive integer, got {max_features!r}")
     make, norm, dtype, defaults = _BACKENDS[key]
     unknown = sorted(set(params) - set(defaults))
     if unknown:
         raise ViscompassError(f"unknown {key} parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(defaults))}")
     merged = {**defaults, **params}
+    _check_ranges(key, merged)
     spec = DetectorSpec(key, {"max_features": int(max_features), **merged})
-    return FeatureDetector(spec, make(int(max_features), merged), norm, dtype, int(max_features))
+    try:
+        impl = make(int(max_features), merged)
+    except (cv2.error, ValueError, TypeError, OverflowError) as exc:
+        raise ViscompassError(f"OpenCV refuses the {key} parameters {merged}: {str(exc).strip().splitlines()[-1]}") from exc
+    return FeatureDetector(spec, impl, norm, dtype, int(max_features))
+
+
+_RANGES: dict[str, tuple[float, float]] = {
+    "scale_factor": (1.0001, 4.0),
+    "n_levels": (1, 32),
+    "edge_threshold": (0, 255),
+    "fast_threshold": (0, 255),
+    "threshold": (0.0, 1.0),
+    "contrast_threshold": (0.0, 1.0),
+}
+
+
+def _check_ranges(name: str, params: dict[str, Any]) -> None:
+    for key, value in params.items():
+        lo, hi = _RANGES[key]
+        if not isinstance(value, (int, float, np.integer, np.floating)) or not lo <= float(value) <= hi:
+            raise ViscompassError(f"{name} parameter {key}={value!r} is out of range; give {lo:g} to {hi:g}")
 
 
 def detector_from_spec(spec: DetectorSpec | dict[str, Any]) -> FeatureDetector:

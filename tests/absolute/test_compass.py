@@ -42,7 +42,7 @@ def test_default_beats_seed_estimator_by_far(orb_map, panorama, small_camera):
     default, _ = errors_deg(AbsoluteCompass(orb_map), panorama, small_camera, BETWEEN, jitter)
     seed, _ = errors_deg(AbsoluteCompass(orb_map, CompassSettings(estimator="seed")), panorama, small_camera, BETWEEN, jitter)
     assert np.median(default) < 1.0
-    assert np.median(seed) > 5.0 * np.median(default)
+    assert np.median(seed) > 10.0 * np.median(default)  # the target ratio
 
 
 def test_real_panorama_with_distorted_lens_and_tilted_mount():

@@ -73,3 +73,55 @@ def test_detector_mismatch(orb_map):
     with pytest.raises(MapMismatchError, match="built with orb, not sift"):
         map_from_bytes(map_to_bytes(orb_map), detector="sift")
     assert map_from_bytes(map_to_bytes(orb_map), detector="ORB").detector_name == "orb"
+
+
+def _forge(fmap, meta_edit=None, **arrays):
+    """A map file with edited content and a *valid* digest (a deliberate forgery)."""
+    from safetensors.numpy import save
+
+    data = map_to_bytes(fmap)
+    (length,) = struct.unpack("<Q", data[:8])
+    meta_block = json.loads(data[8 : 8 + length])["__metadata__"]
+    meta = json.loads(meta_block["viscompass"])
+    if meta_edit:
+        meta_edit(meta)
+    meta_json = json.dumps(meta)
+    tensors = {n: np.ascontiguousarray(getattr(fmap, n)) for n in mapfile._ARRAYS}
+    tensors.update(arrays)
+    header = dict(meta_block, viscompass=meta_json, sha256=mapfile._digest(meta_json, tensors))
+    return save(tensors, metadata=header)
+
+
+@pytest.mark.parametrize(
+    "edit, arrays",
+    [
+        (None, {"descriptors": np.zeros((5, 16), np.uint8)}),  # wrong descriptor width, wrong count
+        (None, {"world_bearings": np.zeros((3, 2))}),  # 2-D bearings
+        ("nan", None),
+        (lambda m: m.update(cameras=[[1, 2]]), None),
+        (lambda m: m.update(cameras=[]), None),
+        (lambda m: m["detector"].update(params=[1, 2]), None),
+        (lambda m: m["detector"]["params"].update(n_levels=0), None),
+        (lambda m: m.update(provenance=[3]), None),
+        (lambda m: m["images"][0].update(heading_deg="north"), None),
+        (lambda m: m.update(images="all of them"), None),
+    ],
+)
+def test_forged_maps_with_valid_digest_are_refused(orb_map, edit, arrays):
+    if edit == "nan":
+        bearings = orb_map.world_bearings.copy()
+        bearings[3] = np.nan
+        edit, arrays = None, {"world_bearings": bearings}
+    with pytest.raises(MapFormatError):
+        map_from_bytes(_forge(orb_map, edit, **(arrays or {})))
+
+
+def test_forged_version_field_types_are_refused(orb_map):
+    data = map_to_bytes(orb_map)
+    (length,) = struct.unpack("<Q", data[:8])
+    header = json.loads(data[8 : 8 + length])
+    header["__metadata__"]["format_version"] = "[1]"
+    raw = json.dumps(header).encode()
+    forged = struct.pack("<Q", len(raw)) + raw + data[8 + length :]
+    with pytest.raises(MapFormatError, match="format version"):
+        map_from_bytes(forged)

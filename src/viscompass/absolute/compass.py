@@ -40,7 +40,7 @@ class CompassSettings:
     ratio : Lowe's ratio threshold.
     min_elevation : horizon mask (rad): keep only features whose ray is at least this far above
         the horizon, in the map and in the image; ``None`` keeps all.
-    matcher : ``auto``, ``bf`` or ``flann`` (see :class:`viscompass.matching.DescriptorIndex`).
+    matcher : ``auto``, ``approx``, ``exact`` or ``opencv`` (see :class:`viscompass.matching.DescriptorIndex`).
     max_features : feature budget per query image; ``None`` takes the map's.
     calibrated : report the map's calibrated confidence for this estimator when it has one
         (``viscompass eval --calibrate`` stores it); the raw value stays in ``raw_confidence``.

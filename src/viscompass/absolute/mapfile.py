@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..camera import CameraModel
-from ..errors import CameraModelError, MapFormatError, MapMismatchError
+from ..errors import MapFormatError, MapMismatchError, ViscompassError
 from ..io.atomic import write_bytes_atomic
 from .feature_map import FeatureMap, MapImage
 
@@ -100,7 +100,7 @@ def _read_header(data: bytes, origin: str) -> dict[str, Any]:
         raise MapFormatError(f"{origin} is truncated or not a viscompass map; rebuild or copy it again")
     try:
         header = json.loads(data[8 : 8 + length].decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError):
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
         raise MapFormatError(f"{origin} has a corrupt header; it is not a viscompass map or it is damaged") from None
     if not isinstance(header, dict):
         raise MapFormatError(f"{origin} has a corrupt header")
@@ -118,7 +118,7 @@ def map_from_bytes(data: bytes, origin: str = "map", detector: str | None = None
         raise MapFormatError(f"{origin} is not a viscompass map (no '{FORMAT_NAME}' marker)")
     try:
         version = int(meta_block.get("format_version", ""))
-    except ValueError:
+    except (TypeError, ValueError):
         raise MapFormatError(f"{origin} has an unreadable format version") from None
     if version > FORMAT_VERSION:
         raise MapFormatError(
@@ -139,7 +139,7 @@ def map_from_bytes(data: bytes, origin: str = "map", detector: str | None = None
     try:
         meta = json.loads(meta_json)
         fmap = _assemble(meta, arrays)
-    except (KeyError, TypeError, ValueError, CameraModelError) as exc:
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError, RecursionError, ViscompassError) as exc:
         raise MapFormatError(f"{origin} has inconsistent content ({exc}); rebuild it") from None
     if detector is not None and fmap.detector_name != detector.lower():
         raise MapMismatchError(
@@ -150,26 +150,52 @@ def map_from_bytes(data: bytes, origin: str = "map", detector: str | None = None
 
 
 def _assemble(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> FeatureMap:
+    """Build the map from parsed content, checking types, shapes and values; raises
+    ``ValueError``/``TypeError``/``ViscompassError`` on anything inconsistent."""
+    from ..features import descriptor_width, detector_from_spec
+
+    if not isinstance(meta, dict):
+        raise TypeError("metadata must be a mapping")
     for name, dtype in _DTYPES.items():
         if arrays[name].dtype != dtype:
             raise ValueError(f"{name} has dtype {arrays[name].dtype}, expected {np.dtype(dtype)}")
+    detector = meta["detector"]
+    if (
+        not isinstance(detector, dict)
+        or not isinstance(detector.get("name"), str)
+        or not isinstance(detector.get("params", {}), dict)
+    ):
+        raise ValueError("detector description missing or malformed")
+    detector_from_spec(detector)  # the stored parameters must make a working detector
     desc = arrays["descriptors"]
-    if desc.ndim != 2 or desc.dtype not in (np.uint8, np.float32):
-        raise ValueError("descriptors must be a 2-D uint8 or float32 array")
+    expected_dtype = np.float32 if detector["name"] == "sift" else np.uint8
+    n = desc.shape[0] if desc.ndim else -1
+    if desc.ndim != 2 or desc.dtype != expected_dtype or desc.shape[1] != descriptor_width(detector["name"]):
+        raise ValueError(f"descriptors of shape {desc.shape} and type {desc.dtype} do not fit the {detector['name']} detector")
+    for name in ("world_bearings", "image_bearings", "elevations", "image_ids"):
+        if arrays[name].shape != (n,):
+            raise ValueError(f"{name} has shape {arrays[name].shape}, expected ({n},)")
+    if arrays["points"].shape != (n, 2):
+        raise ValueError(f"points has shape {arrays['points'].shape}, expected ({n}, 2)")
+    for name in ("world_bearings", "image_bearings", "elevations", "points"):
+        if not np.all(np.isfinite(arrays[name])):
+            raise ValueError(f"{name} holds values that are not finite")
+    if not np.all(np.isfinite(desc)):
+        raise ValueError("descriptors hold values that are not finite")
     images = [
         MapImage(
             file=str(i["file"]),
-            heading=math.radians(float(i["heading_deg"])),
-            x=None if i.get("x") is None else float(i["x"]),
-            y=None if i.get("y") is None else float(i["y"]),
+            heading=math.radians(_finite(i["heading_deg"], "heading_deg")),
+            x=None if i.get("x") is None else _finite(i["x"], "x"),
+            y=None if i.get("y") is None else _finite(i["y"], "y"),
             camera=int(i.get("camera", 0)),
             n_features=int(i.get("n_features", 0)),
         )
-        for i in meta["images"]
+        for i in _list_of_dicts(meta["images"], "images")
     ]
-    detector = meta["detector"]
-    if not isinstance(detector, dict) or "name" not in detector:
-        raise ValueError("detector description missing")
+    cameras = [CameraModel.from_dict(c) for c in _list_of_dicts(meta["cameras"], "cameras")]
+    if not cameras:
+        raise ValueError("the map has no camera")
     return FeatureMap(
         detector=detector,
         descriptors=desc,
@@ -179,13 +205,26 @@ def _assemble(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> FeatureMap
         points=arrays["points"],
         image_ids=arrays["image_ids"],
         images=images,
-        cameras=[CameraModel.from_dict(c) for c in meta["cameras"]],
+        cameras=cameras,
         created=str(meta.get("created", "")),
         package_version=str(meta.get("package_version", "")),
-        provenance=list(meta.get("provenance", [])),
+        provenance=_list_of_dicts(meta.get("provenance", []), "provenance"),
         build_options=dict(meta.get("build_options", {})),
         calibration=_calibrations(meta.get("calibration", {})),
     )
+
+
+def _finite(value: Any, name: str) -> float:
+    number = float(value)
+    if not math.isfinite(number):
+        raise ValueError(f"{name} is not a finite number")
+    return number
+
+
+def _list_of_dicts(value: Any, name: str) -> list[dict[str, Any]]:
+    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+        raise TypeError(f"{name} must be a list of mappings")
+    return list(value)
 
 
 def _calibrations(data: Any) -> dict[str, dict[str, Any]]:

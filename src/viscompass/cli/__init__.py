@@ -40,8 +40,13 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    # -q/--quiet is accepted anywhere, not only before the subcommand
+    cut = argv.index("--") if "--" in argv else len(argv)
+    quiet = any(a in ("-q", "--quiet") for a in argv[:cut])
+    argv = [a for i, a in enumerate(argv) if i >= cut or a not in ("-q", "--quiet")]
     args = parser.parse_args(argv)
-    ctx = CliContext(quiet=args.quiet)
+    ctx = CliContext(quiet=quiet)
     try:
         return int(args.func(args, ctx) or 0)
     except ViscompassError as exc:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..camera import CameraModel
 from ..data import DEFAULT_PANORAMA, data_path
+from ..errors import ViscompassError
 from ..evaluation.benchmark import bench_detector, format_table, render_set, results_dict
 from ..features import DETECTOR_NAMES
 from ..io.atomic import write_bytes_atomic
@@ -33,6 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_bench(args: argparse.Namespace, ctx: CliContext) -> int:
+    if args.frames < 1 or args.repeats < 1 or args.features < 1:
+        raise ViscompassError("--frames, --repeats and --features must be at least 1")
     panorama_path = args.panorama or data_path(DEFAULT_PANORAMA)
     panorama = read_image(panorama_path)
     camera = CameraModel.from_fov(640, 480, args.hfov)

@@ -54,7 +54,7 @@ def parse_triple(text: str) -> tuple[float, float, float]:
         values = tuple(float(v) for v in text.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not three numbers YAW,PITCH,ROLL") from None
-    if len(values) != 3:
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
         raise argparse.ArgumentTypeError(f"{text!r} is not three numbers YAW,PITCH,ROLL")
     return values  # type: ignore[return-value]
 
@@ -76,6 +76,20 @@ def parse_key_values(items: list[str] | None) -> dict[str, Any]:
     return out
 
 
+def mount_from_args(args: argparse.Namespace) -> CameraMount | None:
+    """The ``--mount`` option as a :class:`CameraMount`, ``None`` when not given."""
+    if not getattr(args, "mount", None):
+        return None
+    yaw, pitch, roll = (math.radians(v) for v in args.mount)
+    return CameraMount(yaw=yaw, pitch=pitch, roll=roll)
+
+
+def with_mount_option(camera: CameraModel, args: argparse.Namespace) -> CameraModel:
+    """``camera`` with the ``--mount`` option applied when one was given."""
+    mount = mount_from_args(args)
+    return camera if mount is None else camera.with_mount(mount)
+
+
 def camera_from_args(
     args: argparse.Namespace, fallback_yaml: Path | None = None, image_size: tuple[int, int] | None = None
 ) -> CameraModel | None:
@@ -84,10 +98,7 @@ def camera_from_args(
     ``--hfov`` needs the image size (taken from the first image). Returns ``None`` when
     nothing describes a camera.
     """
-    mount = CameraMount()
-    if getattr(args, "mount", None):
-        yaw, pitch, roll = (math.radians(v) for v in args.mount)
-        mount = CameraMount(yaw=yaw, pitch=pitch, roll=roll)
+    mount = mount_from_args(args) or CameraMount()
     if args.camera is not None:
         return CameraModel.from_camera_info(args.camera, mount)
     if args.hfov is not None:

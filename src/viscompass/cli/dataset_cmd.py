@@ -33,8 +33,8 @@ def parse_size(text: str) -> tuple[int, int]:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
         raise ViscompassError(f"size {text!r} is not WIDTHxHEIGHT, e.g. 640x480") from None
-    if w < 16 or h < 16:
-        raise ViscompassError(f"size {text} is too small; give at least 16x16")
+    if not (16 <= w <= 8192 and 16 <= h <= 8192):
+        raise ViscompassError(f"size {text} is out of range; give 16x16 to 8192x8192")
     return w, h
 
 

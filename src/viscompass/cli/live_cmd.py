@@ -12,6 +12,7 @@ import argparse
 import math
 import shutil
 import sys
+import time
 from pathlib import Path
 
 import cv2
@@ -19,6 +20,7 @@ import cv2
 from ..errors import ViscompassError
 from ..io.atomic import write_bytes_atomic
 from ..io.dataset import CAMERA_NAME, INDEX_NAME, DatasetEntry, load_dataset, write_index
+from ..io.predictions import heading_cell
 from ..io.sources import FrameSource
 from .common import CliContext, add_camera_options
 from .predict_cmd import add_compass_options, compass_from_args
@@ -47,11 +49,13 @@ def _run_compass(args: argparse.Namespace, ctx: CliContext, source: FrameSource)
     compass = compass_from_args(args)
     print("frame,t,heading_deg,confidence,p_opponent_half,matches", flush=True)
     frame_no = 0
+    start = time.monotonic()
     for frame in source.frames():
-        t = frame_no / source.fps if source.fps else float("nan")
+        # a video's time is its frame clock; a camera's is the wall clock (frames are dropped)
+        t = time.monotonic() - start if source.newest_only or not source.fps else frame_no / source.fps
         try:
             p = compass.predict(frame)
-            heading = "" if p.heading_deg is None else f"{p.heading_deg:.2f}"
+            heading = heading_cell(p.heading_deg, 2)
             print(
                 f"{frame_no},{t:.3f},{heading},{p.confidence:.3f},{p.estimate.p_opponent_half:.3f},{p.estimate.matches}",
                 flush=True,

@@ -15,7 +15,7 @@ from ..errors import ViscompassError
 from ..features import DEFAULT_MAX_FEATURES, DETECTOR_NAMES, FeatureDetector, create_detector, detector_from_spec
 from ..io.dataset import Dataset, load_dataset
 from ..io.images import read_image, read_mask
-from .common import CliContext, add_camera_options, camera_from_args, parse_key_values
+from .common import CliContext, add_camera_options, camera_from_args, parse_key_values, with_mount_option
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -127,7 +127,8 @@ def cmd_build(args: argparse.Namespace, ctx: CliContext) -> int:
 
 def cmd_append(args: argparse.Namespace, ctx: CliContext) -> int:
     base = load_map(args.map)
-    extra, skipped = _map_from_dataset(args, ctx, detector_from_spec(base.detector), default_camera=base.cameras[0])
+    default_camera = with_mount_option(base.cameras[0], args)
+    extra, skipped = _map_from_dataset(args, ctx, detector_from_spec(base.detector), default_camera=default_camera)
     merged = _compacted(base.merged(extra), args)
     out = args.output or args.map
     save_map(merged, out)

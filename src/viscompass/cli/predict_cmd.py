@@ -20,7 +20,7 @@ from ..io.dataset import INDEX_NAME, load_dataset
 from ..io.images import read_image, read_mask
 from ..io.predictions import PredictionRow, format_rows, save_rows
 from ..matching import DEFAULT_RATIO, MATCHER_METHODS
-from .common import CliContext, add_camera_options, camera_from_args
+from .common import CliContext, add_camera_options, camera_from_args, with_mount_option
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -70,6 +70,8 @@ def compass_from_args(args: argparse.Namespace, image_size: tuple[int, int] | No
     if args.hfov is not None and image_size is None and fmap.cameras:
         image_size = (fmap.cameras[0].width, fmap.cameras[0].height)
     camera = camera_from_args(args, None, image_size)
+    if camera is None and fmap.cameras:
+        camera = with_mount_option(fmap.cameras[0], args)  # --mount alone changes the map camera's mount
     mask = read_mask(args.mask) if args.mask else None
     return AbsoluteCompass(fmap, settings, camera=camera, mask=mask)
 

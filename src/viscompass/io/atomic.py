@@ -23,6 +23,7 @@ def atomic_writer(path: str | Path, mode: str = "wb", **kwargs: object) -> Itera
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+        os.fchmod(fd, _mode_for(target))  # mkstemp makes 0600; give the mode a plain open() would
     except OSError as exc:
         raise ViscompassError(f"cannot write {target}: {exc.strerror or exc}; check the folder and permissions") from exc
     try:
@@ -39,6 +40,16 @@ def atomic_writer(path: str | Path, mode: str = "wb", **kwargs: object) -> Itera
         if isinstance(exc, OSError):
             raise ViscompassError(f"cannot write {target}: {exc.strerror or exc}; check the path and free space") from exc
         raise
+
+
+def _mode_for(target: Path) -> int:
+    """The existing file's permission bits, or 0666 less the umask for a new file."""
+    try:
+        return target.stat().st_mode & 0o777
+    except OSError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
 
 
 def write_bytes_atomic(path: str | Path, data: bytes) -> None:

@@ -41,11 +41,18 @@ def _cell(value: float | None, digits: int) -> str:
     return f"{value:.{digits}f}"
 
 
+def heading_cell(value: float | None, digits: int = 4) -> str:
+    """A heading in ``[0, 360)`` degrees as text; rounding never gives 360."""
+    if value is None or not math.isfinite(value):
+        return ""
+    return f"{round(value, digits) % 360.0:.{digits}f}"
+
+
 def write_rows(handle: TextIO, rows: list[PredictionRow], details: bool = False) -> None:
     writer = csv.writer(handle, lineterminator="\n")
     writer.writerow(COLUMNS + (DETAIL_COLUMNS if details else ()))
     for r in rows:
-        line = [r.file, _cell(r.heading_deg, 4), f"{r.confidence:.4f}", str(r.matches)]
+        line = [r.file, heading_cell(r.heading_deg), f"{r.confidence:.4f}", str(r.matches)]
         if details:
             line += [_cell(r.heading_std_deg, 4), _cell(r.p_opponent_half, 4), r.estimator]
         writer.writerow(line)
