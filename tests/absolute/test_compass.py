@@ -135,3 +135,13 @@ def test_perfectly_symmetric_scene_gives_no_confident_answer(panorama, small_cam
             p = compass.predict(render_view(symmetric, small_camera, math.radians(heading)))
             assert p.confidence < 0.1
             assert 0.4 <= p.estimate.p_opponent_half <= 0.6
+
+
+def test_elevation_weights_ramp():
+    from viscompass.absolute.compass import elevation_weights
+
+    w = elevation_weights(np.radians([-10.0, 0.0, 7.5, 15.0, 40.0]), (0.0, 15.0, 0.05))
+    np.testing.assert_allclose(w, [0.05, 0.05, 0.5, 1.0, 1.0])
+    assert elevation_weights(np.zeros(3), None) is None
+    with pytest.raises(ViscompassError, match="elevation prior"):
+        elevation_weights(np.zeros(3), (10.0, 0.0, 0.1))

@@ -58,7 +58,7 @@ def test_vote_estimate_ignores_outliers_and_wraps():
 def test_robust_mode_converges_to_the_weighted_fixed_point():
     rng = np.random.default_rng(3)
     votes = np.concatenate([rng.normal(2.0, 0.01, 200), rng.uniform(0, 2 * math.pi, 50)])
-    mode, weights, _ = robust_mode(votes, math.radians(5.0))
+    mode, weights = robust_mode(votes, math.radians(5.0))
     r = np.angle(np.exp(1j * (votes - mode)))
     assert float(weights @ np.sin(r)) == pytest.approx(0.0, abs=1e-8)  # stationary point of the M-estimate
     assert abs(mode - 2.0) < 0.005
@@ -89,3 +89,25 @@ def test_field_side_probability_limits():
     assert field_side_probability(math.pi, math.radians(2), 0.0, votes) == pytest.approx(0.2)
     # exactly on the boundary with full confidence: one half each
     assert field_side_probability(math.pi / 2, math.radians(2), 1.0, votes) == pytest.approx(0.5, abs=1e-6)
+
+
+def test_prior_weights_decide_between_clusters():
+    # 30 low-weight votes (near landmarks) at 100 deg, 20 full-weight votes (far) at 40 deg
+    votes = np.radians(np.concatenate([np.full(30, 100.0), np.full(20, 40.0)]))
+    weights = np.concatenate([np.full(30, 0.05), np.ones(20)])
+    assert math.degrees(vote_estimate(votes).heading) == pytest.approx(100.0, abs=1e-6)
+    est = vote_estimate(votes, weights=weights)
+    assert math.degrees(est.heading) == pytest.approx(40.0, abs=1e-6)
+    assert est.inliers == pytest.approx(20.0)
+    with pytest.raises(ValueError, match="weights"):
+        vote_estimate(votes, weights=-weights)
+
+
+def test_parallax_spread_widens_the_window_and_keeps_confidence():
+    # one view's votes spread evenly over +-12 deg around 50 deg (parallax), a few outliers
+    rng = np.random.default_rng(2)
+    votes = np.radians(np.concatenate([50.0 + rng.uniform(-12, 12, 200), rng.uniform(0, 360, 20)]))
+    est = vote_estimate(votes)
+    assert abs(math.degrees(est.heading) - 50.0) < 1.5  # the cluster's centre, not a sliver of it
+    assert est.confidence > 0.9  # sub-peaks of one spread cluster are not rivals
+    assert math.degrees(est.heading_std) > 2.0  # the spread shows in the uncertainty

@@ -1,5 +1,3 @@
-import time
-
 import cv2
 import numpy as np
 import pytest
@@ -33,7 +31,7 @@ def test_newest_only_skips_stale_frames(counting_video):
     with FrameSource(str(counting_video), newest_only=True) as source:
         first = source.read()
         assert first is not None
-        time.sleep(0.5)  # the grabber runs through the rest of the video meanwhile
+        source._thread.join(timeout=10.0)  # the grabber runs through the rest of the video meanwhile
         newest = source.read()
         assert newest is not None and index_of(newest) == 39
         assert source.read() is None  # the source has ended, no frame is handed out twice

@@ -30,6 +30,8 @@ from .estimators import (
 from .feature_map import FeatureMap
 
 ESTIMATORS = ("default", "seed")
+#: Measured in ``benchmarks/README.md`` (elevation study).
+DEFAULT_ELEVATION_PRIOR = (0.0, 15.0, 0.05)
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,13 @@ class CompassSettings:
     max_features : feature budget per query image; ``None`` takes the map's.
     calibrated : report the map's calibrated confidence for this estimator when it has one
         (``viscompass eval --calibrate`` stores it); the raw value stays in ``raw_confidence``.
+    elevation_prior : ``(low, high, floor)`` in degrees, degrees, weight: the default
+        estimator weighs each match's vote by the elevation of its map feature, ``floor`` at
+        ``low`` and below, rising linearly to 1 at ``high``; ``None`` weighs all votes alike.
+        Paper section 3.1: distant features are best and features on the field carry no
+        information. Low features are near ones (boards, goals, the field), whose bearing
+        shifts most when the robot is away from where the map was recorded; high ones are
+        walls and ceiling far away. Unlike the horizon mask, nothing is discarded.
     """
 
     estimator: str = "default"
@@ -54,6 +63,7 @@ class CompassSettings:
     inlier_window: float = DEFAULT_INLIER_WINDOW
     evidence_scale: float = DEFAULT_EVIDENCE_SCALE
     calibrated: bool = True
+    elevation_prior: tuple[float, float, float] | None = DEFAULT_ELEVATION_PRIOR
 
     def __post_init__(self) -> None:
         if self.estimator not in ESTIMATORS:
@@ -116,6 +126,7 @@ class AbsoluteCompass:
             keep &= feature_map.elevations >= self.settings.min_elevation
         self._map_rows = np.flatnonzero(keep)
         self._map_bearings = feature_map.world_bearings[self._map_rows]
+        self._map_weights = elevation_weights(feature_map.elevations[self._map_rows], self.settings.elevation_prior)
         self.index = DescriptorIndex(feature_map.descriptors[self._map_rows], self.detector.norm, self.settings.matcher)
         self._seed_scale = max(1.0, feature_map.mean_features_per_image)
         entry = feature_map.calibration.get(self.settings.estimator) if self.settings.calibrated else None
@@ -161,7 +172,8 @@ class AbsoluteCompass:
             estimate = seed_estimate(map_bearings, self._seed_scale)
         else:
             votes = wrap_2pi(map_bearings - bearing[query])
-            estimate = vote_estimate(votes, self.settings.inlier_window, self.settings.evidence_scale)
+            weights = None if self._map_weights is None else self._map_weights[neighbours.indices[query, 0]]
+            estimate = vote_estimate(votes, self.settings.inlier_window, self.settings.evidence_scale, weights=weights)
         raw_confidence = estimate.confidence
         if self.calibration is not None and estimate.heading is not None:
             estimate = calibrated_estimate(estimate, float(self.calibration(raw_confidence)), votes)
@@ -176,6 +188,17 @@ class AbsoluteCompass:
             votes=np.asarray(votes, dtype=np.float64),
             raw_confidence=raw_confidence,
         )
+
+
+def elevation_weights(elevations: NDArray[np.floating], prior: tuple[float, float, float] | None) -> NDArray[np.float64] | None:
+    """Per-feature vote weights from elevations (rad) and ``(low_deg, high_deg, floor)``."""
+    if prior is None:
+        return None
+    low, high, floor = prior
+    if not (high > low and 0.0 <= floor <= 1.0):
+        raise ViscompassError(f"elevation prior {prior} needs low < high and a floor in [0, 1]")
+    ramp = (np.degrees(np.asarray(elevations, dtype=np.float64)) - low) / (high - low)
+    return np.clip(ramp, floor, 1.0)
 
 
 def calibrated_estimate(estimate: HeadingEstimate, confidence: float, votes: NDArray[np.float64]) -> HeadingEstimate:

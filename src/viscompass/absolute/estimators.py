@@ -27,6 +27,10 @@ from ..geometry import angle_diff, circular_mean, circular_std, probability_with
 
 #: Half-width of the Tukey kernel for the default estimator (rad).
 DEFAULT_INLIER_WINDOW = math.radians(5.0)
+#: Widest kernel half-width: how far parallax may spread one view's votes (rad).
+DEFAULT_MAX_WINDOW = math.radians(20.0)
+#: A rival direction must be at least this far from the answer to lower the confidence (rad).
+DEFAULT_RIVAL_DISTANCE = math.radians(30.0)
 #: Evidence scale (effective inliers) of the default estimator's confidence.
 DEFAULT_EVIDENCE_SCALE = 6.0
 #: Error floor of the default estimator's heading standard deviation (rad): camera-model
@@ -119,29 +123,42 @@ def _kernel_spectrum(window: float) -> NDArray[np.complex128]:
 
 
 def robust_mode(
-    votes: NDArray[np.float64], window: float, iterations: int = 20
-) -> tuple[float, NDArray[np.float64], NDArray[np.float64]]:
-    """Mode of circular votes: density peak, then Tukey M-estimate of the mean direction.
+    votes: NDArray[np.float64],
+    window: float,
+    iterations: int = 20,
+    start: float | None = None,
+    prior: NDArray[np.float64] | None = None,
+) -> tuple[float, NDArray[np.float64]]:
+    """Tukey M-estimate of the mean direction (a mean shift with the biweight kernel).
 
-    Returns ``(mode, weights, density)``: the mode in ``[0, 2*pi)``, the final Tukey weight of
-    each vote and the vote density of :func:`vote_density`.
+    Starts at ``start`` or, without one, at the peak of :func:`vote_density`. ``prior`` are
+    per-vote weights (default 1). Returns the mode in ``[0, 2*pi)`` and the final weight of
+    each vote (prior x Tukey).
     """
-    density = vote_density(votes, window)
-    mode = (int(np.argmax(density)) + 0.5) * _HIST_BIN
+    if start is None:
+        start = _peak(vote_density(votes, window, prior))
+    mode = float(start)
+    prior_w = np.ones_like(votes) if prior is None else prior
     # Iterate on residuals about the current mode: no wrapping needed inside the window.
     residuals = angle_diff(votes, mode)
-    weights = tukey_weights(residuals, window)
+    weights = prior_w * tukey_weights(residuals, window)
     for _ in range(iterations):
-        total = float(weights.sum())
-        if total <= 0.0:
+        if float(weights.sum()) <= 0.0:
             break
         step = math.atan2(float(weights @ np.sin(residuals)), float(weights @ np.cos(residuals)))
         mode += step
         residuals = angle_diff(residuals, step)
-        weights = tukey_weights(residuals, window)
+        weights = prior_w * tukey_weights(residuals, window)
         if abs(step) < 1e-10:
             break
-    return float(wrap_2pi(mode)), weights, density
+    return float(wrap_2pi(mode)), weights
+
+
+def _peak(density: NDArray[np.float64]) -> float:
+    return (int(np.argmax(density)) + 0.5) * _HIST_BIN
+
+
+_CENTRES = (np.arange(_N_BINS) + 0.5) * _HIST_BIN
 
 
 def vote_estimate(
@@ -149,35 +166,63 @@ def vote_estimate(
     window: float = DEFAULT_INLIER_WINDOW,
     evidence_scale: float = DEFAULT_EVIDENCE_SCALE,
     std_floor: float = DEFAULT_STD_FLOOR,
+    max_window: float = DEFAULT_MAX_WINDOW,
+    rival_distance: float = DEFAULT_RIVAL_DISTANCE,
+    weights: ArrayLike | None = None,
 ) -> HeadingEstimate:
     """The default estimator: robust circular mode of per-match heading votes.
 
+    1. *Which direction*: the peak of the vote density with the wide kernel ``max_window``.
+       Votes of one view spread when the robot stands away from where the map was recorded
+       (parallax: near landmarks shift more than far ones), so the wide kernel finds the
+       cluster as a whole instead of its densest sliver.
+    2. *How wide*: the cluster's robust spread (1.4826 x MAD of the votes within
+       ``max_window``) sets the kernel ``w = clip(3 spread, window, max_window)``: a few
+       degrees at the recording position, wide when parallax spreads the votes.
+    3. *Where exactly*: a Tukey-biweight M-estimate of the mean direction with kernel ``w``.
+
     ``confidence = (1 - exp(-(m - m_alt) / s)) * max(0, 1 - m_alt / m)`` where ``m`` is the
-    effective inlier count of the chosen mode (its Tukey weights summed), ``m_alt`` the kernel
-    density of the strongest direction at least ``2 * window`` away, and ``s = evidence_scale``.
-    The first factor is eq. 1 of the seed paper applied to the inliers the mode has *beyond*
-    its strongest rival; the second is near 1 when one direction dominates and near 0 when two
-    directions (e.g. both goals) are equally supported. Chance matches from an unknown scene
-    pile up a few votes here and there, so their best and second-best peaks are alike and the
-    confidence stays low, where a raw inlier count would call a chance peak an answer.
+    effective inlier count (the Tukey weights summed), ``m_alt`` the kernel density of the
+    strongest rival direction at least ``max(2 w, rival_distance)`` away, and
+    ``s = evidence_scale``. The first factor is eq. 1 of the seed paper applied to the inliers
+    the mode has *beyond* its rival; the second is near 1 when one direction dominates and near
+    0 when two directions (e.g. both goals) are equally supported. Chance matches from an
+    unknown scene pile up a few votes here and there, so their best and second-best peaks are
+    alike and the confidence stays low.
+
+    ``heading_std = hypot(spread_w / sqrt(m), std_floor, spread_w / 2)``: the statistical part,
+    an error floor, and a systematic part that grows with the spread (parallax biases the mean
+    of a view's votes by a fraction of their spread; it does not average away).
     """
     v = wrap_2pi(np.asarray(votes, dtype=np.float64).ravel())
     n = int(v.size)
+    prior = np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64).ravel()
+    if prior.shape != v.shape or np.any(prior < 0) or not np.all(np.isfinite(prior)):
+        raise ValueError("weights must be finite, non-negative and one per vote")
     if n < 2:
         return HeadingEstimate.none(n, "default")
-    mode, weights, density = robust_mode(v, window)
-    m = float(weights.sum())
-    if m < 1.0:  # no two votes agree within the window
+    coarse = _peak(vote_density(v, max_window, prior))
+    residuals = angle_diff(v, coarse)
+    near = (np.abs(residuals) < max_window) & (prior > 0)
+    if near.sum() < 2:
         return HeadingEstimate.none(n, "default")
-    centres = (np.arange(density.size) + 0.5) * _HIST_BIN
-    far = np.abs(angle_diff(centres, mode)) >= 2.0 * window
+    centre = float(np.median(residuals[near]))
+    spread = 1.4826 * float(np.median(np.abs(residuals[near] - centre)))
+    w = min(max_window, max(window, 3.0 * spread))
+    mode, final = robust_mode(v, w, start=coarse + centre, prior=prior)
+    m = float(final.sum())
+    agreeing = int(np.sum((np.abs(angle_diff(v, mode)) < w) & (prior > 0)))
+    if agreeing < 2 or m <= 0.0:  # no two votes agree within the window
+        return HeadingEstimate.none(n, "default")
+    density = vote_density(v, w, prior)
+    far = np.abs(angle_diff(_CENTRES, mode)) >= max(2.0 * w, rival_distance)
     m_alt = float(density[far].max()) if np.any(far) else 0.0
     dominance = max(0.0, 1.0 - m_alt / m)
     evidence = 1.0 - math.exp(-max(0.0, m - m_alt) / evidence_scale)
     confidence = float(evidence * dominance)
-    residuals = angle_diff(v, mode)
-    spread = math.sqrt(float((weights * residuals**2).sum()) / m)
-    std = math.hypot(spread / math.sqrt(m), std_floor)
+    r = angle_diff(v, mode)
+    spread_w = math.sqrt(float((final * r**2).sum()) / m)
+    std = float(np.linalg.norm([spread_w / math.sqrt(m), std_floor, 0.5 * spread_w]))
     return HeadingEstimate(
         heading=mode,
         confidence=confidence,

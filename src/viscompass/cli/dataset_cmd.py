@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
-from ..camera import CameraModel
+from ..camera import CameraModel, CameraMount
 from ..data import DEFAULT_PANORAMA, data_path
 from ..errors import ViscompassError
 from ..io.images import read_image
+from ..synthetic.hall import field_grid, render_hall_dataset
 from ..synthetic.panorama_dataset import render_panorama_dataset
 from .common import CliContext
 
@@ -26,6 +28,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     pano.add_argument("--hfov", type=float, default=70.0, metavar="DEG", help="horizontal field of view (default 70)")
     pano.add_argument("--seed", type=int, default=0)
     pano.set_defaults(func=cmd_render_panorama)
+    hall = dsub.add_parser("render-hall", help="map and test sets rendered in a synthetic RoboCup hall (ray casting)")
+    hall.add_argument("output", type=Path, metavar="DIR", help="writes DIR/map and DIR/test")
+    hall.add_argument("--grid", default="10x7", metavar="NXxNY", help="test positions over the field (default 10x7: 1 m apart)")
+    hall.add_argument("--headings", type=int, default=16, metavar="N", help="headings per position, evenly spaced (default 16)")
+    hall.add_argument("--size", default="640x480", metavar="WxH", help="image size (default 640x480)")
+    hall.add_argument("--hfov", type=float, default=70.0, metavar="DEG", help="horizontal field of view (default 70)")
+    hall.add_argument("--pitch", type=float, default=0.0, metavar="DEG", help="camera mount pitch, > 0 looks down (default 0)")
+    hall.add_argument("--seed", type=int, default=0)
+    hall.set_defaults(func=cmd_render_hall)
+
+
+def parse_grid(text: str) -> tuple[int, int]:
+    try:
+        nx, ny = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ViscompassError(f"grid {text!r} is not NXxNY, e.g. 10x7") from None
+    if nx < 1 or ny < 1:
+        raise ViscompassError(f"grid {text} needs at least one position per axis")
+    return nx, ny
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -50,4 +71,23 @@ def cmd_render_panorama(args: argparse.Namespace, ctx: CliContext) -> int:
         panorama, args.output, camera, args.headings, args.test, args.seed, on_image=lambda: next(bar, None)
     )
     ctx.info(f"wrote {map_dir} ({args.headings} views) and {test_dir} ({args.test} views)")
+    return 0
+
+
+def cmd_render_hall(args: argparse.Namespace, ctx: CliContext) -> int:
+    if args.headings < 2:
+        raise ViscompassError("give at least 2 headings")
+    if not -89.0 <= args.pitch <= 89.0:
+        raise ViscompassError(f"pitch {args.pitch} deg is out of range; give -89 to 89 degrees")
+    grid = parse_grid(args.grid)
+    width, height = parse_size(args.size)
+    camera = CameraModel.from_fov(width, height, args.hfov, CameraMount(pitch=math.radians(args.pitch)))
+    positions = len(field_grid(grid))
+    total = args.headings * (1 + positions)
+    bar = ctx.progress(range(total), desc="render", total=total)
+    map_dir, test_dir = render_hall_dataset(args.output, camera, grid, args.headings, args.seed, on_image=lambda: next(bar, None))
+    ctx.info(
+        f"wrote {map_dir} ({args.headings} views at the centre) and {test_dir} "
+        f"({positions * args.headings} views at {positions} positions)"
+    )
     return 0

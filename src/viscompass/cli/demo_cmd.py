@@ -1,0 +1,83 @@
+"""``viscompass demo``: the seed paper's evaluation on the built-in RoboCup hall, end to end.
+
+Renders the hall (map from the centre of the field, test views on the whole field grid with
+game conditions), builds ORB and SIFT maps, evaluates both estimators with calibrated
+confidence, writes the report and prints the table. Needs no data of the user's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from ..camera import CameraModel, CameraMount
+from ..errors import ViscompassError
+from ..io.atomic import write_bytes_atomic
+from ..io.dataset import load_dataset
+from .common import CliContext
+from .dataset_cmd import parse_size
+from .eval_cmd import require_eval_extras
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("demo", help="render the built-in RoboCup hall, evaluate ORB and SIFT, write a report")
+    parser.add_argument(
+        "-o", "--output", type=Path, default=Path("viscompass-demo"), metavar="DIR", help="(default ./viscompass-demo)"
+    )
+    parser.add_argument("--grid", default="10x7", metavar="NXxNY", help="test positions over the field (default 10x7, 1 m apart)")
+    parser.add_argument("--headings", type=int, default=16, metavar="N", help="headings per position (default 16)")
+    parser.add_argument("--size", default="640x480", metavar="WxH", help="image size (default 640x480)")
+    parser.add_argument("--hfov", type=float, default=70.0, metavar="DEG", help="horizontal field of view (default 70)")
+    parser.add_argument("--pitch", type=float, default=0.0, metavar="DEG", help="camera pitch, > 0 looks down (default 0)")
+    parser.add_argument("--detector", nargs="+", default=["orb", "sift"], choices=("orb", "akaze", "sift"))
+    parser.add_argument("--seed", type=int, default=0)
+    parser.set_defaults(func=cmd_demo)
+
+
+def parse_grid(text: str) -> tuple[int, int]:
+    try:
+        nx, ny = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ViscompassError(f"grid {text!r} is not NXxNY, e.g. 10x7") from None
+    if nx < 1 or ny < 1 or nx * ny > 10_000:
+        raise ViscompassError(f"grid {text} is out of range; give 1x1 to 100x100")
+    return nx, ny
+
+
+def cmd_demo(args: argparse.Namespace, ctx: CliContext) -> int:
+    require_eval_extras()
+    from ..evaluation.protocol import EvalOptions, evaluate, summary_table
+    from ..synthetic.hall import render_hall_dataset
+
+    grid = parse_grid(args.grid)
+    if args.headings < 2:
+        raise ViscompassError("give at least 2 headings")
+    width, height = parse_size(args.size)
+    camera = CameraModel.from_fov(width, height, args.hfov, CameraMount(pitch=math.radians(args.pitch)))
+    data = args.output / "data"
+    stamp = {
+        "grid": list(grid),
+        "headings": args.headings,
+        "size": [width, height],
+        "hfov": args.hfov,
+        "pitch": args.pitch,
+        "seed": args.seed,
+    }
+    stamp_path = data / "demo.json"
+    if stamp_path.is_file() and json.loads(stamp_path.read_text()) == stamp:
+        ctx.info(f"reusing the rendered hall in {data}")
+    else:
+        total = args.headings * (1 + grid[0] * grid[1])
+        bar = ctx.progress(range(total), desc="render hall", total=total)
+        render_hall_dataset(data, camera, grid=grid, headings=args.headings, seed=args.seed, on_image=lambda: next(bar, None))
+        write_bytes_atomic(stamp_path, json.dumps(stamp).encode())
+    options = EvalOptions(detectors=tuple(dict.fromkeys(args.detector)), calibrate=True)
+    report = args.output / "report"
+    runs, _ = evaluate(
+        load_dataset(data / "map"), load_dataset(data / "test"), camera, camera, report, options, ctx.progress_fn, ctx.warn
+    )
+    print(summary_table(runs))
+    ctx.info(f"report: {report / 'report.html'}")
+    return 0
