@@ -59,3 +59,13 @@ def test_reliability_bins_and_ece():
     assert count[0] == 2 and count[9] == 2
     assert acc[0] == 0.0 and acc[9] == 0.5
     assert expected_calibration_error(conf, correct) == pytest.approx((2 * 0.05 + 2 * 0.45) / 4)
+
+
+def test_operating_points():
+    from viscompass.evaluation.metrics import operating_points
+
+    points = operating_points([True, True, False, False], [0.95, 0.6, 0.85, 0.2], thresholds=(0.5, 0.9))
+    assert points == [
+        {"threshold": 0.5, "tp_share": 0.5, "fp_share": 0.25},
+        {"threshold": 0.9, "tp_share": 0.25, "fp_share": 0.0},
+    ]

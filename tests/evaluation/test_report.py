@@ -66,6 +66,7 @@ def test_metrics_json_has_the_issue_fields(report):
     assert r["median_error_deg"] < 1.0 and r["tp"] >= 14 and r["fp"] == 0
     assert metrics["results"]["orb_seed"]["median_error_deg"] > r["median_error_deg"]
     assert r["calibration"]["window_deg"] == 45.0
+    assert [p["threshold"] for p in r["operating_points"]] == [0.5, 0.7, 0.8, 0.9, 0.95]
 
 
 def test_predictions_csv_and_calibrated_map(report, test_set_with_positions, capsys):

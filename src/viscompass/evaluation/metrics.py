@@ -157,3 +157,16 @@ def expected_calibration_error(confidence: ArrayLike, correct: ArrayLike, bins: 
     if not used.any():
         return math.nan
     return float(np.sum(count[used] * np.abs(accuracy[used] - mean_conf[used])) / count[used].sum())
+
+
+def operating_points(
+    correct: ArrayLike, confidence: ArrayLike, thresholds: Sequence[float] = (0.5, 0.7, 0.8, 0.9, 0.95)
+) -> list[dict[str, float]]:
+    """TP and FP shares (of all images) at several confidence thresholds, to pick one."""
+    ok = np.asarray(correct, dtype=bool)
+    conf = np.asarray(confidence, dtype=np.float64)
+    n = max(1, ok.size)
+    return [
+        {"threshold": float(t), "tp_share": float(np.sum(ok & (conf >= t)) / n), "fp_share": float(np.sum(~ok & (conf >= t)) / n)}
+        for t in thresholds
+    ]

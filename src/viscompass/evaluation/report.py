@@ -14,7 +14,8 @@ from typing import Any
 from ..io.atomic import write_bytes_atomic
 from ..io.predictions import save_rows
 from . import plots
-from .runner import Run
+from .metrics import operating_points
+from .runner import Run, correct_mask
 
 COLUMNS = (
     ("run", "{}"),
@@ -72,9 +73,27 @@ def metrics_dict(runs: Sequence[Run], setup: dict[str, Any]) -> dict[str, Any]:
             "confidence": "calibrated (out-of-fold)" if run.calibration else "raw",
             "raw_confidence_scores": run.raw_scores.to_dict(),
             "calibration": run.calibration.to_dict() if run.calibration else None,
+            "operating_points": _operating_points(run, float(setup["window_deg"])),
             **run.timing_ms,
         }
     return {"setup": setup, "results": results}
+
+
+def _operating_points(run: Run, window_deg: float) -> list[dict[str, float]]:
+    return operating_points(correct_mask(run.records, window_deg), [r.confidence for r in run.records])
+
+
+def _operating_table(runs: Sequence[Run], window_deg: float) -> str:
+    points = {run.name: _operating_points(run, window_deg) for run in runs}
+    thresholds = [p["threshold"] for p in next(iter(points.values()))] if points else []
+    head = "".join(f"<th>conf ≥ {t:g}: TP / FP</th>" for t in thresholds)
+    body = "".join(
+        f"<tr><td>{html.escape(name)}</td>"
+        + "".join(f"<td>{p['tp_share']:.1%} / {p['fp_share']:.2%}</td>" for p in pts)
+        + "</tr>"
+        for name, pts in points.items()
+    )
+    return f"<h2>Operating points</h2><table><thead><tr><th>run</th>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
 def write_report(
@@ -143,6 +162,7 @@ img {{ max-width: 900px; }}
 <p>TP: heading within ±{setup["window_deg"]}° and confidence ≥ {setup["threshold"]}; FP: wrong heading with confidence ≥
 {setup["threshold"]} (shares of all test images, as in the seed paper's section 4.1).</p>
 <table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>
+{_operating_table(runs, float(setup["window_deg"]))}
 {images}
 </body></html>
 """
