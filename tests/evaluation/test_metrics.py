@@ -69,3 +69,11 @@ def test_operating_points():
         {"threshold": 0.5, "tp_share": 0.5, "fp_share": 0.25},
         {"threshold": 0.9, "tp_share": 0.25, "fp_share": 0.0},
     ]
+
+
+def test_equal_count_reliability_bins():
+    conf = [0.1, 0.2, 0.9, 0.95, 0.97, 0.99]
+    mean_conf, acc, count = reliability_bins(conf, [0, 1, 1, 1, 0, 1], bins=3, equal_count=True)
+    np.testing.assert_array_equal(count, [2, 2, 2])
+    np.testing.assert_allclose(mean_conf, [0.15, 0.925, 0.98])
+    np.testing.assert_allclose(acc, [0.5, 1.0, 0.5])

@@ -138,11 +138,22 @@ def score(
     )
 
 
-def reliability_bins(confidence: ArrayLike, correct: ArrayLike, bins: int = 10) -> tuple[NDArray, NDArray, NDArray]:
-    """Mean confidence, observed accuracy and count per equal-width confidence bin."""
+def reliability_bins(
+    confidence: ArrayLike, correct: ArrayLike, bins: int = 10, equal_count: bool = False
+) -> tuple[NDArray, NDArray, NDArray]:
+    """Mean confidence, observed accuracy and count per confidence bin.
+
+    Bins are of equal width, or with ``equal_count`` of (about) equal size: confidences pile up
+    near 1, and equal-width bins near 0.5 then hold a handful of images and mostly show noise.
+    """
     c = np.asarray(confidence, dtype=np.float64)
     y = np.asarray(correct, dtype=np.float64)
-    idx = np.clip((c * bins).astype(int), 0, bins - 1)
+    if equal_count and c.size:
+        order = np.argsort(c, kind="stable")
+        idx = np.empty(c.size, dtype=int)
+        idx[order] = np.minimum(np.arange(c.size) * bins // c.size, bins - 1)
+    else:
+        idx = np.clip((c * bins).astype(int), 0, bins - 1)
     count = np.bincount(idx, minlength=bins).astype(float)
     with np.errstate(invalid="ignore", divide="ignore"):
         mean_conf = np.bincount(idx, weights=c, minlength=bins) / count

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .metrics import heading_errors_deg, reliability_bins, roc_curve
+from .metrics import expected_calibration_error, heading_errors_deg, reliability_bins, roc_curve
 from .runner import Record, Run, correct_mask
 
 
@@ -154,7 +154,8 @@ def plot_error_vs_confidence(runs: Sequence[Run], window_deg: float, path: Path)
 
 
 def plot_reliability(runs: Sequence[Run], window_deg: float, path: Path) -> Path:
-    """Observed share correct vs confidence, raw and (where fitted) calibrated out-of-fold."""
+    """Observed share correct vs confidence, raw and (where fitted) calibrated out-of-fold,
+    in bins of equal count; the legend gives the expected calibration error."""
     plt = _pyplot()
     fig, axes = plt.subplots(1, len(runs), figsize=(3.2 * len(runs), 3.2), squeeze=False)
     for ax, run in zip(axes[0], runs):
@@ -163,9 +164,10 @@ def plot_reliability(runs: Sequence[Run], window_deg: float, path: Path) -> Path
         if run.calibration is not None:
             curves.append(("calibrated", [r.confidence for r in run.records]))
         for label, conf in curves:
-            mean_conf, acc, count = reliability_bins(conf, correct)
+            mean_conf, acc, count = reliability_bins(conf, correct, bins=8, equal_count=True)
             used = count > 0
-            ax.plot(mean_conf[used], acc[used], "o-", ms=3, label=label)
+            ece = expected_calibration_error(conf, correct)
+            ax.plot(mean_conf[used], acc[used], "o-", ms=3, label=f"{label} (ECE {ece:.3f})")
         ax.plot([0, 1], [0, 1], color="0.7", lw=0.8)
         ax.set(
             xlabel="confidence", ylabel="share correct", xlim=(0, 1), ylim=(0, 1.02), title=f"{run.detector} / {run.estimator}"
