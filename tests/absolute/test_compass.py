@@ -88,7 +88,7 @@ def test_featureless_image_gives_no_answer(orb_map):
 def test_horizon_mask_drops_features_below_the_horizon(orb_map, panorama, small_camera):
     compass = AbsoluteCompass(orb_map, CompassSettings(min_elevation=math.radians(5.0)))
     image = render_view(panorama, small_camera, math.radians(33.0))
-    feats, _ = compass.detect(image)
+    feats = compass.detect(image).features
     # With a level camera the horizon is the middle row; +5 deg is ~18 px above it.
     assert len(feats) > 0 and feats.points[:, 1].max() < small_camera.height / 2 - 15
     assert compass.index.size == int((orb_map.elevations >= math.radians(5.0)).sum())
@@ -99,7 +99,7 @@ def test_user_mask_keeps_features_inside(orb_map, panorama, small_camera):
     mask = np.zeros((240, 320), np.uint8)
     mask[:, 160:] = 255
     compass = AbsoluteCompass(orb_map, mask=mask)
-    feats, _ = compass.detect(render_view(panorama, small_camera, 0.5))
+    feats = compass.detect(render_view(panorama, small_camera, 0.5)).features
     assert feats.points[:, 0].min() >= 150
 
 

@@ -58,9 +58,10 @@ def test_vote_estimate_ignores_outliers_and_wraps():
 def test_robust_mode_converges_to_the_weighted_fixed_point():
     rng = np.random.default_rng(3)
     votes = np.concatenate([rng.normal(2.0, 0.01, 200), rng.uniform(0, 2 * math.pi, 50)])
-    mode, weights = robust_mode(votes, math.radians(5.0))
+    mode, weights, residuals = robust_mode(votes, math.radians(5.0))
     r = np.angle(np.exp(1j * (votes - mode)))
-    assert float(weights @ np.sin(r)) == pytest.approx(0.0, abs=1e-8)  # stationary point of the M-estimate
+    np.testing.assert_allclose(residuals, r, atol=1e-9)
+    assert float(weights @ r) == pytest.approx(0.0, abs=1e-8)  # stationary point of the M-estimate
     assert abs(mode - 2.0) < 0.005
 
 
@@ -111,3 +112,18 @@ def test_parallax_spread_widens_the_window_and_keeps_confidence():
     assert abs(math.degrees(est.heading) - 50.0) < 1.5  # the cluster's centre, not a sliver of it
     assert est.confidence > 0.9  # sub-peaks of one spread cluster are not rivals
     assert math.degrees(est.heading_std) > 2.0  # the spread shows in the uncertainty
+
+
+def test_roll_model_removes_the_tilt_bias_of_weighted_votes():
+    # A camera rolled by 3 deg: a feature at elevation e votes heading + roll * tan(e).
+    rng = np.random.default_rng(4)
+    elevation = np.radians(rng.uniform(-20, 30, 300))
+    roll = math.radians(3.0)
+    votes = math.radians(70.0) + roll * np.tan(elevation) + np.radians(rng.normal(0, 0.05, 300))
+    weights = np.clip(np.degrees(elevation) / 15.0, 0.05, 1.0)  # high features count most
+    biased = vote_estimate(votes, weights=weights)
+    fixed = vote_estimate(votes, weights=weights, slopes=np.tan(elevation))
+    assert abs(math.degrees(biased.heading) - 70.0) > 0.3
+    assert abs(math.degrees(fixed.heading) - 70.0) < 0.05
+    mode, _, residuals = robust_mode(votes, math.radians(5.0), prior=weights, slopes=np.tan(elevation))
+    assert np.median(np.abs(residuals)) < math.radians(0.1)

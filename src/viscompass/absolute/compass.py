@@ -73,6 +73,15 @@ class CompassSettings:
 
 
 @dataclass(frozen=True)
+class Detections:
+    """Features of one image with their bearings and elevations in the robot frame (rad)."""
+
+    features: Features
+    bearings: NDArray[np.float64]
+    elevations: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
 class Prediction:
     """The compass's answer for one image, with per-stage timings (seconds) and match data."""
 
@@ -132,8 +141,8 @@ class AbsoluteCompass:
         entry = feature_map.calibration.get(self.settings.estimator) if self.settings.calibrated else None
         self.calibration = ConfidenceCalibration.from_dict(entry) if entry else None
 
-    def detect(self, image: NDArray, camera: CameraModel | None = None) -> tuple[Features, NDArray[np.float64]]:
-        """Features of an image (after the horizon mask) and their bearings in the robot frame.
+    def detect(self, image: NDArray, camera: CameraModel | None = None) -> Detections:
+        """Features of an image (after the horizon mask) with their bearings and elevations.
 
         ``camera`` overrides the compass's camera for this image (e.g. another robot's).
         """
@@ -142,8 +151,8 @@ class AbsoluteCompass:
         bearing, elevation = camera.bearings(feats.points)
         if self.settings.min_elevation is not None and len(feats):
             keep = elevation >= self.settings.min_elevation
-            feats, bearing = feats.subset(keep), bearing[keep]
-        return feats, bearing
+            feats, bearing, elevation = feats.subset(keep), bearing[keep], elevation[keep]
+        return Detections(feats, bearing, elevation)
 
     def predict(self, image: NDArray, camera: CameraModel | None = None) -> Prediction:
         """Heading, confidence and field side of one image (colour or grey).
@@ -151,12 +160,13 @@ class AbsoluteCompass:
         ``camera`` overrides the compass's camera for this image.
         """
         t0 = time.perf_counter()
-        feats, bearing = self.detect(image, camera)
-        return self.predict_features(feats, bearing, detect_s=time.perf_counter() - t0)
+        detections = self.detect(image, camera)
+        return self.predict_features(detections, detect_s=time.perf_counter() - t0)
 
-    def predict_features(self, feats: Features, bearing: NDArray[np.float64], detect_s: float = 0.0) -> Prediction:
-        """The match and estimate stages for features from :meth:`detect` (reusable across
+    def predict_features(self, detections: Detections, detect_s: float = 0.0) -> Prediction:
+        """The match and estimate stages for :meth:`detect`'s output (reusable across
         compasses that share a detector, e.g. to compare estimators on the same detections)."""
+        feats, bearing = detections.features, detections.bearings
         t1 = time.perf_counter()
         if self.settings.estimator == "seed":  # the paper's: k = 2 and Lowe's test
             neighbours = self.index.knn(feats.descriptors, k=2)
@@ -173,7 +183,13 @@ class AbsoluteCompass:
         else:
             votes = wrap_2pi(map_bearings - bearing[query])
             weights = None if self._map_weights is None else self._map_weights[neighbours.indices[query, 0]]
-            estimate = vote_estimate(votes, self.settings.inlier_window, self.settings.evidence_scale, weights=weights)
+            estimate = vote_estimate(
+                votes,
+                self.settings.inlier_window,
+                self.settings.evidence_scale,
+                weights=weights,
+                slopes=np.tan(detections.elevations[query]),
+            )
         raw_confidence = estimate.confidence
         if self.calibration is not None and estimate.heading is not None:
             estimate = calibrated_estimate(estimate, float(self.calibration(raw_confidence)), votes)

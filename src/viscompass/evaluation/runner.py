@@ -112,7 +112,7 @@ def run_detector(
         try:
             image = read_image(entry.path)
             t0 = time.perf_counter()
-            feats, bearing = first.detect(image)
+            detections = first.detect(image)
             detect_s = time.perf_counter() - t0
         except ViscompassError as exc:
             on_skip(entry.file, str(exc))
@@ -120,7 +120,7 @@ def run_detector(
                 records[e].append(Record(entry.file, truth, entry.x, entry.y, None, 0.0, 0.0, 0, None, 0.5, 0.5, 0, 0, 0, True))
             continue
         for e, compass in compasses.items():
-            p = compass.predict_features(feats, bearing, detect_s)
+            p = compass.predict_features(detections, detect_s)
             est = p.estimate
             answered = est.heading is not None
             records[e].append(
