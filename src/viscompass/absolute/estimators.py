@@ -128,30 +128,65 @@ def robust_mode(
     iterations: int = 20,
     start: float | None = None,
     prior: NDArray[np.float64] | None = None,
-) -> tuple[float, NDArray[np.float64]]:
+    slopes: NDArray[np.float64] | None = None,
+) -> tuple[float, NDArray[np.float64], NDArray[np.float64]]:
     """Tukey M-estimate of the mean direction (a mean shift with the biweight kernel).
 
     Starts at ``start`` or, without one, at the peak of :func:`vote_density`. ``prior`` are
-    per-vote weights (default 1). Returns the mode in ``[0, 2*pi)`` and the final weight of
-    each vote (prior x Tukey).
+    per-vote weights (default 1).
+
+    With ``slopes`` (``tan`` of each feature's elevation in the current image) the model is
+    ``vote = heading + roll * slope``: an unknown camera roll of ``roll`` shifts the bearing of
+    a feature at elevation ``e`` by about ``roll * tan(e)``, so features above and below the
+    horizon disagree in opposite directions. Weighted least squares per iteration estimates
+    both, with a Gaussian prior on the roll (3 degrees) whose ridge grows with the residual
+    scatter, so a roll is only fitted where the votes show one. This keeps votes weighted
+    towards high features unbiased.
+
+    Returns the mode in ``[0, 2*pi)`` (the heading at the horizon), the final weight of each
+    vote (prior x Tukey) and the residuals of the model.
     """
     if start is None:
         start = _peak(vote_density(votes, window, prior))
     mode = float(start)
     prior_w = np.ones_like(votes) if prior is None else prior
-    # Iterate on residuals about the current mode: no wrapping needed inside the window.
-    residuals = angle_diff(votes, mode)
+    t = np.zeros_like(votes) if slopes is None else slopes
+    roll = 0.0
+    offsets = angle_diff(votes, mode)  # no wrapping needed later: everything stays near the mode
+    residuals = offsets
     weights = prior_w * tukey_weights(residuals, window)
     for _ in range(iterations):
-        if float(weights.sum()) <= 0.0:
+        total = float(weights.sum())
+        if total <= 0.0:
             break
-        step = math.atan2(float(weights @ np.sin(residuals)), float(weights @ np.cos(residuals)))
-        mode += step
-        residuals = angle_diff(residuals, step)
+        if slopes is None:
+            shift, roll_new = float(weights @ offsets) / total, 0.0
+        else:
+            # ridge = (residual scale / roll prior)^2: a Gaussian prior on the roll, so noisy
+            # votes (parallax) cannot pass off their scatter as a roll
+            noise = float(weights @ (residuals * residuals)) / total
+            swt, swtt = float(weights @ t), float(weights @ (t * t)) + total * noise / _ROLL_PRIOR**2
+            swr, swrt = float(weights @ offsets), float(weights @ (offsets * t))
+            det = total * swtt - swt * swt
+            if det <= 0.0:  # every vote at one elevation and no scatter: no roll to fit
+                shift, roll_new = swr / total, 0.0
+            else:
+                shift = (swr * swtt - swt * swrt) / det
+                roll_new = (total * swrt - swt * swr) / det
+        step = abs(shift) + abs(roll_new - roll)
+        offsets = offsets - shift
+        mode += shift
+        roll = roll_new
+        residuals = offsets - roll * t
         weights = prior_w * tukey_weights(residuals, window)
-        if abs(step) < 1e-10:
+        if step < 1e-10:
             break
-    return float(wrap_2pi(mode)), weights
+    return float(wrap_2pi(mode)), weights, residuals
+
+
+#: Prior standard deviation of the camera's unknown roll (rad): a walking robot sways by a
+#: few degrees. The roll is a nuisance parameter; the heading is the answer.
+_ROLL_PRIOR = math.radians(3.0)
 
 
 def _peak(density: NDArray[np.float64]) -> float:
@@ -169,6 +204,7 @@ def vote_estimate(
     max_window: float = DEFAULT_MAX_WINDOW,
     rival_distance: float = DEFAULT_RIVAL_DISTANCE,
     weights: ArrayLike | None = None,
+    slopes: ArrayLike | None = None,
 ) -> HeadingEstimate:
     """The default estimator: robust circular mode of per-match heading votes.
 
@@ -190,6 +226,10 @@ def vote_estimate(
     unknown scene pile up a few votes here and there, so their best and second-best peaks are
     alike and the confidence stays low.
 
+    ``weights`` are per-vote prior weights (the compass's elevation prior); ``slopes``, the
+    ``tan`` of each feature's elevation in the current image, let step 3 model an unknown
+    camera roll (:func:`robust_mode`).
+
     ``heading_std = hypot(spread_w / sqrt(m), std_floor, spread_w / 2)``: the statistical part,
     an error floor, and a systematic part that grows with the spread (parallax biases the mean
     of a view's votes by a fraction of their spread; it does not average away).
@@ -209,9 +249,12 @@ def vote_estimate(
     centre = float(np.median(residuals[near]))
     spread = 1.4826 * float(np.median(np.abs(residuals[near] - centre)))
     w = min(max_window, max(window, 3.0 * spread))
-    mode, final = robust_mode(v, w, start=coarse + centre, prior=prior)
+    t = None if slopes is None else np.asarray(slopes, dtype=np.float64).ravel()
+    if t is not None and (t.shape != v.shape or not np.all(np.isfinite(t))):
+        raise ValueError("slopes must be finite and one per vote")
+    mode, final, r = robust_mode(v, w, start=coarse + centre, prior=prior, slopes=t)
     m = float(final.sum())
-    agreeing = int(np.sum((np.abs(angle_diff(v, mode)) < w) & (prior > 0)))
+    agreeing = int(np.sum((np.abs(r) < w) & (prior > 0)))
     if agreeing < 2 or m <= 0.0:  # no two votes agree within the window
         return HeadingEstimate.none(n, "default")
     density = vote_density(v, w, prior)
@@ -220,7 +263,6 @@ def vote_estimate(
     dominance = max(0.0, 1.0 - m_alt / m)
     evidence = 1.0 - math.exp(-max(0.0, m - m_alt) / evidence_scale)
     confidence = float(evidence * dominance)
-    r = angle_diff(v, mode)
     spread_w = math.sqrt(float((final * r**2).sum()) / m)
     std = float(np.linalg.norm([spread_w / math.sqrt(m), std_floor, 0.5 * spread_w]))
     return HeadingEstimate(
