@@ -51,13 +51,10 @@ def write_dataset(root: Path, images: list[np.ndarray], headings_deg: list[float
 
 
 def camera_yaml(camera: CameraModel) -> str:
-    k = ", ".join(f"{v:.6f}" for v in camera.matrix)
-    d = ", ".join(f"{v:.6f}" for v in (camera.distortion or (0.0,) * 5))
-    return (
-        f"image_width: {camera.width}\nimage_height: {camera.height}\ncamera_name: test\n"
-        f"camera_matrix:\n  rows: 3\n  cols: 3\n  data: [{k}]\n"
-        f"distortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [{d}]\n"
-    )
+    """The camera as ROS camera_info YAML (the library's writer)."""
+    from viscompass.synthetic.panorama_dataset import camera_info_yaml
+
+    return camera_info_yaml(camera)
 
 
 @pytest.fixture(scope="session")

@@ -44,8 +44,8 @@ def parse_grid(text: str) -> tuple[int, int]:
         nx, ny = (int(v) for v in text.lower().split("x"))
     except ValueError:
         raise ViscompassError(f"grid {text!r} is not NXxNY, e.g. 10x7") from None
-    if nx < 1 or ny < 1:
-        raise ViscompassError(f"grid {text} needs at least one position per axis")
+    if nx < 1 or ny < 1 or nx * ny > 10_000:
+        raise ViscompassError(f"grid {text} is out of range; give 1x1 to 100x100")
     return nx, ny
 
 

@@ -17,7 +17,7 @@ from ..errors import ViscompassError
 from ..io.atomic import write_bytes_atomic
 from ..io.dataset import load_dataset
 from .common import CliContext
-from .dataset_cmd import parse_size
+from .dataset_cmd import parse_grid, parse_size
 from .eval_cmd import require_eval_extras
 
 
@@ -34,16 +34,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--detector", nargs="+", default=["orb", "sift"], choices=("orb", "akaze", "sift"))
     parser.add_argument("--seed", type=int, default=0)
     parser.set_defaults(func=cmd_demo)
-
-
-def parse_grid(text: str) -> tuple[int, int]:
-    try:
-        nx, ny = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise ViscompassError(f"grid {text!r} is not NXxNY, e.g. 10x7") from None
-    if nx < 1 or ny < 1 or nx * ny > 10_000:
-        raise ViscompassError(f"grid {text} is out of range; give 1x1 to 100x100")
-    return nx, ny
 
 
 def cmd_demo(args: argparse.Namespace, ctx: CliContext) -> int:

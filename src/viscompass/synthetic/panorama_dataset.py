@@ -24,13 +24,15 @@ from .panorama import random_jitter, render_view
 
 
 def camera_info_yaml(camera: CameraModel) -> str:
-    """The camera as a ROS ``camera_info`` YAML text."""
+    """The camera as a ROS ``camera_info`` YAML text (the mount is not part of that format)."""
     k = ", ".join(f"{v:.6f}" for v in camera.matrix)
-    d = ", ".join(f"{v:.8f}" for v in (camera.distortion or (0.0,) * 5))
+    coefficients = camera.distortion or (0.0,) * 5
+    model = camera.distortion_model if camera.distortion_model in ("plumb_bob", "rational_polynomial") else "plumb_bob"
+    d = ", ".join(f"{v:.8f}" for v in coefficients)
     return (
         f"image_width: {camera.width}\nimage_height: {camera.height}\ncamera_name: {camera.name or 'rendered'}\n"
         f"camera_matrix:\n  rows: 3\n  cols: 3\n  data: [{k}]\n"
-        f"distortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [{d}]\n"
+        f"distortion_model: {model}\ndistortion_coefficients:\n  rows: 1\n  cols: {len(coefficients)}\n  data: [{d}]\n"
     )
 
 
