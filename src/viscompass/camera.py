@@ -271,6 +271,10 @@ class CameraModel:
         )
 
     # ----------------------------------------------------------------- projections
+    def optical_to_base(self) -> NDArray[np.float64]:
+        """Rotation taking optical-frame vectors (x right, y down, z forward) to the base frame."""
+        return self.mount.rotation() @ _OPTICAL_TO_BODY
+
     def normalized_points(self, points: NDArray[np.floating]) -> NDArray[np.float64]:
         """Undistorted normalised image coordinates ``(x/z, y/z)`` of pixels, shape (N, 2)."""
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
@@ -296,8 +300,7 @@ class CameraModel:
         xy = self.normalized_points(points)
         optical = np.column_stack([xy, np.ones(len(xy))])
         optical /= np.linalg.norm(optical, axis=1, keepdims=True)
-        rotation = self.mount.rotation() @ _OPTICAL_TO_BODY
-        return optical @ rotation.T
+        return optical @ self.optical_to_base().T
 
     def bearings(self, points: NDArray[np.floating]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Bearing (CCW from base +x, in ``[-pi, pi)``) and elevation (rad) of each pixel."""
@@ -309,8 +312,7 @@ class CameraModel:
     def project(self, rays_base: NDArray[np.floating]) -> NDArray[np.float64]:
         """Pixels of base-frame rays (inverse of :meth:`rays`); NaN for rays behind the camera."""
         r = np.asarray(rays_base, dtype=np.float64).reshape(-1, 3)
-        rotation = self.mount.rotation() @ _OPTICAL_TO_BODY
-        optical = r @ rotation  # inverse rotation: R^T applied to row vectors
+        optical = r @ self.optical_to_base()  # inverse rotation: R^T applied to row vectors
         out = np.full((len(r), 2), np.nan)
         front = optical[:, 2] > 1e-9
         if np.any(front):

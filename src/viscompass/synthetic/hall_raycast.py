@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from ..camera import _OPTICAL_TO_BODY, CameraModel
+from ..camera import CameraModel
 
 F32 = np.float32
 Index = NDArray[np.intp] | slice
@@ -65,7 +65,7 @@ class CameraRays:
             pixel_angle=angle.ravel().astype(F32),
             col_range=np.stack([xy[:, :, 0].min(axis=0), xy[:, :, 0].max(axis=0)], axis=1),
             row_range=np.stack([xy[:, :, 1].min(axis=1), xy[:, :, 1].max(axis=1)], axis=1),
-            base_to_optical=camera.mount.rotation() @ _OPTICAL_TO_BODY,
+            base_to_optical=camera.optical_to_base(),
             width=w,
             height=h,
         )
