@@ -36,8 +36,8 @@ DEFAULT_EVIDENCE_SCALE = 6.0
 #: Error floor of the default estimator's heading standard deviation (rad): camera-model
 #: error, tilt and parallax make single-frame errors correlated, so they do not average away.
 DEFAULT_STD_FLOOR = math.radians(1.0)
-_HIST_BIN = math.radians(0.25)
-_N_BINS = 1440
+_HIST_BIN = math.radians(0.5)
+_N_BINS = 720
 
 
 @dataclass(frozen=True)
@@ -108,7 +108,7 @@ def tukey_weights(residuals: NDArray[np.floating], window: float) -> NDArray[np.
 def vote_density(votes: NDArray[np.float64], window: float, weights: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
     """Kernel density of votes on the circle: a histogram convolved with the Tukey kernel.
 
-    Returns one value per ``0.25`` degree bin (bin ``i`` centred at ``(i + 0.5) * 0.25`` deg);
+    Returns one value per ``0.5`` degree bin (bin ``i`` centred at ``(i + 0.5) * 0.5`` deg);
     each value approximates ``sum_i w_i * tukey(theta - v_i)``.
     """
     idx = np.floor(wrap_2pi(votes) / _HIST_BIN).astype(np.int64) % _N_BINS
