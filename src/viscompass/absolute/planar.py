@@ -1,0 +1,232 @@
+"""Planar bearing geometry: triangulating landmarks and solving the robot's pose from bearings.
+
+The field is a plane; a landmark is a 2-D point ``L`` (field frame, metres) and an
+observation is a bearing: from position ``P`` with heading ``h`` a landmark is seen at
+``b = atan2(L - P) - h`` (robot frame, counter-clockwise).
+
+* :func:`triangulate` intersects world-frame rays from known positions (map building).
+* :func:`resect` is a linear solver for the pose from >= 3 bearings to known landmarks: in
+  the rotated unknowns ``z = (cos h, sin h, u, v)`` with ``(u, v) = R(-h) P`` every bearing
+  gives one *linear* homogeneous equation, so three determine ``z`` up to scale (the null
+  space), and more give a least-squares answer (a planar analogue of the DLT; Hartley &
+  Zisserman, *Multiple View Geometry*, 2nd ed., section 4.1).
+* :func:`refine_pose` is Gauss-Newton on the angular residuals, weighted by each landmark's
+  uncertainty, with an optional Gaussian position prior; it returns the pose covariance.
+* :func:`ransac_pose` draws minimal sets (3 landmarks, or 2 with a position prior),
+  scores them by angular inliers and refines the best.
+
+Degenerate configurations (coincident or collinear-with-the-robot landmarks, parallel rays)
+raise :class:`DegenerateGeometry` or return ``None`` instead of a confident wrong answer.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..geometry import angle_diff, wrap_2pi
+
+
+class DegenerateGeometry(ValueError):
+    """The configuration does not determine the unknowns (e.g. parallel rays)."""
+
+
+@dataclass(frozen=True)
+class Landmark:
+    """A triangulated point: position (m), its 2x2 covariance (m^2), and rays used."""
+
+    xy: NDArray[np.float64]
+    cov: NDArray[np.float64]
+    rays: int
+
+
+def triangulate(
+    origins: ArrayLike, bearings: ArrayLike, sigma: float = math.radians(0.5), min_angle: float = math.radians(3.0)
+) -> Landmark:
+    """Least-squares intersection of rays ``origin_i + t (cos b_i, sin b_i)``, ``t > 0``.
+
+    Each ray's perpendicular distance is weighted by ``1 / (sigma * range_i)^2`` (a bearing error
+    ``sigma`` moves the point sideways by ``range * sigma``), re-weighted once at the first
+    estimate. Raises :class:`DegenerateGeometry` when the rays span less than ``min_angle`` (the
+    depth is then unknown) or the intersection lies behind a ray.
+    """
+    p = np.asarray(origins, dtype=np.float64).reshape(-1, 2)
+    b = np.asarray(bearings, dtype=np.float64).ravel()
+    if p.shape[0] != b.size or b.size < 2:
+        raise DegenerateGeometry("triangulation needs at least two rays")
+    d = np.column_stack([np.cos(b), np.sin(b)])
+    spread = float(np.max(np.abs(angle_diff(b[:, None], b[None, :]))))
+    if spread < min_angle or abs(spread - math.pi) < min_angle:
+        raise DegenerateGeometry("the rays are (anti)parallel: the landmark's distance is unknown")
+    n = np.column_stack([-d[:, 1], d[:, 0]])  # normals
+    weights = np.ones(b.size)
+    for _ in range(2):
+        a = (n * weights[:, None]).T @ n
+        rhs = (n * weights[:, None]).T @ np.sum(n * p, axis=1)
+        if np.linalg.cond(a) > 1e8:
+            raise DegenerateGeometry("the rays do not intersect in one point")
+        xy = np.linalg.solve(a, rhs)
+        ranges = np.sum((xy - p) * d, axis=1)
+        if np.any(ranges <= 0.0):
+            raise DegenerateGeometry("the intersection lies behind a ray")
+        weights = 1.0 / (sigma * ranges) ** 2
+    cov = np.linalg.inv((n * weights[:, None]).T @ n)
+    return Landmark(xy=xy, cov=cov, rays=int(b.size))
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A planar pose with its 3x3 covariance (x, y in m; heading in rad)."""
+
+    x: float
+    y: float
+    heading: float
+    cov: NDArray[np.float64]
+    inliers: NDArray[np.bool_]
+
+    @property
+    def heading_std(self) -> float:
+        return math.sqrt(max(0.0, float(self.cov[2, 2])))
+
+    @property
+    def position_sigma(self) -> float:
+        """Root of the mean of the position variances (m)."""
+        return math.sqrt(max(0.0, float(self.cov[0, 0] + self.cov[1, 1]) / 2.0))
+
+
+def predicted_bearings(landmarks: NDArray[np.float64], x: float, y: float, heading: float) -> NDArray[np.float64]:
+    """Robot-frame bearings of landmarks seen from ``(x, y)`` with ``heading``."""
+    dx, dy = landmarks[:, 0] - x, landmarks[:, 1] - y
+    return np.asarray(angle_diff(np.arctan2(dy, dx), heading))
+
+
+def resect(landmarks: ArrayLike, bearings: ArrayLike, max_condition: float = 1e6) -> tuple[float, float, float]:
+    """Pose ``(x, y, heading)`` from >= 3 bearings to known landmarks (linear, see module doc).
+
+    Raises :class:`DegenerateGeometry` when the null space is not one-dimensional (e.g. all
+    landmarks and the robot on one line, or on one circle) or the solution puts landmarks
+    behind the camera.
+    """
+    lm = np.asarray(landmarks, dtype=np.float64).reshape(-1, 2)
+    b = np.asarray(bearings, dtype=np.float64).ravel()
+    if lm.shape[0] != b.size or b.size < 3:
+        raise DegenerateGeometry("resection needs at least three landmarks")
+    centre = lm.mean(axis=0)
+    scale = max(float(np.abs(lm - centre).max()), 1e-9)
+    q = (lm - centre) / scale  # conditioning (Hartley's normalisation)
+    cb, sb = np.cos(b), np.sin(b)
+    # cross(u(b), R(-h) q - (u, v)) = 0, linear in z = (c, s, u, v)
+    a = np.column_stack([cb * q[:, 1] - sb * q[:, 0], -cb * q[:, 0] - sb * q[:, 1], sb, -cb])
+    _, sv, vt = np.linalg.svd(a)
+    if b.size == 3:
+        sv = np.r_[sv, 0.0]
+    if sv[-2] < 1e-12 or (sv[-2] / max(sv[0], 1e-300)) < 1.0 / max_condition:
+        raise DegenerateGeometry("the landmarks do not determine the pose (degenerate configuration)")
+    z = vt[-1]
+    norm = math.hypot(z[0], z[1])
+    if norm < 1e-12:
+        raise DegenerateGeometry("the landmarks do not determine the heading")
+    z = z / norm
+    for sign in (1.0, -1.0):  # the lines do not know their direction: keep the one looking forward
+        c, s, u, v = sign * z
+        px, py = c * u - s * v, s * u + c * v  # P = R(h) (u, v)
+        heading = math.atan2(s, c)
+        forward = np.cos(np.arctan2(q[:, 1] - py, q[:, 0] - px) - heading - b)
+        if np.all(forward > 0.0):
+            return float(px * scale + centre[0]), float(py * scale + centre[1]), float(wrap_2pi(heading))
+    raise DegenerateGeometry("no pose sees every landmark in front of the camera")
+
+
+def refine_pose(
+    landmarks: ArrayLike,
+    bearings: ArrayLike,
+    start: tuple[float, float, float],
+    sigmas: ArrayLike,
+    prior: tuple[float, float, float] | None = None,
+    iterations: int = 15,
+) -> tuple[tuple[float, float, float], NDArray[np.float64]]:
+    """Gauss-Newton on angular residuals; returns the pose and its covariance.
+
+    ``sigmas`` are per-bearing standard deviations (rad), e.g. the bearing noise combined with
+    the landmark's position uncertainty seen from the robot; ``prior = (x, y, sigma)`` adds a
+    Gaussian position prior. Raises :class:`DegenerateGeometry` for a singular normal matrix.
+    """
+    lm = np.asarray(landmarks, dtype=np.float64).reshape(-1, 2)
+    b = np.asarray(bearings, dtype=np.float64).ravel()
+    w = 1.0 / np.asarray(sigmas, dtype=np.float64).ravel() ** 2
+    x, y, h = start
+    for _ in range(iterations):
+        dx, dy = lm[:, 0] - x, lm[:, 1] - y
+        r2 = dx * dx + dy * dy
+        res = np.asarray(angle_diff(np.arctan2(dy, dx) - h, b))
+        jac = np.column_stack([dy / r2, -dx / r2, -np.ones_like(b)])  # d residual / d (x, y, h)
+        normal = (jac * w[:, None]).T @ jac
+        grad = (jac * w[:, None]).T @ res
+        if prior is not None:
+            px, py, ps = prior
+            normal[:2, :2] += np.eye(2) / ps**2
+            grad[:2] += np.array([x - px, y - py]) / ps**2
+        if np.linalg.cond(normal) > 1e12:
+            raise DegenerateGeometry("the pose is not determined by these bearings")
+        step = np.linalg.solve(normal, grad)
+        x, y, h = x - step[0], y - step[1], h - step[2]
+        if float(np.abs(step).max()) < 1e-12:
+            break
+    return (float(x), float(y), float(wrap_2pi(h))), np.linalg.inv(normal)
+
+
+def ransac_pose(
+    landmarks: ArrayLike,
+    bearings: ArrayLike,
+    sigmas: ArrayLike,
+    threshold: float = math.radians(2.0),
+    prior: tuple[float, float, float] | None = None,
+    iterations: int = 200,
+    rng: np.random.Generator | None = None,
+) -> Pose | None:
+    """Robust pose from bearings to landmarks; ``None`` when no minimal set explains >= 3
+    bearings (or >= 2 with a prior) within ``threshold``, or the geometry is degenerate."""
+    lm = np.asarray(landmarks, dtype=np.float64).reshape(-1, 2)
+    b = np.asarray(bearings, dtype=np.float64).ravel()
+    sig = np.asarray(sigmas, dtype=np.float64).ravel()
+    n = b.size
+    minimal = 2 if prior is not None else 3
+    if n < minimal:
+        return None
+    rng = rng or np.random.default_rng(0)
+    best: tuple[int, float, tuple[float, float, float]] | None = None
+    for _ in range(iterations):
+        pick = rng.choice(n, size=minimal, replace=False)
+        try:
+            if prior is None:
+                pose = resect(lm[pick], b[pick])
+            else:  # the prior's position, and the heading the two bearings agree on
+                px, py = prior[0], prior[1]
+                hs = np.arctan2(lm[pick, 1] - py, lm[pick, 0] - px) - b[pick]
+                mean = math.atan2(float(np.sin(hs).sum()), float(np.cos(hs).sum()))
+                pose = (px, py, mean)
+        except DegenerateGeometry:
+            continue
+        res = np.abs(predicted_bearings(lm, *pose) - b)
+        res = np.minimum(res, 2 * math.pi - res)
+        count = int(np.sum(res < threshold))
+        cost = float(np.sum(np.minimum(res, threshold) ** 2))
+        if best is None or count > best[0] or (count == best[0] and cost < best[1]):
+            best = (count, cost, pose)
+    if best is None:
+        return None
+    pose = best[2]
+    inliers = np.zeros(n, dtype=bool)
+    for _ in range(3):  # refine on the inliers, then re-select them at the refined pose
+        res = np.abs(np.asarray(angle_diff(predicted_bearings(lm, *pose), b)))
+        inliers = res < threshold
+        if inliers.sum() < minimal:
+            return None
+        try:
+            pose, cov = refine_pose(lm[inliers], b[inliers], pose, sig[inliers], prior)
+        except DegenerateGeometry:
+            return None
+    return Pose(pose[0], pose[1], pose[2], cov, inliers)
