@@ -536,7 +536,7 @@ def test_map_from_future_format_version(capsys, tmp_path, orb_map, monkeypatch):
     with monkeypatch.context() as patch:
         patch.setattr(mapfile, "FORMAT_VERSION", 99)
         mapfile.save_map(fmap, path)
-    assert mapfile.FORMAT_VERSION == 1
+    assert mapfile.FORMAT_VERSION == 2
     code, _, err = run(capsys, "map", "info", str(path))
     message = assert_user_error(code, err, "future.vcmap", "format 99", "upgrade viscompass")
     assert "(1)" in message

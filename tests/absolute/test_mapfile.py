@@ -28,7 +28,7 @@ def test_file_holds_no_pickle_and_names_its_format(orb_map):
     (length,) = struct.unpack("<Q", data[:8])
     header = json.loads(data[8 : 8 + length])
     assert header["__metadata__"]["format"] == "viscompass-map"
-    assert header["__metadata__"]["format_version"] == "1"
+    assert header["__metadata__"]["format_version"] == "2"
     assert b"\x80\x04\x95" not in data[:64]  # no pickle protocol header
 
 
@@ -77,7 +77,7 @@ def test_detector_mismatch(orb_map):
 
 def _forge(fmap, meta_edit=None, **arrays):
     """A map file with edited content and a *valid* digest (a deliberate forgery)."""
-    from safetensors.numpy import save
+    from safetensors.numpy import load, save
 
     data = map_to_bytes(fmap)
     (length,) = struct.unpack("<Q", data[:8])
@@ -86,7 +86,7 @@ def _forge(fmap, meta_edit=None, **arrays):
     if meta_edit:
         meta_edit(meta)
     meta_json = json.dumps(meta)
-    tensors = {n: np.ascontiguousarray(getattr(fmap, n)) for n in mapfile._ARRAYS}
+    tensors = dict(load(data))
     tensors.update(arrays)
     header = dict(meta_block, viscompass=meta_json, sha256=mapfile._digest(meta_json, tensors))
     return save(tensors, metadata=header)
@@ -125,3 +125,20 @@ def test_forged_version_field_types_are_refused(orb_map):
     forged = struct.pack("<Q", len(raw)) + raw + data[8 + length :]
     with pytest.raises(MapFormatError, match="format version"):
         map_from_bytes(forged)
+
+
+def test_forge_helper_makes_loadable_files(orb_map):
+    assert len(map_from_bytes(_forge(orb_map))) == len(orb_map)  # so the refusals above are real
+
+
+def test_version_1_maps_still_load(orb_map):
+    """A map written before landmarks existed (format 1: no landmark arrays)."""
+    from safetensors.numpy import load, save
+
+    data = map_to_bytes(orb_map)
+    (length,) = struct.unpack("<Q", data[:8])
+    meta_block = json.loads(data[8 : 8 + length])["__metadata__"]
+    tensors = {n: a for n, a in load(data).items() if n in mapfile._ARRAYS}
+    header = dict(meta_block, format_version="1", sha256=mapfile._digest(meta_block["viscompass"], tensors))
+    old = map_from_bytes(save(tensors, metadata=header))
+    assert old.landmarks is None and len(old) == len(orb_map)

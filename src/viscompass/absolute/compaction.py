@@ -78,4 +78,5 @@ def compact_map(fmap: FeatureMap, bearing_tolerance: float = math.radians(1.0)) 
         points=fmap.points[keep],
         image_ids=fmap.image_ids[keep],
         build_options={**fmap.build_options, "compacted": True, "duplicates_removed": int((~keep).sum())},
+        landmarks=None,  # rows changed: landmarks are built after compaction
     )

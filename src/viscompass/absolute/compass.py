@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from ..camera import CameraModel
 from ..errors import ViscompassError
 from ..features import Features, detector_from_spec
-from ..geometry import wrap_2pi
+from ..geometry import angle_diff, wrap_2pi
 from ..matching import DEFAULT_RATIO, DescriptorIndex, consistent_ratio_test, ratio_test
 from .calibration import ConfidenceCalibration
 from .estimators import (
@@ -28,6 +28,7 @@ from .estimators import (
     vote_estimate,
 )
 from .feature_map import FeatureMap
+from .pose_estimator import solve_pose
 
 ESTIMATORS = ("default", "seed")
 #: Measured in ``benchmarks/README.md`` (elevation study).
@@ -53,6 +54,8 @@ class CompassSettings:
         information. Low features are near ones (boards, goals, the field), whose bearing
         shifts most when the robot is away from where the map was recorded; high ones are
         walls and ceiling far away. Unlike the horizon mask, nothing is discarded.
+    use_landmarks : with a multi-position map, solve heading and position from matched
+        triangulated landmarks (falling back to the bearing votes when too few match).
     """
 
     estimator: str = "default"
@@ -64,6 +67,7 @@ class CompassSettings:
     evidence_scale: float = DEFAULT_EVIDENCE_SCALE
     calibrated: bool = True
     elevation_prior: tuple[float, float, float] | None = DEFAULT_ELEVATION_PRIOR
+    use_landmarks: bool = True
 
     def __post_init__(self) -> None:
         if self.estimator not in ESTIMATORS:
@@ -93,6 +97,16 @@ class Prediction:
     points: NDArray[np.float32] = field(repr=False)  # (M, 2) matched query pixels
     votes: NDArray[np.float64] = field(repr=False)  # (M,) heading each match votes for (rad)
     raw_confidence: float = 0.0  # the estimator's confidence before calibration
+    position: tuple[float, float] | None = None  # field position (m) when a pose was solved
+    position_cov: NDArray[np.float64] | None = field(default=None, repr=False)  # 2x2 (m^2)
+    method: str = "bearing"  # "pose" (landmarks), "bearing" (votes) or "none"
+
+    @property
+    def position_sigma(self) -> float | None:
+        """Root of the mean of the position variances (m), when a pose was solved."""
+        if self.position_cov is None:
+            return None
+        return math.sqrt(max(0.0, float(np.trace(self.position_cov)) / 2.0))
 
     @property
     def heading(self) -> float | None:
@@ -138,6 +152,8 @@ class AbsoluteCompass:
         self._map_weights = elevation_weights(feature_map.elevations[self._map_rows], self.settings.elevation_prior)
         self.index = DescriptorIndex(feature_map.descriptors[self._map_rows], self.detector.norm, self.settings.matcher)
         self._seed_scale = max(1.0, feature_map.mean_features_per_image)
+        table = feature_map.landmarks
+        self._landmarks = table if (self.settings.use_landmarks and table is not None and len(table)) else None
         entry = feature_map.calibration.get(self.settings.estimator) if self.settings.calibrated else None
         self.calibration = ConfidenceCalibration.from_dict(entry) if entry else None
 
@@ -154,16 +170,21 @@ class AbsoluteCompass:
             feats, bearing, elevation = feats.subset(keep), bearing[keep], elevation[keep]
         return Detections(feats, bearing, elevation)
 
-    def predict(self, image: NDArray, camera: CameraModel | None = None) -> Prediction:
+    def predict(
+        self, image: NDArray, camera: CameraModel | None = None, position_prior: tuple[float, float, float] | None = None
+    ) -> Prediction:
         """Heading, confidence and field side of one image (colour or grey).
 
-        ``camera`` overrides the compass's camera for this image.
+        ``camera`` overrides the compass's camera for this image; ``position_prior`` is
+        ``(x, y, sigma)`` in metres, e.g. a localisation filter's estimate (used with landmarks).
         """
         t0 = time.perf_counter()
         detections = self.detect(image, camera)
-        return self.predict_features(detections, detect_s=time.perf_counter() - t0)
+        return self.predict_features(detections, detect_s=time.perf_counter() - t0, position_prior=position_prior)
 
-    def predict_features(self, detections: Detections, detect_s: float = 0.0) -> Prediction:
+    def predict_features(
+        self, detections: Detections, detect_s: float = 0.0, position_prior: tuple[float, float, float] | None = None
+    ) -> Prediction:
         """The match and estimate stages for :meth:`detect`'s output (reusable across
         compasses that share a detector, e.g. to compare estimators on the same detections)."""
         feats, bearing = detections.features, detections.bearings
@@ -190,6 +211,21 @@ class AbsoluteCompass:
                 weights=weights,
                 slopes=np.tan(detections.elevations[query]),
             )
+        position, position_cov, method = None, None, "none" if estimate.heading is None else "bearing"
+        if self._landmarks is not None and self.settings.estimator == "default":
+            answer = solve_pose(self._landmarks, self._map_rows[neighbours.indices[query, 0]], bearing[query], position_prior)
+            disagree = (
+                answer is not None
+                and estimate.heading is not None
+                and (abs(float(angle_diff(answer.pose.heading, estimate.heading))) > self.settings.inlier_window * 6)
+            )
+            if answer is not None and not (disagree and estimate.confidence > answer.confidence):
+                pose = answer.pose
+                p_side = field_side_probability(pose.heading, pose.heading_std, answer.confidence, votes)
+                estimate = HeadingEstimate(
+                    pose.heading, answer.confidence, estimate.matches, float(pose.inliers.sum()), pose.heading_std, p_side, "pose"
+                )
+                position, position_cov, method = (pose.x, pose.y), pose.cov[:2, :2], "pose"
         raw_confidence = estimate.confidence
         if self.calibration is not None and estimate.heading is not None:
             estimate = calibrated_estimate(estimate, float(self.calibration(raw_confidence)), votes)
@@ -203,6 +239,9 @@ class AbsoluteCompass:
             points=feats.points[query],
             votes=np.asarray(votes, dtype=np.float64),
             raw_confidence=raw_confidence,
+            position=position,
+            position_cov=position_cov,
+            method=method,
         )
 
 

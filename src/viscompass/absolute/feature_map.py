@@ -36,6 +36,24 @@ class MapImage:
     n_features: int = 0
 
 
+@dataclass(frozen=True)
+class LandmarkTable:
+    """Landmarks of a map: ``ids`` (N,) per feature (-1 = bearing only), ``xy`` (L, 2) metres,
+    ``cov`` (L, 3) as ``(var_x, cov_xy, var_y)``, ``rays`` (L,) observations used."""
+
+    ids: NDArray[np.int32]
+    xy: NDArray[np.float64]
+    cov: NDArray[np.float64]
+    rays: NDArray[np.int32]
+
+    @staticmethod
+    def empty(n_features: int) -> LandmarkTable:
+        return LandmarkTable(np.full(n_features, -1, np.int32), np.zeros((0, 2)), np.zeros((0, 3)), np.zeros(0, np.int32))
+
+    def __len__(self) -> int:
+        return int(self.xy.shape[0])
+
+
 @dataclass
 class FeatureMap:
     """Map features (arrays of equal length N) and the images they came from.
@@ -63,6 +81,8 @@ class FeatureMap:
     build_options: dict[str, Any] = field(default_factory=dict)
     #: Confidence calibrations per estimator name (see ``viscompass.absolute.calibration``).
     calibration: dict[str, dict[str, Any]] = field(default_factory=dict)
+    #: Triangulated landmarks of a multi-position map (``viscompass.absolute.landmarks``).
+    landmarks: LandmarkTable | None = None
 
     def __post_init__(self) -> None:
         n = self.descriptors.shape[0]
@@ -73,6 +93,12 @@ class FeatureMap:
             raise ValueError("image_ids refer to images that do not exist")
         if any(img.camera < 0 or img.camera >= len(self.cameras) for img in self.images):
             raise ValueError("an image refers to a camera that does not exist")
+        if self.landmarks is not None:
+            lm = self.landmarks
+            if lm.ids.shape != (n,) or lm.xy.shape != (len(lm), 2) or lm.cov.shape != (len(lm), 3) or lm.rays.shape != (len(lm),):
+                raise ValueError("the landmark table's shapes do not fit the map")
+            if n and (lm.ids.min() < -1 or lm.ids.max() >= len(lm)):
+                raise ValueError("landmark ids refer to landmarks that do not exist")
 
     # ----------------------------------------------------------------- summary values
     @property
@@ -98,6 +124,22 @@ class FeatureMap:
                 seen.append((img.x, img.y))
         return seen
 
+    def landmark_summary(self) -> dict[str, Any]:
+        """Landmark count, features on landmarks, and the distance of landmarks from the
+        nearest recording position (quartiles, metres)."""
+        lm = self.landmarks
+        if lm is None or len(lm) == 0:
+            return {"landmarks": 0, "features_on_landmarks": 0, "bearing_only_features": len(self)}
+        positions = np.array(self.positions)
+        dist = np.min(np.linalg.norm(lm.xy[:, None, :] - positions[None, :, :], axis=2), axis=1)
+        return {
+            "landmarks": len(lm),
+            "features_on_landmarks": int(np.sum(lm.ids >= 0)),
+            "bearing_only_features": int(np.sum(lm.ids < 0)),
+            "distance_quartiles_m": [round(float(v), 2) for v in np.percentile(dist, [0, 25, 50, 75, 100])],
+            "median_position_sigma_m": round(float(np.median(np.sqrt((lm.cov[:, 0] + lm.cov[:, 2]) / 2))), 3),
+        }
+
     def summary(self) -> dict[str, Any]:
         """Counts and settings for ``map info``."""
         headings = sorted(math.degrees(img.heading) for img in self.images)
@@ -114,6 +156,7 @@ class FeatureMap:
             "package_version": self.package_version,
             "provenance": self.provenance,
             "build_options": self.build_options,
+            **self.landmark_summary(),
         }
 
     # ----------------------------------------------------------------- combining maps

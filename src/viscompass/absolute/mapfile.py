@@ -27,11 +27,13 @@ import numpy as np
 from ..camera import CameraModel
 from ..errors import MapFormatError, MapMismatchError, ViscompassError
 from ..io.atomic import write_bytes_atomic
-from .feature_map import FeatureMap, MapImage
+from .feature_map import FeatureMap, LandmarkTable, MapImage
 
 FORMAT_NAME = "viscompass-map"
-FORMAT_VERSION = 1
+#: 1: features and bearings; 2: adds the landmark table of multi-position maps.
+FORMAT_VERSION = 2
 _ARRAYS = ("descriptors", "world_bearings", "image_bearings", "elevations", "points", "image_ids")
+_LANDMARK_ARRAYS = {"landmark_ids": np.int32, "landmarks": np.float64, "landmark_cov": np.float64, "landmark_rays": np.int32}
 _DTYPES = {
     "world_bearings": np.float64,
     "image_bearings": np.float32,
@@ -78,6 +80,13 @@ def map_to_bytes(fmap: FeatureMap) -> bytes:
     }
     meta_json = json.dumps(meta, sort_keys=True)
     arrays = {name: np.ascontiguousarray(getattr(fmap, name)) for name in _ARRAYS}
+    table = fmap.landmarks if fmap.landmarks is not None else LandmarkTable.empty(len(fmap))
+    arrays.update(
+        landmark_ids=np.ascontiguousarray(table.ids, np.int32),
+        landmarks=np.ascontiguousarray(table.xy, np.float64).reshape(-1, 2),
+        landmark_cov=np.ascontiguousarray(table.cov, np.float64).reshape(-1, 3),
+        landmark_rays=np.ascontiguousarray(table.rays, np.int32),
+    )
     header = {
         "format": FORMAT_NAME,
         "format_version": str(FORMAT_VERSION),
@@ -131,10 +140,11 @@ def map_from_bytes(data: bytes, origin: str = "map", detector: str | None = None
     except (SafetensorError, ValueError, TypeError) as exc:
         raise MapFormatError(f"{origin} is corrupt or truncated ({exc}); rebuild or copy it again") from None
     meta_json = meta_block.get("viscompass", "")
-    missing = [n for n in _ARRAYS if n not in arrays]
+    names = _ARRAYS + (tuple(_LANDMARK_ARRAYS) if version >= 2 else ())
+    missing = [n for n in names if n not in arrays]
     if missing or not isinstance(meta_json, str):
         raise MapFormatError(f"{origin} lacks {', '.join(missing) or 'metadata'}; it is damaged")
-    if _digest(meta_json, {n: arrays[n] for n in _ARRAYS}) != meta_block.get("sha256"):
+    if _digest(meta_json, {n: arrays[n] for n in names}) != meta_block.get("sha256"):
         raise MapFormatError(f"{origin} fails its integrity check (edited or damaged); rebuild it")
     try:
         meta = json.loads(meta_json)
@@ -196,6 +206,14 @@ def _assemble(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> FeatureMap
     cameras = [CameraModel.from_dict(c) for c in _list_of_dicts(meta["cameras"], "cameras")]
     if not cameras:
         raise ValueError("the map has no camera")
+    landmarks = None
+    if "landmark_ids" in arrays:
+        for name, dtype in _LANDMARK_ARRAYS.items():
+            if arrays[name].dtype != dtype:
+                raise ValueError(f"{name} has dtype {arrays[name].dtype}, expected {np.dtype(dtype)}")
+        if not (np.all(np.isfinite(arrays["landmarks"])) and np.all(np.isfinite(arrays["landmark_cov"]))):
+            raise ValueError("landmarks hold values that are not finite")
+        landmarks = LandmarkTable(arrays["landmark_ids"], arrays["landmarks"], arrays["landmark_cov"], arrays["landmark_rays"])
     return FeatureMap(
         detector=detector,
         descriptors=desc,
@@ -211,6 +229,7 @@ def _assemble(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> FeatureMap
         provenance=_list_of_dicts(meta.get("provenance", []), "provenance"),
         build_options=dict(meta.get("build_options", {})),
         calibration=_calibrations(meta.get("calibration", {})),
+        landmarks=landmarks,
     )
 
 

@@ -178,6 +178,16 @@ def refine_pose(
     return (float(x), float(y), float(wrap_2pi(h))), np.linalg.inv(normal)
 
 
+def _ransac_trials(inlier_ratio: float, sample: int, confidence: float = 0.999) -> int:
+    """Trials for ``confidence`` of drawing one all-inlier sample (Fischler & Bolles 1981)."""
+    good = inlier_ratio**sample
+    if good >= 1.0 - 1e-12:
+        return 1
+    if good <= 1e-12:
+        return 1_000_000
+    return int(math.ceil(math.log(1.0 - confidence) / math.log(1.0 - good)))
+
+
 def ransac_pose(
     landmarks: ArrayLike,
     bearings: ArrayLike,
@@ -188,7 +198,10 @@ def ransac_pose(
     rng: np.random.Generator | None = None,
 ) -> Pose | None:
     """Robust pose from bearings to landmarks; ``None`` when no minimal set explains >= 3
-    bearings (or >= 2 with a prior) within ``threshold``, or the geometry is degenerate."""
+    bearings (or >= 2 with a prior) within ``threshold``, or the geometry is degenerate.
+
+    Stops early once the best inlier ratio makes an all-inlier sample 99.9% likely to have
+    been drawn (adaptive RANSAC), after at most ``iterations`` trials."""
     lm = np.asarray(landmarks, dtype=np.float64).reshape(-1, 2)
     b = np.asarray(bearings, dtype=np.float64).ravel()
     sig = np.asarray(sigmas, dtype=np.float64).ravel()
@@ -198,7 +211,10 @@ def ransac_pose(
         return None
     rng = rng or np.random.default_rng(0)
     best: tuple[int, float, tuple[float, float, float]] | None = None
-    for _ in range(iterations):
+    needed = iterations
+    trial = 0
+    while trial < min(iterations, needed):
+        trial += 1
         pick = rng.choice(n, size=minimal, replace=False)
         try:
             if prior is None:
@@ -216,6 +232,7 @@ def ransac_pose(
         cost = float(np.sum(np.minimum(res, threshold) ** 2))
         if best is None or count > best[0] or (count == best[0] and cost < best[1]):
             best = (count, cost, pose)
+            needed = _ransac_trials(count / n, minimal)
     if best is None:
         return None
     pose = best[2]

@@ -10,7 +10,7 @@ from ..camera import CameraModel, CameraMount
 from ..data import DEFAULT_PANORAMA, data_path
 from ..errors import ViscompassError
 from ..io.images import read_image
-from ..synthetic.hall import field_grid, render_hall_dataset
+from ..synthetic.hall import FIVE_MAP_POSITIONS, field_grid, render_hall_dataset
 from ..synthetic.panorama_dataset import render_panorama_dataset
 from .common import CliContext
 
@@ -36,6 +36,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     hall.add_argument("--hfov", type=float, default=70.0, metavar="DEG", help="horizontal field of view (default 70)")
     hall.add_argument("--pitch", type=float, default=0.0, metavar="DEG", help="camera mount pitch, > 0 looks down (default 0)")
     hall.add_argument("--seed", type=int, default=0)
+    hall.add_argument(
+        "--map-positions",
+        choices=("centre", "five"),
+        default="centre",
+        help="map recorded at the centre (the seed paper's protocol) or at five positions (centre + halfway to the corners)",
+    )
     hall.set_defaults(func=cmd_render_hall)
 
 
@@ -83,11 +89,14 @@ def cmd_render_hall(args: argparse.Namespace, ctx: CliContext) -> int:
     width, height = parse_size(args.size)
     camera = CameraModel.from_fov(width, height, args.hfov, CameraMount(pitch=math.radians(args.pitch)))
     positions = len(field_grid(grid))
-    total = args.headings * (1 + positions)
+    map_positions = FIVE_MAP_POSITIONS if args.map_positions == "five" else [(0.0, 0.0)]
+    total = args.headings * (len(map_positions) + positions)
     bar = ctx.progress(range(total), desc="render", total=total)
-    map_dir, test_dir = render_hall_dataset(args.output, camera, grid, args.headings, args.seed, on_image=lambda: next(bar, None))
+    map_dir, test_dir = render_hall_dataset(
+        args.output, camera, grid, args.headings, args.seed, map_position=map_positions, on_image=lambda: next(bar, None)
+    )
     ctx.info(
-        f"wrote {map_dir} ({args.headings} views at the centre) and {test_dir} "
+        f"wrote {map_dir} ({args.headings} views at {len(map_positions)} position(s)) and {test_dir} "
         f"({positions * args.headings} views at {positions} positions)"
     )
     return 0

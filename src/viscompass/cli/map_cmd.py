@@ -9,6 +9,7 @@ from pathlib import Path
 
 from ..absolute.compaction import compact_map
 from ..absolute.feature_map import FeatureMap, MapView, build_feature_map
+from ..absolute.landmarks import with_landmarks
 from ..absolute.mapfile import load_map, save_map
 from ..camera import CameraModel
 from ..errors import ViscompassError
@@ -66,7 +67,9 @@ def add_keep_duplicates(parser: argparse.ArgumentParser) -> None:
 
 
 def _compacted(fmap: FeatureMap, args: argparse.Namespace) -> FeatureMap:
-    return fmap if args.keep_duplicates else compact_map(fmap)
+    """Compaction (unless --keep-duplicates), then the landmarks of a multi-position map."""
+    fmap = fmap if args.keep_duplicates else compact_map(fmap)
+    return with_landmarks(fmap) if len(fmap.positions) >= 2 else fmap
 
 
 def _first_image_size(dataset: Dataset) -> tuple[int, int]:
@@ -157,6 +160,15 @@ def cmd_info(args: argparse.Namespace, ctx: CliContext) -> int:
             f"camera {i}:    {cam['width']}x{cam['height']}, hfov {cam['hfov_deg']:.1f} deg, {cam['source']}, "
             f"mount rpy {cam['mount_rpy_deg']}"
         )
+    if summary["landmarks"]:
+        q = summary["distance_quartiles_m"]
+        print(
+            f"landmarks:   {summary['landmarks']} triangulated from {summary['features_on_landmarks']} features "
+            f"({summary['bearing_only_features']} bearing-only); distance from the nearest recording position "
+            f"min/25%/50%/75%/max {q[0]}/{q[1]}/{q[2]}/{q[3]}/{q[4]} m; median sigma {summary['median_position_sigma_m']} m"
+        )
+    else:
+        print(f"landmarks:   none ({summary['bearing_only_features']} bearing-only features; record from 2+ positions)")
     print(f"created:     {summary['created']} (viscompass {summary['package_version']})")
     for p in summary["provenance"]:
         print(f"source:      {p.get('source')} ({p.get('images')} images, {p.get('created')})")

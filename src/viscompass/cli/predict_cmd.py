@@ -35,6 +35,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("-o", "--output", type=Path, metavar="CSV", help="write the predictions CSV here (default: stdout)")
     add_compass_options(parser)
     parser.add_argument("--details", action="store_true", help="add heading_std_deg, p_opponent_half, estimator columns")
+    parser.add_argument(
+        "--position",
+        type=parse_position,
+        metavar="X,Y[,SIGMA]",
+        help="position prior (m, field frame; sigma default 1 m) for maps with landmarks",
+    )
     parser.add_argument("--debug-dir", type=Path, metavar="DIR", help="write images with the matched features drawn")
     add_camera_options(parser)
     parser.set_defaults(func=cmd_predict)
@@ -100,8 +106,21 @@ def collect_inputs(items: list[str]) -> list[_Input]:
     return out
 
 
+def parse_position(text: str) -> tuple[float, float, float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not X,Y[,SIGMA] in metres") from None
+    if len(values) == 2:
+        values.append(1.0)
+    if len(values) != 3 or not all(math.isfinite(v) for v in values) or values[2] <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not X,Y[,SIGMA] with SIGMA > 0")
+    return values[0], values[1], values[2]
+
+
 def to_row(label: str, prediction: Prediction) -> PredictionRow:
     est = prediction.estimate
+    position = prediction.position
     return PredictionRow(
         file=label,
         heading_deg=prediction.heading_deg,
@@ -110,6 +129,9 @@ def to_row(label: str, prediction: Prediction) -> PredictionRow:
         heading_std_deg=math.degrees(est.heading_std) if est.heading is not None else None,
         p_opponent_half=est.p_opponent_half,
         estimator=est.estimator,
+        x=None if position is None else position[0],
+        y=None if position is None else position[1],
+        pos_sigma=prediction.position_sigma,
     )
 
 
@@ -131,7 +153,7 @@ def cmd_predict(args: argparse.Namespace, ctx: CliContext) -> int:
                 if item.camera_file not in folder_cameras:
                     folder_cameras[item.camera_file] = CameraModel.from_camera_info(item.camera_file, compass.camera.mount)
                 camera = folder_cameras[item.camera_file]
-            prediction = compass.predict(image, camera)
+            prediction = compass.predict(image, camera, args.position)
         except ViscompassError as exc:
             ctx.warn(f"{item.label}: {exc}")
             rows.append(PredictionRow.failed(item.label))

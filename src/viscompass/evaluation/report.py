@@ -15,7 +15,7 @@ from ..io.atomic import write_bytes_atomic
 from ..io.predictions import save_rows
 from . import plots
 from .metrics import operating_points
-from .runner import Run, correct_mask
+from .runner import Run, correct_mask, position_scores
 
 COLUMNS = (
     ("run", "{}"),
@@ -28,6 +28,8 @@ COLUMNS = (
     ("≤10°", "{:.0%}"),
     ("≤45°", "{:.0%}"),
     ("side acc", "{:.1%}"),
+    ("pose", "{:.0%}"),
+    ("pos err", "{:.2f} m"),
     ("fps", "{:.1f}"),
 )
 
@@ -46,6 +48,8 @@ def _row(run: Run) -> list[str]:
         s.within_10,
         s.within_45,
         s.field_side_accuracy,
+        position_scores(run)["pose_share"],
+        position_scores(run)["median_position_error_m"],
         run.timing_ms["fps"],
     ]
     out = []
@@ -74,6 +78,7 @@ def metrics_dict(runs: Sequence[Run], setup: dict[str, Any]) -> dict[str, Any]:
             "raw_confidence_scores": run.raw_scores.to_dict(),
             "calibration": run.calibration.to_dict() if run.calibration else None,
             "operating_points": _operating_points(run, float(setup["window_deg"])),
+            **position_scores(run),
             **run.timing_ms,
         }
     return {"setup": setup, "results": results}

@@ -21,6 +21,7 @@ from ..absolute.compaction import compact_map
 from ..absolute.compass import AbsoluteCompass, CompassSettings
 from ..absolute.estimators import field_side_probability
 from ..absolute.feature_map import FeatureMap, MapView, build_feature_map
+from ..absolute.landmarks import with_landmarks
 from ..absolute.mapfile import save_map
 from ..camera import CameraModel
 from ..errors import ViscompassError
@@ -50,6 +51,9 @@ class Record:
     match_s: float
     estimate_s: float
     failed: bool = False
+    position: tuple[float, float] | None = None  # solved position (multi-position maps)
+    pos_sigma: float | None = None
+    method: str = "none"
 
     @property
     def p_opponent_half(self) -> float:
@@ -91,8 +95,10 @@ def build_map(
     views = [
         MapView(e.file, math.radians(e.heading_deg or 0.0), (lambda p=e.path: read_image(p)), e.x, e.y) for e in dataset.entries
     ]
-    fmap = build_feature_map(views, create_detector(detector, features), camera, source=str(dataset.root), on_skip=on_skip)
-    return compact_map(fmap)
+    fmap = compact_map(
+        build_feature_map(views, create_detector(detector, features), camera, source=str(dataset.root), on_skip=on_skip)
+    )
+    return with_landmarks(fmap) if len(fmap.positions) >= 2 else fmap
 
 
 def run_detector(
@@ -139,6 +145,9 @@ def run_detector(
                     detect_s=detect_s,
                     match_s=p.match_s,
                     estimate_s=p.estimate_s,
+                    position=p.position,
+                    pos_sigma=p.position_sigma,
+                    method=p.method,
                 )
             )
     return [Run(fmap.detector_name, e, records[e]) for e in estimators]
@@ -173,6 +182,18 @@ def calibrate_run(run: Run, window_deg: float) -> None:
     run.records = [
         r if r.failed or r.heading_deg is None else replace(r, confidence=float(c)) for r, c in zip(run.records, calibrated)
     ]
+
+
+def position_scores(run: Run) -> dict[str, float]:
+    """Share of images with a solved pose and its position error (m) where the truth has x, y."""
+    solved = [r for r in run.records if r.position is not None]
+    errors = [math.dist(r.position, (r.x, r.y)) for r in solved if r.position is not None and r.x is not None and r.y is not None]
+    n = max(1, len(run.records))
+    return {
+        "pose_share": len(solved) / n,
+        "median_position_error_m": float(np.median(errors)) if errors else math.nan,
+        "p90_position_error_m": float(np.percentile(errors, 90)) if errors else math.nan,
+    }
 
 
 def timing_ms(run: Run) -> dict[str, float]:

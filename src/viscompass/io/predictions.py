@@ -1,8 +1,9 @@
 """The predictions CSV of ``DESIGN.md`` section 2: ``file,heading_deg,confidence,matches``.
 
 One row per input image; ``heading_deg`` in ``[0, 360)`` (empty when there is no answer),
-``confidence`` in ``[0, 1]``. With ``details`` three columns follow: ``heading_std_deg``,
-``p_opponent_half`` and ``estimator``.
+``confidence`` in ``[0, 1]``. When a pose was solved for any row (a multi-position map),
+``x,y,pos_sigma`` follow (metres, field frame; empty where none was solved). With ``details``
+three more columns follow: ``heading_std_deg``, ``p_opponent_half`` and ``estimator``.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from .atomic import atomic_writer
 
 COLUMNS = ("file", "heading_deg", "confidence", "matches")
 DETAIL_COLUMNS = ("heading_std_deg", "p_opponent_half", "estimator")
+POSE_COLUMNS = ("x", "y", "pos_sigma")
 
 
 @dataclass(frozen=True)
@@ -29,6 +31,9 @@ class PredictionRow:
     heading_std_deg: float | None = None
     p_opponent_half: float | None = None
     estimator: str = ""
+    x: float | None = None
+    y: float | None = None
+    pos_sigma: float | None = None
 
     @staticmethod
     def failed(file: str) -> PredictionRow:
@@ -49,10 +54,14 @@ def heading_cell(value: float | None, digits: int = 4) -> str:
 
 
 def write_rows(handle: TextIO, rows: list[PredictionRow], details: bool = False) -> None:
+    """The CSV; ``x,y,pos_sigma`` (metres) follow when any row has a solved position."""
+    pose = any(r.x is not None for r in rows)
     writer = csv.writer(handle, lineterminator="\n")
-    writer.writerow(COLUMNS + (DETAIL_COLUMNS if details else ()))
+    writer.writerow(COLUMNS + (POSE_COLUMNS if pose else ()) + (DETAIL_COLUMNS if details else ()))
     for r in rows:
         line = [r.file, heading_cell(r.heading_deg), f"{r.confidence:.4f}", str(r.matches)]
+        if pose:
+            line += [_cell(r.x, 3), _cell(r.y, 3), _cell(r.pos_sigma, 3)]
         if details:
             line += [_cell(r.heading_std_deg, 4), _cell(r.p_opponent_half, 4), r.estimator]
         writer.writerow(line)
@@ -85,6 +94,9 @@ def read_rows(path: str | Path) -> list[PredictionRow]:
                     heading_std_deg=float(rec["heading_std_deg"]) if rec.get("heading_std_deg") else None,
                     p_opponent_half=float(rec["p_opponent_half"]) if rec.get("p_opponent_half") else None,
                     estimator=rec.get("estimator", "") or "",
+                    x=float(rec["x"]) if rec.get("x") else None,
+                    y=float(rec["y"]) if rec.get("y") else None,
+                    pos_sigma=float(rec["pos_sigma"]) if rec.get("pos_sigma") else None,
                 )
             )
         return rows

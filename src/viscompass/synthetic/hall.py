@@ -32,7 +32,11 @@ from .hall_geometry import HallConfig, Net, along_side, field_grid, goal_geometr
 from .hall_raycast import F32, CameraRays, HitBuffer, Index, Rays, axis_plane_hit, box_hit, safe, sample
 from .panorama_dataset import camera_info_yaml
 
+#: The parallax issue's recording plan: the centre and the four points halfway to the corners.
+FIVE_MAP_POSITIONS = [(0.0, 0.0), (2.25, 1.5), (2.25, -1.5), (-2.25, 1.5), (-2.25, -1.5)]
+
 __all__ = [
+    "FIVE_MAP_POSITIONS",
     "SURFACES",
     "GameConditions",
     "HallConfig",
@@ -339,11 +343,12 @@ def render_hall_dataset(
     grid: tuple[int, int] = (10, 7),
     headings: int = 16,
     seed: int = 0,
-    map_position: tuple[float, float] = (0.0, 0.0),
+    map_position: tuple[float, float] | list[tuple[float, float]] = (0.0, 0.0),
     on_image: Callable[[], object] | None = None,
     scene: HallScene | None = None,
 ) -> tuple[Path, Path]:
-    """Write ``out/map`` (``headings`` views at ``map_position``, no game conditions) and
+    """Write ``out/map`` (``headings`` views at ``map_position``, or at each of a list of
+    positions for a multi-position map; no game conditions) and
     ``out/test`` (every grid position x ``headings`` headings, each offset by up to +-5 degrees,
     with random game conditions). Returns both folders.
     """
@@ -351,8 +356,12 @@ def render_hall_dataset(
     scene = scene or HallScene(seed=seed)
     rng = np.random.default_rng(seed)
     step = 360.0 / headings
-    mx, my = map_position
-    map_views = [(f"map_{k:03d}.png", step * k, mx, my, None) for k in range(headings)]
+    positions = [map_position] if isinstance(map_position, tuple) else list(map_position)
+    map_views = [
+        (f"map_{k:03d}.png" if len(positions) == 1 else f"map_p{p}_{k:03d}.png", step * k, mx, my, None)
+        for p, (mx, my) in enumerate(positions)
+        for k in range(headings)
+    ]
     test_views = []
     for x, y in field_grid(grid, scene.config):
         for k in range(headings):

@@ -1,0 +1,93 @@
+"""Heading and position from matched landmarks of a multi-position map (the parallax fix).
+
+Matches whose map feature belongs to a triangulated landmark give robot-frame bearings to known
+field points; :func:`planar.ransac_pose` solves the planar pose, then the refinement is
+repeated with each bearing's sigma widened by its landmark's position uncertainty seen from the
+solved position (``sigma_i^2 = sigma_b^2 + n_i^T C_i n_i / r_i^2``).
+
+A pose outside the bounding box of the map's landmarks is refused (the robot stands among
+them). Confidence: the inliers beyond a minimal set are the evidence (a minimal set explains itself
+and verifies nothing), and the heading's standard deviation is the geometry: a near-degenerate
+configuration (landmarks in a narrow cone, or on the danger circle) has a large one, so it
+gets a low confidence instead of a confident wrong answer.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .feature_map import LandmarkTable
+from .planar import DegenerateGeometry, Pose, predicted_bearings, ransac_pose, refine_pose
+
+BEARING_SIGMA = math.radians(0.5)
+INLIER_THRESHOLD = math.radians(2.0)
+EVIDENCE_SCALE = 3.0  # verifying inliers
+GEOMETRY_SCALE = math.radians(3.0)  # heading std at which the geometry factor is 1/e
+
+
+@dataclass(frozen=True)
+class PoseAnswer:
+    pose: Pose
+    confidence: float
+    landmarks_matched: int
+
+
+def solve_pose(
+    table: LandmarkTable,
+    map_rows: NDArray[np.intp],
+    bearings: NDArray[np.float64],
+    prior: tuple[float, float, float] | None = None,
+) -> PoseAnswer | None:
+    """Pose from matches (map feature rows and their robot-frame bearings), or ``None``.
+
+    Several image features matched to one landmark count once (the first is kept).
+    """
+    ids = table.ids[map_rows]
+    on_landmark = np.flatnonzero(ids >= 0)
+    if on_landmark.size == 0:
+        return None
+    _, first = np.unique(ids[on_landmark], return_index=True)
+    pick = on_landmark[np.sort(first)]
+    lm_ids = ids[pick]
+    xy = table.xy[lm_ids]
+    b = bearings[pick]
+    minimal = 2 if prior is not None else 3
+    if b.size < minimal + 1:  # a minimal set alone verifies nothing
+        return None
+    pose = ransac_pose(xy, b, np.full(b.size, BEARING_SIGMA), INLIER_THRESHOLD, prior)
+    if pose is None or int(pose.inliers.sum()) < minimal + 1 or not _inside(table, pose.x, pose.y):
+        return None
+    inl = pose.inliers
+    sigmas = _bearing_sigmas(xy[inl], table.cov[lm_ids[inl]], pose.x, pose.y)
+    try:
+        (x, y, h), cov = refine_pose(xy[inl], b[inl], (pose.x, pose.y, pose.heading), sigmas, prior)
+    except DegenerateGeometry:
+        return None
+    res = np.abs(predicted_bearings(xy, x, y, h) - b)
+    res = np.minimum(res, 2 * math.pi - res)
+    inliers = res < INLIER_THRESHOLD
+    if not _inside(table, x, y):
+        return None
+    refined = Pose(x, y, h, cov, inliers)
+    extra = int(inliers.sum()) - minimal
+    confidence = (1.0 - math.exp(-extra / EVIDENCE_SCALE)) * math.exp(-((refined.heading_std / GEOMETRY_SCALE) ** 2))
+    return PoseAnswer(refined, float(confidence), int(b.size))
+
+
+def _inside(table: LandmarkTable, x: float, y: float) -> bool:
+    """A robot stands among its landmarks: a pose outside their bounding box is a wrong
+    solution (a mirror image of the configuration, or a fit to wrong matches)."""
+    lo, hi = table.xy.min(axis=0), table.xy.max(axis=0)
+    return bool(lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1])
+
+
+def _bearing_sigmas(xy: NDArray[np.float64], cov: NDArray[np.float64], x: float, y: float) -> NDArray[np.float64]:
+    d = xy - np.array([x, y])
+    r2 = np.maximum(np.sum(d * d, axis=1), 1e-6)
+    n = np.column_stack([-d[:, 1], d[:, 0]]) / np.sqrt(r2)[:, None]
+    sideways = n[:, 0] ** 2 * cov[:, 0] + 2 * n[:, 0] * n[:, 1] * cov[:, 1] + n[:, 1] ** 2 * cov[:, 2]
+    return np.sqrt(BEARING_SIGMA**2 + sideways / r2)

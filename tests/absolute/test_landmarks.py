@@ -1,0 +1,104 @@
+"""Multi-position maps in the rendered hall: landmarks, pose from landmarks, the CLI around it."""
+
+import csv
+import io
+import math
+
+import numpy as np
+import pytest
+
+from viscompass.absolute.compaction import compact_map
+from viscompass.absolute.compass import AbsoluteCompass, CompassSettings
+from viscompass.absolute.feature_map import MapView, build_feature_map
+from viscompass.absolute.landmarks import with_landmarks
+from viscompass.absolute.mapfile import map_from_bytes, map_to_bytes, save_map
+from viscompass.camera import CameraModel
+from viscompass.cli import main
+from viscompass.features import create_detector
+from viscompass.geometry import angle_diff
+from viscompass.synthetic.hall import FIVE_MAP_POSITIONS, HallScene
+
+
+@pytest.fixture(scope="module")
+def hall():
+    return HallScene(seed=0), CameraModel.from_fov(320, 240, 70.0)
+
+
+@pytest.fixture(scope="module")
+def five_position_map(hall):
+    scene, camera = hall
+    views = [
+        MapView(
+            f"{x}_{y}_{k}",
+            math.radians(30.0 * k),
+            (lambda x=x, y=y, h=math.radians(30.0 * k): scene.render(camera, x, y, h)),
+            x,
+            y,
+        )
+        for (x, y) in FIVE_MAP_POSITIONS
+        for k in range(12)
+    ]
+    return with_landmarks(compact_map(build_feature_map(views, create_detector("orb", 800), camera)))
+
+
+def test_landmarks_are_triangulated_inside_the_hall(five_position_map):
+    table = five_position_map.landmarks
+    assert len(table) > 100
+    inside = (np.abs(table.xy[:, 0]) < 11.5) & (np.abs(table.xy[:, 1]) < 8.5)  # the hall's walls
+    assert inside.mean() > 0.98  # a few far wall points triangulate poorly (their sigma says so)
+    summary = five_position_map.landmark_summary()
+    assert summary["median_position_sigma_m"] < 0.5
+    assert summary["features_on_landmarks"] + summary["bearing_only_features"] == len(five_position_map)
+
+
+def test_map_file_keeps_the_landmarks(five_position_map):
+    loaded = map_from_bytes(map_to_bytes(five_position_map))
+    np.testing.assert_array_equal(loaded.landmarks.ids, five_position_map.landmarks.ids)
+    np.testing.assert_array_equal(loaded.landmarks.xy, five_position_map.landmarks.xy)
+
+
+@pytest.mark.parametrize("x, y, heading_deg", [(1.0, -0.5, 30.0), (-2.0, 1.0, 150.0), (2.5, -1.0, 250.0), (-1.0, 1.5, 120.0)])
+def test_pose_from_landmarks_away_from_the_recording_positions(hall, five_position_map, x, y, heading_deg):
+    scene, camera = hall
+    image = scene.render(camera, x, y, math.radians(heading_deg))
+    p = AbsoluteCompass(five_position_map).predict(image)
+    assert p.method == "pose"
+    assert math.dist(p.position, (x, y)) < 0.5
+    assert abs(math.degrees(float(angle_diff(p.heading, math.radians(heading_deg))))) < 2.0
+    assert p.position_sigma is not None and p.position_sigma < 1.0
+    bearing_only = AbsoluteCompass(five_position_map, CompassSettings(use_landmarks=False)).predict(image)
+    assert bearing_only.method == "bearing" and bearing_only.position is None
+
+
+def test_a_wrong_pose_is_not_confident(hall, five_position_map):
+    """Near the goal line facing the near boards (few landmarks, poor geometry)."""
+    scene, camera = hall
+    p = AbsoluteCompass(five_position_map).predict(scene.render(camera, -3.5, 2.0, math.radians(200.0)))
+    error = abs(math.degrees(float(angle_diff(p.heading, math.radians(200.0)))))
+    assert error < 2.0 or p.confidence < 0.2
+
+
+def test_position_prior_is_used(hall, five_position_map):
+    scene, camera = hall
+    image = scene.render(camera, 2.0, 1.0, math.radians(80.0))
+    p = AbsoluteCompass(five_position_map).predict(image, position_prior=(2.0, 1.0, 0.2))
+    assert p.method == "pose" and math.dist(p.position, (2.0, 1.0)) < 0.3
+
+
+def test_cli_predict_adds_position_columns_and_map_info_shows_landmarks(hall, five_position_map, tmp_path, capsys):
+    import cv2
+
+    scene, camera = hall
+    path = tmp_path / "five.vcmap"
+    save_map(five_position_map, path)
+    assert main(["map", "info", str(path)]) == 0
+    assert "landmarks:   " in capsys.readouterr().out
+    image_path = tmp_path / "view.png"
+    cv2.imwrite(str(image_path), scene.render(camera, -1.0, 1.5, math.radians(120.0)))
+    assert main(["-q", "predict", "--map", str(path), str(image_path), "--position=-1,1.5,0.5"]) == 0
+    row = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))[0]
+    assert list(row)[:7] == ["file", "heading_deg", "confidence", "matches", "x", "y", "pos_sigma"]
+    assert math.dist((float(row["x"]), float(row["y"])), (-1.0, 1.5)) < 0.5
+    with pytest.raises(SystemExit) as stop:  # argparse refuses a zero sigma
+        main(["predict", "--map", str(path), str(image_path), "--position", "1,2,0"])
+    assert stop.value.code == 2
