@@ -539,7 +539,7 @@ def test_map_from_future_format_version(capsys, tmp_path, orb_map, monkeypatch):
     assert mapfile.FORMAT_VERSION == 2
     code, _, err = run(capsys, "map", "info", str(path))
     message = assert_user_error(code, err, "future.vcmap", "format 99", "upgrade viscompass")
-    assert "(1)" in message
+    assert "(2)" in message
 
 
 def test_map_info_subprocess_truncated_no_traceback(tmp_path, orb_map):
