@@ -22,6 +22,7 @@ from .calibration import ConfidenceCalibration
 from .estimators import (
     DEFAULT_EVIDENCE_SCALE,
     DEFAULT_INLIER_WINDOW,
+    DEFAULT_RIVAL_DISTANCE,
     HeadingEstimate,
     field_side_probability,
     seed_estimate,
@@ -217,7 +218,7 @@ class AbsoluteCompass:
             disagree = (
                 answer is not None
                 and estimate.heading is not None
-                and (abs(float(angle_diff(answer.pose.heading, estimate.heading))) > self.settings.inlier_window * 6)
+                and abs(float(angle_diff(answer.pose.heading, estimate.heading))) > DEFAULT_RIVAL_DISTANCE
             )
             if answer is not None and not (disagree and estimate.confidence > answer.confidence):
                 pose = answer.pose
