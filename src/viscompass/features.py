@@ -102,6 +102,11 @@ def empty_features(dtype: type, width: int) -> Features:
     return Features(np.zeros((0, 2), np.float32), np.zeros((0, width), dtype), np.zeros(0, np.float32), np.zeros(0, np.float32))
 
 
+def descriptor_norm(descriptors: NDArray[Any]) -> str:
+    """The norm descriptors of this dtype are compared in: Hamming for uint8, L2 for float."""
+    return NORM_HAMMING if descriptors.dtype == np.uint8 else NORM_L2
+
+
 def descriptor_width(name: str) -> int:
     """Descriptor length in elements (bytes for binary descriptors)."""
     return {"orb": 32, "akaze": 61, "sift": 128}[name]

@@ -36,10 +36,6 @@ class Neighbours:
     indices: NDArray[np.int64]
     distances: NDArray[np.float32]
 
-    @staticmethod
-    def empty(k: int = 2) -> Neighbours:
-        return Neighbours(np.full((0, k), -1, np.int64), np.full((0, k), np.inf, np.float32))
-
 
 def ratio_test(distances: NDArray[np.floating], ratio: float = DEFAULT_RATIO) -> NDArray[np.bool_]:
     """Lowe's test ``d1 < ratio * d2`` on an (N, 2) distance array (Lowe 2004, section 7.1).

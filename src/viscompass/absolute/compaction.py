@@ -17,7 +17,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..features import NORM_HAMMING
+from ..features import descriptor_norm
 from ..geometry import angle_diff
 from ..matching import DescriptorIndex
 from .feature_map import FeatureMap
@@ -31,7 +31,7 @@ def duplicate_mask(
 ) -> np.ndarray:
     """Boolean mask over map features: ``True`` for copies that another copy makes redundant."""
     distance_limit = _MAX_DISTANCE.get(fmap.detector_name, 40.0) if max_distance is None else max_distance
-    norm = NORM_HAMMING if fmap.descriptors.dtype == np.uint8 else "l2"
+    norm = descriptor_norm(fmap.descriptors)
     redundant = np.zeros(len(fmap), dtype=bool)
     rows_of = [np.flatnonzero(fmap.image_ids == i) for i in range(len(fmap.images))]
     centre_offset = np.abs(fmap.image_bearings.astype(np.float64))

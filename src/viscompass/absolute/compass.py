@@ -197,14 +197,15 @@ class AbsoluteCompass:
             neighbours = self.index.knn(feats.descriptors, k=3)
             good = consistent_ratio_test(neighbours, self._map_bearings, self.settings.ratio)
         query = np.flatnonzero(good)
-        map_bearings = self._map_bearings[neighbours.indices[query, 0]]
+        matched = neighbours.indices[query, 0]  # rows of the searched (possibly masked) map
+        map_bearings = self._map_bearings[matched]
         t2 = time.perf_counter()
         if self.settings.estimator == "seed":
             votes = map_bearings
             estimate = seed_estimate(map_bearings, self._seed_scale)
         else:
             votes = wrap_2pi(map_bearings - bearing[query])
-            weights = None if self._map_weights is None else self._map_weights[neighbours.indices[query, 0]]
+            weights = None if self._map_weights is None else self._map_weights[matched]
             estimate = vote_estimate(
                 votes,
                 self.settings.inlier_window,
@@ -214,7 +215,7 @@ class AbsoluteCompass:
             )
         position, position_cov, method = None, None, "none" if estimate.heading is None else "bearing"
         if self._landmarks is not None and self.settings.estimator == "default":
-            answer = solve_pose(self._landmarks, self._map_rows[neighbours.indices[query, 0]], bearing[query], position_prior)
+            answer = solve_pose(self._landmarks, self._map_rows[matched], bearing[query], position_prior)
             disagree = (
                 answer is not None
                 and estimate.heading is not None

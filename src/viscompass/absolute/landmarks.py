@@ -22,11 +22,10 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
+from ..features import descriptor_norm
 from ..matching import DescriptorIndex, ratio_test
 from .feature_map import FeatureMap, LandmarkTable
 from .planar import DegenerateGeometry, triangulate
-
-NORM_BY_DTYPE = {np.dtype(np.uint8): "hamming", np.dtype(np.float32): "l2"}
 
 
 def _positions(fmap: FeatureMap) -> dict[tuple[float, float], NDArray[np.intp]]:
@@ -60,7 +59,7 @@ def associate(
     """Pairs of feature rows that are the same physical point seen from two positions."""
     positions = _positions(fmap)
     keys = list(positions)
-    norm = NORM_BY_DTYPE[fmap.descriptors.dtype]
+    norm = descriptor_norm(fmap.descriptors)
     pairs: list[tuple[int, int]] = []
     for i, pa in enumerate(keys):
         for pb in keys[i + 1 :]:

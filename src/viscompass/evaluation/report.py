@@ -37,6 +37,7 @@ COLUMNS = (
 def _row(run: Run) -> list[str]:
     s = run.scores
     assert s is not None
+    pose = position_scores(run)
     values = [
         run.name + (" (cal.)" if run.calibration else ""),
         s.n,
@@ -48,8 +49,8 @@ def _row(run: Run) -> list[str]:
         s.within_10,
         s.within_45,
         s.field_side_accuracy,
-        position_scores(run)["pose_share"],
-        position_scores(run)["median_position_error_m"],
+        pose["pose_share"],
+        pose["median_position_error_m"],
         run.timing_ms["fps"],
     ]
     out = []
