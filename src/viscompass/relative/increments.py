@@ -1,0 +1,128 @@
+"""Yaw increments from points and lines and their hierarchical fusion (Liu et al. 2022, 3.4.1).
+
+The paper fuses in two levels. *Feature fusion* creates new features: the midpoints of matched
+line pairs join the clustered keypoints as "global keypoints", so a frame with few corners but
+clear lines (roads, roofs) still has point pairs. *Application fusion* loosely couples the two
+yaw estimates -- from line vectors and from point-pair vectors. The paper leaves both rules open;
+here each estimate is a robust mean (:mod:`.robust`) with a standard deviation, points that
+disagree with most of their pairs are marginalised (a car moving under the UAV makes every pair
+it is in disagree), and the two estimates are averaged by inverse variance when they agree within
+their uncertainty; when they do not, the better-supported one is kept and the confidence drops.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .angles import pair_angles
+from .robust import RobustMean, robust_mean
+
+FLOOR = math.radians(0.02)  # resolution floor of a single increment sample
+
+
+@dataclass(frozen=True)
+class YawMeasurement:
+    """One source's yaw increment (rad) with its standard deviation, inlier count and inlier ratio."""
+
+    yaw: float
+    std: float
+    count: int
+    inlier_ratio: float
+    source: str
+
+
+@dataclass(frozen=True)
+class PointYaw:
+    """The point-pair measurement and which global keypoints survived marginalisation."""
+
+    measurement: YawMeasurement
+    point_inliers: NDArray[np.bool_]
+
+
+def line_yaw(increments: NDArray, weights: NDArray, min_lines: int = 2) -> YawMeasurement | None:
+    """Robust weighted mean of the line-pair included angles."""
+    result = robust_mean(increments, weights, floor=FLOOR, min_count=min_lines)
+    if result is None:
+        return None
+    return YawMeasurement(result.value, result.std, result.count, result.inlier_ratio, "lines")
+
+
+def point_yaw(
+    keyframe_points: NDArray, current_points: NDArray, min_length: float, min_points: int = 3, max_pairs: int = 4000
+) -> PointYaw | None:
+    """Yaw from the included angles of point-pair vectors, with unreliable points marginalised.
+
+    A point whose pairs are mostly outliers of the first robust pass is dropped (it moved on its
+    own or was mistracked) and the mean is taken again over the pairs of the remaining points.
+    The standard deviation is the pair spread over sqrt(number of points): the pairs of N points
+    carry only about N independent constraints.
+    """
+    k = np.asarray(keyframe_points, dtype=np.float64).reshape(-1, 2)
+    c = np.asarray(current_points, dtype=np.float64).reshape(-1, 2)
+    n = k.shape[0]
+    if n < min_points:
+        return None
+    angles, weights, i, j = pair_angles(k, c, min_length=min_length, max_pairs=max_pairs)
+    first = robust_mean(angles, weights, floor=FLOOR, min_count=min_points)
+    if first is None:
+        return None
+    bad = np.bincount(i[~first.inliers], minlength=n) + np.bincount(j[~first.inliers], minlength=n)
+    total = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
+    keep_point = (total > 0) & (bad <= 0.5 * total)
+    if keep_point.sum() < min_points:
+        return None
+    pair_kept = keep_point[i] & keep_point[j]
+    second: RobustMean | None = robust_mean(angles[pair_kept], weights[pair_kept], floor=FLOOR, min_count=min_points)
+    if second is None:
+        return None
+    inliers = np.zeros(n, dtype=bool)
+    kept_pairs = np.flatnonzero(pair_kept)[second.inliers]
+    inliers[i[kept_pairs]] = True
+    inliers[j[kept_pairs]] = True
+    inliers &= keep_point
+    count = int(inliers.sum())
+    std = max(second.spread / math.sqrt(max(count, 1)), FLOOR / 2)
+    return PointYaw(YawMeasurement(second.value, std, count, count / n, "points"), inliers)
+
+
+@dataclass(frozen=True)
+class FusedYaw:
+    """The fused increment: yaw and std (rad), the sources used, and whether points and lines agreed."""
+
+    yaw: float
+    std: float
+    source: str
+    agree: bool
+    count: int
+    inlier_ratio: float
+
+
+def fuse(points: YawMeasurement | None, lines: YawMeasurement | None, gate: float = 3.0) -> FusedYaw | None:
+    """Application fusion: inverse-variance mean when the two agree within ``gate`` sigmas."""
+    present = [m for m in (points, lines) if m is not None]
+    if not present:
+        return None
+    if len(present) == 1:
+        m = present[0]
+        return FusedYaw(m.yaw, m.std, m.source, True, m.count, m.inlier_ratio)
+    assert points is not None and lines is not None
+    sigma = math.hypot(points.std, lines.std)
+    count = points.count + lines.count
+    ratio = (points.inlier_ratio * points.count + lines.inlier_ratio * lines.count) / max(count, 1)
+    if abs(points.yaw - lines.yaw) <= gate * sigma + FLOOR:
+        wp, wl = 1.0 / points.std**2, 1.0 / lines.std**2
+        yaw = (wp * points.yaw + wl * lines.yaw) / (wp + wl)
+        return FusedYaw(yaw, math.sqrt(1.0 / (wp + wl)), "points+lines", True, count, ratio)
+    best = max((points, lines), key=lambda m: m.count * m.inlier_ratio)
+    return FusedYaw(best.yaw, best.std, best.source, False, best.count, best.inlier_ratio)
+
+
+def confidence(fused: FusedYaw, reference_std: float = math.radians(0.5), support_scale: float = 8.0) -> float:
+    """A [0, 1] score: evidence (inlier count) x agreement (inlier ratio) x precision, halved on point/line conflict."""
+    support = 1.0 - math.exp(-fused.count / support_scale)
+    precision = math.exp(-0.5 * (fused.std / reference_std) ** 2)
+    return float(support * fused.inlier_ratio * precision * (1.0 if fused.agree else 0.5))

@@ -1,0 +1,96 @@
+"""The paper's method (``pl``): clustered keypoints + EDLines segments, LK-ZNCC, hierarchical fusion.
+
+Liu et al. 2022, section 3.1.2, steps (1)-(6): representatives of density clusters of ORB
+keypoints (:mod:`.keypoints`) and EDLines segments (:mod:`.lines`) are found in the keyframe;
+each frame, both are tracked coarse to fine (:mod:`.flow`), segments are matched by LK-ZNCC
+(:mod:`.line_matching`), yaw increments come from line vectors and from point-pair vectors and
+are fused (:mod:`.increments`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .flow import FlowSettings, KeyframeImage, keyframe_image, track
+from .increments import confidence, fuse, line_yaw, point_yaw
+from .keypoints import ClusterSettings, clustered_keypoints
+from .line_matching import LineMatchSettings, match_lines, sample_points
+from .lines import LineDetector, LineSettings
+from .method import Increment, Overlay
+from .similarity import Similarity, fit_similarity
+
+
+@dataclass(frozen=True)
+class PointLineSettings:
+    clusters: ClusterSettings = field(default_factory=ClusterSettings)
+    lines: LineSettings = field(default_factory=LineSettings)
+    matching: LineMatchSettings = field(default_factory=LineMatchSettings)
+    flow: FlowSettings = field(default_factory=FlowSettings)
+    min_pair_length: float = 0.08  # point pairs shorter than this fraction of the width are too imprecise
+    min_features: int = 6
+
+
+@dataclass
+class PointLineKeyframe:
+    image: KeyframeImage
+    points: NDArray[np.float32]  # (K, 2) clustered keypoints
+    segments: NDArray[np.float32]  # (M, 4)
+    samples: NDArray[np.float64]  # (M, S, 2) flow samples on the segments
+
+    @property
+    def features(self) -> int:
+        return int(self.points.shape[0] + self.segments.shape[0])
+
+
+class PointLineMethod:
+    """``pl``: see the module docstring."""
+
+    name = "pl"
+
+    def __init__(self, settings: PointLineSettings = PointLineSettings()) -> None:
+        self.settings = settings
+        self.detector = LineDetector(settings.lines)
+
+    def keyframe(self, gray: NDArray[np.uint8]) -> PointLineKeyframe | None:
+        points = clustered_keypoints(gray, self.settings.clusters).points
+        segments = self.detector.detect(gray)
+        key = PointLineKeyframe(keyframe_image(gray, self.settings.flow), points, segments, sample_points(segments))
+        return key if key.features >= self.settings.min_features else None
+
+    def estimate(self, key: PointLineKeyframe, gray: NDArray[np.uint8], prior: Similarity) -> Increment | None:
+        n_points = key.points.shape[0]
+        n_samples = key.samples.shape[1] if key.samples.size else 0
+        query = np.concatenate([key.points.astype(np.float64), key.samples.reshape(-1, 2)])
+        tracked, ok = track(key.image, gray, query, prior, self.settings.flow)
+        point_cur, point_ok = tracked[:n_points], ok[:n_points]
+        sample_cur = tracked[n_points:].reshape(-1, n_samples, 2) if n_samples else np.empty((0, 0, 2))
+        sample_ok = ok[n_points:].reshape(-1, n_samples) if n_samples else np.empty((0, 0), bool)
+        pairs = match_lines(key.image.gray, key.segments, sample_cur, sample_ok, gray, self.detector.detect(gray), self.settings.matching)
+        lines = line_yaw(pairs.yaw_increments(), pairs.weights()) if len(pairs) else None
+        # feature fusion: the line midpoints join the clustered keypoints as global keypoints
+        kf_points = np.concatenate([key.points[point_ok].astype(np.float64), pairs.keyframe_mid])
+        cur_points = np.concatenate([point_cur[point_ok], pairs.current_mid])
+        points = point_yaw(kf_points, cur_points, self.settings.min_pair_length * gray.shape[1])
+        fused = fuse(points.measurement if points else None, lines)
+        if fused is None:
+            return None
+        inlier_points = points.point_inliers if points else np.zeros(kf_points.shape[0], bool)
+        if inlier_points.sum() >= 2:
+            motion = fit_similarity(kf_points[inlier_points], cur_points[inlier_points], fused.yaw)
+        else:
+            motion = Similarity(fused.yaw, prior.scale, prior.tx, prior.ty)
+        tracked_count = int(point_ok.sum()) + len(pairs)
+        return Increment(
+            yaw=fused.yaw,
+            std=fused.std,
+            confidence=confidence(fused),
+            motion=motion,
+            tracked=tracked_count,
+            inlier_ratio=fused.inlier_ratio,
+            overlay=Overlay(cur_points[inlier_points], pairs.current),
+        )
+
+

@@ -1,0 +1,163 @@
+"""Keyframe tracking of relative yaw (Liu et al. 2022, section 3.4.2, and 3.1.2 steps (7)-(8)).
+
+The yaw of a frame is the keyframe's yaw plus the increment from the keyframe; increments are
+measured against a keyframe rather than the previous frame so that errors do not accumulate frame
+by frame, only keyframe by keyframe. The paper names the rule's ingredients but not their values;
+here a new keyframe is taken at the current frame when any of these holds:
+
+* the rotation since the keyframe exceeds ``max_rotation_deg`` (30: the coarse-to-fine flow
+  handles the rotation, the limit is the shrinking overlap and the perspective of a tilted frame),
+* the displacement of the image centre exceeds ``max_displacement`` of the diagonal, or the
+  scale (altitude) changed by more than ``max_scale_change``,
+* fewer than ``min_tracked`` features matched, or fewer than ``min_tracked_ratio`` of the keyframe's,
+* the inlier ratio fell below ``min_inlier_ratio`` (poor agreement: a moving scene, blur).
+
+A frame with no usable estimate (black, featureless, blurred) yields *no increment*: the last yaw
+is repeated with confidence 0 and the keyframe is kept. Only after ``max_lost`` such frames in a
+row is the tracker re-anchored on the next frame that has features; the rotation during the gap is
+unobservable, and those frames say so with confidence 0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ViscompassError
+from ..geometry import wrap_2pi
+from .method import Increment, Overlay, YawMethod
+from .similarity import Similarity
+
+METHODS = ("pl", "affine", "phase")
+
+
+@dataclass(frozen=True)
+class KeyframeRule:
+    max_rotation_deg: float = 30.0
+    max_displacement: float = 0.2
+    max_scale_change: float = 0.15
+    min_tracked: int = 8
+    min_tracked_ratio: float = 0.4
+    min_inlier_ratio: float = 0.5
+    max_lost: int = 15
+
+
+@dataclass(frozen=True)
+class TrackerSettings:
+    """``method`` is one of :data:`METHODS`; ``initial_heading`` (rad, CCW) makes headings absolute."""
+
+    method: str = "pl"
+    keyframes: KeyframeRule = field(default_factory=KeyframeRule)
+    initial_heading: float | None = None
+
+
+@dataclass(frozen=True)
+class YawEstimate:
+    """The tracker's answer for one frame.
+
+    ``yaw`` is relative to the first frame (rad, unwrapped, CCW); ``heading`` is absolute in
+    ``[0, 2 pi)`` when an initial heading was given. ``status`` is ``ok``, ``keyframe``, ``lost``
+    (no increment: yaw repeated, confidence 0) or ``reanchored``.
+    """
+
+    yaw: float
+    confidence: float
+    yaw_std: float
+    keyframe: bool
+    status: str
+    tracked: int = 0
+    heading: float | None = None
+    overlay: Overlay = field(default_factory=Overlay)
+
+
+def create_method(name: str) -> YawMethod:
+    """The yaw-increment method called ``name``."""
+    if name == "pl":
+        from .point_line import PointLineMethod
+
+        return PointLineMethod()
+    if name == "affine":
+        from .affine import AffineMethod
+
+        return AffineMethod()
+    if name == "phase":
+        from .phase import PhaseMethod
+
+        return PhaseMethod()
+    raise ViscompassError(f"unknown tracking method {name!r}; choose one of {', '.join(METHODS)}")
+
+
+class RelativeTracker:
+    """Feeds frames in order; :meth:`update` returns each frame's :class:`YawEstimate`."""
+
+    def __init__(self, settings: TrackerSettings = TrackerSettings(), method: YawMethod | None = None) -> None:
+        self.settings = settings
+        self.method = method if method is not None else create_method(settings.method)
+        self._key: Any | None = None
+        self._key_yaw = 0.0
+        self._key_std = 0.0
+        self._yaw = 0.0
+        self._last: Similarity | None = None
+        self._before_last: Similarity | None = None
+        self._lost = 0
+        self._size: tuple[int, int] | None = None
+        self.keyframe_count = 0
+
+    def _estimate(self, yaw: float, conf: float, std: float, keyframe: bool, status: str, tracked: int = 0, overlay: Overlay | None = None) -> YawEstimate:
+        heading = None if self.settings.initial_heading is None else float(wrap_2pi(self.settings.initial_heading + yaw))
+        return YawEstimate(yaw, conf, std, keyframe, status, tracked, heading, overlay or Overlay())
+
+    def _anchor(self, key: Any) -> None:
+        self._key, self._key_yaw, self._key_std = key, self._yaw, getattr(self, "_std", 0.0)
+        self._last = self._before_last = None
+        self._lost = 0
+        self.keyframe_count += 1
+
+    def update(self, gray: NDArray[np.uint8]) -> YawEstimate:
+        """Process the next frame (grey uint8, same size as the first)."""
+        size = (gray.shape[1], gray.shape[0])
+        if self._size is None:
+            self._size = size
+        elif size != self._size:
+            raise ViscompassError(f"frame size {size[0]}x{size[1]} differs from the sequence's {self._size[0]}x{self._size[1]}; give frames of one size")
+        if self._key is None:  # no anchor yet (start, or re-anchoring after a long loss)
+            key = self.method.keyframe(gray)
+            if key is None:
+                return self._estimate(self._yaw, 0.0, 0.0, False, "lost")
+            first = self.keyframe_count == 0
+            self._std = 0.0 if first else getattr(self, "_std", 0.0)
+            self._anchor(key)
+            return self._estimate(self._yaw, 1.0 if first else 0.0, self._std, True, "keyframe" if first else "reanchored")
+        prior = self._last.extrapolate(self._before_last) if self._last is not None else Similarity()
+        increment = self.method.estimate(self._key, gray, prior)
+        if increment is None:
+            self._lost += 1
+            if self._lost >= self.settings.keyframes.max_lost:
+                self._key = None  # re-anchor on the next frame with features
+            return self._estimate(self._yaw, 0.0, getattr(self, "_std", 0.0), False, "lost")
+        self._lost = 0
+        self._yaw = self._key_yaw + increment.yaw
+        self._std = math.hypot(self._key_std, increment.std)
+        self._before_last, self._last = self._last, increment.motion
+        if self._needs_keyframe(increment, size):
+            key = self.method.keyframe(gray)
+            if key is not None:
+                self._anchor(key)
+                return self._estimate(self._yaw, increment.confidence, self._std, True, "keyframe", increment.tracked or 0, increment.overlay)
+        return self._estimate(self._yaw, increment.confidence, self._std, False, "ok", increment.tracked or 0, increment.overlay)
+
+    def _needs_keyframe(self, inc: Increment, size: tuple[int, int]) -> bool:
+        rule = self.settings.keyframes
+        key_features = max(int(getattr(self._key, "features", 0)), 1)
+        too_few = inc.tracked is not None and (inc.tracked < rule.min_tracked or inc.tracked < rule.min_tracked_ratio * key_features)
+        return (
+            too_few
+            or abs(inc.yaw) > math.radians(rule.max_rotation_deg)
+            or inc.motion.displacement(*size) > rule.max_displacement
+            or abs(inc.motion.scale - 1.0) > rule.max_scale_change
+            or inc.inlier_ratio < rule.min_inlier_ratio
+        )
