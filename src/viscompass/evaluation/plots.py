@@ -192,3 +192,22 @@ def plot_rates(runs: Sequence[Run], path: Path) -> Path:
     ax.set(ylabel="ms per frame", title="processing rate")
     ax.legend(fontsize=8)
     return _save(fig, path)
+
+
+def plot_track(comparison, path: Path, title: str = "") -> Path:  # type: ignore[no-untyped-def]
+    """Yaw (predicted and true) and yaw error over time: a relative track against its ground truth."""
+    plt = _pyplot()
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True, gridspec_kw={"height_ratios": [3, 2]})
+    top.plot(comparison.t, comparison.truth, color="0.3", lw=2.0, label="truth")
+    top.plot(comparison.t, comparison.predicted, color="tab:blue", lw=1.0, label="tracked")
+    top.set_ylabel("yaw (deg)")
+    top.legend(loc="best")
+    top.grid(alpha=0.3)
+    if title:
+        top.set_title(title)
+    bottom.plot(comparison.t, comparison.error, color="tab:red", lw=1.0)
+    bottom.axhline(0.0, color="0.5", lw=0.8)
+    bottom.set_xlabel("time (s)")
+    bottom.set_ylabel("error (deg)")
+    bottom.grid(alpha=0.3)
+    return _save(fig, path)

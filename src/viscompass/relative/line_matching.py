@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .angles import included_angle, segment_vectors
+from .lines import refine_segments
 
 SAMPLE_PARAMS = np.array([0.1, 0.3, 0.5, 0.7, 0.9])  # where along a segment the flow samples sit
 MIDDLE_SAMPLE = 2
@@ -40,7 +41,8 @@ class LineMatchSettings:
 @dataclass(frozen=True)
 class LinePairs:
     """Matched segments. ``keyframe`` and ``current`` are (M, 4), ``current`` oriented like ``keyframe``;
-    ``keyframe_mid`` / ``current_mid`` (M, 2) are corresponding points on them; ``zncc`` (M,)."""
+    ``keyframe_mid`` / ``current_mid`` (M, 2) are corresponding points on them; ``zncc`` (M,).
+    Both segments span the same physical part of the edge."""
 
     keyframe: NDArray[np.float64]
     current: NDArray[np.float64]
@@ -153,20 +155,13 @@ def match_lines(
     mi, ni = np.nonzero(geometric)
     if mi.size == 0:
         return LinePairs.empty()
-    # orient each candidate current segment like the prediction; the overlap span in both frames
-    flip = cos[mi, ni] < 0
-    c0 = np.where(flip[:, None], cseg[ni, 2:4], cseg[ni, 0:2])
-    c1 = np.where(flip[:, None], cseg[ni, 0:2], cseg[ni, 2:4])
-    cdir = c1 - c0
-    cl2 = np.maximum((cdir**2).sum(axis=1), 1e-9)
-
-    def project(points: NDArray) -> NDArray:
-        t = ((points - c0) * cdir).sum(axis=1) / cl2
-        return c0 + t[:, None] * cdir
-
+    # the same physical span in both frames: the keyframe segment between its first and last flow
+    # samples, and where those samples were tracked to (each pixel of an edge moves with the
+    # ground, whereas where the detector breaks a curved edge into segments depends on the pixel
+    # grid and would bias the angle towards the image axes)
     k0 = kseg[mi, 0:2] + SAMPLE_PARAMS[0] * (kseg[mi, 2:4] - kseg[mi, 0:2])
     k1 = kseg[mi, 0:2] + SAMPLE_PARAMS[-1] * (kseg[mi, 2:4] - kseg[mi, 0:2])
-    s0, s1 = project(samples[mi, 0]), project(samples[mi, -1])
+    s0, s1 = samples[mi, 0], samples[mi, -1]
     across_px = max(1, int(round(settings.strip_across * scale)))
     score = zncc_rows(
         strips(keyframe_gray, k0, k1, settings.strip_along, across_px),
@@ -182,10 +177,11 @@ def match_lines(
     if best.size == 0:
         return LinePairs.empty()
     kmid = sample_points(kseg[mi[best]])[:, MIDDLE_SAMPLE]
-    cmid = project(samples[mi, MIDDLE_SAMPLE])[best]
+    cmid = samples[mi[best], MIDDLE_SAMPLE]
+    # both spans moved onto their sub-pixel edges and refitted: the line vectors of the pair
     return LinePairs(
-        keyframe=np.concatenate([k0[best], k1[best]], axis=1),
-        current=np.concatenate([s0[best], s1[best]], axis=1),
+        keyframe=refine_segments(keyframe_gray, np.concatenate([k0[best], k1[best]], axis=1)).astype(np.float64),
+        current=refine_segments(current_gray, np.concatenate([s0[best], s1[best]], axis=1)).astype(np.float64),
         keyframe_mid=kmid,
         current_mid=cmid,
         zncc=score[best],

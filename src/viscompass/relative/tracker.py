@@ -117,6 +117,11 @@ class RelativeTracker:
         self._lost = 0
         self.keyframe_count += 1
 
+    def no_frame(self) -> YawEstimate:
+        """A time step without a usable image (unreadable file): no increment, confidence 0."""
+        self._lost += 1
+        return self._estimate(self._yaw, 0.0, getattr(self, "_std", 0.0), False, "lost")
+
     def update(self, gray: NDArray[np.uint8]) -> YawEstimate:
         """Process the next frame (grey uint8, same size as the first)."""
         size = (gray.shape[1], gray.shape[0])
