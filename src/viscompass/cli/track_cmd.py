@@ -23,8 +23,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     track.add_argument("-o", "--output", type=Path, metavar="CSV", help="write frame,t,yaw_deg,confidence here (default: stdout)")
     track.add_argument("--method", choices=METHODS, default="pl", help="pl: points + lines (the paper's, default); affine; phase")
     track.add_argument("--fps", type=float, metavar="F", help="frame rate (default: the video's, or 30 for a folder)")
-    track.add_argument("--initial-heading", type=float, metavar="DEG", help="absolute heading of the first frame (e.g. GPS course): adds heading_deg")
-    track.add_argument("--debug-video", type=Path, metavar="OUT", help="write a video (.avi/.mp4) with tracked points, lines and yaw")
+    track.add_argument(
+        "--initial-heading",
+        type=float,
+        metavar="DEG",
+        help="absolute heading of the first frame (e.g. GPS course): adds heading_deg",
+    )
+    track.add_argument(
+        "--debug-video", type=Path, metavar="OUT", help="write a video (.avi/.mp4) with tracked points, lines and yaw"
+    )
     track.set_defaults(func=cmd_track)
     ev = sub.add_parser("eval-track", help="yaw error of a track against ground truth: statistics and a plot")
     ev.add_argument("prediction", type=Path, metavar="PRED.csv", help="output of viscompass track")
@@ -40,6 +47,7 @@ def cmd_track(args: argparse.Namespace, ctx: CliContext) -> int:
     tracker = RelativeTracker(TrackerSettings(method=args.method, initial_heading=initial))
     rows: list[YawRow] = []
     bad: list[str] = []
+    lost = 0
     video = None
     size: tuple[int, int] | None = None
     started = time.perf_counter()
@@ -51,7 +59,12 @@ def cmd_track(args: argparse.Namespace, ctx: CliContext) -> int:
                     frame_size = (gray.shape[1], gray.shape[0])
                     size = size or frame_size
                     if frame_size != size:
-                        item = BadFrame(item.index, item.t, item.name, f"frame is {frame_size[0]}x{frame_size[1]}, the sequence {size[0]}x{size[1]}")
+                        item = BadFrame(
+                            item.index,
+                            item.t,
+                            item.name,
+                            f"frame is {frame_size[0]}x{frame_size[1]}, the sequence {size[0]}x{size[1]}",
+                        )
                 if isinstance(item, BadFrame):
                     bad.append(f"{item.name}: {item.reason}")
                     estimate = tracker.no_frame()
@@ -65,6 +78,7 @@ def cmd_track(args: argparse.Namespace, ctx: CliContext) -> int:
                         from ..relative.debug_video import draw_overlay
 
                         video.write(draw_overlay(item.image if item.image.ndim == 3 else gray, estimate))
+                lost += estimate.status in ("lost", "reanchored")
                 heading = None if estimate.heading is None else math.degrees(estimate.heading)
                 rows.append(YawRow(item.index, item.t, math.degrees(estimate.yaw), estimate.confidence, heading))
         except BaseException:
@@ -78,9 +92,8 @@ def cmd_track(args: argparse.Namespace, ctx: CliContext) -> int:
         sys.stdout.write(format_track(rows))
     else:
         save_track(args.output, rows)
-    lost = sum(1 for r in rows if r.confidence <= 0.0) - 1 + (rows[0].confidence <= 0.0 if rows else 1)
     ctx.info(
-        f"{len(rows)} frames, {tracker.keyframe_count} keyframes, {max(lost, 0)} without an increment, "
+        f"{len(rows)} frames, {tracker.keyframe_count} keyframes, {lost} without an increment, "
         f"{len(rows) / max(elapsed, 1e-9):.0f} frames/s" + (f"; wrote {args.output}" if args.output else "")
     )
     for problem in bad:

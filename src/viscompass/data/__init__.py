@@ -15,3 +15,5 @@ def data_path(name: str) -> Path:
 
 
 DEFAULT_PANORAMA = "panoramas/blender-courtyard.jpg"
+DEFAULT_AERIAL = "aerial/neon-yellowstone-road.jpg"
+DEFAULT_AERIAL_GSD = 0.10  # metres per pixel of DEFAULT_AERIAL

@@ -54,7 +54,9 @@ def compare(predicted: YawSeries, truth: YawSeries) -> TrackComparison:
     """Join on the frame index; both yaws are made relative to the first common frame."""
     common, pi, ti = np.intersect1d(predicted.frame, truth.frame, return_indices=True)
     if common.size < 2:
-        raise DatasetError("the prediction and the truth share fewer than 2 frame numbers; check that they belong to the same sequence")
+        raise DatasetError(
+            "the prediction and the truth share fewer than 2 frame numbers; check that they belong to the same sequence"
+        )
     pred = predicted.yaw_deg[pi]
     true = np.degrees(np.unwrap(np.radians(truth.yaw_deg[ti])))  # tolerates a truth file wrapped into [0, 360)
     conf = predicted.confidence[pi] if predicted.confidence is not None else None
@@ -85,7 +87,8 @@ def metrics_table(metrics: TrackMetrics) -> str:
     m = metrics
     return "\n".join(
         [
-            f"frames          {m.frames} ({m.missing_frames} truth frames without a prediction, {m.lost_frames} with confidence 0)",
+            f"frames          {m.frames} ({m.missing_frames} truth frames without a prediction, "
+            f"{m.lost_frames} with confidence 0)",
             f"duration        {m.duration_s:.1f} s",
             f"mean error      {m.mean_deg:+.3f} deg   (std {m.std_deg:.3f})",
             f"mean |error|    {m.mean_abs_deg:.3f} deg",

@@ -62,13 +62,17 @@ class FrameSequence:
         if self.path.is_dir():
             self._files = sorted(p for p in self.path.iterdir() if p.suffix.lower() in FRAME_SUFFIXES and p.is_file())
             if not self._files:
-                raise SourceError(f"folder {self.path} holds no frames ({', '.join(FRAME_SUFFIXES)}); give a folder of images or a video file")
+                raise SourceError(
+                    f"folder {self.path} holds no frames ({', '.join(FRAME_SUFFIXES)}); give a folder of images or a video file"
+                )
             self.fps = fps or DEFAULT_FOLDER_FPS
             self.count: int | None = len(self._files)
         else:
             capture = cv2.VideoCapture(str(self.path))
             if not capture.isOpened():
-                raise SourceError(f"cannot open video {self.path}; check the file (a video OpenCV's FFmpeg reads) or give a folder of frames")
+                raise SourceError(
+                    f"cannot open video {self.path}; check the file (a video OpenCV's FFmpeg reads) or give a folder of frames"
+                )
             ok, first = capture.read()
             if not ok or first is None:
                 capture.release()

@@ -83,13 +83,13 @@ def read_yaw_csv(path: str | Path, what: str = "yaw file") -> YawSeries:
         if not (math.isfinite(t) and math.isfinite(yaw)):
             raise DatasetError(f"{what} {path} line {line}: t and yaw_deg must be finite")
         if times and t <= times[-1]:
-            raise DatasetError(f"{what} {path} line {line}: t={t} does not increase (previous {times[-1]}); sort the file by time")
+            raise DatasetError(
+                f"{what} {path} line {line}: t={t} does not increase (previous {times[-1]}); sort the file by time"
+            )
         frames.append(frame)
         times.append(t)
         yaws.append(yaw)
         confs.append(conf)
     if not frames:
         raise DatasetError(f"{what} {path} has no rows")
-    return YawSeries(
-        np.asarray(frames, np.int64), np.asarray(times), np.asarray(yaws), np.asarray(confs) if has_conf else None
-    )
+    return YawSeries(np.asarray(frames, np.int64), np.asarray(times), np.asarray(yaws), np.asarray(confs) if has_conf else None)

@@ -54,7 +54,9 @@ def keyframe_image(gray: NDArray[np.uint8], settings: FlowSettings) -> KeyframeI
 def warp_to_keyframe(current: NDArray[np.uint8], prior: Similarity) -> NDArray[np.uint8]:
     """The current frame resampled into the keyframe's pixel grid under the predicted motion."""
     h, w = current.shape[:2]
-    return cv2.warpAffine(current, prior.matrix(), (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
+    return cv2.warpAffine(
+        current, prior.matrix(), (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE
+    )
 
 
 def track(

@@ -49,7 +49,9 @@ class ClusteredKeypoints:
         return int(self.points.shape[0])
 
 
-def detect_strong_keypoints(gray: NDArray[np.uint8], settings: ClusterSettings) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+def detect_strong_keypoints(
+    gray: NDArray[np.uint8], settings: ClusterSettings
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """ORB (FAST + Harris score) keypoints; the strongest ``keep_strongest`` fraction, as (N, 2) points and (N,) responses."""
     scale = gray.shape[1] / 640.0
     orb = cv2.ORB_create(

@@ -84,7 +84,9 @@ def strips(gray: NDArray[np.uint8], start: NDArray, end: NDArray, along: int, ac
     normal = np.stack([-u[:, 1], u[:, 0]], axis=1)
     t = np.linspace(0.0, 1.0, along)
     o = np.arange(-across, across + 1, dtype=np.float64)
-    grid = start[:, None, None, :] + t[None, :, None, None] * d[:, None, None, :] + o[None, None, :, None] * normal[:, None, None, :]
+    grid = (
+        start[:, None, None, :] + t[None, :, None, None] * d[:, None, None, :] + o[None, None, :, None] * normal[:, None, None, :]
+    )
     grid = grid.reshape(start.shape[0], -1, 2).astype(np.float32)
     values = cv2.remap(gray, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
     return values.astype(np.float32)

@@ -3,7 +3,7 @@
 Liu et al. 2022 (section 3.3) pick EDLines because it is real time and parameter-light. The
 defaults here trade a few short segments for speed: a gradient threshold of 36 and anchor
 threshold of 8 (EdgeDrawing's defaults 20 and 0 find every faint edge of an aerial image and
-cost 3-4x the time), Gaussian sigma 1.5 against sensor noise, and segments shorter than 4% of
+cost 3-4x the time), Gaussian sigma 1.5 against sensor noise, and segments shorter than 6% of
 the image width dropped, because the angle of a short segment is imprecise (its error grows as
 1 / length).
 
@@ -30,7 +30,7 @@ class LineSettings:
     gradient_threshold: int = 36
     anchor_threshold: int = 8
     sigma: float = 1.5
-    min_length: float = 0.04
+    min_length: float = 0.06
     max_lines: int = 60
     refine_positions: int = 12
     refine_half_width: float = 3.0
@@ -74,7 +74,9 @@ class LineDetector:
         return refine_segments(gray, segments, self.settings.refine_positions, self.settings.refine_half_width)
 
 
-def refine_segments(gray: NDArray[np.uint8], segments: NDArray, positions: int = 12, half_width: float = 3.0) -> NDArray[np.float32]:
+def refine_segments(
+    gray: NDArray[np.uint8], segments: NDArray, positions: int = 12, half_width: float = 3.0
+) -> NDArray[np.float32]:
     """Segments moved onto the sub-pixel intensity edge and refitted (see the module docstring).
 
     Parameters
@@ -82,7 +84,8 @@ def refine_segments(gray: NDArray[np.uint8], segments: NDArray, positions: int =
     segments : (N, 4) ``x1, y1, x2, y2``. positions : places sampled along each segment;
     half_width : how far across the line (pixels) the edge is searched.
 
-    A segment keeps its original geometry when fewer than 3 places show a clear edge peak.
+    A segment keeps its original geometry when fewer than a third of the places show a clear,
+    consistent edge peak.
     """
     seg = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
     if seg.shape[0] == 0:
@@ -98,7 +101,9 @@ def refine_segments(gray: NDArray[np.uint8], segments: NDArray, positions: int =
     base = p0[:, None, :] + t[None, :, None] * d[:, None, :]  # (N, P, 2)
     grid = base[:, :, None, :] + offsets[None, None, :, None] * normal[:, None, None, :]
     flat = grid.reshape(-1, 2).astype(np.float32)
-    values = cv2.remap(gray, flat[:, 0].reshape(1, -1), flat[:, 1].reshape(1, -1), cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+    values = cv2.remap(
+        gray, flat[:, 0].reshape(1, -1), flat[:, 1].reshape(1, -1), cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT
+    )
     profile = values.reshape(seg.shape[0], positions, offsets.size).astype(np.float64)
     deriv = np.abs(np.diff(profile, axis=2))  # at offsets[:-1] + step / 2
     centres = offsets[:-1] + step / 2
@@ -113,6 +118,10 @@ def refine_segments(gray: NDArray[np.uint8], segments: NDArray, positions: int =
     offset = centres[kc] + np.clip(shift, -0.5, 0.5) * step
     strength = mid
     good = interior & (strength >= 4.0)
+    # one edge per segment: places whose peak is off the segment's median offset by more than a
+    # pixel found a neighbouring edge (texture, a shadow) and are dropped
+    median = np.nanmedian(np.where(good, offset, np.nan), axis=1) if good.any() else np.zeros(seg.shape[0])
+    good &= np.abs(offset - np.nan_to_num(median)[:, None]) <= 1.0
     pts = base + offset[..., None] * normal[:, None, :]  # (N, P, 2) edge points
     w = np.where(good, strength, 0.0)
     wsum = np.maximum(w.sum(axis=1), 1e-12)
@@ -124,6 +133,6 @@ def refine_segments(gray: NDArray[np.uint8], segments: NDArray, positions: int =
     direction *= np.where((direction * u).sum(axis=1) < 0, -1.0, 1.0)[:, None]
     new0 = centre + ((p0 - centre) * direction).sum(axis=1)[:, None] * direction
     new1 = centre + ((p1 - centre) * direction).sum(axis=1)[:, None] * direction
-    refit = good.sum(axis=1) >= 3
+    refit = good.sum(axis=1) >= max(3, positions // 3)
     refined = np.where(refit[:, None], np.concatenate([new0, new1], axis=1), seg)
     return refined.astype(np.float32)

@@ -32,7 +32,8 @@ class Increment:
     yaw, std : the increment and its standard deviation (rad).
     confidence : [0, 1].
     motion : the keyframe -> current similarity (the next frame's prior, the keyframe rule's input).
-    tracked : features matched in this frame (``None`` for a method without features); inlier_ratio : the share of them that agreed.
+    tracked : features matched in this frame (``None`` for a method without features).
+    inlier_ratio : the share of them that agreed.
     """
 
     yaw: float

@@ -69,7 +69,15 @@ class PointLineMethod:
         point_cur, point_ok = tracked[:n_points], ok[:n_points]
         sample_cur = tracked[n_points:].reshape(-1, n_samples, 2) if n_samples else np.empty((0, 0, 2))
         sample_ok = ok[n_points:].reshape(-1, n_samples) if n_samples else np.empty((0, 0), bool)
-        pairs = match_lines(key.image.gray, key.segments, sample_cur, sample_ok, gray, self.detector.detect(gray, self.settings.current_line_scale, refine=False), self.settings.matching)
+        pairs = match_lines(
+            key.image.gray,
+            key.segments,
+            sample_cur,
+            sample_ok,
+            gray,
+            self.detector.detect(gray, self.settings.current_line_scale, refine=False),
+            self.settings.matching,
+        )
         lines = line_yaw(pairs.yaw_increments(), pairs.weights()) if len(pairs) else None
         # feature fusion: the line midpoints join the clustered keypoints as global keypoints
         kf_points = np.concatenate([key.points[point_ok].astype(np.float64), pairs.keyframe_mid])
@@ -93,5 +101,3 @@ class PointLineMethod:
             inlier_ratio=fused.inlier_ratio,
             overlay=Overlay(cur_points[inlier_points], pairs.current),
         )
-
-

@@ -107,7 +107,9 @@ class RelativeTracker:
         self._size: tuple[int, int] | None = None
         self.keyframe_count = 0
 
-    def _estimate(self, yaw: float, conf: float, std: float, keyframe: bool, status: str, tracked: int = 0, overlay: Overlay | None = None) -> YawEstimate:
+    def _estimate(
+        self, yaw: float, conf: float, std: float, keyframe: bool, status: str, tracked: int = 0, overlay: Overlay | None = None
+    ) -> YawEstimate:
         heading = None if self.settings.initial_heading is None else float(wrap_2pi(self.settings.initial_heading + yaw))
         return YawEstimate(yaw, conf, std, keyframe, status, tracked, heading, overlay or Overlay())
 
@@ -128,7 +130,10 @@ class RelativeTracker:
         if self._size is None:
             self._size = size
         elif size != self._size:
-            raise ViscompassError(f"frame size {size[0]}x{size[1]} differs from the sequence's {self._size[0]}x{self._size[1]}; give frames of one size")
+            raise ViscompassError(
+                f"frame size {size[0]}x{size[1]} differs from the sequence's {self._size[0]}x{self._size[1]}; "
+                "give frames of one size"
+            )
         if self._key is None:  # no anchor yet (start, or re-anchoring after a long loss)
             key = self.method.keyframe(gray)
             if key is None:
@@ -152,13 +157,17 @@ class RelativeTracker:
             key = self.method.keyframe(gray)
             if key is not None:
                 self._anchor(key)
-                return self._estimate(self._yaw, increment.confidence, self._std, True, "keyframe", increment.tracked or 0, increment.overlay)
+                return self._estimate(
+                    self._yaw, increment.confidence, self._std, True, "keyframe", increment.tracked or 0, increment.overlay
+                )
         return self._estimate(self._yaw, increment.confidence, self._std, False, "ok", increment.tracked or 0, increment.overlay)
 
     def _needs_keyframe(self, inc: Increment, size: tuple[int, int]) -> bool:
         rule = self.settings.keyframes
         key_features = max(int(getattr(self._key, "features", 0)), 1)
-        too_few = inc.tracked is not None and (inc.tracked < rule.min_tracked or inc.tracked < rule.min_tracked_ratio * key_features)
+        too_few = inc.tracked is not None and (
+            inc.tracked < rule.min_tracked or inc.tracked < rule.min_tracked_ratio * key_features
+        )
         return (
             too_few
             or abs(inc.yaw) > math.radians(rule.max_rotation_deg)

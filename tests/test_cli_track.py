@@ -1,0 +1,103 @@
+"""``viscompass track`` and ``eval-track`` end to end on frames of the shipped aerial photo."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from tests.relative.conftest import nadir_view
+from tests.test_cli_bad_input import assert_user_error, assert_warned, run
+from viscompass.data import DEFAULT_AERIAL, data_path
+
+YAWS = [12.0 * math.sin(k / 6.0) + 0.5 * k for k in range(24)]
+
+
+@pytest.fixture(scope="module")
+def sequence(tmp_path_factory):
+    photo = cv2.imread(str(data_path(DEFAULT_AERIAL)))
+    root = tmp_path_factory.mktemp("seq")
+    frames = root / "frames"
+    frames.mkdir()
+    lines = ["frame,t,yaw_deg"]
+    for k, yaw in enumerate(YAWS):
+        cv2.imwrite(str(frames / f"{k:05d}.png"), nadir_view(photo, yaw, dx=2.0 * k))
+        lines.append(f"{k},{k / 30:.6f},{yaw:.6f}")
+    (root / "truth.csv").write_text("\n".join(lines) + "\n")
+    return root
+
+
+def read(path):
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_track_writes_the_design_csv_and_follows_the_truth(sequence, tmp_path, capsys):
+    out = tmp_path / "track.csv"
+    code, _, err = run(capsys, "track", str(sequence / "frames"), "-o", str(out), "--initial-heading", "350")
+    assert code == 0, err
+    rows = read(out)
+    assert list(rows[0]) == ["frame", "t", "yaw_deg", "confidence", "heading_deg"] and len(rows) == len(YAWS)
+    errors = [float(r["yaw_deg"]) - y for r, y in zip(rows, YAWS)]
+    assert max(abs(e) for e in errors) < 0.1
+    assert float(rows[5]["heading_deg"]) == pytest.approx((350 + float(rows[5]["yaw_deg"])) % 360, abs=1e-3)
+    assert float(rows[1]["t"]) == pytest.approx(1 / 30, abs=1e-6)
+
+    code, out_text, err = run(capsys, "eval-track", str(out), "--truth", str(sequence / "truth.csv"), "-o", str(tmp_path / "ev"))
+    assert code == 0, err
+    metrics = json.loads((tmp_path / "ev" / "metrics.json").read_text())
+    assert metrics["frames"] == len(YAWS) and metrics["mean_abs_deg"] < 0.05 and "mean |error|" in out_text
+    assert (tmp_path / "ev" / "yaw_error.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("method", ["affine", "phase"])
+def test_baselines_run_through_the_same_command(sequence, capsys, method):
+    code, out, err = run(capsys, "track", str(sequence / "frames"), "--method", method)
+    assert code == 0, err
+    yaws = [float(line.split(",")[2]) for line in out.splitlines()[1:]]
+    assert np.max(np.abs(np.array(yaws) - YAWS)) < 0.3
+
+
+def test_debug_video_has_every_frame(sequence, tmp_path, capsys):
+    video = tmp_path / "debug.avi"
+    code, _, err = run(capsys, "track", str(sequence / "frames"), "-o", str(tmp_path / "t.csv"), "--debug-video", str(video))
+    assert code == 0, err
+    capture = cv2.VideoCapture(str(video))
+    assert int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) == len(YAWS)
+    assert not list(tmp_path.glob(".*tmp*"))
+
+
+def test_bad_frames_are_reported_and_the_run_goes_on(sequence, tmp_path, capsys):
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for src in sorted((sequence / "frames").iterdir())[:8]:
+        (frames / src.name).write_bytes(src.read_bytes())
+    (frames / "00003.png").write_bytes(b"broken")
+    cv2.imwrite(str(frames / "00005.png"), np.zeros((100, 100, 3), np.uint8))
+    out = tmp_path / "t.csv"
+    code, _, err = run(capsys, "track", str(frames), "-o", str(out))
+    assert_warned(code, err, "00003.png", "cannot be decoded")
+    assert_warned(code, err, "00005.png", "100x100")
+    rows = read(out)
+    assert len(rows) == 8 and float(rows[3]["confidence"]) == 0.0 and rows[3]["yaw_deg"] == rows[2]["yaw_deg"]
+    assert float(rows[7]["yaw_deg"]) == pytest.approx(YAWS[7], abs=0.1)
+
+
+def test_unusable_inputs_are_one_line_errors(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    assert_user_error(*run(capsys, "track", str(tmp_path / "empty"))[::2], "holds no frames")
+    (tmp_path / "v.mp4").write_bytes(b"\x00" * 100)
+    assert_user_error(*run(capsys, "track", str(tmp_path / "v.mp4"))[::2], "video")
+    assert_user_error(*run(capsys, "track", str(tmp_path / "nope"))[::2], "does not exist")
+
+
+def test_eval_track_refuses_a_non_monotonic_truth(sequence, tmp_path, capsys):
+    (tmp_path / "gt.csv").write_text("frame,t,yaw_deg\n0,0,0\n1,0.5,1\n2,0.4,2\n")
+    (tmp_path / "p.csv").write_text("frame,t,yaw_deg,confidence\n0,0,0,1\n1,0.1,1,1\n2,0.2,2,1\n")
+    assert_user_error(
+        *run(capsys, "eval-track", str(tmp_path / "p.csv"), "--truth", str(tmp_path / "gt.csv"))[::2], "does not increase", "sort"
+    )
