@@ -111,9 +111,11 @@ def cmd_eval_track(args: argparse.Namespace, ctx: CliContext) -> int:
     print(metrics_table(metrics))
     if args.output is not None:
         try:
-            from ..evaluation.plots import plot_track
+            import matplotlib  # noqa: F401
         except ImportError:  # pragma: no cover - matplotlib is an extra
             raise ViscompassError("the plot needs matplotlib: pip install 'viscompass[eval]'") from None
+        from ..evaluation.plots import plot_track
+
         args.output.mkdir(parents=True, exist_ok=True)
         payload = {"prediction": str(args.prediction), "truth": str(args.truth), **metrics.as_dict()}
         write_bytes_atomic(args.output / "metrics.json", (json.dumps(payload, indent=2) + "\n").encode())

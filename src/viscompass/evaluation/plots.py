@@ -206,6 +206,10 @@ def plot_track(comparison, path: Path, title: str = "") -> Path:  # type: ignore
     if title:
         top.set_title(title)
     bottom.plot(comparison.t, comparison.error, color="tab:red", lw=1.0)
+    if comparison.confidence is not None and (comparison.confidence <= 0).any():
+        lost = comparison.confidence <= 0
+        bottom.plot(comparison.t[lost], comparison.error[lost], "x", color="0.2", ms=5, label="no increment (confidence 0)")
+        bottom.legend(loc="best")
     bottom.axhline(0.0, color="0.5", lw=0.8)
     bottom.set_xlabel("time (s)")
     bottom.set_ylabel("error (deg)")
