@@ -7,11 +7,17 @@ import math
 from pathlib import Path
 
 from ..camera import CameraModel, CameraMount
+import cv2
+import numpy as np
+
+from .. import data
 from ..data import DEFAULT_PANORAMA, data_path
 from ..errors import ViscompassError
 from ..io.images import read_image
 from ..synthetic.hall import FIVE_MAP_POSITIONS, field_grid, render_hall_dataset
 from ..synthetic.panorama_dataset import render_panorama_dataset
+from ..synthetic.uav import LIGHT_NAMES, SCENARIOS, UavSequenceSpec, plan_uav_flight
+from ..synthetic.uav_dataset import write_uav_sequence
 from .common import CliContext
 
 
@@ -43,6 +49,30 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="map recorded at the centre (the seed paper's protocol) or at five positions (centre + halfway to the corners)",
     )
     hall.set_defaults(func=cmd_render_hall)
+    _register_uav(dsub)
+
+
+def _register_uav(dsub: argparse._SubParsersAction) -> None:
+    uav = dsub.add_parser(
+        "render-uav",
+        help="downward-looking UAV sequences (hover/turn, static/dynamic scene, three light levels) from an aerial photo",
+    )
+    uav.add_argument("output", type=Path, metavar="DIR", help="writes DIR/<scenario>-<light>/ (frames or video, truth.csv)")
+    uav.add_argument("--scenario", choices=(*SCENARIOS, "all"), default="all", help="the paper's scenario (default all)")
+    uav.add_argument("--light", choices=(*LIGHT_NAMES, "all"), default="all", help="light level +++/++/+ (default all)")
+    uav.add_argument("--seconds", type=float, default=20.0, metavar="S", help="duration (default 20)")
+    uav.add_argument("--fps", type=float, default=30.0, metavar="F", help="frame rate (default 30)")
+    uav.add_argument("--size", default="640x480", metavar="WxH", help="image size (default 640x480)")
+    uav.add_argument("--hfov", type=float, default=50.0, metavar="DEG", help="horizontal field of view (default 50)")
+    uav.add_argument("--altitude", type=float, metavar="M", help="flight altitude (default: image pixel ~ photo pixel, within the photo)")
+    uav.add_argument("--photo", type=Path, metavar="IMG", help="nadir aerial photograph (the ground); needs --gsd")
+    uav.add_argument("--gsd", type=float, metavar="M_PER_PX", help="ground sample distance of --photo, metres per pixel")
+    out = uav.add_mutually_exclusive_group()
+    out.add_argument("--video", action="store_true", help="one lossless FFV1 sequence.mkv per sequence instead of PNG frames")
+    out.add_argument("--jpg", action="store_true", help="JPEG frames (quality 95) instead of PNG: about 7x smaller")
+    uav.add_argument("--no-blur", action="store_true", help="no motion blur while turning")
+    uav.add_argument("--seed", type=int, default=0)
+    uav.set_defaults(func=cmd_render_uav)
 
 
 def parse_grid(text: str) -> tuple[int, int]:
@@ -99,4 +129,51 @@ def cmd_render_hall(args: argparse.Namespace, ctx: CliContext) -> int:
         f"wrote {map_dir} ({args.headings} views at {len(map_positions)} position(s)) and {test_dir} "
         f"({positions * args.headings} views at {positions} positions)"
     )
+    return 0
+
+
+def _aerial_photo(args: argparse.Namespace) -> tuple[np.ndarray, float, str]:
+    """The ground photo as BGR, its metres per pixel and its name, from the options or the default."""
+    if args.photo is None:
+        if data.DEFAULT_AERIAL is None:
+            raise ViscompassError("no aerial photo ships with viscompass yet; give --photo IMG --gsd M_PER_PX")
+        name, gsd = data.DEFAULT_AERIAL
+        path = data_path(name)
+        gsd = args.gsd if args.gsd is not None else gsd
+    else:
+        if args.gsd is None:
+            raise ViscompassError(f"give --gsd M_PER_PX, the ground sample distance of {args.photo}")
+        path, gsd = args.photo, args.gsd
+    if not (np.isfinite(gsd) and gsd > 0):
+        raise ViscompassError(f"--gsd {gsd} is not positive; give metres per pixel > 0, e.g. 0.16")
+    photo = read_image(path)
+    if photo.ndim == 2:
+        photo = cv2.cvtColor(photo, cv2.COLOR_GRAY2BGR)
+    elif photo.shape[2] == 4:
+        photo = cv2.cvtColor(photo, cv2.COLOR_BGRA2BGR)
+    return photo, float(gsd), Path(path).name
+
+
+def cmd_render_uav(args: argparse.Namespace, ctx: CliContext) -> int:
+    size = parse_size(args.size)
+    scenarios = list(SCENARIOS) if args.scenario == "all" else [args.scenario]
+    lights = list(LIGHT_NAMES) if args.light == "all" else [args.light]
+    specs = [
+        UavSequenceSpec(
+            scenario, light, args.seconds, args.fps, size, args.hfov, args.altitude, args.seed, motion_blur=not args.no_blur
+        )
+        for scenario in scenarios
+        for light in lights
+    ]
+    photo, gsd, photo_name = _aerial_photo(args)
+    for spec in specs:  # every footprint fits before anything is written
+        plan_uav_flight((photo.shape[1], photo.shape[0]), spec, gsd)
+    total = sum(spec.frame_count for spec in specs)
+    bar = ctx.progress(range(total), desc="render", total=total)
+    fmt = "jpg" if args.jpg else "png"
+    for spec in specs:
+        write_uav_sequence(
+            args.output, photo, spec, gsd, video=args.video, image_format=fmt, photo_name=photo_name, on_frame=lambda _: next(bar, None)
+        )
+    ctx.info(f"wrote {len(specs)} sequence(s) of {specs[0].frame_count} frames to {args.output}")
     return 0

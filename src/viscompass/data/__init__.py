@@ -15,3 +15,8 @@ def data_path(name: str) -> Path:
 
 
 DEFAULT_PANORAMA = "panoramas/blender-courtyard.jpg"
+
+#: Default nadir aerial photo of ``viscompass dataset render-uav``: ``(file under data/, metres
+#: per pixel)``, e.g. ``("aerial/xyz.jpg", 0.16)``; ``None`` until a licence-clean one ships,
+#: and then ``--photo`` is required.
+DEFAULT_AERIAL: tuple[str, float] | None = None

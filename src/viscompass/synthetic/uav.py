@@ -208,9 +208,16 @@ def render_uav_sequence(
     Checks everything (photo, spec, footprint) before returning, so errors surface at the call,
     not at the first frame.
     """
+    return start_uav_sequence(photo_bgr, spec, gsd_m)[1]
+
+
+def start_uav_sequence(
+    photo_bgr: NDArray[np.uint8], spec: UavSequenceSpec, gsd_m: float
+) -> tuple[UavFlight, Iterator[UavFrame]]:
+    """:func:`render_uav_sequence` that also returns the planned flight (altitude, camera, scene)."""
     photo = _check_photo(photo_bgr)
     flight = _with_scene(plan_uav_flight((photo.shape[1], photo.shape[0]), spec, gsd_m), photo)
-    return _frames(photo, flight)
+    return flight, _frames(photo, flight)
 
 
 def _check_photo(photo: NDArray) -> NDArray[np.uint8]:
