@@ -6,11 +6,11 @@ import argparse
 import math
 from pathlib import Path
 
-from ..camera import CameraModel, CameraMount
 import cv2
 import numpy as np
 
 from .. import data
+from ..camera import CameraModel, CameraMount
 from ..data import DEFAULT_PANORAMA, data_path
 from ..errors import ViscompassError
 from ..io.images import read_image
@@ -64,7 +64,9 @@ def _register_uav(dsub: argparse._SubParsersAction) -> None:
     uav.add_argument("--fps", type=float, default=30.0, metavar="F", help="frame rate (default 30)")
     uav.add_argument("--size", default="640x480", metavar="WxH", help="image size (default 640x480)")
     uav.add_argument("--hfov", type=float, default=50.0, metavar="DEG", help="horizontal field of view (default 50)")
-    uav.add_argument("--altitude", type=float, metavar="M", help="flight altitude (default: image pixel ~ photo pixel, within the photo)")
+    uav.add_argument(
+        "--altitude", type=float, metavar="M", help="flight altitude (default: image pixel ~ photo pixel, within the photo)"
+    )
     uav.add_argument("--photo", type=Path, metavar="IMG", help="nadir aerial photograph (the ground); needs --gsd")
     uav.add_argument("--gsd", type=float, metavar="M_PER_PX", help="ground sample distance of --photo, metres per pixel")
     out = uav.add_mutually_exclusive_group()
@@ -173,7 +175,14 @@ def cmd_render_uav(args: argparse.Namespace, ctx: CliContext) -> int:
     fmt = "jpg" if args.jpg else "png"
     for spec in specs:
         write_uav_sequence(
-            args.output, photo, spec, gsd, video=args.video, image_format=fmt, photo_name=photo_name, on_frame=lambda _: next(bar, None)
+            args.output,
+            photo,
+            spec,
+            gsd,
+            video=args.video,
+            image_format=fmt,
+            photo_name=photo_name,
+            on_frame=lambda _: next(bar, None),
         )
     ctx.info(f"wrote {len(specs)} sequence(s) of {specs[0].frame_count} frames to {args.output}")
     return 0

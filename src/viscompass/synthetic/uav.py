@@ -33,7 +33,12 @@ from .uav_scene import CloudShadows, Vehicle, draw_vehicles, make_clouds, make_v
 from .uav_sensor import LIGHTS, LightLevel, expose
 
 #: Scenario name -> (rotating UAV, dynamic scene).
-SCENARIOS: dict[str, tuple[bool, bool]] = {"ScSe": (False, False), "ScDe": (False, True), "RcSe": (True, False), "RcDe": (True, True)}
+SCENARIOS: dict[str, tuple[bool, bool]] = {
+    "ScSe": (False, False),
+    "ScDe": (False, True),
+    "RcSe": (True, False),
+    "RcDe": (True, True),
+}
 LIGHT_NAMES = tuple(LIGHTS)
 #: Most exposure sub-frames averaged for motion blur.
 MAX_BLUR_SAMPLES = 8
@@ -189,7 +194,9 @@ def _with_scene(flight: UavFlight, photo: NDArray[np.uint8]) -> UavFlight:
 def _check_footprint(flight: UavFlight) -> None:
     w, h = flight.photo_size
     for i, t in enumerate(flight.times):
-        corners = footprint(photo_to_image(flight.camera, flight.trajectory.pose(float(t)), flight.photo_size, flight.gsd), flight.camera)
+        corners = footprint(
+            photo_to_image(flight.camera, flight.trajectory.pose(float(t)), flight.photo_size, flight.gsd), flight.camera
+        )
         inside = np.isfinite(corners).all() and corners.min() >= 1.0 and (corners.max(axis=0) <= (w - 2.0, h - 2.0)).all()
         if not inside:
             highest = max_altitude(flight.photo_size, flight.gsd, flight.camera)
@@ -200,9 +207,7 @@ def _check_footprint(flight: UavFlight) -> None:
             )
 
 
-def render_uav_sequence(
-    photo_bgr: NDArray[np.uint8], spec: UavSequenceSpec, gsd_m: float
-) -> Iterator[UavFrame]:
+def render_uav_sequence(photo_bgr: NDArray[np.uint8], spec: UavSequenceSpec, gsd_m: float) -> Iterator[UavFrame]:
     """Render ``spec`` over ``photo_bgr`` (nadir aerial photo, ``gsd_m`` metres per pixel) in memory.
 
     Checks everything (photo, spec, footprint) before returning, so errors surface at the call,
@@ -211,9 +216,7 @@ def render_uav_sequence(
     return start_uav_sequence(photo_bgr, spec, gsd_m)[1]
 
 
-def start_uav_sequence(
-    photo_bgr: NDArray[np.uint8], spec: UavSequenceSpec, gsd_m: float
-) -> tuple[UavFlight, Iterator[UavFrame]]:
+def start_uav_sequence(photo_bgr: NDArray[np.uint8], spec: UavSequenceSpec, gsd_m: float) -> tuple[UavFlight, Iterator[UavFrame]]:
     """:func:`render_uav_sequence` that also returns the planned flight (altitude, camera, scene)."""
     photo = _check_photo(photo_bgr)
     flight = _with_scene(plan_uav_flight((photo.shape[1], photo.shape[0]), spec, gsd_m), photo)
@@ -267,7 +270,9 @@ def _exposed_view(
 def _blur_samples(flight: UavFlight, t: float, h: NDArray[np.float64]) -> int:
     """Sub-frames for the exposure: one per pixel the image corners move while the shutter is open."""
     half = 0.5 * flight.light.exposure_s
-    before, after = (photo_to_image(flight.camera, flight.trajectory.pose(s), flight.photo_size, flight.gsd) for s in (t - half, t + half))
+    before, after = (
+        photo_to_image(flight.camera, flight.trajectory.pose(s), flight.photo_size, flight.gsd) for s in (t - half, t + half)
+    )
     corners = footprint(before, flight.camera)
     moved = np.column_stack([corners, np.ones(4)]) @ after.T
     start = np.column_stack([corners, np.ones(4)]) @ before.T

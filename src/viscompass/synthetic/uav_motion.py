@@ -89,14 +89,17 @@ def hover(seconds: float, altitude: float, rng: np.random.Generator) -> Trajecto
 def yaw_rate_profile(rng: np.random.Generator, t: F64, lo_deg: float = 10.0, hi_deg: float = 40.0) -> F64:
     """Yaw rate (rad/s): segments of 2-5 s at 10-40 deg/s, reversing now and then, blended smoothly.
 
-    The rate starts at 0 (a UAV at rest) and each change takes 0.8 s (a raised-cosine ramp).
+    The rate starts at 0 (a UAV at rest), reverses at least once (by the middle of the flight at
+    the latest) and each change takes 0.8 s (a raised-cosine ramp).
     """
     knots, rates = [float(t[0])], [0.0]
     sign = float(rng.choice([-1.0, 1.0]))
+    reversed_once = False
     while knots[-1] < t[-1]:
         knots.append(knots[-1] + (0.5 if len(knots) == 1 else rng.uniform(2.0, 5.0)))
-        if len(rates) > 1 and rng.random() < 0.3:
-            sign = -sign
+        late = knots[-1] > 0.5 * (t[0] + t[-1]) and not reversed_once  # at least one reversal per flight
+        if len(rates) > 1 and (rng.random() < 0.3 or late):
+            sign, reversed_once = -sign, True
         rates.append(sign * math.radians(rng.uniform(lo_deg, hi_deg)))
     rate = np.full_like(t, rates[0])
     ramp = 0.8
