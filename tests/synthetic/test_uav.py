@@ -11,10 +11,9 @@ import pytest
 from tests.conftest import shared
 from viscompass.camera import CameraModel
 from viscompass.errors import ViscompassError
-from viscompass.synthetic import uav_motion
-from viscompass.synthetic.uav import UavSequenceSpec, plan_uav_flight, render_uav_sequence, start_uav_sequence
+from viscompass.synthetic.uav import UavSequenceSpec, exposure_samples, plan_uav_flight, render_uav_sequence, start_uav_sequence
 from viscompass.synthetic.uav_camera import UavPose, footprint, ground_to_image, photo_to_image
-from viscompass.synthetic.uav_scene import draw_vehicles, make_clouds
+from viscompass.synthetic.uav_scene import draw_vehicles, make_clouds, make_vehicles
 from viscompass.synthetic.uav_sensor import LIGHTS, expose
 
 GSD = 0.16  # the shared ODM frames, metres per pixel
@@ -170,8 +169,6 @@ def test_vehicles_move_over_the_ground_and_show_in_the_frames(photo):
 def test_vehicles_are_drawn_where_they_are():
     rng = np.random.default_rng(1)
     ground = np.full((400, 400, 3), 128, np.uint8)
-    from viscompass.synthetic.uav_scene import make_vehicles
-
     texture = rng.integers(0, 255, (400, 400, 3), dtype=np.uint8)
     (vehicle,) = make_vehicles(texture, 0.2, rng, reach_m=20.0, count=1)
     u, v = vehicle.position(0.0)
@@ -217,17 +214,11 @@ def test_rendered_light_levels_are_darker_in_order(photo):
 
 def test_turning_in_the_dark_blurs_more(photo):
     """Longer exposure in the dark: more sub-frames averaged while the UAV turns fast."""
-    from viscompass.synthetic.uav import _blur_samples
-
     flights = {
         light: plan_uav_flight((photo.shape[1], photo.shape[0]), UavSequenceSpec("RcSe", light), GSD)
         for light in ("bright", "dark")
     }
     rate = np.abs(np.gradient(flights["dark"].trajectory.yaw, flights["dark"].trajectory.t))
     t = float(flights["dark"].trajectory.t[np.argmax(rate)])
-    counts = {}
-    for light, flight in flights.items():
-        pose = flight.trajectory.pose(t)
-        counts[light] = _blur_samples(flight, t, photo_to_image(flight.camera, pose, flight.photo_size, flight.gsd))
+    counts = {light: exposure_samples(flight, t) for light, flight in flights.items()}
     assert counts["bright"] == 1 and counts["dark"] >= 3
-    assert uav_motion.MAX_TILT > 0

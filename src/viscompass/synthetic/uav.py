@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import zlib
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from ..camera import CameraModel
 from ..errors import ViscompassError
 from . import uav_motion
-from .uav_camera import UavPose, footprint, footprint_radius, ground_to_image, photo_to_image
+from .uav_camera import UavPose, footprint, footprint_radius, ground_to_image, image_corners, photo_to_image
 from .uav_motion import Trajectory
 from .uav_scene import CloudShadows, Vehicle, draw_vehicles, make_clouds, make_vehicles
 from .uav_sensor import LIGHTS, LightLevel, expose
@@ -73,6 +73,8 @@ class UavSequenceSpec:
             raise ViscompassError(f"frame rate {self.fps} is out of range; give 0 < fps <= 1000")
         if self.frame_count < 1:
             raise ViscompassError(f"{self.seconds} s at {self.fps} fps is less than one frame; give a longer duration")
+        if len(self.size) != 2 or not all(16 <= int(v) <= 8192 for v in self.size):
+            raise ViscompassError(f"image size {self.size} is out of range; give 16x16 to 8192x8192")
         if not 1.0 <= self.hfov_deg <= 150.0:
             raise ViscompassError(f"horizontal field of view {self.hfov_deg} deg is out of range; give 1 to 150 degrees")
         if self.altitude_m is not None and not (math.isfinite(self.altitude_m) and self.altitude_m > 0):
@@ -128,6 +130,10 @@ class UavFlight:
     @property
     def times(self) -> NDArray[np.float64]:
         return np.arange(self.spec.frame_count) / self.spec.fps
+
+    def homography(self, t: float) -> NDArray[np.float64]:
+        """Photo pixels -> image pixels at time ``t`` (s)."""
+        return photo_to_image(self.camera, self.trajectory.pose(t), self.photo_size, self.gsd)
 
     def truth_yaw(self) -> NDArray[np.float64]:
         """Truth yaw (rad) of every frame: unwrapped, 0 at the first frame."""
@@ -188,15 +194,13 @@ def _with_scene(flight: UavFlight, photo: NDArray[np.uint8]) -> UavFlight:
     rng = _rng(flight.spec.seed, "scene")
     reach = flight.altitude * (1.0 + uav_motion.MAX_CLIMB) * footprint_radius(flight.camera, 0.05) + uav_motion.MAX_DRIFT_M
     vehicles = make_vehicles(photo, flight.gsd, rng, reach)
-    return UavFlight(**{**flight.__dict__, "vehicles": vehicles, "clouds": make_clouds(rng)})
+    return replace(flight, vehicles=vehicles, clouds=make_clouds(rng))
 
 
 def _check_footprint(flight: UavFlight) -> None:
     w, h = flight.photo_size
     for i, t in enumerate(flight.times):
-        corners = footprint(
-            photo_to_image(flight.camera, flight.trajectory.pose(float(t)), flight.photo_size, flight.gsd), flight.camera
-        )
+        corners = footprint(flight.homography(float(t)), flight.camera)
         inside = np.isfinite(corners).all() and corners.min() >= 1.0 and (corners.max(axis=0) <= (w - 2.0, h - 2.0)).all()
         if not inside:
             highest = max_altitude(flight.photo_size, flight.gsd, flight.camera)
@@ -255,26 +259,26 @@ def _exposed_view(
     ground: NDArray[np.uint8], flight: UavFlight, t: float, pose: UavPose, size: tuple[int, int]
 ) -> NDArray[np.float32]:
     """The ground seen at ``pose`` (float32), averaged over the exposure when it moves > 1 px."""
-    h = photo_to_image(flight.camera, pose, flight.photo_size, flight.gsd)
-    samples = _blur_samples(flight, t, h) if flight.spec.motion_blur else 1
+    samples = exposure_samples(flight, t) if flight.spec.motion_blur else 1
     if samples == 1:
-        return cv2.warpPerspective(ground, h, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
+        return _warp(ground, photo_to_image(flight.camera, pose, flight.photo_size, flight.gsd), size).astype(np.float32)
     acc = np.zeros((size[1], size[0], 3), np.float32)
     half = 0.5 * flight.light.exposure_s
     for s in np.linspace(t - half, t + half, samples):
-        hs = photo_to_image(flight.camera, flight.trajectory.pose(float(s)), flight.photo_size, flight.gsd)
-        cv2.accumulate(cv2.warpPerspective(ground, hs, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE), acc)
+        cv2.accumulate(_warp(ground, flight.homography(float(s)), size), acc)
     return acc * np.float32(1.0 / samples)
 
 
-def _blur_samples(flight: UavFlight, t: float, h: NDArray[np.float64]) -> int:
-    """Sub-frames for the exposure: one per pixel the image corners move while the shutter is open."""
+def _warp(ground: NDArray[np.uint8], homography: NDArray[np.float64], size: tuple[int, int]) -> NDArray[np.uint8]:
+    return cv2.warpPerspective(ground, homography, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+
+def exposure_samples(flight: UavFlight, t: float) -> int:
+    """Sub-frames averaged for the frame at ``t``: one per pixel the image corners move while the
+    shutter is open (1 when they move less than a pixel), at most :data:`MAX_BLUR_SAMPLES`."""
     half = 0.5 * flight.light.exposure_s
-    before, after = (
-        photo_to_image(flight.camera, flight.trajectory.pose(s), flight.photo_size, flight.gsd) for s in (t - half, t + half)
-    )
-    corners = footprint(before, flight.camera)
-    moved = np.column_stack([corners, np.ones(4)]) @ after.T
-    start = np.column_stack([corners, np.ones(4)]) @ before.T
-    shift = np.hypot(*(moved[:, :2] / moved[:, 2:] - start[:, :2] / start[:, 2:]).T).max()
-    return int(min(MAX_BLUR_SAMPLES, max(1, math.ceil(shift)))) if shift > 1.0 else 1
+    opened, closed = flight.homography(t - half), flight.homography(t + half)
+    ground = np.column_stack([footprint(opened, flight.camera), np.ones(4)])
+    moved = ground @ closed.T
+    shift = float(np.hypot(*(moved[:, :2] / moved[:, 2:] - image_corners(flight.camera)).T).max())
+    return min(MAX_BLUR_SAMPLES, math.ceil(shift)) if shift > 1.0 else 1
