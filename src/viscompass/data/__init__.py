@@ -15,5 +15,6 @@ def data_path(name: str) -> Path:
 
 
 DEFAULT_PANORAMA = "panoramas/blender-courtyard.jpg"
+#: The nadir aerial photo ``viscompass dataset render-uav`` renders from, and its metres per pixel.
 DEFAULT_AERIAL = "aerial/neon-yellowstone-road.jpg"
-DEFAULT_AERIAL_GSD = 0.10  # metres per pixel of DEFAULT_AERIAL
+DEFAULT_AERIAL_GSD = 0.10
