@@ -40,8 +40,9 @@ SCENARIOS: dict[str, tuple[bool, bool]] = {
     "RcDe": (True, True),
 }
 LIGHT_NAMES = tuple(LIGHTS)
-#: Most exposure sub-frames averaged for motion blur.
+#: Most exposure sub-frames averaged for motion blur, and their spacing (image pixels at the corners).
 MAX_BLUR_SAMPLES = 8
+BLUR_STEP_PX = 1.5
 
 
 @dataclass(frozen=True)
@@ -274,11 +275,12 @@ def _warp(ground: NDArray[np.uint8], homography: NDArray[np.float64], size: tupl
 
 
 def exposure_samples(flight: UavFlight, t: float) -> int:
-    """Sub-frames averaged for the frame at ``t``: one per pixel the image corners move while the
-    shutter is open (1 when they move less than a pixel), at most :data:`MAX_BLUR_SAMPLES`."""
+    """Sub-frames averaged for the frame at ``t``: one per :data:`BLUR_STEP_PX` the image corners
+    move while the shutter is open (1 when they move less than a pixel), at most
+    :data:`MAX_BLUR_SAMPLES`."""
     half = 0.5 * flight.light.exposure_s
     opened, closed = flight.homography(t - half), flight.homography(t + half)
     ground = np.column_stack([footprint(opened, flight.camera), np.ones(4)])
     moved = ground @ closed.T
     shift = float(np.hypot(*(moved[:, :2] / moved[:, 2:] - image_corners(flight.camera)).T).max())
-    return min(MAX_BLUR_SAMPLES, math.ceil(shift)) if shift > 1.0 else 1
+    return min(MAX_BLUR_SAMPLES, math.ceil(shift / BLUR_STEP_PX)) if shift > 1.0 else 1
