@@ -73,3 +73,24 @@ def test_frames_of_another_size_are_refused(aerial):
 def test_unknown_method_is_a_user_error():
     with pytest.raises(ViscompassError, match="unknown tracking method"):
         RelativeTracker(TrackerSettings(method="magic"))
+
+
+@pytest.mark.parametrize("scenario, light", [("RcSe", "bright"), ("RcDe", "dark")])
+def test_rendered_turning_flight_is_tracked_by_pl(scenario, light):
+    """The issue's end-to-end check: a short rendered turning flight, mean |error| under 0.5 degree."""
+    import cv2
+
+    from viscompass.data import DEFAULT_AERIAL, DEFAULT_AERIAL_GSD, data_path
+    from viscompass.io.sequences import to_sequence_gray
+    from viscompass.synthetic.uav import UavSequenceSpec, render_uav_sequence
+
+    photo = cv2.imread(str(data_path(DEFAULT_AERIAL)))
+    tracker = RelativeTracker(TrackerSettings(method="pl"))
+    errors, turned = [], []
+    for frame in render_uav_sequence(photo, UavSequenceSpec(scenario=scenario, light=light, seconds=4.0, seed=3), DEFAULT_AERIAL_GSD):
+        estimate = tracker.update(to_sequence_gray(frame.image))
+        errors.append(math.degrees(estimate.yaw - frame.yaw_rad))
+        turned.append(math.degrees(frame.yaw_rad))
+    assert np.ptp(turned) > 40.0  # it did turn
+    assert np.mean(np.abs(errors)) < 0.5
+    assert tracker.keyframe_count >= 2
