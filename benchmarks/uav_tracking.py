@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
 from pathlib import Path
 
@@ -36,7 +35,12 @@ from viscompass.synthetic.uav import LIGHT_NAMES, SCENARIOS, UavSequenceSpec, re
 
 METHODS = ("pl", "affine", "phase", "opencv-naive")
 NAIVE_RULE = KeyframeRule(
-    max_rotation_deg=360.0, max_displacement=10.0, max_scale_change=10.0, min_tracked=30, min_tracked_ratio=0.0, min_inlier_ratio=0.0
+    max_rotation_deg=360.0,
+    max_displacement=10.0,
+    max_scale_change=10.0,
+    min_tracked=30,
+    min_tracked_ratio=0.0,
+    min_inlier_ratio=0.0,
 )
 
 
@@ -81,7 +85,11 @@ def main() -> None:
     photo = cv2.imread(str(args.photo or data_path(DEFAULT_AERIAL)))
     gsd = args.gsd or DEFAULT_AERIAL_GSD
     results = []
-    header = f"{'sequence':<16}" + "".join(f"{m + ' MAE':>18}" for m in args.methods) + "".join(f"{m + ' fps':>17}" for m in args.methods)
+    header = (
+        f"{'sequence':<16}"
+        + "".join(f"{m + ' MAE':>18}" for m in args.methods)
+        + "".join(f"{m + ' fps':>17}" for m in args.methods)
+    )
     lines = [header]
     print(header, flush=True)
     for scenario in args.scenario or list(SCENARIOS):
@@ -102,7 +110,13 @@ def main() -> None:
             line += "".join(f"{row[m]['fps']:>17.0f}" for m in args.methods)
             lines.append(line)
             print(line, flush=True)
-    summary = {m: {"worst_mean_abs_deg": max(r[m]["mean_abs_deg"] for r in results), "median_fps": float(np.median([r[m]["fps"] for r in results]))} for m in args.methods}
+    summary = {
+        m: {
+            "worst_mean_abs_deg": max(r[m]["mean_abs_deg"] for r in results),
+            "median_fps": float(np.median([r[m]["fps"] for r in results])),
+        }
+        for m in args.methods
+    }
     lines.append("")
     for m, s in summary.items():
         lines.append(f"{m:<14} worst MAE {s['worst_mean_abs_deg']:.3f} deg, median {s['median_fps']:.0f} frames/s")

@@ -87,7 +87,9 @@ def test_rendered_turning_flight_is_tracked_by_pl(scenario, light):
     photo = cv2.imread(str(data_path(DEFAULT_AERIAL)))
     tracker = RelativeTracker(TrackerSettings(method="pl"))
     errors, turned = [], []
-    for frame in render_uav_sequence(photo, UavSequenceSpec(scenario=scenario, light=light, seconds=4.0, seed=3), DEFAULT_AERIAL_GSD):
+    for frame in render_uav_sequence(
+        photo, UavSequenceSpec(scenario=scenario, light=light, seconds=4.0, seed=3), DEFAULT_AERIAL_GSD
+    ):
         estimate = tracker.update(to_sequence_gray(frame.image))
         errors.append(math.degrees(estimate.yaw - frame.yaw_rad))
         turned.append(math.degrees(frame.yaw_rad))
