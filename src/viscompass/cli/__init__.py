@@ -8,7 +8,7 @@ from collections.abc import Sequence
 
 from .. import __version__
 from ..errors import ViscompassError
-from . import bench_cmd, dataset_cmd, demo_cmd, eval_cmd, live_cmd, map_cmd, predict_cmd, track_cmd
+from . import bench_cmd, dataset_cmd, demo_cmd, eval_cmd, fuse_cmd, live_cmd, map_cmd, predict_cmd, track_cmd
 from .common import CliContext
 
 EXIT_USER_ERROR = 2
@@ -36,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     dataset_cmd.register(sub)
     bench_cmd.register(sub)
     track_cmd.register(sub)
+    fuse_cmd.register(sub)
     return parser
 
 

@@ -1,0 +1,252 @@
+"""A Bayes filter for heading on the circle, with gyro bias: absolute fixes + relative motion.
+
+The belief is a density on a grid of headings x gyro biases (720 x 41 cells by default): exact
+Bayes on the circle, multimodal by construction, so after a fall both goals can stay alive until
+the evidence decides -- what a single Kalman mode cannot represent. It unites the two systems'
+fusion rules: the RoboCup compass filtered with odometry (Baumann et al., section 3.3, a
+complementary filter) and the UAV compass combined its relative yaw with an external reference
+(Liu et al. 2022, section 3.1.2 step 8).
+
+* **Prediction** (gyro z rate, or relative yaw increments from the relative compass or odometry):
+  every bias row is shifted by its own rotation ``integral(rate) - bias * T`` and blurred by the
+  gyro's angle random walk -- both in the Fourier domain, where a shift is a phase ramp and a
+  Gaussian blur a product, so neither smears the grid. The bias rows diffuse by the bias random
+  walk. An unsignalled jump (a kidnap) has a small rate: that share of the belief becomes uniform.
+* **Absolute fix** (heading, confidence, std): multiplied by :func:`.likelihood.fix_likelihood`,
+  whose outlier components reject confident-but-wrong fixes without a threshold.
+* **Relative increments with a gyro**: the gyro drives the heading and the increments observe the
+  bias (each bias row's predicted rotation against the measured one).
+* **Fall or kidnap** (:meth:`HeadingFilter.kidnap`): the heading becomes uniform, the bias is kept.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..geometry import wrap_2pi
+from .likelihood import fix_likelihood, wrapped_normal
+
+UNKNOWN_VARIANCE = 1e6  # a ROS covariance entry for a quantity the compass does not observe
+
+
+@dataclass(frozen=True)
+class FilterSettings:
+    """Noise models and grid. Angles in rad, rates in rad/s, times in s.
+
+    ``gyro_noise_density``: angle random walk, rad/s/sqrt(Hz). ``bias_walk``: rad/s/sqrt(s).
+    ``kidnap_rate``: unsignalled heading jumps per second. ``correlation_time``: how long
+    compass errors stay correlated (see :mod:`.likelihood`). ``relative_noise``: std of a
+    relative increment whose source gives none.
+    """
+
+    bins: int = 720
+    bias_bins: int = 41
+    bias_range: float = math.radians(1.0)
+    bias_prior_std: float = math.radians(0.3)
+    gyro_noise_density: float = math.radians(0.02)
+    bias_walk: float = math.radians(0.002)
+    kidnap_rate: float = 1.0 / 600.0
+    correlation_time: float = 0.4
+    max_confidence: float = 0.95
+    flip_share: float = 0.5
+    min_fix_std: float = math.radians(1.0)
+    relative_noise: float = math.radians(0.2)
+
+
+@dataclass(frozen=True)
+class HeadingBelief:
+    """The filter's answer at time ``t``.
+
+    ``heading`` (rad, [0, 2 pi)) and ``std`` describe the dominant mode (without the uniform
+    floor of the kidnap model); ``flip_probability`` is the belief mass more than 90 degrees
+    from it (the other half); ``yaw_variance`` is the second moment of the whole belief about
+    ``heading`` (rad^2), about ``std^2 + flip_probability * pi^2`` -- the honest variance for a
+    Gaussian consumer such as a ROS covariance. ``bias`` and ``bias_std``
+    estimate the gyro's z bias (rad/s).
+    """
+
+    t: float
+    heading: float
+    std: float
+    flip_probability: float
+    yaw_variance: float
+    bias: float
+    bias_std: float
+
+    def pose_covariance(self) -> list[float]:
+        """Row-major 6x6 ``PoseWithCovariance`` covariance: yaw observed, the rest unknown (REP 145 style)."""
+        cov = [0.0] * 36
+        for i in range(5):
+            cov[i * 7] = UNKNOWN_VARIANCE
+        cov[35] = self.yaw_variance
+        return cov
+
+
+class HeadingFilter:
+    """Feed timestamped measurements in time order; :meth:`belief` at any time after the last one."""
+
+    def __init__(
+        self, settings: FilterSettings = FilterSettings(), t0: float = 0.0, heading: float | None = None, std: float = 0.0
+    ):
+        s = self.settings = settings
+        self.headings = np.arange(s.bins) * (2.0 * math.pi / s.bins)
+        self.biases = np.linspace(-s.bias_range, s.bias_range, s.bias_bins)
+        self._k = np.arange(s.bins // 2 + 1, dtype=np.float64)  # Fourier mode = cycles per turn
+        bias_prior = np.exp(-0.5 * (self.biases / max(s.bias_prior_std, 1e-9)) ** 2)
+        if heading is None:
+            heading_prior = np.full(s.bins, 1.0 / s.bins)
+        else:
+            heading_prior = wrapped_normal(self.headings - heading, max(std, 2 * math.pi / s.bins))
+        self.p = np.outer(bias_prior, heading_prior)
+        self.p /= self.p.sum()
+        self.t = float(t0)
+        self._rate: float | None = None  # last gyro rate (zero-order hold)
+        self._gyro_angle = 0.0  # integral of the raw rate since the last propagation
+        self._gyro_time = 0.0
+        self._uses_gyro = False
+        self._relative_gyro = (0.0, 0.0)  # raw gyro integral and time since the last relative sample
+        self._last_fix_t: float | None = None
+
+    # ------------------------------------------------------------------ motion
+    def gyro(self, t: float, rate: float) -> None:
+        """A gyro z sample (rad/s, counter-clockwise) at time ``t``; held until the next one."""
+        self._advance_gyro(t)
+        self._rate = float(rate)
+        self._uses_gyro = True
+
+    def _advance_gyro(self, t: float) -> None:
+        dt = t - self.t - self._gyro_time
+        if dt < -1e-9:
+            raise ValueError(f"measurement at t={t} is older than the filter time {self.t + self._gyro_time}; feed in time order")
+        if dt > 0 and self._rate is not None:
+            self._gyro_angle += self._rate * dt
+            a, T = self._relative_gyro
+            self._relative_gyro = (a + self._rate * dt, T + dt)
+        if dt > 0:
+            self._gyro_time += dt
+
+    def propagate(self, t: float) -> None:
+        """Move the belief to time ``t`` with the gyro integrated since the last propagation."""
+        self._advance_gyro(t)
+        T = self._gyro_time
+        if T <= 0:
+            return
+        if self._uses_gyro:
+            shifts = self._gyro_angle - self.biases * T
+            self._shift(shifts, self.settings.gyro_noise_density**2 * T)
+            self._diffuse_bias(self.settings.bias_walk**2 * T)
+        self._kidnap_mix(self.settings.kidnap_rate * T)
+        self.t += T
+        self._gyro_angle = 0.0
+        self._gyro_time = 0.0
+
+    def relative(self, t: float, increment: float, std: float | None = None) -> None:
+        """A yaw increment (rad) since the previous relative sample (relative compass, odometry)."""
+        self.propagate(t)
+        std = self.settings.relative_noise if std is None or not std > 0 else std
+        if self._uses_gyro:
+            a, T = self._relative_gyro
+            predicted = a - self.biases * T
+            var = std**2 + self.settings.gyro_noise_density**2 * T
+            self.p *= np.exp(-0.5 * (predicted - increment) ** 2 / var)[:, None]
+            self._normalise()
+        else:
+            self._shift(np.full(self.biases.size, increment), std**2)
+        self._relative_gyro = (0.0, 0.0)
+
+    def reset_relative(self) -> None:
+        """Start a new relative interval (call at the first sample of a relative stream)."""
+        self._relative_gyro = (0.0, 0.0)
+
+    def kidnap(self, t: float) -> None:
+        """A fall or a kidnap at ``t``: the heading is unknown from now on; the bias is kept."""
+        self.propagate(t)
+        self._kidnap_mix(1.0)
+        self._last_fix_t = None
+
+    # ------------------------------------------------------------------ absolute fixes
+    def fix(self, t: float, heading: float, confidence: float, std: float | None = None) -> None:
+        """An absolute compass fix: heading (rad), confidence in [0, 1], its std (rad)."""
+        self.propagate(t)
+        s = self.settings
+        kappa = 1.0 if self._last_fix_t is None else min(1.0, (t - self._last_fix_t) / s.correlation_time)
+        sigma = max(std if std is not None and std > 0 else s.min_fix_std, s.min_fix_std)
+        likelihood = fix_likelihood(self.headings, heading, sigma, confidence, s.flip_share, s.max_confidence, kappa)
+        self.p *= likelihood[None, :]
+        self._normalise()
+        self._last_fix_t = t
+
+    # ------------------------------------------------------------------ output
+    def belief(self, t: float | None = None) -> HeadingBelief:
+        """The belief at ``t`` (default: now); propagates first."""
+        if t is not None:
+            self.propagate(t)
+        marginal = self.p.sum(axis=0)
+        smooth = np.fft.irfft(np.fft.rfft(marginal) * np.exp(-0.5 * (self._k * math.radians(3.0)) ** 2), n=marginal.size)
+        mode = self.headings[int(np.argmax(smooth))]
+        # the mode's moments without the uniform floor that the kidnap model keeps everywhere
+        peak = marginal - float(marginal.min())
+        heading, std, _ = _half_circle_moments(self.headings, peak, mode)
+        heading, std, _ = _half_circle_moments(self.headings, peak, heading)  # re-centred on the mean
+        delta = (self.headings - heading + math.pi) % (2.0 * math.pi) - math.pi
+        flip = float(marginal[np.abs(delta) >= math.pi / 2].sum())
+        variance = float(marginal @ delta**2)  # second moment of the whole belief about the heading
+        bias_marginal = self.p.sum(axis=1)
+        bias = float(bias_marginal @ self.biases)
+        bias_std = float(np.sqrt(max(bias_marginal @ (self.biases - bias) ** 2, 0.0)))
+        return HeadingBelief(self.t, heading, std, flip, variance, bias, bias_std)
+
+    def heading_density(self) -> NDArray[np.float64]:
+        """The marginal heading density per grid cell (sums to 1), for plots."""
+        return self.p.sum(axis=0)
+
+    # ------------------------------------------------------------------ internals
+    def _shift(self, shifts: NDArray, variance: float) -> None:
+        spectrum = np.fft.rfft(self.p, axis=1)
+        spectrum *= np.exp(-1j * np.outer(shifts, self._k)) * np.exp(-0.5 * variance * self._k**2)[None, :]
+        self.p = np.fft.irfft(spectrum, n=self.settings.bins, axis=1)
+        np.clip(self.p, 0.0, None, out=self.p)
+        self._normalise()
+
+    def _diffuse_bias(self, variance: float) -> None:
+        step = self.biases[1] - self.biases[0] if self.biases.size > 1 else 1.0
+        sigma = math.sqrt(variance) / step
+        if sigma < 1e-3:
+            return
+        offsets = np.arange(-self.biases.size + 1, self.biases.size)
+        kernel = np.exp(-0.5 * (offsets / sigma) ** 2)
+        idx = np.arange(self.biases.size)
+        matrix = kernel[(idx[:, None] - idx[None, :]) + self.biases.size - 1]
+        matrix /= matrix.sum(axis=0, keepdims=True)
+        self.p = matrix @ self.p
+
+    def _kidnap_mix(self, share: float) -> None:
+        share = min(max(share, 0.0), 1.0)
+        if share > 0:
+            rows = self.p.sum(axis=1, keepdims=True)
+            self.p = (1.0 - share) * self.p + share * rows / self.settings.bins
+
+    def _normalise(self) -> None:
+        total = float(self.p.sum())
+        if not total > 0 or not math.isfinite(total):  # every cell ruled out: start over rather than divide by 0
+            self.p = np.full_like(self.p, 1.0 / self.p.size)
+        else:
+            self.p /= total
+
+
+def _half_circle_moments(headings: NDArray, density: NDArray, centre: float) -> tuple[float, float, float]:
+    """Circular mean and std of the density within 90 degrees of ``centre``, and the mass outside."""
+    delta = (headings - centre + math.pi) % (2.0 * math.pi) - math.pi
+    near = np.abs(delta) < math.pi / 2
+    mass = float(density[near].sum())
+    if mass <= 0:
+        return float(wrap_2pi(centre)), math.pi, 1.0
+    w = density[near] / mass
+    c, s = float(w @ np.cos(delta[near])), float(w @ np.sin(delta[near]))
+    r = min(math.hypot(c, s), 1.0)
+    std = math.sqrt(max(-2.0 * math.log(max(r, 1e-12)), 0.0))
+    return float(wrap_2pi(centre + math.atan2(s, c))), std, 1.0 - mass

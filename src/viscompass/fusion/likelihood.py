@@ -1,0 +1,52 @@
+"""Measurement model of an absolute compass fix, with outlier components.
+
+A fix ``z`` with confidence ``c`` (the compass's calibrated probability of being right) and
+standard deviation ``sigma`` is, for a true heading ``h``::
+
+    p(z | h) = c' WN(z; h, sigma^2) + (1 - c') [rho WN(z; h + pi, sigma^2) + (1 - rho) / (2 pi)]
+
+with ``c' = min(c, c_max)``. The second term is the outlier model: on a symmetric field a wrong
+fix is most often the mirror image (``rho`` of the wrong ones, 180 degrees off), otherwise
+anywhere. Capping the confidence keeps a single confident fix from ever being certain. Because
+consecutive fixes of a robot looking at the same scene are not independent (the same confusing
+view gives the same wrong answer again), the likelihood is tempered -- raised to
+``kappa = min(1, dt / correlation_time)`` -- so that a burst of fixes within one correlation time
+counts about as much as one fix.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+TWO_PI = 2.0 * math.pi
+
+
+def wrapped_normal(delta: NDArray, sigma: float, terms: int = 2) -> NDArray[np.float64]:
+    """Wrapped normal density of angle differences ``delta`` (rad), summed over ``2*terms+1`` windings."""
+    d = np.asarray(delta, dtype=np.float64)
+    d = d - TWO_PI * np.floor((d + math.pi) / TWO_PI)
+    total = np.zeros_like(d)
+    for k in range(-terms, terms + 1):
+        total += np.exp(-0.5 * ((d + TWO_PI * k) / sigma) ** 2)
+    return total / (sigma * math.sqrt(TWO_PI))
+
+
+def fix_likelihood(
+    headings: NDArray,
+    z: float,
+    sigma: float,
+    confidence: float,
+    flip_share: float = 0.5,
+    max_confidence: float = 0.95,
+    kappa: float = 1.0,
+) -> NDArray[np.float64]:
+    """``p(z | h) ** kappa`` on the heading grid ``headings`` (see the module docstring)."""
+    c = min(max(confidence, 0.0), max_confidence)
+    delta = np.asarray(headings, dtype=np.float64) - z
+    p = c * wrapped_normal(delta, sigma) + (1.0 - c) * (
+        flip_share * wrapped_normal(delta + math.pi, sigma) + (1.0 - flip_share) / TWO_PI
+    )
+    return p**kappa

@@ -1,0 +1,96 @@
+"""Run the heading filter over timestamped streams: absolute fixes, relative yaw, gyro, falls.
+
+Streams are merged in time order (at equal times: gyro, falls, relative, fixes). Relative yaw
+comes as the relative compass writes it -- unwrapped yaw per frame -- and is turned into
+increments between consecutive rows with a confidence; rows with confidence 0 carry no increment,
+and the increment across such a gap gets ``gap_std`` (the relative tracker may have re-anchored
+there, losing the rotation during the gap).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .heading_filter import FilterSettings, HeadingBelief, HeadingFilter
+
+
+@dataclass(frozen=True)
+class Fix:
+    t: float
+    heading: float  # rad
+    confidence: float
+    std: float | None = None  # rad
+
+
+@dataclass(frozen=True)
+class YawSample:
+    t: float
+    yaw: float  # rad, unwrapped
+    confidence: float = 1.0
+
+
+@dataclass(frozen=True)
+class RateSample:
+    t: float
+    rate: float  # rad/s
+
+
+_ORDER = {"gyro": 0, "fall": 1, "relative": 2, "fix": 3, "output": 4}
+
+
+def run_fusion(
+    fixes: Sequence[Fix] = (),
+    relative: Sequence[YawSample] = (),
+    gyro: Sequence[RateSample] = (),
+    falls: Iterable[float] = (),
+    output_times: Sequence[float] | None = None,
+    settings: FilterSettings = FilterSettings(),
+    relative_std: float | None = None,
+    gap_std: float = math.radians(20.0),
+) -> list[HeadingBelief]:
+    """The belief at each of ``output_times`` (default: at every fix)."""
+    events: list[tuple[float, int, str, object]] = []
+    events += [(g.t, _ORDER["gyro"], "gyro", g) for g in gyro]
+    events += [(float(t), _ORDER["fall"], "fall", None) for t in falls]
+    events += [(r.t, _ORDER["relative"], "relative", r) for r in relative]
+    events += [(f.t, _ORDER["fix"], "fix", f) for f in fixes]
+    times = [f.t for f in fixes] if output_times is None else list(output_times)
+    events += [(float(t), _ORDER["output"], "output", None) for t in times]
+    if not events:
+        return []
+    events.sort(key=lambda e: (e[0], e[1]))
+    filt = HeadingFilter(settings, t0=events[0][0])
+    last_good: YawSample | None = None
+    gap = False
+    beliefs: list[HeadingBelief] = []
+    for t, _, kind, item in events:
+        if kind == "gyro":
+            filt.gyro(t, item.rate)  # type: ignore[union-attr]
+        elif kind == "fall":
+            filt.kidnap(t)
+        elif kind == "relative":
+            sample: YawSample = item  # type: ignore[assignment]
+            if sample.confidence <= 0:
+                gap = True
+                continue
+            if last_good is None:
+                filt.propagate(t)
+                filt.reset_relative()
+            else:
+                filt.relative(t, sample.yaw - last_good.yaw, gap_std if gap else relative_std)
+            last_good, gap = sample, False
+        elif kind == "fix":
+            f: Fix = item  # type: ignore[assignment]
+            filt.fix(t, f.heading, f.confidence, f.std)
+        else:
+            beliefs.append(filt.belief(t))
+    return beliefs
+
+
+def output_grid(start: float, stop: float, rate: float) -> list[float]:
+    """Times from ``start`` to ``stop`` at ``rate`` Hz."""
+    return list(np.arange(start, stop + 1e-9, 1.0 / rate))

@@ -1,0 +1,135 @@
+"""The filter on hand-made streams with exact expectations."""
+
+import math
+
+import numpy as np
+import pytest
+
+from viscompass.fusion import FilterSettings, HeadingFilter
+
+DEG = math.pi / 180
+
+
+def err_deg(a: float, b: float) -> float:
+    return abs(math.degrees((a - b + math.pi) % (2 * math.pi) - math.pi))
+
+
+def test_a_constant_rate_is_integrated_exactly():
+    f = HeadingFilter(FilterSettings(gyro_noise_density=0.0, bias_prior_std=1e-6, kidnap_rate=0.0), heading=1.0, std=0.5 * DEG)
+    for k in range(1001):  # 10 s at 100 Hz, 10 deg/s
+        f.gyro(k * 0.01, 10 * DEG)
+    b = f.belief(10.0)
+    assert err_deg(b.heading, 1.0 + 100 * DEG) < 0.02
+    assert math.degrees(b.std) == pytest.approx(0.5, abs=0.05)  # no smearing by the grid
+    assert b.flip_probability < 1e-6
+
+
+def test_gyro_bias_is_estimated_from_fixes():
+    rng = np.random.default_rng(0)
+    f = HeadingFilter()
+    truth, bias = 0.3, 0.1 * DEG  # 6 deg/min
+    for k in range(1, 6001):
+        t = k / 100
+        truth += 5 * DEG * 0.01
+        f.gyro(t, 5 * DEG + bias + rng.normal(0, 0.2 * DEG))
+        if k % 20 == 0:
+            f.fix(t, truth + rng.normal(0, 2 * DEG), 0.9, 2 * DEG)
+    b = f.belief()
+    assert math.degrees(b.bias) == pytest.approx(0.1, abs=0.01)
+    assert err_deg(b.heading, truth) < 1.0
+
+
+def test_a_confident_burst_of_mirrored_fixes_is_rejected_but_raises_the_flip_probability():
+    f = HeadingFilter()
+    heading, t = 0.5, 0.0
+    for _ in range(50):  # 10 s of good fixes, standing still
+        t += 0.2
+        f.gyro(t, 0.0)
+        f.fix(t, heading, 0.9, 2 * DEG)
+    flips = []
+    for _ in range(5):  # 1 s of confident fixes pointing at the other goal
+        t += 0.2
+        f.gyro(t, 0.0)
+        f.fix(t, heading + math.pi, 0.95, 2 * DEG)
+        b = f.belief()
+        assert err_deg(b.heading, heading) < 2.0
+        flips.append(b.flip_probability)
+    assert flips[-1] > flips[0] and max(flips) < 0.5
+    for _ in range(10):
+        t += 0.2
+        f.gyro(t, 0.0)
+        f.fix(t, heading, 0.9, 2 * DEG)
+    assert f.belief().flip_probability < 0.01
+
+
+def test_after_a_fall_both_halves_stay_alive_until_the_evidence_decides():
+    f = HeadingFilter(heading=0.0, std=DEG)
+    f.kidnap(1.0)
+    after = f.belief(1.0)
+    assert after.flip_probability > 0.3  # honest: no half is known
+    # a symmetric view: doubtful fixes, half of them mirrored
+    t = 1.0
+    for k in range(10):
+        t += 0.2
+        f.fix(t, 2.0 + (math.pi if k % 2 else 0.0), 0.3, 3 * DEG)
+    doubtful = f.belief(t)
+    assert 0.3 < doubtful.flip_probability < 0.7
+    assert min(err_deg(doubtful.heading, 2.0), err_deg(doubtful.heading, 2.0 + math.pi)) < 2.0
+    for _ in range(5):  # then clear views of the true goal
+        t += 0.2
+        f.fix(t, 2.0, 0.9, 2 * DEG)
+    decided = f.belief(t)
+    assert err_deg(decided.heading, 2.0) < 1.0 and decided.flip_probability < 0.05
+
+
+def test_an_unsignalled_kidnap_is_recovered_from_by_the_kidnap_rate():
+    f = HeadingFilter()
+    t = 0.0
+    for _ in range(25):
+        t += 0.2
+        f.fix(t, 1.0, 0.9, 2 * DEG)
+    turned_at = t
+    while err_deg(f.belief().heading, 2.5) > 2.0:
+        t += 0.2
+        f.fix(t, 2.5, 0.9, 2 * DEG)
+        assert t - turned_at < 3.0
+    assert f.belief().flip_probability < 0.5
+
+
+def test_relative_increments_drive_the_heading_without_a_gyro():
+    f = HeadingFilter(heading=0.0, std=DEG)
+    for k in range(1, 11):
+        f.relative(k * 0.1, 3 * DEG, 0.1 * DEG)
+    b = f.belief()
+    assert err_deg(b.heading, 30 * DEG) < 0.05 and math.degrees(b.std) == pytest.approx(
+        math.hypot(1.0, 0.1 * math.sqrt(10)), abs=0.05
+    )
+
+
+def test_relative_increments_observe_the_gyro_bias():
+    f = HeadingFilter(heading=0.0, std=DEG)
+    bias = 0.2 * DEG
+    f.reset_relative()
+    for k in range(1, 3001):  # 30 s, the gyro reads rate + bias; the relative compass sees the true turn
+        t = k / 100
+        f.gyro(t, 2 * DEG + bias)
+        if k % 10 == 0:
+            f.relative(t, 2 * DEG * 0.1, 0.05 * DEG)
+    b = f.belief()
+    assert math.degrees(b.bias) == pytest.approx(0.2, abs=0.02)
+    assert err_deg(b.heading, 60 * DEG) < 1.0
+
+
+def test_out_of_order_measurements_are_refused():
+    f = HeadingFilter()
+    f.gyro(1.0, 0.0)
+    with pytest.raises(ValueError, match="time order"):
+        f.gyro(0.5, 0.0)
+
+
+def test_ros_covariance_layout():
+    b = HeadingFilter(heading=1.0, std=2 * DEG).belief(0.0)
+    cov = b.pose_covariance()
+    assert len(cov) == 36 and cov[35] == b.yaw_variance
+    assert b.yaw_variance == pytest.approx(b.std**2 + b.flip_probability * math.pi**2, rel=0.05)
+    assert cov[0] == cov[7] == cov[14] == cov[21] == cov[28] == 1e6 and cov[1] == 0.0
