@@ -7,7 +7,7 @@ tracks every sequence with each method on the same frames, one core (``cv2.setNu
 * ``pl``, ``affine``, ``phase``: the three ``--method`` choices of ``viscompass track``, sharing
   the keyframe rule;
 * ``opencv-naive``: the plain OpenCV tracker the issue measures (ORB + ratio test against a
-  keyframe, ``estimateAffinePartial2D``, a new keyframe only when fewer than 30 matches survive).
+  keyframe, ``estimateAffinePartial2D``, a new keyframe only when fewer than 100 RANSAC inliers remain).
 
 Per sequence and method: mean absolute yaw error (deg), max error, drift (deg/min), keyframes and
 frames per second of the tracker alone (decoding/rendering excluded). Speed is also given as a

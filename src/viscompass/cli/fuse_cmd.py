@@ -82,6 +82,7 @@ def cmd_fuse(args: argparse.Namespace, ctx: CliContext) -> int:
     else:
         save_fused(args.output, beliefs)
         ctx.info(
-            f"fused {len(fixes)} fixes, {len(relative)} relative and {len(gyro)} gyro samples; wrote {len(beliefs)} rows to {args.output}"
+            f"fused {len(fixes)} fixes, {len(relative)} relative and {len(gyro)} gyro samples; "
+            f"wrote {len(beliefs)} rows to {args.output}"
         )
     return 0
