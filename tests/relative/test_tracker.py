@@ -20,7 +20,7 @@ def test_a_full_turn_and_more_is_tracked_unwrapped(aerial, method):
         estimate = tracker.update(nadir_view(aerial, truth, dx=20 * math.sin(k / 15), dy=15 * math.cos(k / 20)))
         errors.append(math.degrees(estimate.yaw) - truth)
     assert math.degrees(estimate.yaw) > 360.0
-    assert tracker.keyframe_count > 5  # 30-degree keyframe rule
+    assert tracker.keyframe_count >= 8  # 384 degrees at a 45-degree keyframe rule
     assert np.mean(np.abs(errors)) < (0.1 if method == "pl" else 0.3)
 
 

@@ -51,7 +51,7 @@ class FilterSettings:
     bias_walk: float = math.radians(0.002)
     kidnap_rate: float = 1.0 / 600.0
     correlation_time: float = 0.4
-    max_confidence: float = 0.95
+    max_confidence: float = 0.9
     flip_share: float = 0.5
     min_fix_std: float = math.radians(1.0)
     relative_noise: float = math.radians(0.2)

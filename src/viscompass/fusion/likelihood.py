@@ -5,8 +5,10 @@ standard deviation ``sigma`` is, for a true heading ``h``::
 
     p(z | h) = c' WN(z; h, sigma^2) + (1 - c') [rho WN(z; h + pi, sigma^2) + (1 - rho) / (2 pi)]
 
-with ``c' = min(c, c_max)``. The second term is the outlier model: on a symmetric field a wrong
-fix is most often the mirror image (``rho`` of the wrong ones, 180 degrees off), otherwise
+with ``c' = min(c, c_max)`` (0.9 by default: one fix alone then moves the odds between the two
+halves by at most ``c' / ((1 - c') rho) = 18``, so a single fix right after a fall leaves a flip
+probability above 5% -- it takes two agreeing fixes to be sure). The second term is the outlier
+model: on a symmetric field a wrong fix is most often the mirror image (``rho`` of the wrong ones, 180 degrees off), otherwise
 anywhere. Capping the confidence keeps a single confident fix from ever being certain. Because
 consecutive fixes of a robot looking at the same scene are not independent (the same confusing
 view gives the same wrong answer again), the likelihood is tempered -- raised to
@@ -40,7 +42,7 @@ def fix_likelihood(
     sigma: float,
     confidence: float,
     flip_share: float = 0.5,
-    max_confidence: float = 0.95,
+    max_confidence: float = 0.9,
     kappa: float = 1.0,
 ) -> NDArray[np.float64]:
     """``p(z | h) ** kappa`` on the heading grid ``headings`` (see the module docstring)."""

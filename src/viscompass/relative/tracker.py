@@ -5,12 +5,17 @@ measured against a keyframe rather than the previous frame so that errors do not
 by frame, only keyframe by keyframe. The paper names the rule's ingredients but not their values;
 here a new keyframe is taken at the current frame when any of these holds:
 
-* the rotation since the keyframe exceeds ``max_rotation_deg`` (30: the coarse-to-fine flow
+* the rotation since the keyframe exceeds ``max_rotation_deg`` (45: the coarse-to-fine flow
   handles the rotation, the limit is the shrinking overlap and the perspective of a tilted frame),
-* the displacement of the image centre exceeds ``max_displacement`` of the diagonal, or the
+* the displacement of the image centre exceeds ``max_displacement`` (0.3) of the diagonal, or the
   scale (altitude) changed by more than ``max_scale_change``,
 * fewer than ``min_tracked`` features matched, or fewer than ``min_tracked_ratio`` of the keyframe's,
 * the inlier ratio fell below ``min_inlier_ratio`` (poor agreement: a moving scene, blur).
+
+Each keyframe switch freezes the error of that frame's increment into every later yaw, so the
+limits are as wide as tracking allows: on 20-second rendered turning flights, 45 degrees and 0.3
+gave 11 keyframes and a mean error of 0.015-0.030 degrees, against 17 keyframes and 0.04-0.10
+degrees with 30 degrees and 0.2 (60 degrees and 0.35 was worse again: 0.03-0.10).
 
 A frame with no usable estimate (black, featureless, blurred) yields *no increment*: the last yaw
 is repeated with confidence 0 and the keyframe is kept. Only after ``max_lost`` such frames in a
@@ -37,8 +42,8 @@ METHODS = ("pl", "affine", "phase")
 
 @dataclass(frozen=True)
 class KeyframeRule:
-    max_rotation_deg: float = 30.0
-    max_displacement: float = 0.2
+    max_rotation_deg: float = 45.0
+    max_displacement: float = 0.3
     max_scale_change: float = 0.15
     min_tracked: int = 8
     min_tracked_ratio: float = 0.4

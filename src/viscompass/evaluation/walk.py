@@ -1,0 +1,174 @@
+"""The fusion filter end to end on a rendered walk through the hall (issue: fusion, targets).
+
+The walk's compass frames are predicted against a map; the fixes and the simulated gyro are fused;
+three answers are scored against the truth at every compass frame time:
+
+* ``fused``: the heading filter (:mod:`viscompass.fusion`), told about the fall or not;
+* ``compass``: the map compass alone, frame by frame;
+* ``gyro``: the gyro integrated from the true initial heading (its bias and the fall's unseen
+  turn accumulate).
+
+"A confident wrong half" is an answer more than 90 degrees off while claiming otherwise: for the
+filter a flip probability under 5%, for the compass alone a confidence of at least 0.5. The
+recovery time is from the first good compass view after the robot stood up (an answer within
+45 degrees) to the moment the filter's half is right and stays right.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..absolute.compass import AbsoluteCompass
+from ..fusion.heading_filter import FilterSettings, HeadingBelief
+from ..fusion.streams import Fix, RateSample, run_fusion
+from ..synthetic.hall_walk import Walk
+
+F64 = NDArray[np.float64]
+
+
+def wrapped_error_deg(estimate: NDArray, truth: NDArray) -> F64:
+    d = (np.asarray(estimate, np.float64) - np.asarray(truth, np.float64) + math.pi) % (2 * math.pi) - math.pi
+    return np.abs(np.degrees(d))
+
+
+@dataclass(frozen=True)
+class AnswerScore:
+    """Errors (deg) over the walk's compass frame times, where the answer exists."""
+
+    answered: int
+    frames: int
+    median_deg: float
+    p90_deg: float
+    max_deg: float
+    confident_wrong_half: int
+    recovery_s: float | None = None
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def _score(errors: F64, confident: NDArray[np.bool_], frames: int, recovery: float | None = None) -> AnswerScore:
+    ok = np.isfinite(errors)
+    e = errors[ok]
+    return AnswerScore(
+        int(ok.sum()),
+        frames,
+        float(np.median(e)) if e.size else math.nan,
+        float(np.percentile(e, 90)) if e.size else math.nan,
+        float(e.max()) if e.size else math.nan,
+        int(np.sum((errors > 90.0) & confident & ok)),
+        recovery,
+    )
+
+
+def compass_fixes(compass: AbsoluteCompass, frames: Iterable[tuple[float, NDArray[np.uint8]]]) -> list[tuple[float, object]]:
+    """``(t, Prediction)`` for every frame."""
+    return [(t, compass.predict(image)) for t, image in frames]
+
+
+def fixes_from_predictions(predictions: list[tuple[float, object]]) -> list[Fix]:
+    fixes = []
+    for t, p in predictions:
+        if p.heading is not None:  # type: ignore[attr-defined]
+            fixes.append(Fix(t, p.heading, p.confidence, p.estimate.heading_std))  # type: ignore[attr-defined]
+    return fixes
+
+
+def gyro_samples(walk: Walk) -> list[RateSample]:
+    # the sample at t[i] holds the rate over (t[i], t[i+1]]: the filter holds each sample until the next
+    return [RateSample(float(t), float(r)) for t, r in zip(walk.t[:-1], walk.gyro[1:])]
+
+
+def recovery_time(walk: Walk, fixes: list[Fix], times: F64, errors: F64) -> float | None:
+    """Seconds from the first good view after standing up until the fused half is right for good."""
+    if walk.stand_t is None:
+        return None
+    good = [
+        f.t
+        for f in fixes
+        if f.t >= walk.stand_t and wrapped_error_deg(np.array([f.heading]), walk.heading_at(np.array([f.t])))[0] < 45.0
+    ]
+    if not good:
+        return None
+    first_good = good[0]
+    after = times >= walk.stand_t
+    wrong = np.flatnonzero(after & (errors > 90.0))
+    right_from = walk.stand_t if wrong.size == 0 else times[wrong[-1]] + 1e-9
+    later = times[(times >= right_from) & after]
+    return max(0.0, float(later[0]) - first_good) if later.size else None
+
+
+@dataclass(frozen=True)
+class WalkResult:
+    fused: AnswerScore
+    fused_unsignalled: AnswerScore
+    compass: AnswerScore
+    gyro: AnswerScore
+    times: F64
+    truth: F64
+    fused_heading: F64
+    fused_flip: F64
+    compass_heading: F64
+    gyro_heading: F64
+
+
+def evaluate_walk(walk: Walk, predictions: list[tuple[float, object]], settings: FilterSettings = FilterSettings()) -> WalkResult:
+    times = np.array([t for t, _ in predictions])
+    truth = walk.heading_at(times)
+    fixes = fixes_from_predictions(predictions)
+    gyro = gyro_samples(walk)
+    scores = {}
+    beliefs: list[HeadingBelief] = []
+    for label, falls in (("signalled", [walk.fall_t] if walk.fall_t is not None else []), ("unsignalled", [])):
+        result = run_fusion(fixes, (), gyro, falls, list(times), settings)
+        heading = np.array([b.heading for b in result])
+        flip = np.array([b.flip_probability for b in result])
+        errors = wrapped_error_deg(heading, truth)
+        scores[label] = _score(errors, flip < 0.05, times.size, recovery_time(walk, fixes, times, errors))
+        if label == "signalled":
+            beliefs = result
+    compass_heading = np.array([math.nan if p.heading is None else p.heading for _, p in predictions])  # type: ignore[attr-defined]
+    compass_conf = np.array([p.confidence for _, p in predictions])  # type: ignore[attr-defined]
+    compass_errors = wrapped_error_deg(compass_heading, truth)
+    integrated = walk.heading[0] + np.concatenate([[0.0], np.cumsum(walk.gyro[1:] * np.diff(walk.t))])
+    gyro_heading = np.interp(times, walk.t, integrated)
+    gyro_errors = wrapped_error_deg(gyro_heading, truth)
+    return WalkResult(
+        fused=scores["signalled"],
+        fused_unsignalled=scores["unsignalled"],
+        compass=_score(compass_errors, compass_conf >= 0.5, times.size),
+        gyro=_score(gyro_errors, np.ones(times.size, bool), times.size),
+        times=times,
+        truth=truth,
+        fused_heading=np.array([b.heading for b in beliefs]),
+        fused_flip=np.array([b.flip_probability for b in beliefs]),
+        compass_heading=compass_heading,
+        gyro_heading=gyro_heading,
+    )
+
+
+def hall_map(scene, camera, positions: list[tuple[float, float]], headings: int = 16, detector: str = "orb"):  # type: ignore[no-untyped-def]
+    """A map of the hall recorded at ``positions`` (``headings`` each), with landmarks when several."""
+    from ..absolute.compaction import compact_map
+    from ..absolute.feature_map import MapView, build_feature_map
+    from ..absolute.landmarks import with_landmarks
+    from ..features import create_detector
+
+    views = [
+        MapView(
+            f"map_p{p}_{k:02d}",
+            2 * math.pi * k / headings,
+            (lambda x=x, y=y, k=k: scene.render(camera, x, y, 2 * math.pi * k / headings)),
+            x,
+            y,
+        )
+        for p, (x, y) in enumerate(positions)
+        for k in range(headings)
+    ]
+    fmap = compact_map(build_feature_map(views, create_detector(detector), camera, source="hall"))
+    return with_landmarks(fmap) if len(positions) >= 2 else fmap
