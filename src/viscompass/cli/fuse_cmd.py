@@ -35,8 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     noise.add_argument(
         "--gyro-bias-walk", type=float, default=0.002, metavar="DEG_S_RTS", help="gyro bias random walk (default 0.002)"
     )
+    noise.add_argument("--relative-drift", type=float, default=0.05, metavar="DEG_RTS", help="relative yaw drift (default 0.05)")
     noise.add_argument(
-        "--relative-noise", type=float, default=0.2, metavar="DEG", help="std of one relative increment (default 0.2)"
+        "--relative-scale", type=float, default=0.005, metavar="FRACTION", help="relative scale error (default 0.005)"
     )
     noise.add_argument(
         "--kidnap-rate", type=float, default=0.1, metavar="PER_MIN", help="unsignalled heading jumps per minute (default 0.1)"
@@ -55,7 +56,7 @@ def _times(text: str) -> list[float]:
 
 
 def cmd_fuse(args: argparse.Namespace, ctx: CliContext) -> int:
-    for name in ("gyro_noise", "gyro_bias_walk", "relative_noise", "kidnap_rate"):
+    for name in ("gyro_noise", "gyro_bias_walk", "relative_drift", "relative_scale", "kidnap_rate"):
         value = getattr(args, name)
         if not (math.isfinite(value) and value >= 0):
             raise ViscompassError(f"--{name.replace('_', '-')} {value} must be a non-negative number")
@@ -69,7 +70,8 @@ def cmd_fuse(args: argparse.Namespace, ctx: CliContext) -> int:
     settings = FilterSettings(
         gyro_noise_density=math.radians(args.gyro_noise),
         bias_walk=math.radians(args.gyro_bias_walk),
-        relative_noise=math.radians(args.relative_noise),
+        relative_drift=math.radians(args.relative_drift),
+        relative_scale_error=args.relative_scale,
         kidnap_rate=args.kidnap_rate / 60.0,
     )
     times = None

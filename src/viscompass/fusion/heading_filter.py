@@ -39,8 +39,10 @@ class FilterSettings:
 
     ``gyro_noise_density``: angle random walk, rad/s/sqrt(Hz). ``bias_walk``: rad/s/sqrt(s).
     ``kidnap_rate``: unsignalled heading jumps per second. ``correlation_time``: how long
-    compass errors stay correlated (see :mod:`.likelihood`). ``relative_noise``: std of a
-    relative increment whose source gives none.
+    compass errors stay correlated (see :mod:`.likelihood`). A relative increment whose source
+    gives no std gets ``sqrt((relative_scale_error * increment)^2 + relative_drift^2 * dt)``: a
+    keyframe tracker's error grows with the rotation it measures and slowly with time, not per
+    frame (its frame-to-frame increments are not independent).
     """
 
     bins: int = 720
@@ -54,7 +56,8 @@ class FilterSettings:
     max_confidence: float = 0.9
     flip_share: float = 0.5
     min_fix_std: float = math.radians(1.0)
-    relative_noise: float = math.radians(0.2)
+    relative_drift: float = math.radians(0.05)  # rad/sqrt(s)
+    relative_scale_error: float = 0.005
 
 
 @dataclass(frozen=True)
@@ -110,6 +113,7 @@ class HeadingFilter:
         self._uses_gyro = False
         self._relative_gyro = (0.0, 0.0)  # raw gyro integral and time since the last relative sample
         self._last_fix_t: float | None = None
+        self._last_relative_t: float | None = None
 
     # ------------------------------------------------------------------ motion
     def gyro(self, t: float, rate: float) -> None:
@@ -147,7 +151,11 @@ class HeadingFilter:
     def relative(self, t: float, increment: float, std: float | None = None) -> None:
         """A yaw increment (rad) since the previous relative sample (relative compass, odometry)."""
         self.propagate(t)
-        std = self.settings.relative_noise if std is None or not std > 0 else std
+        if std is None or not std > 0:
+            dt = 0.0 if self._last_relative_t is None else max(t - self._last_relative_t, 0.0)
+            std = math.hypot(self.settings.relative_scale_error * increment, self.settings.relative_drift * math.sqrt(dt))
+            std = max(std, 1e-4)
+        self._last_relative_t = t
         if self._uses_gyro:
             a, T = self._relative_gyro
             predicted = a - self.biases * T
@@ -158,9 +166,10 @@ class HeadingFilter:
             self._shift(np.full(self.biases.size, increment), std**2)
         self._relative_gyro = (0.0, 0.0)
 
-    def reset_relative(self) -> None:
-        """Start a new relative interval (call at the first sample of a relative stream)."""
+    def reset_relative(self, t: float | None = None) -> None:
+        """Start a new relative interval at ``t`` (the first sample of a relative stream)."""
         self._relative_gyro = (0.0, 0.0)
+        self._last_relative_t = t
 
     def kidnap(self, t: float) -> None:
         """A fall or a kidnap at ``t``: the heading is unknown from now on; the bias is kept."""

@@ -79,7 +79,7 @@ def run_fusion(
                 continue
             if last_good is None:
                 filt.propagate(t)
-                filt.reset_relative()
+                filt.reset_relative(t)
             else:
                 filt.relative(t, sample.yaw - last_good.yaw, gap_std if gap else relative_std)
             last_good, gap = sample, False
