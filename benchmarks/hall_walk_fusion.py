@@ -25,7 +25,7 @@ import numpy as np
 
 from viscompass.absolute.compass import AbsoluteCompass, CompassSettings
 from viscompass.camera import CameraModel
-from viscompass.evaluation.walk import compass_fixes, evaluate_walk, hall_map
+from viscompass.evaluation.walk import compass_fixes, evaluate_walk, hall_map, online_learning_walk, wrapped_error_deg
 from viscompass.synthetic.hall import FIVE_MAP_POSITIONS, HallScene
 from viscompass.synthetic.hall_walk import WalkSpec, plan_walk, render_walk
 
@@ -65,6 +65,7 @@ def main() -> None:
     )
     parser.add_argument("--size", default="640x480")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--learning", action="store_true", help="also: a centre-only map with and without learning while running")
     parser.add_argument("-o", "--output", type=Path, help="write results JSON (and a .png plot beside it)")
     args = parser.parse_args()
     cv2.setNumThreads(1)
@@ -90,9 +91,37 @@ def main() -> None:
     for name, s in rows.items():
         regained = "-" if s.recovery_s is None else f"{s.recovery_s:.1f} s"
         print(f"{name:<28}{s.median_deg:>8.2f}°{s.p90_deg:>8.2f}°{s.max_deg:>8.1f}°{s.confident_wrong_half:>22}{regained:>16}")
+    learning = {}
+    if args.learning:
+        from viscompass.absolute.learning import LearningCompass
+
+        centre = hall_map(scene, camera, [(0.0, 0.0)])
+        for label, learn in (("centre map, compass alone", False), ("centre map, learning", True)):
+            if learn:
+                learner = LearningCompass(centre, CompassSettings(calibrated=False), camera=camera)
+                preds = online_learning_walk(walk, render_walk(scene, camera, walk, seed=args.seed), learner)
+                kept, refused = len(learner.learned), learner.refused_frames
+                extra = f"; learned {learner.added_total} features ({kept} kept, {refused} frames refused)"
+            else:
+                plain = AbsoluteCompass(centre, CompassSettings(calibrated=False), camera=camera)
+                preds = compass_fixes(plain, render_walk(scene, camera, walk, seed=args.seed))
+                extra = ""
+            r = evaluate_walk(walk, preds)
+            learning[label] = {"compass": r.compass.as_dict(), "fused": r.fused.as_dict()}
+            within = float(np.mean(wrapped_error_deg(r.compass_heading, r.truth) <= 45.0))
+            learning[label]["compass_within_45"] = within
+            print(
+                f"{label:<28} compass median {r.compass.median_deg:.2f}°, p90 {r.compass.p90_deg:.2f}°, within 45° {within:.1%}; "
+                f"fused median {r.fused.median_deg:.2f}°, p90 {r.fused.p90_deg:.2f}°, "
+                f"confident wrong half {r.fused.confident_wrong_half}, regained after {r.fused.recovery_s} s{extra}"
+            )
     if args.output:
         args.output.parent.mkdir(parents=True, exist_ok=True)
-        payload = {"setup": vars(args) | {"output": str(args.output)}, **{k: v.as_dict() for k, v in rows.items()}}
+        payload = {
+            "setup": vars(args) | {"output": str(args.output)},
+            **{k: v.as_dict() for k, v in rows.items()},
+            "learning": learning,
+        }
         args.output.write_text(json.dumps(payload, indent=2) + "\n")
         plot(result, walk, args.output.with_suffix(".png"))
 

@@ -101,6 +101,9 @@ class Prediction:
     position: tuple[float, float] | None = None  # field position (m) when a pose was solved
     position_cov: NDArray[np.float64] | None = field(default=None, repr=False)  # 2x2 (m^2)
     method: str = "bearing"  # "pose" (landmarks), "bearing" (votes) or "none"
+    #: (M,) which detections matched, and the map rows they matched (for the map learner)
+    matched_features: NDArray[np.intp] = field(default_factory=lambda: np.empty(0, np.intp), repr=False)
+    matched_map_rows: NDArray[np.intp] = field(default_factory=lambda: np.empty(0, np.intp), repr=False)
 
     @property
     def position_sigma(self) -> float | None:
@@ -244,6 +247,8 @@ class AbsoluteCompass:
             position=position,
             position_cov=position_cov,
             method=method,
+            matched_features=query,
+            matched_map_rows=self._map_rows[matched],
         )
 
 

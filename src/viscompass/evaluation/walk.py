@@ -172,3 +172,33 @@ def hall_map(scene, camera, positions: list[tuple[float, float]], headings: int 
     ]
     fmap = compact_map(build_feature_map(views, create_detector(detector), camera, source="hall"))
     return with_landmarks(fmap) if len(positions) >= 2 else fmap
+
+
+def online_learning_walk(
+    walk: Walk, frames: Iterable[tuple[float, NDArray[np.uint8]]], learner, settings: FilterSettings = FilterSettings()
+):  # type: ignore[no-untyped-def]
+    """The compass with a learning map inside the loop: predict, fuse, then learn from the fused heading.
+
+    Returns ``(t, Prediction)`` per frame (the learning compass's own answers, to score like the
+    compass alone).
+    """
+    from ..fusion.heading_filter import HeadingFilter
+
+    filt = HeadingFilter(settings, t0=float(walk.t[0]))
+    gyro = gyro_samples(walk)
+    g = 0
+    falls = [walk.fall_t] if walk.fall_t is not None else []
+    out = []
+    for t, image in frames:
+        while g < len(gyro) and gyro[g].t <= t:
+            if falls and gyro[g].t >= falls[0]:
+                filt.kidnap(falls.pop(0))
+            filt.gyro(gyro[g].t, gyro[g].rate)
+            g += 1
+        p = learner.predict(image, t)
+        if p.heading is not None:
+            filt.fix(t, p.heading, p.confidence, p.estimate.heading_std)
+        b = filt.belief(t)
+        learner.learn(t, b.heading, b.std, b.flip_probability)
+        out.append((t, p))
+    return out
