@@ -13,6 +13,7 @@ from ..errors import ViscompassError
 from ..io.atomic import write_bytes_atomic
 from ..io.sequences import BadFrame, FrameSequence, to_sequence_gray
 from ..io.yaw_csv import YawRow, format_track, read_yaw_csv, save_track
+from ..relative.debug_video import DebugVideo, draw_overlay
 from ..relative.tracker import METHODS, RelativeTracker, TrackerSettings
 from .common import CliContext
 
@@ -72,11 +73,7 @@ def cmd_track(args: argparse.Namespace, ctx: CliContext) -> int:
                     estimate = tracker.update(gray)
                     if args.debug_video is not None:
                         if video is None:
-                            from ..relative.debug_video import DebugVideo
-
                             video = DebugVideo(args.debug_video, sequence.fps, size)
-                        from ..relative.debug_video import draw_overlay
-
                         video.write(draw_overlay(item.image if item.image.ndim == 3 else gray, estimate))
                 lost += estimate.status in ("lost", "reanchored")
                 heading = None if estimate.heading is None else math.degrees(estimate.heading)

@@ -106,6 +106,7 @@ class RelativeTracker:
         self._key_yaw = 0.0
         self._key_std = 0.0
         self._yaw = 0.0
+        self._std = 0.0  # of the yaw relative to the first frame
         self._last: Similarity | None = None
         self._before_last: Similarity | None = None
         self._lost = 0
@@ -119,7 +120,7 @@ class RelativeTracker:
         return YawEstimate(yaw, conf, std, keyframe, status, tracked, heading, overlay or Overlay())
 
     def _anchor(self, key: Any) -> None:
-        self._key, self._key_yaw, self._key_std = key, self._yaw, getattr(self, "_std", 0.0)
+        self._key, self._key_yaw, self._key_std = key, self._yaw, self._std
         self._last = self._before_last = None
         self._lost = 0
         self.keyframe_count += 1
@@ -127,7 +128,7 @@ class RelativeTracker:
     def no_frame(self) -> YawEstimate:
         """A time step without a usable image (unreadable file): no increment, confidence 0."""
         self._lost += 1
-        return self._estimate(self._yaw, 0.0, getattr(self, "_std", 0.0), False, "lost")
+        return self._estimate(self._yaw, 0.0, self._std, False, "lost")
 
     def update(self, gray: NDArray[np.uint8]) -> YawEstimate:
         """Process the next frame (grey uint8, same size as the first)."""
@@ -144,7 +145,8 @@ class RelativeTracker:
             if key is None:
                 return self._estimate(self._yaw, 0.0, 0.0, False, "lost")
             first = self.keyframe_count == 0
-            self._std = 0.0 if first else getattr(self, "_std", 0.0)
+            if not first:  # the rotation during the gap is unknown
+                self._std = math.hypot(self._std, math.pi / 2)
             self._anchor(key)
             return self._estimate(self._yaw, 1.0 if first else 0.0, self._std, True, "keyframe" if first else "reanchored")
         prior = self._last.extrapolate(self._before_last) if self._last is not None else Similarity()
@@ -153,7 +155,7 @@ class RelativeTracker:
             self._lost += 1
             if self._lost >= self.settings.keyframes.max_lost:
                 self._key = None  # re-anchor on the next frame with features
-            return self._estimate(self._yaw, 0.0, getattr(self, "_std", 0.0), False, "lost")
+            return self._estimate(self._yaw, 0.0, self._std, False, "lost")
         self._lost = 0
         self._yaw = self._key_yaw + increment.yaw
         self._std = math.hypot(self._key_std, increment.std)
