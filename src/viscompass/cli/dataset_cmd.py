@@ -10,7 +10,7 @@ from ..camera import CameraModel, CameraMount
 from ..data import DEFAULT_PANORAMA, data_path
 from ..errors import ViscompassError
 from ..io.images import read_image
-from ..synthetic.hall import FIVE_MAP_POSITIONS, field_grid, render_hall_dataset
+from ..synthetic.hall import FIVE_MAP_POSITIONS, TEST_HEADINGS, field_grid, render_hall_dataset
 from ..synthetic.panorama_dataset import render_panorama_dataset
 from .common import CliContext
 
@@ -31,7 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     hall = dsub.add_parser("render-hall", help="map and test sets rendered in a synthetic RoboCup hall (ray casting)")
     hall.add_argument("output", type=Path, metavar="DIR", help="writes DIR/map and DIR/test")
     hall.add_argument("--grid", default="10x7", metavar="NXxNY", help="test positions over the field (default 10x7: 1 m apart)")
-    hall.add_argument("--headings", type=int, default=16, metavar="N", help="headings per position, evenly spaced (default 16)")
+    hall.add_argument(
+        "--headings", type=int, default=16, metavar="N", help="map headings (evenly spaced) and test views per position (default 16)"
+    )
     hall.add_argument("--size", default="640x480", metavar="WxH", help="image size (default 640x480)")
     hall.add_argument("--hfov", type=float, default=70.0, metavar="DEG", help="horizontal field of view (default 70)")
     hall.add_argument("--pitch", type=float, default=0.0, metavar="DEG", help="camera mount pitch, > 0 looks down (default 0)")
@@ -41,6 +43,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         choices=("centre", "five"),
         default="centre",
         help="map recorded at the centre (the seed paper's protocol) or at five positions (centre + halfway to the corners)",
+    )
+    hall.add_argument(
+        "--test-headings",
+        choices=TEST_HEADINGS,
+        default="random",
+        help="test views at uniformly random headings (default), or at the map's headings +-5 degrees "
+        "(fixed: the seed paper's protocol, as in the demo)",
     )
     hall.set_defaults(func=cmd_render_hall)
 
@@ -93,10 +102,17 @@ def cmd_render_hall(args: argparse.Namespace, ctx: CliContext) -> int:
     total = args.headings * (len(map_positions) + positions)
     bar = ctx.progress(range(total), desc="render", total=total)
     map_dir, test_dir = render_hall_dataset(
-        args.output, camera, grid, args.headings, args.seed, map_position=map_positions, on_image=lambda: next(bar, None)
+        args.output,
+        camera,
+        grid,
+        args.headings,
+        args.seed,
+        map_position=map_positions,
+        on_image=lambda: next(bar, None),
+        test_headings=args.test_headings,
     )
     ctx.info(
         f"wrote {map_dir} ({args.headings} views at {len(map_positions)} position(s)) and {test_dir} "
-        f"({positions * args.headings} views at {positions} positions)"
+        f"({positions * args.headings} views at {positions} positions, {args.test_headings} headings)"
     )
     return 0

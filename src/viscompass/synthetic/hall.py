@@ -34,10 +34,13 @@ from .panorama_dataset import camera_info_yaml
 
 #: The parallax issue's recording plan: the centre and the four points halfway to the corners.
 FIVE_MAP_POSITIONS = [(0.0, 0.0), (2.25, 1.5), (2.25, -1.5), (-2.25, 1.5), (-2.25, -1.5)]
+#: How :func:`render_hall_dataset` turns the test views.
+TEST_HEADINGS = ("fixed", "random")
 
 __all__ = [
     "FIVE_MAP_POSITIONS",
     "SURFACES",
+    "TEST_HEADINGS",
     "GameConditions",
     "HallConfig",
     "HallScene",
@@ -346,12 +349,18 @@ def render_hall_dataset(
     map_position: tuple[float, float] | list[tuple[float, float]] = (0.0, 0.0),
     on_image: Callable[[], object] | None = None,
     scene: HallScene | None = None,
+    test_headings: str = "fixed",
 ) -> tuple[Path, Path]:
     """Write ``out/map`` (``headings`` views at ``map_position``, or at each of a list of
-    positions for a multi-position map; no game conditions) and
-    ``out/test`` (every grid position x ``headings`` headings, each offset by up to +-5 degrees,
-    with random game conditions). Returns both folders.
+    positions for a multi-position map; no game conditions) and ``out/test`` (``headings``
+    views at every grid position, with random game conditions). Returns both folders.
+
+    ``test_headings``: ``fixed`` turns the test views to the map's evenly spaced headings, each
+    offset by up to +-5 degrees (the seed paper's protocol, section 4); ``random`` draws each
+    view's heading uniformly from [0, 360) (seeded, so reproducible).
     """
+    if test_headings not in TEST_HEADINGS:
+        raise ValueError(f"test headings {test_headings!r}: choose one of {', '.join(TEST_HEADINGS)}")
     out = Path(out)
     scene = scene or HallScene(seed=seed)
     rng = np.random.default_rng(seed)
@@ -365,7 +374,8 @@ def render_hall_dataset(
     test_views = []
     for x, y in field_grid(grid, scene.config):
         for k in range(headings):
-            heading = round((step * k + rng.uniform(-5.0, 5.0)) % 360.0, 3)
+            jitter = rng.uniform(-5.0, 5.0)
+            heading = round((rng.uniform(0.0, 360.0) if test_headings == "random" else step * k + jitter) % 360.0, 3)
             test_views.append((f"test_{len(test_views):04d}.png", heading, x, y, random_game_conditions(rng, scene.config)))
     for folder, views in (("map", map_views), ("test", test_views)):
         _write_views(out / folder, scene, camera, views, rng, on_image)
