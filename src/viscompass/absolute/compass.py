@@ -22,18 +22,23 @@ from .calibration import ConfidenceCalibration
 from .estimators import (
     DEFAULT_EVIDENCE_SCALE,
     DEFAULT_INLIER_WINDOW,
+    DEFAULT_MAX_WINDOW,
     DEFAULT_RIVAL_DISTANCE,
     HeadingEstimate,
     field_side_probability,
     seed_estimate,
     vote_estimate,
 )
+from .coarse_position import RecordingPositions
 from .feature_map import FeatureMap
-from .pose_estimator import solve_pose
+from .pose_estimator import VERIFIED_INLIERS, solve_pose
 
 ESTIMATORS = ("default", "seed")
 #: Measured in ``benchmarks/README.md`` (elevation study).
 DEFAULT_ELEVATION_PRIOR = (0.0, 15.0, 0.05)
+#: A pose whose heading std is wider than this (a near-degenerate geometry) does not replace
+#: the bearing votes' answer (rad).
+MAX_POSE_STD = math.radians(10.0)
 
 
 @dataclass(frozen=True)
@@ -155,6 +160,7 @@ class AbsoluteCompass:
         self._seed_scale = max(1.0, feature_map.mean_features_per_image)
         table = feature_map.landmarks
         self._landmarks = table if (self.settings.use_landmarks and table is not None and len(table)) else None
+        self._recording = RecordingPositions(feature_map, self._map_rows) if self._landmarks is not None else None
         entry = feature_map.calibration.get(self.settings.estimator) if self.settings.calibrated else None
         self.calibration = ConfidenceCalibration.from_dict(entry) if entry else None
 
@@ -214,14 +220,24 @@ class AbsoluteCompass:
                 slopes=np.tan(detections.elevations[query]),
             )
         position, position_cov, method = None, None, "none" if estimate.heading is None else "bearing"
-        if self._landmarks is not None and self.settings.estimator == "default":
-            answer = solve_pose(self._landmarks, self._map_rows[matched], bearing[query], position_prior)
+        if self._landmarks is not None and self._recording is not None and self.settings.estimator == "default":
+            rows = self._map_rows[matched]
+            area = self._recording.area()
+            answer = solve_pose(self._landmarks, rows, bearing[query], position_prior, area)
+            if answer is None and position_prior is None and estimate.heading is not None:
+                # no filter's estimate: the recording position the agreeing votes come from
+                coarse = self._recording.coarse(matched, votes, estimate.heading, DEFAULT_MAX_WINDOW)
+                if coarse is not None:
+                    answer = solve_pose(self._landmarks, rows, bearing[query], coarse, area)
             disagree = (
                 answer is not None
                 and estimate.heading is not None
                 and abs(float(angle_diff(answer.pose.heading, estimate.heading))) > DEFAULT_RIVAL_DISTANCE
             )
-            if answer is not None and not (disagree and estimate.confidence > answer.confidence):
+            # bearing votes are biased by parallax; a pose verified by enough landmarks is not
+            verified = answer is not None and int(answer.pose.inliers.sum()) >= VERIFIED_INLIERS
+            usable = answer is not None and (estimate.heading is None or answer.pose.heading_std <= MAX_POSE_STD)
+            if answer is not None and usable and not (disagree and not verified and estimate.confidence > answer.confidence):
                 pose = answer.pose
                 p_side = field_side_probability(pose.heading, pose.heading_std, answer.confidence, votes)
                 estimate = HeadingEstimate(

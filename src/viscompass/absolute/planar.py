@@ -10,6 +10,9 @@ observation is a bearing: from position ``P`` with heading ``h`` a landmark is s
   gives one *linear* homogeneous equation, so three determine ``z`` up to scale (the null
   space), and more give a least-squares answer (a planar analogue of the DLT; Hartley &
   Zisserman, *Multiple View Geometry*, 2nd ed., section 4.1).
+* :func:`resect_two` is the minimal solver with a position prior: two bearings fix the
+  inscribed angle at the robot, so it lies on a circle through both landmarks (the inscribed
+  angle theorem); the point of that circle nearest the prior is taken.
 * :func:`refine_pose` is Gauss-Newton on the angular residuals, weighted by each landmark's
   uncertainty, with an optional Gaussian position prior; it returns the pose covariance.
 * :func:`ransac_pose` draws minimal sets (3 landmarks, or 2 with a position prior),
@@ -140,6 +143,46 @@ def resect(landmarks: ArrayLike, bearings: ArrayLike, max_condition: float = 1e6
     raise DegenerateGeometry("no pose sees every landmark in front of the camera")
 
 
+def resect_two(landmarks: ArrayLike, bearings: ArrayLike, near: tuple[float, float]) -> tuple[float, float, float]:
+    """Pose ``(x, y, heading)`` seeing two landmarks at ``bearings``, nearest to ``near``.
+
+    The robot sees the chord ``L1 L2`` under the angle ``b2 - b1``, so it lies on one of the two
+    circles through both landmarks with that inscribed angle; the candidate nearest ``near``
+    that reproduces both bearings exactly is returned. Raises :class:`DegenerateGeometry` for
+    coincident landmarks, (anti)parallel bearings, or when no point of the right arc is near.
+    """
+    lm = np.asarray(landmarks, dtype=np.float64).reshape(-1, 2)
+    b = np.asarray(bearings, dtype=np.float64).ravel()
+    if lm.shape[0] != 2 or b.size != 2:
+        raise DegenerateGeometry("the two-bearing solver takes exactly two landmarks")
+    chord = lm[1] - lm[0]
+    c = float(np.hypot(*chord))
+    alpha = abs(float(angle_diff(b[1], b[0])))
+    if c < 1e-9 or alpha < 1e-6 or math.pi - alpha < 1e-6:
+        raise DegenerateGeometry("two coincident landmarks or (anti)parallel bearings do not fix a circle")
+    radius = c / (2.0 * math.sin(alpha))
+    normal = np.array([-chord[1], chord[0]]) / c
+    mid = 0.5 * (lm[0] + lm[1])
+    q = np.asarray(near, dtype=np.float64)
+    best: tuple[float, tuple[float, float, float]] | None = None
+    for side in (1.0, -1.0):
+        centre = mid + side * (c / (2.0 * math.tan(alpha))) * normal
+        r = q - centre
+        dist = float(np.hypot(*r))
+        point = centre + radius * (r / dist if dist > 1e-12 else normal)
+        seen = np.arctan2(lm[:, 1] - point[1], lm[:, 0] - point[0])
+        hs = seen - b
+        heading = math.atan2(float(np.sin(hs).sum()), float(np.cos(hs).sum()))
+        if float(np.max(np.abs(angle_diff(hs, heading)))) > 1e-6:
+            continue  # the projection fell on the arc that sees the chord under pi - alpha
+        gap = float(np.hypot(*(point - q)))
+        if best is None or gap < best[0]:
+            best = (gap, (float(point[0]), float(point[1]), float(wrap_2pi(heading))))
+    if best is None:
+        raise DegenerateGeometry("no point of the circle near the prior sees both bearings")
+    return best[1]
+
+
 def refine_pose(
     landmarks: ArrayLike,
     bearings: ArrayLike,
@@ -219,11 +262,8 @@ def ransac_pose(
         try:
             if prior is None:
                 pose = resect(lm[pick], b[pick])
-            else:  # the prior's position, and the heading the two bearings agree on
-                px, py = prior[0], prior[1]
-                hs = np.arctan2(lm[pick, 1] - py, lm[pick, 0] - px) - b[pick]
-                mean = math.atan2(float(np.sin(hs).sum()), float(np.cos(hs).sum()))
-                pose = (px, py, mean)
+            else:  # the point nearest the prior that sees both bearings
+                pose = resect_two(lm[pick], b[pick], (prior[0], prior[1]))
         except DegenerateGeometry:
             continue
         res = np.abs(predicted_bearings(lm, *pose) - b)

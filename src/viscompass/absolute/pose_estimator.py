@@ -5,8 +5,12 @@ field points; :func:`planar.ransac_pose` solves the planar pose, then the refine
 repeated with each bearing's sigma widened by its landmark's position uncertainty seen from the
 solved position (``sigma_i^2 = sigma_b^2 + n_i^T C_i n_i / r_i^2``).
 
-A pose outside the bounding box of the map's landmarks is refused (the robot stands among
-them). Confidence: the inliers beyond a minimal set are the evidence (a minimal set explains itself
+A pose outside the area the map covers is refused (a mirror image of the configuration, or a
+fit to wrong matches): by default the bounding box of the map's landmarks, or the ``area``
+the caller gives (the compass: around the recording positions). The covariance is scaled by
+the a-posteriori variance factor (the inliers' chi-square per degree of freedom, when above 1):
+bearings that disagree more than their sigmas allow (camera tilt, parallax of badly
+triangulated points) give a wider heading std instead of a confident wrong one. Confidence: the inliers beyond a minimal set are the evidence (a minimal set explains itself
 and verifies nothing), and the heading's standard deviation is the geometry: a near-degenerate
 configuration (landmarks in a narrow cone, or on the danger circle) has a large one, so it
 gets a low confidence instead of a confident wrong answer.
@@ -27,6 +31,9 @@ BEARING_SIGMA = math.radians(0.5)
 INLIER_THRESHOLD = math.radians(2.0)
 EVIDENCE_SCALE = 3.0  # verifying inliers
 GEOMETRY_SCALE = math.radians(3.0)  # heading std at which the geometry factor is 1/e
+#: Inliers from which a pose outvotes disagreeing bearing votes whatever their confidence: the
+#: votes of a view away from the recording positions are biased by parallax, the pose is not.
+VERIFIED_INLIERS = 7
 
 
 @dataclass(frozen=True)
@@ -41,11 +48,18 @@ def solve_pose(
     map_rows: NDArray[np.intp],
     bearings: NDArray[np.float64],
     prior: tuple[float, float, float] | None = None,
+    area: tuple[tuple[float, float], tuple[float, float]] | None = None,
 ) -> PoseAnswer | None:
     """Pose from matches (map feature rows and their robot-frame bearings), or ``None``.
 
-    Several image features matched to one landmark count once (the first is kept).
+    Several image features matched to one landmark count once (the first is kept). ``area``
+    is ``((x_lo, y_lo), (x_hi, y_hi))``, where a pose may lie (default: the landmarks' box).
     """
+    lo, hi = (table.xy.min(axis=0), table.xy.max(axis=0)) if area is None else (np.asarray(area[0]), np.asarray(area[1]))
+
+    def inside(x: float, y: float) -> bool:
+        return bool(lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1])
+
     ids = table.ids[map_rows]
     on_landmark = np.flatnonzero(ids >= 0)
     if on_landmark.size == 0:
@@ -59,7 +73,7 @@ def solve_pose(
     if b.size < minimal + 1:  # a minimal set alone verifies nothing
         return None
     pose = ransac_pose(xy, b, np.full(b.size, BEARING_SIGMA), INLIER_THRESHOLD, prior)
-    if pose is None or int(pose.inliers.sum()) < minimal + 1 or not _inside(table, pose.x, pose.y):
+    if pose is None or int(pose.inliers.sum()) < minimal + 1 or not inside(pose.x, pose.y):
         return None
     inl = pose.inliers
     sigmas = _bearing_sigmas(xy[inl], table.cov[lm_ids[inl]], pose.x, pose.y)
@@ -70,19 +84,16 @@ def solve_pose(
     res = np.abs(predicted_bearings(xy, x, y, h) - b)
     res = np.minimum(res, 2 * math.pi - res)
     inliers = res < INLIER_THRESHOLD
-    if not _inside(table, x, y):
+    if not inside(x, y):
         return None
+    dof = int(inl.sum()) - 3 + (2 if prior is not None else 0)
+    if dof > 0:
+        chi2 = float(np.sum((res[inl] / sigmas) ** 2))
+        cov = cov * max(1.0, chi2 / dof)
     refined = Pose(x, y, h, cov, inliers)
     extra = int(inliers.sum()) - minimal
     confidence = (1.0 - math.exp(-extra / EVIDENCE_SCALE)) * math.exp(-((refined.heading_std / GEOMETRY_SCALE) ** 2))
     return PoseAnswer(refined, float(confidence), int(b.size))
-
-
-def _inside(table: LandmarkTable, x: float, y: float) -> bool:
-    """A robot stands among its landmarks: a pose outside their bounding box is a wrong
-    solution (a mirror image of the configuration, or a fit to wrong matches)."""
-    lo, hi = table.xy.min(axis=0), table.xy.max(axis=0)
-    return bool(lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1])
 
 
 def _bearing_sigmas(xy: NDArray[np.float64], cov: NDArray[np.float64], x: float, y: float) -> NDArray[np.float64]:
