@@ -16,7 +16,7 @@ from viscompass.camera import CameraModel
 from viscompass.cli import main
 from viscompass.features import create_detector
 from viscompass.geometry import angle_diff
-from viscompass.synthetic.hall import FIVE_MAP_POSITIONS, HallScene
+from viscompass.synthetic.hall import FIVE_MAP_POSITIONS, HallScene, random_game_conditions
 
 
 @pytest.fixture(scope="module")
@@ -68,6 +68,32 @@ def test_pose_from_landmarks_away_from_the_recording_positions(hall, five_positi
     assert p.position_sigma is not None and p.position_sigma < 1.0
     bearing_only = AbsoluteCompass(five_position_map, CompassSettings(use_landmarks=False)).predict(image)
     assert bearing_only.method == "bearing" and bearing_only.position is None
+
+
+def test_random_views_over_the_field_end_to_end(hall, five_position_map):
+    """The issue's protocol in small: random positions over the whole field, uniformly random
+    headings, game conditions; the landmark pose against the bearing votes and the seed's."""
+    scene, camera = hall
+    rng = np.random.default_rng(0)
+    compasses = {
+        "default": AbsoluteCompass(five_position_map),
+        "bearing": AbsoluteCompass(five_position_map, CompassSettings(use_landmarks=False)),
+        "seed": AbsoluteCompass(five_position_map, CompassSettings(estimator="seed")),
+    }
+    errors: dict[str, list[float]] = {name: [] for name in compasses}
+    position_errors = []
+    for _ in range(60):
+        x, y, h = rng.uniform(-4.5, 4.5), rng.uniform(-3.0, 3.0), rng.uniform(0.0, 2 * math.pi)
+        image = scene.render(camera, x, y, h, random_game_conditions(rng, scene.config), rng)
+        for name, compass in compasses.items():
+            p = compass.predict(image)
+            errors[name].append(180.0 if p.heading is None else abs(math.degrees(float(angle_diff(p.heading, h)))))
+            if name == "default" and p.position is not None:
+                position_errors.append(math.dist(p.position, (x, y)))
+    median = {name: float(np.median(e)) for name, e in errors.items()}
+    assert median["default"] < 1.0 and median["default"] < median["bearing"] / 5 and median["default"] < median["seed"] / 5
+    assert np.mean(np.array(errors["default"]) <= 45.0) >= 0.9  # no answer counts as a miss
+    assert len(position_errors) >= 45 and float(np.median(position_errors)) < 0.3
 
 
 def test_a_wrong_pose_is_not_confident(hall, five_position_map):

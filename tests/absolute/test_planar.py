@@ -11,8 +11,10 @@ from viscompass.absolute.planar import (
     ransac_pose,
     refine_pose,
     resect,
+    resect_two,
     triangulate,
 )
+from viscompass.geometry import angle_diff
 
 LANDMARKS = np.array([[8.0, 3.0], [6.5, -4.0], [-9.0, 5.0], [-7.0, -6.5], [0.5, 7.5], [1.0, -8.0]])
 
@@ -110,3 +112,44 @@ def test_two_landmarks_suffice_with_a_position_prior():
     assert pose.position_sigma < 0.5
     exact = ransac_pose(lm, b, np.full(2, 0.01), prior=(*truth[:2], 0.01))  # a sharp, right prior
     assert abs(math.remainder(exact.heading - truth[2], 2 * math.pi)) < 1e-6
+
+
+def test_two_bearing_solver_is_exact_at_the_prior():
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        lm = rng.uniform(-8.0, 8.0, (2, 2))
+        truth = (*rng.uniform(-3.0, 3.0, 2), rng.uniform(0.0, 2 * math.pi))
+        b = predicted_bearings(lm, *truth)
+        x, y, h = resect_two(lm, b, truth[:2])
+        assert math.hypot(x - truth[0], y - truth[1]) < 1e-9
+        assert abs(math.remainder(h - truth[2], 2 * math.pi)) < 1e-9
+        # an offset prior gives the nearest pose that still sees both bearings exactly
+        x, y, h = resect_two(lm, b, (truth[0] + 0.3, truth[1] - 0.2))
+        np.testing.assert_allclose(angle_diff(predicted_bearings(lm, x, y, h), b), 0.0, atol=1e-9)
+
+
+def test_two_bearing_solver_refuses_degenerate_pairs():
+    with pytest.raises(DegenerateGeometry):
+        resect_two([[1.0, 1.0], [1.0, 1.0]], [0.1, 0.2], (0.0, 0.0))  # one point twice
+    with pytest.raises(DegenerateGeometry):
+        resect_two([[1.0, 0.0], [2.0, 0.0]], [0.0, 0.0], (0.0, 0.0))  # robot on their line: parallel bearings
+
+
+def test_pose_std_grows_when_bearings_disagree_more_than_their_sigma():
+    from viscompass.absolute.feature_map import LandmarkTable
+    from viscompass.absolute.pose_estimator import solve_pose
+
+    truth = (0.3, -0.2, 0.7)
+    table = LandmarkTable(
+        np.arange(len(LANDMARKS), dtype=np.int32),
+        LANDMARKS,
+        np.full((len(LANDMARKS), 3), [1e-6, 0.0, 1e-6]),
+        np.full(len(LANDMARKS), 2, np.int32),
+    )
+    rows = np.arange(len(LANDMARKS))
+    clean = predicted_bearings(LANDMARKS, *truth)
+    noisy = clean + np.radians([1.2, -1.1, 1.3, -1.2, 1.0, -1.4])  # inside the 2-degree inlier threshold
+    exact, scattered = solve_pose(table, rows, clean), solve_pose(table, rows, noisy)
+    assert exact is not None and scattered is not None and scattered.pose.inliers.all()
+    assert abs(math.remainder(exact.pose.heading - truth[2], 2 * math.pi)) < 1e-9
+    assert scattered.pose.heading_std > 1.3 * exact.pose.heading_std  # 3 dof with chi-square ~ 2 per dof

@@ -19,6 +19,7 @@ from ..features import Features, detector_from_spec
 from ..geometry import angle_diff, wrap_2pi
 from ..matching import DEFAULT_RATIO, DescriptorIndex, consistent_ratio_test, ratio_test
 from .calibration import ConfidenceCalibration
+from .coarse_position import RecordingPositions
 from .estimators import (
     DEFAULT_EVIDENCE_SCALE,
     DEFAULT_INLIER_WINDOW,
@@ -29,7 +30,6 @@ from .estimators import (
     seed_estimate,
     vote_estimate,
 )
-from .coarse_position import RecordingPositions
 from .feature_map import FeatureMap
 from .pose_estimator import VERIFIED_INLIERS, solve_pose
 

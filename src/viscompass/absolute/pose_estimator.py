@@ -10,7 +10,9 @@ fit to wrong matches): by default the bounding box of the map's landmarks, or th
 the caller gives (the compass: around the recording positions). The covariance is scaled by
 the a-posteriori variance factor (the inliers' chi-square per degree of freedom, when above 1):
 bearings that disagree more than their sigmas allow (camera tilt, parallax of badly
-triangulated points) give a wider heading std instead of a confident wrong one. Confidence: the inliers beyond a minimal set are the evidence (a minimal set explains itself
+triangulated points) give a wider heading std instead of a confident wrong one.
+
+Confidence: the inliers beyond a minimal set are the evidence (a minimal set explains itself
 and verifies nothing), and the heading's standard deviation is the geometry: a near-degenerate
 configuration (landmarks in a narrow cone, or on the danger circle) has a large one, so it
 gets a low confidence instead of a confident wrong answer.

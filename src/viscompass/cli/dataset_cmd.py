@@ -32,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     hall.add_argument("output", type=Path, metavar="DIR", help="writes DIR/map and DIR/test")
     hall.add_argument("--grid", default="10x7", metavar="NXxNY", help="test positions over the field (default 10x7: 1 m apart)")
     hall.add_argument(
-        "--headings", type=int, default=16, metavar="N", help="map headings (evenly spaced) and test views per position (default 16)"
+        "--headings", type=int, default=16, metavar="N", help="map headings (evenly spaced), test views per position (default 16)"
     )
     hall.add_argument("--size", default="640x480", metavar="WxH", help="image size (default 640x480)")
     hall.add_argument("--hfov", type=float, default=70.0, metavar="DEG", help="horizontal field of view (default 70)")
