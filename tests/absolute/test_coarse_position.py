@@ -44,3 +44,12 @@ def test_one_position_or_none_gives_no_coarse_position():
     assert len(rec) == 1 and rec.area() is None
     assert rec.coarse(np.arange(8), np.zeros(8), 0.0, 0.1) is None
     assert list(rec.of_row[8:]) == [-1] * 4  # the image without a position
+
+
+def test_parallax_std_is_the_shift_of_a_point_seen_from_sigma_away():
+    fmap = _map([(0.0, 0.0), (2.0, 0.0), (0.0, 2.0), (2.0, 2.0)])
+    rec = RecordingPositions(fmap, np.arange(len(fmap)))
+    landmarks = np.array([[0.0, 1.0], [0.0, 5.0], [12.0, 0.0]])  # ranges 1, 5 and 10 m from their positions
+    std = rec.parallax_std(np.array([0, 1, 5]), landmarks)
+    assert math.isclose(std, math.atan(1.0 / 5.0))  # the median; sigma = 1 m
+    assert rec.parallax_std(np.array([], np.intp), np.zeros((0, 2))) == 0.0

@@ -7,7 +7,12 @@ within the bearing estimate's window) is a rough estimate of where the robot sta
 uncertainty is half the spacing of the recording positions: the robot may stand anywhere
 between them.
 
-The pose solver uses this as a weak Gaussian prior when no localisation filter gives one,
+The same spacing bounds what the bearing votes cannot see: a robot that far from the
+recording position sees a landmark at range ``r`` shifted by up to ``atan(sigma / r)``, so a
+bearing-only answer's heading std is widened by the median of that over its matched
+landmarks (the fountain case: votes that agree with each other but are all shifted).
+
+The pose solver uses the coarse position as a weak Gaussian prior when no localisation filter gives one,
 which lets two landmarks (instead of three) seed RANSAC; the landmark bearings then decide the
 position, the prior only breaks the near-degeneracies of few, clustered landmarks.
 """
@@ -47,6 +52,20 @@ class RecordingPositions:
             return None
         lo, hi = self.xy.min(axis=0) - 2.0 * self.sigma, self.xy.max(axis=0) + 2.0 * self.sigma
         return (float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1]))
+
+    def parallax_std(self, matched: NDArray[np.intp], landmarks: NDArray[np.float64]) -> float:
+        """Heading error the bearing votes cannot see (rad): a robot ``sigma`` away from the
+        recording position sees a point at range ``r`` shifted by up to ``atan(sigma / r)``;
+        the median over the matched landmarks (``matched`` rows of the searched map, their
+        landmark positions ``landmarks`` (K, 2)), 0 without any."""
+        if len(self) < 2 or matched.size == 0:
+            return 0.0
+        pos = self.of_row[matched]
+        known = pos >= 0
+        if not known.any():
+            return 0.0
+        ranges = np.linalg.norm(landmarks[known] - self.xy[pos[known]], axis=1)
+        return float(np.median(np.arctan(self.sigma / np.maximum(ranges, self.sigma))))
 
     def coarse(
         self, matched: NDArray[np.intp], votes: NDArray[np.float64], heading: float, window: float, min_votes: int = 3

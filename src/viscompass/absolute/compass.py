@@ -38,7 +38,7 @@ ESTIMATORS = ("default", "seed")
 DEFAULT_ELEVATION_PRIOR = (0.0, 15.0, 0.05)
 #: A pose whose heading std is wider than this (a near-degenerate geometry) does not replace
 #: the bearing votes' answer (rad).
-MAX_POSE_STD = math.radians(10.0)
+MAX_POSE_STD = math.radians(5.0)
 
 
 @dataclass(frozen=True)
@@ -220,30 +220,10 @@ class AbsoluteCompass:
                 slopes=np.tan(detections.elevations[query]),
             )
         position, position_cov, method = None, None, "none" if estimate.heading is None else "bearing"
-        if self._landmarks is not None and self._recording is not None and self.settings.estimator == "default":
-            rows = self._map_rows[matched]
-            area = self._recording.area()
-            answer = solve_pose(self._landmarks, rows, bearing[query], position_prior, area)
-            if answer is None and position_prior is None and estimate.heading is not None:
-                # no filter's estimate: the recording position the agreeing votes come from
-                coarse = self._recording.coarse(matched, votes, estimate.heading, DEFAULT_MAX_WINDOW)
-                if coarse is not None:
-                    answer = solve_pose(self._landmarks, rows, bearing[query], coarse, area)
-            disagree = (
-                answer is not None
-                and estimate.heading is not None
-                and abs(float(angle_diff(answer.pose.heading, estimate.heading))) > DEFAULT_RIVAL_DISTANCE
+        if self._landmarks is not None and self.settings.estimator == "default":
+            estimate, position, position_cov, method = self._landmark_answer(
+                estimate, matched, bearing[query], votes, position_prior, method
             )
-            # bearing votes are biased by parallax; a pose verified by enough landmarks is not
-            verified = answer is not None and int(answer.pose.inliers.sum()) >= VERIFIED_INLIERS
-            usable = answer is not None and (estimate.heading is None or answer.pose.heading_std <= MAX_POSE_STD)
-            if answer is not None and usable and not (disagree and not verified and estimate.confidence > answer.confidence):
-                pose = answer.pose
-                p_side = field_side_probability(pose.heading, pose.heading_std, answer.confidence, votes)
-                estimate = HeadingEstimate(
-                    pose.heading, answer.confidence, estimate.matches, float(pose.inliers.sum()), pose.heading_std, p_side, "pose"
-                )
-                position, position_cov, method = (pose.x, pose.y), pose.cov[:2, :2], "pose"
         raw_confidence = estimate.confidence
         if self.calibration is not None and estimate.heading is not None:
             estimate = calibrated_estimate(estimate, float(self.calibration(raw_confidence)), votes)
@@ -261,6 +241,50 @@ class AbsoluteCompass:
             position_cov=position_cov,
             method=method,
         )
+
+    def _landmark_answer(
+        self,
+        estimate: HeadingEstimate,
+        matched: NDArray[np.intp],
+        bearings: NDArray[np.float64],
+        votes: NDArray[np.float64],
+        prior: tuple[float, float, float] | None,
+        method: str,
+    ) -> tuple[HeadingEstimate, tuple[float, float] | None, NDArray[np.float64] | None, str]:
+        """The pose from matched landmarks when it beats the bearing votes; else the votes'
+        estimate with its heading std widened by the parallax it cannot see."""
+        assert self._landmarks is not None and self._recording is not None
+        rows = self._map_rows[matched]
+        area = self._recording.area()
+        answer = solve_pose(self._landmarks, rows, bearings, prior, area)
+        if answer is None and prior is None and estimate.heading is not None:
+            # no filter's estimate: the recording position the agreeing votes come from
+            coarse = self._recording.coarse(matched, votes, estimate.heading, DEFAULT_MAX_WINDOW)
+            if coarse is not None:
+                answer = solve_pose(self._landmarks, rows, bearings, coarse, area)
+        disagree = (
+            answer is not None
+            and estimate.heading is not None
+            and abs(float(angle_diff(answer.pose.heading, estimate.heading))) > DEFAULT_RIVAL_DISTANCE
+        )
+        # bearing votes are biased by parallax; a pose verified by enough landmarks is not
+        verified = answer is not None and int(answer.pose.inliers.sum()) >= VERIFIED_INLIERS
+        usable = answer is not None and (estimate.heading is None or answer.pose.heading_std <= MAX_POSE_STD)
+        if answer is not None and usable and not (disagree and not verified and estimate.confidence > answer.confidence):
+            pose = answer.pose
+            p_side = field_side_probability(pose.heading, pose.heading_std, answer.confidence, votes)
+            estimate = HeadingEstimate(
+                pose.heading, answer.confidence, estimate.matches, float(pose.inliers.sum()), pose.heading_std, p_side, "pose"
+            )
+            return estimate, (pose.x, pose.y), pose.cov[:2, :2], "pose"
+        if estimate.heading is not None:
+            ids = self._landmarks.ids[rows]
+            shift = self._recording.parallax_std(matched[ids >= 0], self._landmarks.xy[ids[ids >= 0]])
+            if shift > 0.0:
+                std = math.hypot(estimate.heading_std, shift)
+                p_side = field_side_probability(estimate.heading, std, estimate.confidence, votes)
+                estimate = replace(estimate, heading_std=std, p_opponent_half=p_side)
+        return estimate, None, None, method
 
 
 def elevation_weights(elevations: NDArray[np.floating], prior: tuple[float, float, float] | None) -> NDArray[np.float64] | None:
