@@ -199,12 +199,30 @@ def test_render_hall_dataset_layout(tmp_path, scene, camera):
     assert header == "file,heading_deg,x,y"
 
 
+def test_random_test_headings_are_uniform_and_reproducible(tmp_path, scene, camera):
+    def headings(folder: str) -> list[float]:
+        _, test_dir = render_hall_dataset(
+            tmp_path / folder, camera, grid=(1, 1), headings=40, seed=3, scene=scene, test_headings="random"
+        )
+        return [e.heading_deg for e in load_dataset(test_dir).entries]
+
+    first = headings("a")
+    assert first == headings("b")  # seeded
+    assert abs(np.corrcoef(np.arange(40), first)[0, 1]) < 0.5  # fixed headings rise with the index: ~1
+    assert np.histogram(first, bins=4, range=(0, 360))[0].min() >= 4
+    with pytest.raises(ValueError, match="test headings"):
+        render_hall_dataset(tmp_path / "c", camera, grid=(1, 1), headings=2, scene=scene, test_headings="sorted")
+
+
 def test_cli_render_hall(tmp_path):
     out = tmp_path / "cli"
     args = ["-q", "dataset", "render-hall", str(out), "--grid", "2x2", "--headings", "4", "--size", "96x72", "--pitch", "10"]
     assert main(args) == 0
     assert len(load_dataset(out / "map")) == 4 and len(load_dataset(out / "test")) == 16
     assert main(["-q", "dataset", "render-hall", str(out), "--grid", "two"]) == 2
+    with pytest.raises(SystemExit) as stop:
+        main(["-q", "dataset", "render-hall", str(out), "--test-headings", "sorted"])
+    assert stop.value.code == 2
 
 
 def test_compass_finds_the_heading_near_the_centre(scene):
