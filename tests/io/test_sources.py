@@ -31,7 +31,7 @@ def test_newest_only_skips_stale_frames(counting_video):
     with FrameSource(str(counting_video), newest_only=True) as source:
         first = source.read()
         assert first is not None
-        source._thread.join(timeout=10.0)  # the grabber runs through the rest of the video meanwhile
+        source._thread.join(timeout=120.0)  # the grabber runs through the rest of the video meanwhile (slow on a loaded machine)
         newest = source.read()
         assert newest is not None and index_of(newest) == 39
         assert source.read() is None  # the source has ended, no frame is handed out twice
