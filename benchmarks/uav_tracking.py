@@ -7,7 +7,8 @@ tracks every sequence with each method on the same frames, one core (``cv2.setNu
 * ``pl``, ``affine``, ``phase``: the three ``--method`` choices of ``viscompass track``, sharing
   the keyframe rule;
 * ``opencv-naive``: the plain OpenCV tracker the issue measures (ORB + ratio test against a
-  keyframe, ``estimateAffinePartial2D``, a new keyframe only when fewer than 100 RANSAC inliers remain).
+  keyframe, ``estimateAffinePartial2D``, a new keyframe only when fewer than 100 RANSAC inliers remain, or
+  after 90 degrees so the increment cannot wrap past 180).
 
 Per sequence and method: mean absolute yaw error (deg), max error, drift (deg/min), keyframes and
 frames per second of the tracker alone (decoding/rendering excluded). Speed is also given as a
@@ -35,7 +36,7 @@ from viscompass.synthetic.uav import LIGHT_NAMES, SCENARIOS, UavSequenceSpec, re
 
 METHODS = ("pl", "affine", "phase", "opencv-naive")
 NAIVE_RULE = KeyframeRule(
-    max_rotation_deg=360.0,
+    max_rotation_deg=90.0,
     max_displacement=10.0,
     max_scale_change=10.0,
     min_tracked=30,
