@@ -39,7 +39,7 @@ NAIVE_RULE = KeyframeRule(
     max_rotation_deg=90.0,
     max_displacement=10.0,
     max_scale_change=10.0,
-    min_tracked=30,
+    min_tracked=100,
     min_tracked_ratio=0.0,
     min_inlier_ratio=0.0,
 )
