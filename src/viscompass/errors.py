@@ -34,3 +34,7 @@ class MapMismatchError(ViscompassError):
 
 class SourceError(ViscompassError):
     """A camera or video source cannot be opened or read."""
+
+
+class BagError(ViscompassError):
+    """A bag cannot be read or written, or lacks a topic or message the command needs."""

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 
 from .. import __version__
 from ..errors import ViscompassError
-from . import bench_cmd, dataset_cmd, demo_cmd, eval_cmd, live_cmd, map_cmd, predict_cmd
+from . import bag_cmd, bench_cmd, dataset_cmd, demo_cmd, eval_cmd, live_cmd, map_cmd, predict_cmd
 from .common import CliContext
 
 EXIT_USER_ERROR = 2
@@ -35,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo_cmd.register(sub)
     dataset_cmd.register(sub)
     bench_cmd.register(sub)
+    bag_cmd.register(sub)
     return parser
 
 

@@ -27,12 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     build = msub.add_parser("build", help="build a feature map from a dataset folder (index.csv)")
     build.add_argument("dataset", type=Path, metavar="DIR", help="dataset folder with index.csv (file,heading_deg[,x,y])")
     build.add_argument("-o", "--output", type=Path, required=True, metavar="MAP", help="map file to write")
-    build.add_argument("--detector", choices=DETECTOR_NAMES, default="orb", help="feature detector (default orb)")
-    build.add_argument(
-        "--features", type=int, default=DEFAULT_MAX_FEATURES, metavar="N", help="features per image (default 1000)"
-    )
-    build.add_argument("--param", action="append", metavar="KEY=VALUE", help="detector parameter, e.g. fast_threshold=10")
-    build.add_argument("--mask", type=Path, metavar="IMG", help="mask image: features only where it is non-zero")
+    add_detector_options(build)
     add_keep_duplicates(build)
     add_camera_options(build)
     build.set_defaults(func=cmd_build)
@@ -58,6 +53,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     merge.set_defaults(func=cmd_merge)
 
 
+def add_detector_options(parser: argparse.ArgumentParser) -> None:
+    """``--detector``, ``--features``, ``--param`` and ``--mask`` of map building."""
+    parser.add_argument("--detector", choices=DETECTOR_NAMES, default="orb", help="feature detector (default orb)")
+    parser.add_argument(
+        "--features", type=int, default=DEFAULT_MAX_FEATURES, metavar="N", help="features per image (default 1000)"
+    )
+    parser.add_argument("--param", action="append", metavar="KEY=VALUE", help="detector parameter, e.g. fast_threshold=10")
+    parser.add_argument("--mask", type=Path, metavar="IMG", help="mask image: features only where it is non-zero")
+
+
+def detector_from_args(args: argparse.Namespace) -> FeatureDetector:
+    return create_detector(args.detector, args.features, **parse_key_values(args.param))
+
+
 def add_keep_duplicates(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--keep-duplicates",
@@ -66,7 +75,7 @@ def add_keep_duplicates(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _compacted(fmap: FeatureMap, args: argparse.Namespace) -> FeatureMap:
+def compacted(fmap: FeatureMap, args: argparse.Namespace) -> FeatureMap:
     """Compaction (unless --keep-duplicates), then the landmarks of a multi-position map."""
     fmap = fmap if args.keep_duplicates else compact_map(fmap)
     return with_landmarks(fmap) if len(fmap.positions) >= 2 else fmap
@@ -117,9 +126,8 @@ def _map_from_dataset(
 
 
 def cmd_build(args: argparse.Namespace, ctx: CliContext) -> int:
-    detector = create_detector(args.detector, args.features, **parse_key_values(args.param))
-    fmap, skipped = _map_from_dataset(args, ctx, detector)
-    fmap = _compacted(fmap, args)
+    fmap, skipped = _map_from_dataset(args, ctx, detector_from_args(args))
+    fmap = compacted(fmap, args)
     save_map(fmap, args.output)
     ctx.info(
         f"wrote {args.output}: {len(fmap)} {fmap.detector_name} features from {len(fmap.images)} images"
@@ -132,7 +140,7 @@ def cmd_append(args: argparse.Namespace, ctx: CliContext) -> int:
     base = load_map(args.map)
     default_camera = with_mount_option(base.cameras[0], args)
     extra, skipped = _map_from_dataset(args, ctx, detector_from_spec(base.detector), default_camera=default_camera)
-    merged = _compacted(base.merged(extra), args)
+    merged = compacted(base.merged(extra), args)
     out = args.output or args.map
     save_map(merged, out)
     ctx.info(f"wrote {out}: {len(merged)} features from {len(merged.images)} images (+{len(extra.images)})")
@@ -181,7 +189,7 @@ def cmd_merge(args: argparse.Namespace, ctx: CliContext) -> int:
     merged = load_map(args.maps[0])
     for path in args.maps[1:]:
         merged = merged.merged(load_map(path))
-    merged = _compacted(merged, args)
+    merged = compacted(merged, args)
     save_map(merged, args.output)
     ctx.info(f"wrote {args.output}: {len(merged)} features from {len(merged.images)} images")
     return 0

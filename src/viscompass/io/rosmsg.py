@@ -1,0 +1,153 @@
+"""ROS message fields <-> numpy, shared by bags (``rosbags``), DDS (``cyclonedds``) and ``rclpy``.
+
+The functions take any object with the fields of the ROS 2 message (attribute access), so one
+decoder serves a deserialised bag message, a cyclonedds sample and an rclpy message alike.
+Pixel conversions use ``rosbags-image``'s encoding table (``sensor_msgs/Image`` encodings as
+``cv_bridge`` names them).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from ..camera import CameraModel, CameraMount
+from ..errors import InvalidImageError, ViscompassError
+
+#: The encodings a camera driver usually publishes (others that ``rosbags-image`` knows work too).
+COMMON_ENCODINGS = ("mono8", "mono16", "bgr8", "rgb8", "bgra8", "rgba8", "bayer_rggb8", "yuv422", "yuyv")
+
+
+def _image_lib() -> Any:
+    try:
+        from rosbags.image import image as rimage
+    except ImportError as exc:  # pragma: no cover - part of the ros extra
+        raise ViscompassError("ROS image support needs rosbags-image: pip install 'viscompass[ros]'") from exc
+    return rimage
+
+
+def stamp_to_ns(stamp: Any) -> int:
+    """``builtin_interfaces/Time`` (``sec``, ``nanosec``) as integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def ns_to_stamp(t_ns: int) -> tuple[int, int]:
+    """Integer nanoseconds as ``(sec, nanosec)``."""
+    return int(t_ns // 1_000_000_000), int(t_ns % 1_000_000_000)
+
+
+def image_from_msg(msg: Any, name: str = "image message") -> NDArray:
+    """Pixels of a ``sensor_msgs/Image`` or ``sensor_msgs/CompressedImage`` message.
+
+    Returns grey (H, W) for single-channel encodings (8/16 bit or float, converted later by the
+    compass) and 8-bit BGR otherwise. Raises :class:`InvalidImageError` naming the problem for
+    an unknown encoding, a size that does not fit the data, or undecodable compressed bytes.
+    """
+    if hasattr(msg, "format") and not hasattr(msg, "encoding"):
+        return _compressed(msg, name)
+    rimage = _image_lib()
+    encoding = str(msg.encoding)
+    try:
+        _depth, fmt, typestr, nchan = rimage.to_cvtype(encoding)
+    except rimage.ImageFormatError:
+        raise InvalidImageError(
+            f"{name} has unsupported encoding {encoding!r}; publish one of {', '.join(COMMON_ENCODINGS)} or a CompressedImage"
+        ) from None
+    width, height, step = int(msg.width), int(msg.height), int(msg.step)
+    dtype = np.dtype(typestr)
+    row_bytes = width * nchan * dtype.itemsize
+    data = np.frombuffer(memoryview(msg.data), dtype=np.uint8) if not isinstance(msg.data, np.ndarray) else msg.data
+    data = data.reshape(-1).view(np.uint8)
+    if width <= 0 or height <= 0:
+        raise InvalidImageError(f"{name} is {width}x{height} pixels; the camera driver sent an empty image")
+    if step < row_bytes or data.size < step * (height - 1) + row_bytes:
+        raise InvalidImageError(
+            f"{name} ({width}x{height} {encoding}, step {step}) needs {step * height} bytes but has {data.size}; "
+            "check the driver's width, height, step and encoding"
+        )
+    if data.size < step * height:  # a last row without padding
+        data = np.concatenate([data, np.zeros(step * height - data.size, np.uint8)])
+    rows = data[: step * height].reshape(height, step)[:, :row_bytes]
+    pixels = np.ascontiguousarray(rows).view(dtype).reshape((height, width) if nchan == 1 else (height, width, nchan))
+    if dtype.itemsize > 1 and bool(msg.is_bigendian) != (not np.little_endian):
+        pixels = pixels.byteswap()
+    if nchan == 1 and fmt in (rimage.Format.GRAY, rimage.Format.GENERIC):
+        return pixels
+    try:
+        return np.ascontiguousarray(rimage.convert_color(pixels, encoding, "bgr8"))
+    except (rimage.ImageConversionError, cv2.error) as exc:
+        raise InvalidImageError(f"{name}: cannot convert {encoding!r} to colour ({exc}); publish bgr8, rgb8 or mono8") from None
+
+
+def _compressed(msg: Any, name: str) -> NDArray[np.uint8]:
+    data = np.frombuffer(memoryview(msg.data), dtype=np.uint8) if not isinstance(msg.data, np.ndarray) else msg.data
+    image = cv2.imdecode(data.reshape(-1).view(np.uint8), cv2.IMREAD_UNCHANGED) if data.size else None
+    if image is None:
+        raise InvalidImageError(
+            f"{name} (compressed, format {str(msg.format)!r}, {data.size} bytes) cannot be decoded; send JPEG or PNG data"
+        )
+    return image
+
+
+@dataclass(frozen=True)
+class ImageFields:
+    """The fields of a ``sensor_msgs/Image`` (without the header)."""
+
+    height: int
+    width: int
+    encoding: str
+    is_bigendian: int
+    step: int
+    data: NDArray[np.uint8]
+
+
+def image_fields(image: NDArray, encoding: str | None = None) -> ImageFields:
+    """Fields of a ``sensor_msgs/Image`` holding ``image`` (BGR, BGRA or grey; uint8 or uint16).
+
+    ``encoding`` picks the published encoding (``bgr8``, ``rgb8``, ``mono8``, ...); the
+    default is the image's own (``bgr8``/``bgra8``/``mono8``/``mono16``).
+    """
+    if image.ndim == 2:
+        own = "mono16" if image.dtype == np.uint16 else "mono8"
+    else:
+        own = {3: "bgr8", 4: "bgra8"}[image.shape[2]]
+    encoding = encoding or own
+    pixels = image if encoding == own else _image_lib().convert_color(image, own, encoding)
+    pixels = np.ascontiguousarray(pixels)
+    step = pixels.shape[1] * (pixels.shape[2] if pixels.ndim == 3 else 1) * pixels.dtype.itemsize
+    return ImageFields(
+        int(pixels.shape[0]), int(pixels.shape[1]), encoding, int(not np.little_endian), step, pixels.reshape(-1).view(np.uint8)
+    )
+
+
+def camera_from_info_msg(msg: Any, mount: CameraMount | None = None, origin: str = "camera_info") -> CameraModel:
+    """A :class:`CameraModel` from a ``sensor_msgs/CameraInfo`` message (ROS 2 ``k``/``d`` or ROS 1 ``K``/``D``)."""
+    k = getattr(msg, "k", None)
+    if k is None:
+        k = getattr(msg, "K", None)
+    d = getattr(msg, "d", None)
+    if d is None:
+        d = getattr(msg, "D", [])
+    data = {
+        "image_width": int(msg.width),
+        "image_height": int(msg.height),
+        "camera_matrix": {"data": [float(v) for v in k]},
+        "distortion_model": str(msg.distortion_model or "plumb_bob"),
+        "distortion_coefficients": {"data": [float(v) for v in d]},
+    }
+    return CameraModel.from_camera_info_dict(data, mount=mount, origin=origin)
+
+
+def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
+    """Yaw (rad, CCW about +z, REP 103) of a unit quaternion, intrinsic Z-Y'-X''."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def quaternion_from_yaw(yaw: float) -> tuple[float, float, float, float]:
+    """``(x, y, z, w)`` of a rotation by ``yaw`` (rad) about +z."""
+    return 0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0)

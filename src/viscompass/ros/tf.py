@@ -1,0 +1,121 @@
+"""A small tf buffer: the yaw of one frame in another, from ``tf2_msgs/TFMessage`` transforms.
+
+Each edge ``parent -> child`` keeps its history of rotations (static edges keep one). A lookup
+walks from the child up to the target frame, composes the rotations at time ``t`` (each edge
+interpolated between its two nearest samples) and returns the yaw (rad, CCW, REP 103).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ViscompassError
+from ..io.rosmsg import stamp_to_ns, yaw_from_quaternion
+
+
+@dataclass
+class _Edge:
+    parent: str
+    static: bool = False
+    times: list[float] = field(default_factory=list)
+    quats: list[NDArray[np.float64]] = field(default_factory=list)  # x, y, z, w
+
+    def add(self, t: float, q: NDArray[np.float64]) -> None:
+        if self.static:
+            self.times, self.quats = [t], [q]
+            return
+        i = bisect.bisect_right(self.times, t)
+        self.times.insert(i, t)
+        self.quats.insert(i, q)
+
+    def at(self, t: float, max_gap: float) -> NDArray[np.float64] | None:
+        if self.static:
+            return self.quats[0]
+        i = bisect.bisect_left(self.times, t)
+        if i < len(self.times) and abs(self.times[i] - t) < 1e-9:
+            return self.quats[i]
+        if i == 0 or i == len(self.times):  # outside the recorded span: nearest within the gap
+            j = 0 if i == 0 else len(self.times) - 1
+            return self.quats[j] if abs(self.times[j] - t) <= max_gap else None
+        t0, t1 = self.times[i - 1], self.times[i]
+        if t1 - t0 > max_gap * 2 and min(t - t0, t1 - t) > max_gap:
+            return None
+        q0, q1 = self.quats[i - 1], self.quats[i]
+        if float(np.dot(q0, q1)) < 0.0:
+            q1 = -q1
+        w = (t - t0) / (t1 - t0)
+        q = (1.0 - w) * q0 + w * q1
+        return q / np.linalg.norm(q)
+
+
+def quat_multiply(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Hamilton product of ``(x, y, z, w)`` quaternions: rotation ``a`` then, inside it, ``b``."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ]
+    )
+
+
+class TfBuffer:
+    """Rotations of the tf tree over time; :meth:`yaw` looks one up."""
+
+    def __init__(self, max_gap: float = 0.5):
+        """``max_gap``: the longest time (s) a lookup may be from a recorded sample of each edge."""
+        self.max_gap = max_gap
+        self._edges: dict[str, _Edge] = {}
+
+    def add(self, parent: str, child: str, t: float, quaternion: tuple[float, float, float, float], static: bool = False) -> None:
+        """Record the rotation of ``child`` in ``parent`` at ``t`` seconds (``x, y, z, w``)."""
+        parent, child = parent.lstrip("/"), child.lstrip("/")
+        q = np.asarray(quaternion, dtype=np.float64)
+        n = float(np.linalg.norm(q))
+        if not math.isfinite(n) or n < 1e-9:
+            return
+        edge = self._edges.get(child)
+        if edge is None or edge.parent != parent:
+            edge = self._edges[child] = _Edge(parent, static)
+        edge.add(t, q / n)
+
+    def add_message(self, msg: object, static: bool = False) -> None:
+        """Record every transform of a ``tf2_msgs/TFMessage``."""
+        for tr in msg.transforms:  # type: ignore[attr-defined]
+            r = tr.transform.rotation
+            self.add(tr.header.frame_id, tr.child_frame_id, stamp_to_ns(tr.header.stamp) * 1e-9, (r.x, r.y, r.z, r.w), static)
+
+    @property
+    def frames(self) -> set[str]:
+        return set(self._edges) | {e.parent for e in self._edges.values()}
+
+    def has_frame(self, frame: str) -> bool:
+        return frame.lstrip("/") in self.frames
+
+    def yaw(self, target: str, source: str, t: float) -> float | None:
+        """Yaw (rad) of frame ``source`` in frame ``target`` at ``t``; ``None`` when no transform
+        is recorded near ``t``. Raises :class:`ViscompassError` when the frames are not connected."""
+        target, source = target.lstrip("/"), source.lstrip("/")
+        q = np.array([0.0, 0.0, 0.0, 1.0])
+        frame, seen = source, set()
+        while frame != target:
+            edge = self._edges.get(frame)
+            if edge is None or frame in seen:
+                raise ViscompassError(
+                    f"tf has no chain from {target!r} to {source!r}; frames are {', '.join(sorted(self.frames)) or 'none'}"
+                )
+            seen.add(frame)
+            qe = edge.at(t, self.max_gap)
+            if qe is None:
+                return None
+            q = quat_multiply(qe, q)
+            frame = edge.parent
+        return yaw_from_quaternion(*q)

@@ -1,0 +1,152 @@
+"""Real bags written with ``rosbags`` for the tests: rendered frames at known headings, with
+camera_info, tf and odometry, in rosbag2 (sqlite3 or mcap) or ROS 1 format."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from viscompass.camera import CameraModel
+from viscompass.io.rosmsg import image_fields, quaternion_from_yaw
+
+T0 = 1_700_000_000.0  # header stamps in seconds, a realistic epoch
+
+
+@dataclass
+class Frame:
+    t: float  # s after T0
+    image: np.ndarray
+    heading: float  # rad
+    encoding: str = "bgr8"
+    compressed: bool = False
+    corrupt: bool = False  # data shorter than the header says
+
+
+def _stamp(store, t: float):
+    ns = int(round((T0 + t) * 1e9))
+    return store.types["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _header(store, t: float, frame_id: str, ros1: bool):
+    h = store.types["std_msgs/msg/Header"]
+    if ros1:
+        return h(seq=0, stamp=_stamp(store, t), frame_id=frame_id)
+    return h(stamp=_stamp(store, t), frame_id=frame_id)
+
+
+def write_bag(
+    path: Path,
+    frames: list[Frame],
+    camera: CameraModel | None = None,
+    fmt: str = "sqlite3",
+    image_topic: str = "/camera/image_raw",
+    tf: bool = True,
+    odom: bool = True,
+) -> Path:
+    """Write a bag: frames on ``image_topic``, ``camera_info`` beside it, ``/tf`` (odom ->
+    base_link at 50 Hz over the frames' span), ``/tf_static`` and ``/odom``."""
+    ros1 = fmt == "ros1"
+    store = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    if "tf2_msgs/msg/TFMessage" not in store.types:  # the noetic store lacks tf2_msgs
+        store.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage"))
+    ser = store.serialize_ros1 if ros1 else store.serialize_cdr
+    T = store.types
+    if ros1:
+        from rosbags.rosbag1 import Writer as Writer1
+
+        writer = Writer1(path)
+    else:
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP if fmt == "mcap" else StoragePlugin.SQLITE3)
+    messages: list[tuple[float, str, object, str]] = []  # t, topic, msg, type
+    info_topic = image_topic.rsplit("/", 1)[0] + "/camera_info"
+    for fr in frames:
+        header = _header(store, fr.t, "camera_optical_frame", ros1)
+        if fr.compressed:
+            ok, jpg = cv2.imencode(".jpg", fr.image)
+            data = np.frombuffer(jpg.tobytes() if not fr.corrupt else b"not a jpeg", np.uint8)
+            msg = T["sensor_msgs/msg/CompressedImage"](header=header, format="jpeg", data=data)
+            messages.append((fr.t, image_topic, msg, "sensor_msgs/msg/CompressedImage"))
+        else:
+            f = image_fields(fr.image, fr.encoding)
+            data = f.data[: len(f.data) // 2] if fr.corrupt else f.data
+            msg = T["sensor_msgs/msg/Image"](
+                header=header, height=f.height, width=f.width, encoding=f.encoding, is_bigendian=f.is_bigendian, step=f.step, data=data
+            )
+            messages.append((fr.t, image_topic, msg, "sensor_msgs/msg/Image"))
+        if camera is not None:
+            messages.append((fr.t, info_topic, camera_info_msg(store, camera, fr.t, ros1), "sensor_msgs/msg/CameraInfo"))
+    if frames and (tf or odom):
+        span = (frames[0].t - 0.1, frames[-1].t + 0.1)
+        times = np.arange(span[0], span[1], 0.02)
+        ft = np.array([f.t for f in frames])
+        fh = np.unwrap(np.array([f.heading for f in frames]))
+        for t in times:
+            yaw = float(np.interp(t, ft, fh))
+            qx, qy, qz, qw = quaternion_from_yaw(yaw)
+            q = T["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw)
+            if tf:
+                tr = T["geometry_msgs/msg/TransformStamped"](
+                    header=_header(store, t, "odom", ros1),
+                    child_frame_id="base_link",
+                    transform=T["geometry_msgs/msg/Transform"](translation=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0), rotation=q),
+                )
+                messages.append((t, "/tf", T["tf2_msgs/msg/TFMessage"](transforms=[tr]), "tf2_msgs/msg/TFMessage"))
+            if odom:
+                pose = T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0), orientation=q)
+                zero = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+                msg = T["nav_msgs/msg/Odometry"](
+                    header=_header(store, t, "odom", ros1),
+                    child_frame_id="base_link",
+                    pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
+                    twist=T["geometry_msgs/msg/TwistWithCovariance"](
+                        twist=T["geometry_msgs/msg/Twist"](linear=zero, angular=zero), covariance=np.zeros(36)
+                    ),
+                )
+                messages.append((t, "/odom", msg, "nav_msgs/msg/Odometry"))
+    messages.sort(key=lambda m: m[0])
+    with writer:
+        conns = {}
+        for t, topic, msg, typ in messages:
+            if topic not in conns:
+                conns[topic] = writer.add_connection(topic, typ, typestore=store)
+            writer.write(conns[topic], int(round((T0 + t) * 1e9)), ser(msg, typ))
+    return path
+
+
+def camera_info_msg(store, camera: CameraModel, t: float, ros1: bool):
+    T = store.types
+    d = np.asarray(camera.distortion or (0.0,) * 5, np.float64)
+    k = np.asarray(camera.matrix, np.float64)
+    p = np.zeros(12)
+    p[[0, 1, 2, 4, 5, 6, 10]] = k[[0, 1, 2, 3, 4, 5, 8]]
+    roi = T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
+    fields = {"d": d, "k": k, "r": np.eye(3).ravel(), "p": p}
+    if ros1:
+        fields = {k.upper(): v for k, v in fields.items()}
+    return T["sensor_msgs/msg/CameraInfo"](
+        header=_header(store, t, "camera_optical_frame", ros1),
+        height=camera.height,
+        width=camera.width,
+        distortion_model="plumb_bob",
+        binning_x=0,
+        binning_y=0,
+        roi=roi,
+        **fields,
+    )
+
+
+def headings_deg(n: int, start: float = 0.0, step: float = 22.5) -> list[float]:
+    return [(start + step * i) % 360.0 for i in range(n)]
+
+
+def rendered_frames(panorama, camera, headings: list[float], dt: float = 1 / 30, **kw) -> list[Frame]:
+    from viscompass.synthetic.panorama import render_view
+
+    return [Frame(i * dt, render_view(panorama, camera, math.radians(h)), math.radians(h), **kw) for i, h in enumerate(headings)]
