@@ -8,7 +8,7 @@ from collections.abc import Sequence
 
 from .. import __version__
 from ..errors import ViscompassError
-from . import bag_cmd, bench_cmd, dataset_cmd, demo_cmd, eval_cmd, live_cmd, map_cmd, predict_cmd
+from . import bag_cmd, bench_cmd, dataset_cmd, demo_cmd, eval_cmd, live_cmd, map_cmd, predict_cmd, ros_cmd
 from .common import CliContext
 
 EXIT_USER_ERROR = 2
@@ -36,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     dataset_cmd.register(sub)
     bench_cmd.register(sub)
     bag_cmd.register(sub)
+    ros_cmd.register(sub)
     return parser
 
 

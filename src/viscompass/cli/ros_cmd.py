@@ -1,0 +1,148 @@
+"""``viscompass ros-node``: the live compass (or map recording) as a ROS 2 node.
+
+The default transport is DDS through ``cyclonedds`` (no ROS installation needed); with
+``--transport rclpy`` the same node logic runs as an ``rclpy`` node.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import sys
+import threading
+from pathlib import Path
+from typing import Any
+
+from ..absolute.mapfile import save_map
+from ..errors import ViscompassError
+from ..io.atomic import atomic_writer
+from ..ros.node import CompassNode, Recorder
+from ..ros.params import NODE_NAME, NodeParams, load_params, with_overrides
+from .bag_cmd import heading_source_from_args
+from .common import CliContext, add_camera_options, camera_from_args, mount_from_args
+from .map_cmd import add_keep_duplicates, compacted
+from .predict_cmd import add_compass_options
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("ros-node", help="run the compass (or record a map) as a ROS 2 node over DDS")
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--map", type=Path, metavar="MAP", help="feature map: publish the absolute heading")
+    mode.add_argument("--relative", action="store_true", help="publish the relative yaw (robot_localization differential)")
+    mode.add_argument("--record", type=Path, metavar="MAP", help="recording mode: capture frames on a trigger, save MAP at the end")
+    parser.add_argument("--params-file", type=Path, metavar="YAML", help="ROS 2 parameters YAML (ros__parameters layout)")
+    parser.add_argument("--node-name", default=NODE_NAME, help=f"node name for the parameters file (default {NODE_NAME})")
+    parser.add_argument("--domain-id", type=int, metavar="N", help="ROS domain id (default: $ROS_DOMAIN_ID or 0)")
+    parser.add_argument("--rate", type=float, metavar="HZ", help="max_rate parameter: frames per second at most")
+    parser.add_argument("--second-half", action="store_true", help="second_half parameter: flip the heading by 180 degrees")
+    parser.add_argument("--transport", choices=("dds", "rclpy"), default="dds", help="dds (cyclonedds, default) or rclpy")
+    parser.add_argument("--max-frames", type=int, metavar="N", help="stop after N frames (tests, benchmarks)")
+    parser.add_argument("--stats", type=Path, metavar="JSON", help="write the frame counts and latencies here at exit")
+    add_compass_options(parser)
+    add_camera_options(parser)
+    add_keep_duplicates(parser)
+    parser.set_defaults(func=cmd_ros_node)
+
+
+def _params(args: argparse.Namespace) -> NodeParams:
+    params = load_params(args.params_file, args.node_name) if args.params_file else NodeParams()
+    overrides: dict[str, Any] = {}
+    if args.map is not None:
+        overrides.update(map=str(args.map), relative=False)
+    if args.relative:
+        overrides["relative"] = True
+    if args.rate is not None:
+        overrides["max_rate"] = float(args.rate)
+    if args.second_half:
+        overrides["second_half"] = True
+    if args.estimator != "default":
+        overrides["estimator"] = args.estimator
+    return with_overrides(params, overrides, "command line").validate()
+
+
+def _domain_id(args: argparse.Namespace) -> int:
+    value = args.domain_id if args.domain_id is not None else os.environ.get("ROS_DOMAIN_ID", "0")
+    try:
+        domain = int(value)
+    except ValueError:
+        raise ViscompassError(f"ROS_DOMAIN_ID {value!r} is not a number; set 0..232") from None
+    if not 0 <= domain <= 232:
+        raise ViscompassError(f"ROS domain id {domain} is out of range; use 0..232")
+    return domain
+
+
+def cmd_ros_node(args: argparse.Namespace, ctx: CliContext) -> int:
+    params = _params(args)
+    if args.record is None and not params.relative and not params.map:
+        raise ViscompassError("give --map MAP, --relative or --record MAP (or 'map:' in the parameters file)")
+    domain = _domain_id(args)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_a: stop.set())
+    if args.record is not None:
+        return _record(args, ctx, params, domain, stop)
+    if not params.relative:
+        args.map = Path(params.map)
+        args.estimator = params.estimator
+    args.relative = params.relative
+    source = heading_source_from_args(args)
+    mount = source.compass.camera.mount if hasattr(source, "compass") else None  # type: ignore[attr-defined]
+    node = CompassNode(source, params, camera_mount=mount_from_args(args) or mount, warn=ctx.warn)
+    ctx.info(
+        f"{args.node_name}: {'relative' if params.relative else 'absolute'} compass on {params.image_topic}, "
+        f"publishing {params.pose_topic} in frame {params.output_frame} (domain {domain}, {args.transport})"
+    )
+    if args.transport == "rclpy":
+        from ..ros.rclpy_node import run_rclpy_node
+
+        run_rclpy_node(node, params, args.node_name, stop, args.max_frames)
+    else:
+        from ..ros.dds import run_compass_node
+
+        run_compass_node(node, params, domain, stop, ctx.warn, args.max_frames)
+    summary = node.stats.summary()
+    ctx.info(f"{args.node_name}: " + ", ".join(f"{k} {v}" for k, v in summary.items()))
+    if args.stats is not None:
+        with atomic_writer(args.stats, "w", encoding="utf-8") as handle:
+            json.dump(summary, handle, indent=2)
+    return 0
+
+
+def _record(args: argparse.Namespace, ctx: CliContext, params: NodeParams, domain: int, stop: threading.Event) -> int:
+    camera = camera_from_args(args) if args.hfov is None else None
+    recorder = Recorder(params, camera, warn=ctx.warn, hfov_deg=args.hfov, mount=mount_from_args(args))
+    ctx.info(
+        f"recording {args.record}: Enter (or {params.capture_topic}) captures with the tf heading "
+        f"{params.heading_frame} -> {params.base_frame}; HEADING_DEG Enter (or {params.capture_heading_topic}, rad) "
+        "at a given heading; q (or Ctrl-C) saves and quits"
+    )
+
+    def keys() -> None:
+        for line in sys.stdin:
+            text = line.strip().lower()
+            if text in ("q", "quit", "exit"):
+                break
+            try:
+                heading = None if text in ("", "c") else math.radians(float(text))
+            except ValueError:
+                ctx.warn(f"{line.strip()!r} is not a heading in degrees; press Enter for the tf heading, q to quit")
+                continue
+            if recorder.capture(heading):
+                ctx.info(f"captured {recorder.captured[-1][0]} at {math.degrees(recorder.captured[-1][1]):.1f} deg")
+        else:
+            return  # stdin closed (e.g. under a launcher): keep running on topic triggers
+        stop.set()
+
+    threading.Thread(target=keys, name="record-keys", daemon=True).start()
+    if args.transport == "rclpy":
+        raise ViscompassError("recording mode runs on --transport dds")
+    from ..ros.dds import run_recorder
+
+    run_recorder(recorder, params, domain, stop, ctx.warn)
+    fmap = compacted(recorder.build(), args)
+    save_map(fmap, args.record)
+    ctx.info(f"wrote {args.record}: {len(fmap)} {fmap.detector_name} features from {len(fmap.images)} frames")
+    return 0

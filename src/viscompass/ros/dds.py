@@ -1,0 +1,165 @@
+"""The compass node on ROS 2's own wire protocol (DDS/RTPS) through ``cyclonedds``.
+
+Topics and types are named as ROS 2 names them (``rt/image_raw``,
+``sensor_msgs::msg::dds_::Image_``), so ROS 2 nodes on the same domain see and use them with
+no ROS installation on this side. QoS follows ROS 2's profiles: images and ``camera_info``
+with the *sensor data* profile (best effort, keep last 5, volatile; matches reliable and
+best-effort publishers), outputs and commands with the *default* profile (reliable, keep last
+10, volatile).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+from cyclonedds.core import Listener, Policy, Qos
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.internal import InvalidSample
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+
+from ..io.rosmsg import ns_to_stamp
+from . import messages as m
+from .node import CompassNode, NodeOutput, Recorder
+from .params import NodeParams
+
+SENSOR_DATA_QOS = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(5), Policy.Durability.Volatile)
+DEFAULT_QOS = Qos(Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)), Policy.History.KeepLast(10), Policy.Durability.Volatile)
+#: ``/tf_static`` is latched: a transient-local reader receives the transforms sent before it started.
+STATIC_QOS = Qos(Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)), Policy.History.KeepLast(100), Policy.Durability.TransientLocal)
+
+
+def _header(stamp_ns: int, frame_id: str) -> m.Header:
+    sec, nanosec = ns_to_stamp(stamp_ns)
+    return m.Header(m.Time(sec, nanosec), frame_id)
+
+
+def pose_message(output: NodeOutput) -> m.PoseWithCovarianceStamped | None:
+    """The ``PoseWithCovarianceStamped`` of a node output (``None`` without a pose)."""
+    p = output.pose
+    if p is None:
+        return None
+    qx, qy, qz, qw = p.quaternion
+    pose = m.Pose(m.Point(p.x, p.y, 0.0), m.Quaternion(qx, qy, qz, qw))
+    return m.PoseWithCovarianceStamped(_header(p.stamp_ns, p.frame_id), m.PoseWithCovariance(pose, list(p.covariance)))
+
+
+class _Subscriptions:
+    """Readers that call back with each received sample; failures to read are counted."""
+
+    def __init__(self, participant: DomainParticipant, on_error: Callable[[Exception], None]):
+        self.participant = participant
+        self.on_error = on_error
+        self.readers: list[DataReader] = []
+
+    def add(self, topic: str, msgtype: type, qos: Qos, callback: Callable[[Any, float], None]) -> None:
+        def on_data(reader: DataReader) -> None:
+            received = time.monotonic()
+            try:
+                samples = reader.take(N=32)
+            except Exception as exc:  # noqa: BLE001 - a sample that does not deserialise
+                self.on_error(exc)
+                return
+            for sample in samples:
+                if isinstance(sample, InvalidSample):  # a writer left (dispose/unregister), no data
+                    continue
+                try:
+                    callback(sample, received)
+                except Exception as exc:  # noqa: BLE001 - never let a message kill the listener
+                    self.on_error(exc)
+
+        dds_topic = Topic(self.participant, m.dds_topic(topic), msgtype)
+        self.readers.append(DataReader(self.participant, dds_topic, qos=qos, listener=Listener(on_data_available=on_data)))
+
+
+class DdsTransport:
+    """One DDS participant holding the node's readers and writers."""
+
+    def __init__(self, domain_id: int, warn: Callable[[str], None]):
+        self.participant = DomainParticipant(domain_id)
+        self.warn = warn
+        self.errors = 0
+        self.subs = _Subscriptions(self.participant, self._on_error)
+
+    def _on_error(self, exc: Exception) -> None:
+        self.errors += 1
+        if self.errors == 1:
+            self.warn(f"a received message could not be read ({type(exc).__name__}: {exc}); skipped, further ones counted")
+
+    def writer(self, topic: str, msgtype: type, qos: Qos = DEFAULT_QOS) -> DataWriter:
+        return DataWriter(self.participant, Topic(self.participant, m.dds_topic(topic), msgtype), qos=qos)
+
+    def image_topic(self, params: NodeParams) -> tuple[str, type]:
+        if params.compressed:
+            return params.image_topic.rstrip("/") + "/compressed", m.CompressedImage
+        return params.image_topic, m.Image
+
+
+def run_compass_node(
+    node: CompassNode,
+    params: NodeParams,
+    domain_id: int,
+    stop: threading.Event,
+    warn: Callable[[str], None],
+    max_frames: int | None = None,
+) -> DdsTransport:
+    """Run the compass node over DDS until ``stop`` is set; returns the transport (for its counts)."""
+    dds = DdsTransport(domain_id, warn)
+    topic, msgtype = dds.image_topic(params)
+
+    def on_image(msg: Any, received: float) -> None:
+        node.offer(msg, received)
+
+    def on_second_half(msg: m.Bool, _received: float) -> None:
+        node.set_second_half(msg.data)
+
+    dds.subs.add(topic, msgtype, SENSOR_DATA_QOS, on_image)
+    if not node.source.relative:
+        dds.subs.add(params.camera_info_topic, m.CameraInfo, SENSOR_DATA_QOS, lambda msg, _r: node.set_camera_info(msg))
+        dds.subs.add(params.second_half_topic, m.Bool, DEFAULT_QOS, on_second_half)
+    pose_writer = dds.writer(params.pose_topic, m.PoseWithCovarianceStamped)
+    confidence_writer = dds.writer(params.confidence_topic, m.Float32)
+    side_writer = None if node.source.relative else dds.writer(params.field_side_topic, m.Float32)
+
+    def publish(output: NodeOutput) -> None:
+        pose = pose_message(output)
+        if pose is not None:
+            pose_writer.write(pose)
+        confidence_writer.write(m.Float32(float(output.confidence)))
+        if side_writer is not None and output.p_opponent_half is not None:
+            side_writer.write(m.Float32(float(output.p_opponent_half)))
+
+    worker = threading.Thread(target=node.spin, args=(publish, stop, max_frames), name="compass-worker", daemon=True)
+    worker.start()
+    while not stop.is_set():
+        stop.wait(0.2)
+    node.wake()
+    worker.join(timeout=5.0)
+    node.stats.bad += dds.errors
+    return dds
+
+
+def run_recorder(recorder: Recorder, params: NodeParams, domain_id: int, stop: threading.Event, warn: Callable[[str], None]) -> None:
+    """Recording mode over DDS: images, camera_info, tf and the capture triggers, until ``stop``."""
+    dds = DdsTransport(domain_id, warn)
+    topic, msgtype = dds.image_topic(params)
+
+    def capture(heading: float | None) -> None:
+        if recorder.capture(heading):
+            name, h, _ = recorder.captured[-1]
+            warn(f"captured {name} at {math.degrees(h):.1f} deg ({len(recorder.captured)} frames)")
+
+    dds.subs.add(topic, msgtype, SENSOR_DATA_QOS, lambda msg, received: recorder.offer(msg, received))
+    dds.subs.add(params.camera_info_topic, m.CameraInfo, SENSOR_DATA_QOS, lambda msg, _r: recorder.set_camera_info(msg))
+    dds.subs.add("/tf", m.TFMessage, DEFAULT_QOS, lambda msg, _r: recorder.tf.add_message(msg))
+    dds.subs.add("/tf_static", m.TFMessage, STATIC_QOS, lambda msg, _r: recorder.tf.add_message(msg, static=True))
+    dds.subs.add(params.capture_topic, m.Empty, DEFAULT_QOS, lambda _msg, _r: capture(None))
+    dds.subs.add(params.capture_heading_topic, m.Float64, DEFAULT_QOS, lambda msg, _r: capture(float(msg.data)))
+    while not stop.is_set():
+        stop.wait(0.2)

@@ -1,0 +1,282 @@
+"""The compass node's logic, free of any transport (DDS and rclpy layers call into it).
+
+- **Newest frame only.** The transport hands every received image to :meth:`CompassNode.offer`;
+  it replaces the one waiting, so the worker never works through a queue of old frames
+  (replaced frames are counted as ``dropped``).
+- **Stale frames.** A frame older than ``max_age`` when its turn comes is dropped (``stale``).
+- **Rate limit.** At most ``max_rate`` frames per second are processed (0: no limit).
+- **Second half.** The heading is flipped by 180 degrees while ``second_half`` is set.
+- **Bad frames** (unknown encoding, wrong size, undecodable) are counted and skipped.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import re
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..absolute.feature_map import FeatureMap, MapView, build_feature_map
+from ..camera import CameraModel, CameraMount
+from ..errors import ViscompassError
+from ..features import create_detector
+from ..heading_sources import HeadingReading, HeadingSource
+from ..io.rosmsg import camera_from_info_msg, image_from_msg, stamp_to_ns
+from .params import NodeParams
+from .pose import PoseFields, flipped, pose_fields
+from .tf import TfBuffer
+
+
+@dataclass(frozen=True)
+class Frame:
+    """An image message as received: the message, its receive time (monotonic s) and stamp."""
+
+    msg: Any
+    received: float
+    stamp_ns: int
+
+
+@dataclass(frozen=True)
+class NodeOutput:
+    """What to publish for one frame."""
+
+    pose: PoseFields | None  # None: no answer, or below min_confidence
+    confidence: float
+    p_opponent_half: float | None
+    received: float
+    reading: HeadingReading
+
+
+@dataclass
+class NodeStats:
+    received: int = 0
+    processed: int = 0
+    published: int = 0
+    dropped: int = 0  # replaced by a newer frame before their turn
+    stale: int = 0  # older than max_age when their turn came
+    bad: int = 0  # could not be decoded or used
+    latencies: collections.deque[float] = field(default_factory=lambda: collections.deque(maxlen=100_000))
+
+    def summary(self) -> dict[str, Any]:
+        lat = np.asarray(self.latencies, dtype=np.float64) * 1e3
+        out: dict[str, Any] = {k: getattr(self, k) for k in ("received", "processed", "published", "dropped", "stale", "bad")}
+        if lat.size:
+            out.update(
+                latency_ms_median=round(float(np.median(lat)), 3),
+                latency_ms_p99=round(float(np.percentile(lat, 99)), 3),
+                latency_ms_max=round(float(lat.max()), 3),
+            )
+        return out
+
+
+class CompassNode:
+    """Frames in, :class:`NodeOutput` out, with the node's dropping, rate and flip rules."""
+
+    def __init__(
+        self,
+        source: HeadingSource,
+        params: NodeParams,
+        camera_mount: CameraMount | None = None,
+        clock: Callable[[], float] = time.monotonic,
+        warn: Callable[[str], None] | None = None,
+    ):
+        self.source = source
+        self.params = params
+        self.clock = clock
+        self.warn = warn or (lambda _m: None)
+        self.stats = NodeStats()
+        self.second_half = params.second_half
+        self.camera: CameraModel | None = None
+        self._mount = camera_mount
+        self._info_key: tuple | None = None
+        self._slot: Frame | None = None
+        self._cond = threading.Condition()
+        self._next_allowed = -math.inf
+        self._bad_kinds: set[str] = set()
+
+    # ----------------------------------------------------------------- transport side
+    def offer(self, msg: Any, received: float | None = None) -> None:
+        """A new image message; replaces the one waiting (which counts as dropped)."""
+        received = self.clock() if received is None else received
+        try:
+            stamp = stamp_to_ns(msg.header.stamp)
+        except (AttributeError, TypeError, ValueError):
+            stamp = 0
+        with self._cond:
+            self.stats.received += 1
+            if self._slot is not None:
+                self.stats.dropped += 1
+            self._slot = Frame(msg, received, stamp)
+            self._cond.notify_all()
+
+    def set_camera_info(self, msg: Any) -> None:
+        """Use the camera of a ``CameraInfo`` message (kept until one with other values comes)."""
+        if not self.params.use_camera_info or self.source.relative:
+            return
+        key = (int(msg.width), int(msg.height), tuple(msg.k), tuple(msg.d), str(msg.distortion_model))
+        if key == self._info_key:
+            return
+        try:
+            self.camera = camera_from_info_msg(msg, self._mount, origin="camera_info message")
+            self._info_key = key
+        except ViscompassError as exc:
+            self._report_bad("camera_info", f"camera_info ignored: {exc}")
+
+    def set_second_half(self, flag: bool) -> None:
+        self.second_half = bool(flag)
+
+    def wake(self) -> None:
+        """Let a waiting :meth:`take` return (e.g. at shutdown)."""
+        with self._cond:
+            self._cond.notify_all()
+
+    # ----------------------------------------------------------------- worker side
+    def take(self, timeout: float) -> Frame | None:
+        """The newest fresh frame once the rate limit allows one; ``None`` after ``timeout``."""
+        deadline = self.clock() + timeout
+        with self._cond:
+            while True:
+                now = self.clock()
+                if self._slot is not None and now >= self._next_allowed:
+                    frame, self._slot = self._slot, None
+                    if now - frame.received > self.params.max_age:
+                        self.stats.stale += 1
+                        continue
+                    if self.params.max_rate > 0:
+                        self._next_allowed = now + 1.0 / self.params.max_rate
+                    return frame
+                if now >= deadline:
+                    return None
+                wait = deadline - now
+                if self._slot is not None:
+                    wait = min(wait, self._next_allowed - now)
+                self._cond.wait(max(wait, 1e-4))
+
+    def process(self, frame: Frame) -> NodeOutput | None:
+        """Decode and estimate one frame; ``None`` (counted as bad) when it cannot be used."""
+        try:
+            image = image_from_msg(frame.msg)
+            reading = self.source.read(image, frame.received, self.camera)
+        except ViscompassError as exc:
+            self._report_bad(re.sub(r"[0-9]+", "#", str(exc)), str(exc))
+            return None
+        except Exception as exc:  # noqa: BLE001 - a malformed message must never stop the node
+            self._report_bad(type(exc).__name__, f"malformed image message ({type(exc).__name__}: {exc})")
+            return None
+        self.stats.processed += 1
+        if self.second_half:
+            reading = flipped(reading)
+        pose = pose_fields(reading, frame.stamp_ns, self.params.output_frame)
+        if pose is not None and reading.confidence < self.params.min_confidence:
+            pose = None
+        return NodeOutput(pose, reading.confidence, reading.p_opponent_half, frame.received, reading)
+
+    def published(self, output: NodeOutput) -> None:
+        """Record that ``output`` went out now (for the latency figures)."""
+        self.stats.published += 1
+        self.stats.latencies.append(self.clock() - output.received)
+
+    def _report_bad(self, kind: str, message: str) -> None:
+        self.stats.bad += 1
+        if kind not in self._bad_kinds:  # each kind of problem once, then only counted
+            self._bad_kinds.add(kind)
+            self.warn(f"{message} (skipped; further frames like it are only counted)")
+
+    def spin(self, publish: Callable[[NodeOutput], None], stop: threading.Event, max_frames: int | None = None) -> None:
+        """The worker loop: take, process, publish, until ``stop`` is set (or ``max_frames``)."""
+        while not stop.is_set():
+            frame = self.take(0.1)
+            if frame is None:
+                continue
+            output = self.process(frame)
+            if output is not None:
+                publish(output)
+                self.published(output)
+            if max_frames is not None and self.stats.processed + self.stats.bad >= max_frames:
+                stop.set()
+
+
+class Recorder:
+    """Recording mode: frames are captured into a map when a trigger arrives.
+
+    The heading is given (rad) or taken from tf (``heading_frame`` -> ``base_frame`` at the
+    frame's stamp). :meth:`build` makes the map.
+    """
+
+    def __init__(
+        self,
+        params: NodeParams,
+        camera: CameraModel | None,
+        warn: Callable[[str], None] | None = None,
+        hfov_deg: float | None = None,
+        mount: CameraMount | None = None,
+    ):
+        """``camera`` (e.g. ``--camera``) is replaced by ``camera_info`` messages; ``hfov_deg`` is
+        the fallback without either, sized to the first captured frame."""
+        self.params = params
+        self.camera = camera
+        self.hfov_deg = hfov_deg
+        self.mount = mount
+        self.tf = TfBuffer(max_gap=0.5)
+        self.warn = warn or (lambda _m: None)
+        self._latest: Frame | None = None
+        self._lock = threading.Lock()
+        self.captured: list[tuple[str, float, np.ndarray]] = []
+
+    def offer(self, msg: Any, received: float | None = None) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
+        with self._lock:
+            self._latest = Frame(msg, time.monotonic() if received is None else received, stamp)
+
+    def set_camera_info(self, msg: Any) -> None:
+        try:
+            self.camera = camera_from_info_msg(msg, self.mount, origin="camera_info message")
+        except ViscompassError as exc:
+            self.warn(f"camera_info ignored: {exc}")
+
+    def capture(self, heading: float | None = None) -> bool:
+        """Capture the newest frame at ``heading`` (rad), or the tf heading when ``None``."""
+        with self._lock:
+            frame = self._latest
+        if frame is None:
+            self.warn("no image received yet; nothing captured")
+            return False
+        try:
+            image = image_from_msg(frame.msg)
+        except ViscompassError as exc:
+            self.warn(f"frame not captured: {exc}")
+            return False
+        if heading is None:
+            try:
+                heading = self.tf.yaw(self.params.heading_frame, self.params.base_frame, frame.stamp_ns * 1e-9)
+            except ViscompassError as exc:
+                self.warn(f"frame not captured: {exc}")
+                return False
+            if heading is None:
+                self.warn(
+                    f"frame not captured: no tf {self.params.heading_frame} -> {self.params.base_frame} near the frame's stamp"
+                )
+                return False
+        heading = float(heading) % (2.0 * math.pi)
+        self.captured.append((f"capture_{len(self.captured):04d}", heading, image))
+        return True
+
+    def build(self) -> FeatureMap:
+        """The map of the captured frames (refused without frames or camera)."""
+        if not self.captured:
+            raise ViscompassError("no frame was captured; nothing to save")
+        camera = self.camera
+        if camera is None and self.hfov_deg is not None:
+            h, w = self.captured[0][2].shape[:2]
+            camera = CameraModel.from_fov(w, h, self.hfov_deg, self.mount)
+        if camera is None:
+            raise ViscompassError("no camera: publish camera_info, or give --camera YAML or --hfov DEG")
+        views = [MapView(name, h, (lambda img=img: img)) for name, h, img in self.captured]
+        detector = create_detector(self.params.detector, self.params.features)
+        return build_feature_map(views, detector, camera, source="viscompass ros-node --record")

@@ -1,0 +1,110 @@
+"""Parameters of the compass node, read from a ROS 2 parameters YAML (``ros__parameters`` layout).
+
+A file holds ``NODE_NAME: {ros__parameters: {...}}`` (or ``/**`` for any node), as
+``ros2 run ... --ros-args --params-file FILE`` reads it. Unknown names and wrong types are
+refused with the list of known parameters.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ..errors import ViscompassError
+
+NODE_NAME = "visual_compass"
+
+
+@dataclass(frozen=True)
+class NodeParams:
+    """The node's parameters (topics are ROS 2 names; angles in radians, times in seconds)."""
+
+    map: str = ""
+    relative: bool = False
+    image_topic: str = "image_raw"
+    camera_info_topic: str = "camera_info"
+    compressed: bool = False  # subscribe to IMAGE_TOPIC/compressed (sensor_msgs/CompressedImage)
+    use_camera_info: bool = True
+    pose_topic: str = "/visual_compass/pose"
+    confidence_topic: str = "/visual_compass/confidence"
+    field_side_topic: str = "/visual_compass/field_side"
+    second_half_topic: str = "/visual_compass/second_half"
+    frame_id: str = ""  # default: map (absolute) or odom (relative)
+    max_rate: float = 0.0  # Hz; 0 = as fast as frames come
+    max_age: float = 0.5  # s; a frame older than this when its turn comes is dropped
+    second_half: bool = False  # flip the heading by 180 degrees (teams changed sides)
+    min_confidence: float = 0.0  # no pose below this confidence (the confidence is still published)
+    estimator: str = "default"
+    # recording mode
+    capture_topic: str = "/visual_compass/capture"  # std_msgs/Empty: capture with the heading from tf
+    capture_heading_topic: str = "/visual_compass/capture_heading"  # std_msgs/Float64: capture at this heading (rad)
+    heading_frame: str = "odom"  # tf frame the recorded heading is measured in
+    base_frame: str = "base_link"
+    detector: str = "orb"
+    features: int = 1000
+
+    @property
+    def output_frame(self) -> str:
+        return self.frame_id or ("odom" if self.relative else "map")
+
+    def validate(self) -> NodeParams:
+        if self.max_rate < 0 or self.max_age <= 0:
+            raise ViscompassError(f"max_rate must be >= 0 and max_age > 0 (got {self.max_rate}, {self.max_age})")
+        if not 0.0 <= self.min_confidence <= 1.0:
+            raise ViscompassError(f"min_confidence must be in [0, 1], got {self.min_confidence}")
+        return self
+
+
+def _check_type(name: str, value: Any, default: Any, origin: str) -> Any:
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ViscompassError(f"{origin}: parameter {name} must be true or false, got {value!r}")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ViscompassError(f"{origin}: parameter {name} must be a number, got {value!r}")
+        return float(value)
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ViscompassError(f"{origin}: parameter {name} must be an integer, got {value!r}")
+        return value
+    if not isinstance(value, str):
+        raise ViscompassError(f"{origin}: parameter {name} must be a string, got {value!r}")
+    return value
+
+
+def with_overrides(params: NodeParams, values: dict[str, Any], origin: str) -> NodeParams:
+    """``params`` with ``values`` applied, type-checked; unknown names are refused."""
+    known = {f.name: getattr(params, f.name) for f in fields(params)}
+    unknown = sorted(set(values) - set(known))
+    if unknown:
+        raise ViscompassError(f"{origin}: unknown parameter {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+    return replace(params, **{k: _check_type(k, v, known[k], origin) for k, v in values.items()})
+
+
+def load_params(path: str | Path, node_name: str = NODE_NAME, base: NodeParams | None = None) -> NodeParams:
+    """Parameters of ``node_name`` (or ``/**``) from a ROS 2 parameters YAML file."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ViscompassError(f"parameters file {path} does not exist; check the path") from None
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise ViscompassError(f"cannot read parameters file {path}: {exc}".splitlines()[0]) from None
+    if not isinstance(data, dict):
+        raise ViscompassError(f"{path}: expected '{node_name}: {{ros__parameters: ...}}' at the top")
+    values: dict[str, Any] = {}
+    found = False
+    for key in ("/**", node_name, "/" + node_name):
+        entry = data.get(key)
+        if isinstance(entry, dict) and isinstance(entry.get("ros__parameters"), dict):
+            values.update(entry["ros__parameters"])
+            found = True
+    if not found:
+        raise ViscompassError(
+            f"{path}: no '{node_name}:' (or '/**:') entry with 'ros__parameters:'; top-level keys are {', '.join(map(str, data))}"
+        )
+    return with_overrides(base or NodeParams(), values, str(path)).validate()
