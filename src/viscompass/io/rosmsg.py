@@ -94,6 +94,15 @@ def _compressed(msg: Any, name: str) -> NDArray[np.uint8]:
     return image
 
 
+_CV_CODES = {
+    ("bgr8", "rgb8"): cv2.COLOR_BGR2RGB,
+    ("bgr8", "bgra8"): cv2.COLOR_BGR2BGRA,
+    ("bgr8", "rgba8"): cv2.COLOR_BGR2RGBA,
+    ("bgr8", "mono8"): cv2.COLOR_BGR2GRAY,
+    ("bgra8", "bgr8"): cv2.COLOR_BGRA2BGR,
+}
+
+
 @dataclass(frozen=True)
 class ImageFields:
     """The fields of a ``sensor_msgs/Image`` (without the header)."""
@@ -117,8 +126,17 @@ def image_fields(image: NDArray, encoding: str | None = None) -> ImageFields:
     else:
         own = {3: "bgr8", 4: "bgra8"}[image.shape[2]]
     encoding = encoding or own
-    pixels = image if encoding == own else _image_lib().convert_color(image, own, encoding)
+    code = _CV_CODES.get((own, encoding))
+    if encoding == own:
+        pixels = image
+    elif code is not None:
+        pixels = cv2.cvtColor(image, code)
+    else:
+        pixels = _image_lib().convert_color(image, own, encoding)
     pixels = np.ascontiguousarray(pixels)
+    _d, _f, typestr, nchan = _image_lib().to_cvtype(encoding)
+    if (pixels.shape[2] if pixels.ndim == 3 else 1) != nchan or pixels.dtype != np.dtype(typestr):
+        raise InvalidImageError(f"cannot encode a {image.dtype} image with {own} pixels as {encoding}")
     step = pixels.shape[1] * (pixels.shape[2] if pixels.ndim == 3 else 1) * pixels.dtype.itemsize
     return ImageFields(
         int(pixels.shape[0]), int(pixels.shape[1]), encoding, int(not np.little_endian), step, pixels.reshape(-1).view(np.uint8)

@@ -1,0 +1,75 @@
+"""The compass node as an ``rclpy`` node (where ROS 2 is installed): a thin layer over
+:class:`viscompass.ros.node.CompassNode`, with the same topics, QoS and parameters as the DDS
+transport. The node's parameters are declared, so ``--ros-args --params-file`` works too.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import fields
+from typing import Any
+
+from .node import CompassNode, NodeOutput
+from .params import NodeParams, with_overrides
+
+
+def run_rclpy_node(node: CompassNode, params: NodeParams, name: str, stop: threading.Event, max_frames: int | None = None) -> None:
+    """Spin an rclpy node around ``node`` until ``stop`` is set (or rclpy shuts down)."""
+    try:
+        import rclpy
+        from geometry_msgs.msg import PoseWithCovarianceStamped
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, qos_profile_sensor_data
+        from sensor_msgs.msg import CameraInfo, CompressedImage, Image
+        from std_msgs.msg import Bool, Float32
+    except ImportError as exc:
+        from ..errors import ViscompassError
+
+        raise ViscompassError(f"--transport rclpy needs a sourced ROS 2 installation ({exc}); use --transport dds") from None
+
+    rclpy.init()
+    ros = rclpy.create_node(name)
+    declared = {f.name: getattr(params, f.name) for f in fields(params)}
+    for key, value in declared.items():
+        ros.declare_parameter(key, value)
+    values = {k: ros.get_parameter(k).value for k in declared}
+    node.params = params = with_overrides(params, {k: v for k, v in values.items() if v != declared[k]}, "ROS parameters").validate()
+    default = QoSProfile(depth=10)
+    image_type, topic = (CompressedImage, params.image_topic.rstrip("/") + "/compressed") if params.compressed else (Image, params.image_topic)
+    subs: list[Any] = [ros.create_subscription(image_type, topic, node.offer, qos_profile_sensor_data)]
+    side = None
+    if not node.source.relative:
+        subs.append(ros.create_subscription(CameraInfo, params.camera_info_topic, node.set_camera_info, qos_profile_sensor_data))
+        subs.append(ros.create_subscription(Bool, params.second_half_topic, lambda m: node.set_second_half(m.data), default))
+        side = ros.create_publisher(Float32, params.field_side_topic, default)
+    pose_pub = ros.create_publisher(PoseWithCovarianceStamped, params.pose_topic, default)
+    confidence_pub = ros.create_publisher(Float32, params.confidence_topic, default)
+
+    def publish(output: NodeOutput) -> None:
+        if output.pose is not None:
+            p = output.pose
+            msg = PoseWithCovarianceStamped()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(p.stamp_ns, 1_000_000_000)
+            msg.header.frame_id = p.frame_id
+            msg.pose.pose.position.x, msg.pose.pose.position.y = p.x, p.y
+            o = msg.pose.pose.orientation
+            o.x, o.y, o.z, o.w = p.quaternion
+            msg.pose.covariance = list(p.covariance)
+            pose_pub.publish(msg)
+        confidence_pub.publish(Float32(data=float(output.confidence)))
+        if side is not None and output.p_opponent_half is not None:
+            side.publish(Float32(data=float(output.p_opponent_half)))
+
+    worker = threading.Thread(target=node.spin, args=(publish, stop, max_frames), name="compass-worker", daemon=True)
+    worker.start()
+    executor = SingleThreadedExecutor()
+    executor.add_node(ros)
+    try:
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        stop.set()
+        node.wake()
+        worker.join(timeout=5.0)
+        ros.destroy_node()
+        rclpy.try_shutdown()

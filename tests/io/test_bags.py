@@ -1,0 +1,237 @@
+"""Bags end to end: real bags written with rosbags in the test, read back through the CLI."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+
+from tests.bag_helpers import T0, Frame, headings_deg, rendered_frames, write_bag
+from tests.test_cli_bad_input import assert_user_error, assert_warned, run
+from viscompass.absolute.mapfile import load_map
+from viscompass.camera import CameraModel
+from viscompass.io import bags
+from viscompass.io.rosmsg import yaw_from_quaternion
+from viscompass.ros.pose import UNKNOWN_VARIANCE
+
+TOPIC = "/camera/image_raw"
+HEADINGS = headings_deg(16)
+
+
+@pytest.fixture(scope="module")
+def camera() -> CameraModel:
+    return CameraModel.from_fov(320, 240, 70.0)
+
+
+@pytest.fixture(scope="module")
+def frames(panorama, camera) -> list[Frame]:
+    return rendered_frames(panorama, camera, HEADINGS)
+
+
+@pytest.fixture(scope="module")
+def bagdir(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("bags")
+
+
+@pytest.fixture(scope="module")
+def bag_files(bagdir, frames, camera) -> dict[str, Path]:
+    return {
+        "sqlite3": write_bag(bagdir / "rec_sqlite3", frames, camera, fmt="sqlite3"),
+        "mcap": write_bag(bagdir / "rec_mcap", frames, camera, fmt="mcap"),
+        "ros1": write_bag(bagdir / "rec.bag", frames, camera, fmt="ros1"),
+    }
+
+
+@pytest.fixture(scope="module")
+def bag_map(bag_files, bagdir) -> Path:
+    out = bagdir / "from_tf.vcmap"
+    from viscompass.cli import main
+
+    assert main(["-q", "bag", "map", str(bag_files["sqlite3"]), "--image-topic", TOPIC, "--heading-from", "tf", "-o", str(out)]) == 0
+    return out
+
+
+def _map_headings(path: Path) -> list[float]:
+    return sorted(round(math.degrees(img.heading) % 360.0, 3) for img in load_map(path).images)
+
+
+# --------------------------------------------------------------------------- info
+@pytest.mark.parametrize("fmt", ["sqlite3", "mcap", "ros1"])
+def test_info_lists_topics_types_counts_and_image_sizes(capsys, bag_files, fmt) -> None:
+    code, out, err = run(capsys, "bag", "info", str(bag_files[fmt]))
+    assert code == 0, err
+    line = next(line for line in out.splitlines() if line.startswith(TOPIC))
+    assert line.split()[1:] == ["sensor_msgs/msg/Image", "16", "320x240", "bgr8"]
+    assert "/camera/camera_info" in out and "/tf" in out and "/odom" in out
+    assert ("ROS 1" in out) == (fmt == "ros1") and (fmt in out if fmt != "ros1" else True)
+    code, out, _ = run(capsys, "bag", "info", str(bag_files[fmt]), "--json")
+    topics = {t["topic"]: t for t in json.loads(out)["topics"]}
+    assert topics[TOPIC]["count"] == 16 and topics[TOPIC]["image_size"] == [320, 240]
+
+
+# --------------------------------------------------------------------------- map
+@pytest.mark.parametrize("fmt", ["sqlite3", "mcap", "ros1"])
+def test_map_headings_from_tf_in_every_format(capsys, bag_files, bagdir, fmt) -> None:
+    out = bagdir / f"tf_{fmt}.vcmap"
+    code, _, err = run(capsys, "bag", "map", str(bag_files[fmt]), "--image-topic", TOPIC, "--heading-from", "tf", "-o", str(out))
+    assert code == 0, err
+    assert _map_headings(out) == pytest.approx(sorted(HEADINGS), abs=0.01)
+    fmap = load_map(out)
+    assert fmap.cameras[0].source == "camera_info" and fmap.cameras[0].width == 320
+
+
+def test_map_headings_from_odometry_and_csv(capsys, bag_files, bagdir) -> None:
+    out = bagdir / "odom.vcmap"
+    code, _, err = run(capsys, "bag", "map", str(bag_files["mcap"]), "--image-topic", TOPIC, "--heading-from", "/odom", "-o", str(out))
+    assert code == 0, err
+    assert _map_headings(out) == pytest.approx(sorted(HEADINGS), abs=0.01)
+    table = bagdir / "headings.csv"  # every second frame, 45 degrees apart: t on the header clock
+    table.write_text("t,heading_deg\n" + "".join(f"{T0 + i / 30:.6f},{h + 1.0}\n" for i, h in enumerate(HEADINGS)))
+    out = bagdir / "csv.vcmap"
+    code, _, err = run(
+        capsys, "bag", "map", str(bag_files["sqlite3"]), "--image-topic", TOPIC, "--heading-from", str(table),
+        "--step-deg", "40", "-o", str(out),
+    )
+    assert code == 0, err
+    assert _map_headings(out) == pytest.approx(sorted((h + 1.0) % 360 for h in HEADINGS[::2]), abs=1e-3)
+
+
+def test_map_without_a_heading_for_some_frames_warns_and_exits_2(capsys, bag_files, bagdir) -> None:
+    table = bagdir / "half.csv"  # headings for the first half of the frames only
+    table.write_text("t,heading_deg\n" + "".join(f"{T0 + i / 30:.6f},{h}\n" for i, h in enumerate(HEADINGS[:8])))
+    out = bagdir / "half.vcmap"
+    code, _, err = run(capsys, "bag", "map", str(bag_files["sqlite3"]), "--image-topic", TOPIC, "--heading-from", str(table),
+                       "--max-gap", "0.01", "-o", str(out))
+    assert_warned(code, err, "frame 8", "no heading from CSV")
+    assert len(load_map(out).images) == 8
+
+
+# --------------------------------------------------------------------------- run
+def _read_topic(path: Path, topic: str) -> list[tuple[int, object]]:
+    with AnyReader([path]) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        return [(t, reader.deserialize(raw, c.msgtype)) for c, t, raw in reader.messages(connections=conns)]
+
+
+@pytest.mark.parametrize(("fmt", "out_name"), [("ros1", "out_sqlite"), ("mcap", "out.mcap")])
+def test_run_writes_a_bag_with_inputs_pose_and_confidence(capsys, bag_files, bag_map, bagdir, fmt, out_name) -> None:
+    out = bagdir / f"{fmt}_{out_name}"
+    code, _, err = run(capsys, "bag", "run", str(bag_files[fmt]), "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(out))
+    assert code == 0, err
+    assert any(out.glob("*.mcap" if out_name.endswith(".mcap") else "*.db3"))
+    with AnyReader([out]) as reader:
+        counts = {n: i.msgcount for n, i in reader.topics.items()}
+        types = {n: i.msgtype for n, i in reader.topics.items()}
+    assert counts[TOPIC] == 16 and counts["/tf"] > 0 and counts["/odom"] > 0 and counts["/camera/camera_info"] == 16
+    assert types[bags.POSE_TOPIC] == "geometry_msgs/msg/PoseWithCovarianceStamped"
+    poses = _read_topic(out, bags.POSE_TOPIC)
+    images = _read_topic(out, TOPIC)
+    assert len(poses) == 16
+    for (t_pose, pose), (t_img, image), heading in zip(poses, images, HEADINGS):
+        assert t_pose == t_img and pose.header.stamp.sec == image.header.stamp.sec  # stamped as the frame
+        assert pose.header.stamp.nanosec == image.header.stamp.nanosec and pose.header.frame_id == "map"
+        q = pose.pose.pose.orientation
+        assert q.x == 0.0 and q.y == 0.0
+        err_deg = math.degrees(math.remainder(yaw_from_quaternion(q.x, q.y, q.z, q.w) - math.radians(heading), 2 * math.pi))
+        assert abs(err_deg) < 1.0
+        cov = np.asarray(pose.pose.covariance).reshape(6, 6)
+        assert 0 < cov[5, 5] < math.radians(3) ** 2  # yaw variance from the estimate's spread
+        assert np.all(np.diag(cov)[:5] == UNKNOWN_VARIANCE) and np.count_nonzero(cov - np.diag(np.diag(cov))) == 0
+    confidences = [m.data for _, m in _read_topic(out, bags.CONFIDENCE_TOPIC)]
+    assert len(confidences) == 16 and min(confidences) > 0.9
+    sides = [m.data for _, m in _read_topic(out, bags.FIELD_SIDE_TOPIC)]
+    clear = [i for i, h in enumerate(HEADINGS) if abs(math.cos(math.radians(h))) > 0.1]  # not side-on
+    assert [sides[i] > 0.5 for i in clear] == [math.cos(math.radians(HEADINGS[i])) > 0 for i in clear]
+
+
+def test_run_csv_and_tum(capsys, bag_files, bag_map, bagdir) -> None:
+    out = bagdir / "run.csv"
+    code, _, err = run(capsys, "bag", "run", str(bag_files["mcap"]), "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(out))
+    assert code == 0, err
+    rows = list(csv.DictReader(out.open()))
+    assert [int(r["frame"]) for r in rows] == list(range(16))
+    assert float(rows[3]["t"]) == pytest.approx(T0 + 3 / 30, abs=1e-6)
+    errors = [math.remainder(float(r["heading_deg"]) - h, 360.0) for r, h in zip(rows, HEADINGS)]
+    assert max(abs(e) for e in errors) < 1.0
+    tum = bagdir / "run.tum"
+    code, _, err = run(capsys, "bag", "run", str(bag_files["mcap"]), "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(tum))
+    assert code == 0, err
+    lines = [line.split() for line in tum.read_text().splitlines()]
+    assert len(lines) == 16 and all(len(v) == 8 for v in lines)
+    t, _x, _y, _z, qx, qy, qz, qw = (float(v) for v in lines[5])
+    assert t == pytest.approx(T0 + 5 / 30, abs=1e-6)
+    assert math.degrees(yaw_from_quaternion(qx, qy, qz, qw)) % 360 == pytest.approx(HEADINGS[5], abs=1.0)
+
+
+def test_run_keeps_going_past_bad_frames(capsys, frames, camera, bag_map, bagdir) -> None:
+    mixed = [
+        Frame(f.t, f.image, f.heading, encoding=enc, corrupt=(i == 2))
+        for i, (f, enc) in enumerate(zip(frames[:6], ["rgb8", "mono8", "bgr8", "bgra8", "bgr8", "rgba8"]))
+    ]
+    bag = write_bag(bagdir / "mixed", mixed, camera, fmt="mcap")
+    compressed = write_bag(bagdir / "jpeg", [Frame(f.t, f.image, f.heading, compressed=True, corrupt=(i == 1))
+                                             for i, f in enumerate(frames[:4])], camera, fmt="sqlite3")
+    out = bagdir / "mixed.csv"
+    code, _, err = run(capsys, "bag", "run", str(bag), "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(out))
+    assert_warned(code, err, "frame 2", "needs")
+    rows = list(csv.DictReader(out.open()))
+    assert [r["heading_deg"] != "" for r in rows] == [True, True, False, True, True, True]
+    assert abs(math.remainder(float(rows[1]["heading_deg"]) - HEADINGS[1], 360)) < 2.0  # mono8 works too
+    out = bagdir / "jpeg.csv"
+    code, _, err = run(capsys, "bag", "run", str(compressed), "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(out))
+    assert_warned(code, err, "frame 1", "cannot be decoded")
+    rows = list(csv.DictReader(out.open()))
+    assert [r["heading_deg"] != "" for r in rows] == [True, False, True, True]
+
+
+def test_failed_run_leaves_no_bag(capsys, monkeypatch, bag_files, bag_map, bagdir) -> None:
+    out = bagdir / "never"
+    calls = []
+
+    def boom(self, *a, **k):
+        calls.append(1)
+        if len(calls) == 3:
+            raise RuntimeError("disk on fire")
+
+    monkeypatch.setattr(bags.CompassTopics, "write", boom)
+    with pytest.raises(RuntimeError):
+        run(capsys, "bag", "run", str(bag_files["sqlite3"]), "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(out))
+    assert not out.exists() and not [p for p in bagdir.iterdir() if p.name.startswith(".never")]
+
+
+# --------------------------------------------------------------------------- bad input
+def test_bad_input_is_one_line_with_the_fix(capsys, bag_files, bag_map, bagdir, frames) -> None:
+    code, _, err = run(capsys, "bag", "info", str(bagdir / "nope"))
+    assert_user_error(code, err, "does not exist", "rosbag2 folder")
+    (bagdir / "empty_dir").mkdir()
+    code, _, err = run(capsys, "bag", "info", str(bagdir / "empty_dir"))
+    assert_user_error(code, err, "without metadata.yaml")
+    code, _, err = run(capsys, "bag", "run", str(bag_files["sqlite3"]), "--image-topic", "/cam/nope", "--map", str(bag_map),
+                       "-o", str(bagdir / "x.csv"))
+    assert_user_error(code, err, "no topic /cam/nope", TOPIC)  # lists the image topics there are
+    code, _, err = run(capsys, "bag", "map", str(bag_files["sqlite3"]), "--image-topic", "/odom", "--heading-from", "tf",
+                       "-o", str(bagdir / "x.vcmap"))
+    assert_user_error(code, err, "nav_msgs/msg/Odometry", TOPIC)
+    no_tf = write_bag(bagdir / "no_tf", frames[:2], None, tf=False, odom=False)
+    code, _, err = run(capsys, "bag", "map", str(no_tf), "--image-topic", TOPIC, "--heading-from", "tf", "-o", str(bagdir / "x.vcmap"))
+    assert_user_error(code, err, "no /tf topic")
+    code, _, err = run(capsys, "bag", "map", str(bag_files["mcap"]), "--image-topic", TOPIC, "--heading-from", "tf:map:base_link",
+                       "-o", str(bagdir / "x.vcmap"))
+    assert_user_error(code, err, "no chain from 'map'", "odom")
+    bad_csv = bagdir / "bad.csv"
+    bad_csv.write_text("time,yaw\n1,2\n")
+    code, _, err = run(capsys, "bag", "map", str(no_tf), "--image-topic", TOPIC, "--heading-from", str(bad_csv), "-o", str(bagdir / "x.vcmap"))
+    assert_user_error(code, err, "t,heading_deg")
+    table = bagdir / "ok.csv"
+    table.write_text(f"t,heading_deg\n{T0},0\n{T0 + 1},0\n")
+    code, _, err = run(capsys, "bag", "map", str(no_tf), "--image-topic", TOPIC, "--heading-from", str(table), "-o", str(bagdir / "x.vcmap"))
+    assert_user_error(code, err, "no camera", "--hfov")
+    code, _, err = run(capsys, "bag", "run", str(bag_files["sqlite3"]), "--image-topic", TOPIC, "--map", str(bag_map),
+                       "-o", str(bag_files["mcap"]))
+    assert_user_error(code, err, "exists already")
+    assert not (bagdir / "x.vcmap").exists()

@@ -1,0 +1,100 @@
+"""ROS message fields <-> numpy: every usual encoding, padding, endianness and bad messages."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import cv2
+import numpy as np
+import pytest
+
+from viscompass.camera import CameraModel
+from viscompass.errors import InvalidImageError
+from viscompass.io.rosmsg import (
+    camera_from_info_msg,
+    image_fields,
+    image_from_msg,
+    quaternion_from_yaw,
+    yaw_from_quaternion,
+)
+
+
+def _msg(image: np.ndarray, encoding: str | None = None, **changes: object) -> SimpleNamespace:
+    f = image_fields(image, encoding)
+    fields = dict(height=f.height, width=f.width, encoding=f.encoding, is_bigendian=f.is_bigendian, step=f.step, data=f.data.tobytes())
+    fields.update(changes)
+    return SimpleNamespace(**fields)
+
+
+@pytest.fixture(scope="module")
+def bgr() -> np.ndarray:
+    rng = np.random.default_rng(1)
+    return rng.integers(0, 256, (20, 30, 3), dtype=np.uint8)
+
+
+@pytest.mark.parametrize("encoding", ["bgr8", "rgb8", "bgra8", "rgba8"])
+def test_colour_encodings_decode_to_the_same_bgr(bgr: np.ndarray, encoding: str) -> None:
+    np.testing.assert_array_equal(image_from_msg(_msg(bgr, encoding)), bgr)
+
+
+def test_grey_encodings_keep_their_depth(bgr: np.ndarray) -> None:
+    grey = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
+    np.testing.assert_array_equal(image_from_msg(_msg(grey)), grey)
+    deep = grey.astype(np.uint16) * 257
+    out = image_from_msg(_msg(deep))
+    assert out.dtype == np.uint16
+    np.testing.assert_array_equal(out, deep)
+
+
+def test_big_endian_mono16_is_swapped() -> None:
+    deep = np.arange(16 * 16, dtype=np.uint16).reshape(16, 16) * 200
+    msg = _msg(deep, is_bigendian=1, data=deep.astype(">u2").tobytes())
+    np.testing.assert_array_equal(image_from_msg(msg), deep)
+
+
+def test_row_padding_is_dropped(bgr: np.ndarray) -> None:
+    step = bgr.shape[1] * 3 + 6
+    padded = np.zeros((bgr.shape[0], step), np.uint8)
+    padded[:, : bgr.shape[1] * 3] = bgr.reshape(bgr.shape[0], -1)
+    np.testing.assert_array_equal(image_from_msg(_msg(bgr, step=step, data=padded.tobytes())), bgr)
+
+
+def test_bayer_is_debayered(bgr: np.ndarray) -> None:
+    raw = np.ascontiguousarray(bgr[:, :, 1])
+    msg = SimpleNamespace(height=20, width=30, encoding="bayer_rggb8", is_bigendian=0, step=30, data=raw.tobytes())
+    assert image_from_msg(msg).shape == (20, 30, 3)
+
+
+def test_unknown_encoding_names_the_fix(bgr: np.ndarray) -> None:
+    with pytest.raises(InvalidImageError, match=r"unsupported encoding 'weird'.*mono8"):
+        msg = _msg(bgr)
+        msg.encoding = "weird"
+        image_from_msg(msg)
+
+
+def test_short_data_names_sizes(bgr: np.ndarray) -> None:
+    with pytest.raises(InvalidImageError, match=r"needs 1800 bytes but has 900"):
+        image_from_msg(_msg(bgr, data=bgr.tobytes()[:900]))
+    with pytest.raises(InvalidImageError, match="empty image"):
+        image_from_msg(_msg(bgr, width=0, height=0, data=b""))
+
+
+def test_compressed_jpeg_and_garbage(bgr: np.ndarray) -> None:
+    ok, png = cv2.imencode(".png", bgr)
+    msg = SimpleNamespace(format="png", data=png.tobytes())
+    np.testing.assert_array_equal(image_from_msg(msg), bgr)
+    with pytest.raises(InvalidImageError, match="cannot be decoded"):
+        image_from_msg(SimpleNamespace(format="jpeg", data=b"\x00\x01garbage"))
+
+
+def test_camera_info_message_to_camera() -> None:
+    cam = CameraModel.from_fov(320, 240, 70.0)
+    msg = SimpleNamespace(width=320, height=240, k=list(cam.matrix), d=[0.0] * 5, distortion_model="plumb_bob")
+    got = camera_from_info_msg(msg)
+    assert got.width == 320 and math.isclose(got.hfov_deg, cam.hfov_deg, rel_tol=1e-9)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.3, -2.0, math.pi - 1e-6, 3.5])
+def test_quaternion_round_trip(yaw: float) -> None:
+    assert math.isclose(math.remainder(yaw_from_quaternion(*quaternion_from_yaw(yaw)) - yaw, 2 * math.pi), 0.0, abs_tol=1e-9)
