@@ -148,8 +148,10 @@ class CompassNode:
                     if now - frame.received > self.params.max_age:
                         self.stats.stale += 1
                         continue
-                    if self.params.max_rate > 0:
-                        self._next_allowed = now + 1.0 / self.params.max_rate
+                    if self.params.max_rate > 0:  # keep the schedule (no drift) unless it fell behind a period
+                        period = 1.0 / self.params.max_rate
+                        late = now - self._next_allowed
+                        self._next_allowed = (self._next_allowed if late < period else now) + period
                     return frame
                 if now >= deadline:
                     return None

@@ -1,0 +1,230 @@
+"""The live node over the real transport: DDS (cyclonedds) on loopback, node in a subprocess.
+
+The test plays a camera driver: it publishes rendered frames on ``image_raw`` (sensor-data
+QoS) with ``camera_info``, and receives the node's pose, confidence and field side. Each run
+uses its own domain id and topic prefix, and a loopback-only configuration, so it never
+talks to another run or the network.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.helpers_map import make_map
+from viscompass.absolute.mapfile import load_map, save_map
+from viscompass.ros import messages as m
+from viscompass.ros.dds import DdsTransport
+from viscompass.ros.dds_camera import CameraDriver, CompassListener, image_message, loopback_config
+from viscompass.ros.params import NodeParams
+from viscompass.ros.pose import UNKNOWN_VARIANCE
+from viscompass.synthetic.panorama import render_view
+
+RATE = 8.0
+STARTUP_S = 60.0
+
+
+def _domain() -> int:
+    return 1 + (os.getpid() * 7 + int(time.time())) % 200
+
+
+@pytest.fixture(scope="module")
+def dds_env(tmp_path_factory):
+    root = tmp_path_factory.mktemp("dds")
+    old = os.environ.get("CYCLONEDDS_URI")
+    os.environ["CYCLONEDDS_URI"] = loopback_config(root / "cyclonedds.xml").as_uri()
+    yield root, _domain(), f"/vc{os.getpid()}"
+    if old is None:
+        os.environ.pop("CYCLONEDDS_URI", None)
+    else:
+        os.environ["CYCLONEDDS_URI"] = old
+
+
+def _write_params(path: Path, prefix: str, **extra: object) -> NodeParams:
+    values = {
+        "image_topic": f"{prefix}/image_raw",
+        "camera_info_topic": f"{prefix}/camera_info",
+        "pose_topic": f"{prefix}/pose",
+        "confidence_topic": f"{prefix}/confidence",
+        "field_side_topic": f"{prefix}/field_side",
+        "second_half_topic": f"{prefix}/second_half",
+        "capture_topic": f"{prefix}/capture",
+        "capture_heading_topic": f"{prefix}/capture_heading",
+        **extra,
+    }
+    lines = ["visual_compass:", "  ros__parameters:"] + [f"    {k}: {json.dumps(v)}" for k, v in values.items()]
+    path.write_text("\n".join(lines) + "\n")
+    return NodeParams(**values)
+
+
+def _start(args: list[str], log: Path) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "viscompass.cli", *args], stdin=subprocess.PIPE, stdout=log.open("w"), stderr=subprocess.STDOUT, env=os.environ.copy()
+    )
+
+
+def _stop(proc: subprocess.Popen, sig: int = signal.SIGTERM) -> int:
+    if proc.poll() is None:
+        proc.send_signal(sig)
+        try:
+            return proc.wait(20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)
+            pytest.fail("the node did not stop on a signal")
+    return proc.returncode
+
+
+def _wait(predicate, timeout: float, what: str, proc: subprocess.Popen, log: Path) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if proc.poll() is not None:
+            pytest.fail(f"the node exited ({proc.returncode}) while waiting for {what}:\n{log.read_text()}")
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out waiting for {what}:\n{log.read_text()}")
+        time.sleep(0.05)
+
+
+@pytest.fixture(scope="module")
+def node(dds_env, panorama, small_camera):
+    root, domain, prefix = dds_env
+    map_path = root / "field.vcmap"
+    save_map(make_map(panorama, small_camera, [22.5 * i for i in range(16)]), map_path)
+    params = _write_params(root / "params.yaml", prefix, max_rate=RATE)
+    log, stats = root / "node.log", root / "stats.json"
+    proc = _start(["ros-node", "--map", str(map_path), "--params-file", str(root / "params.yaml"), "--domain-id", str(domain),
+                   "--stats", str(stats)], log)
+    dds = DdsTransport(domain, print)
+    driver, listener = CameraDriver(dds, params), CompassListener(dds, params)
+    _wait(driver.matched, STARTUP_S, "the node's image subscription", proc, log)
+    yield SimpleNode(proc, driver, listener, log, stats)
+    code = _stop(proc)
+    assert code == 0, log.read_text()
+
+
+class SimpleNode:
+    def __init__(self, proc, driver, listener, log, stats):
+        self.proc, self.driver, self.listener, self.log, self.stats = proc, driver, listener, log, stats
+
+    def pose_for(self, image, camera, timeout: float = 10.0):
+        """Publish ``image`` (again every 0.3 s: best effort) until the pose stamped with it comes."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            stamp = self.driver.publish(image, camera)
+            t_end = time.monotonic() + 0.3
+            while time.monotonic() < t_end:
+                hit = [p for p in self.listener.poses if p.stamp_ns == stamp]
+                if hit:
+                    return hit[0]
+                time.sleep(0.01)
+            assert self.proc.poll() is None, self.log.read_text()
+        pytest.fail(f"no pose for a published frame:\n{self.log.read_text()}")
+
+
+def _deg_err(yaw: float, heading_deg: float) -> float:
+    return abs(math.degrees(math.remainder(yaw - math.radians(heading_deg), 2 * math.pi)))
+
+
+def test_headings_over_dds(node, panorama, small_camera) -> None:
+    for heading in (10.0, 100.0, 200.0, 300.0):
+        pose = node.pose_for(render_view(panorama, small_camera, math.radians(heading)), small_camera)
+        assert _deg_err(pose.yaw, heading) < 1.5, heading
+        assert pose.frame_id == "map"
+        assert 0 < pose.covariance[35] < math.radians(3) ** 2 and pose.covariance[0] == UNKNOWN_VARIANCE
+    assert node.listener.wait_for(4, 5, "confidences") and max(node.listener.confidences) > 0.9
+    assert node.listener.wait_for(4, 5, "field_sides")
+
+
+def test_malformed_and_wrongly_encoded_frames_are_counted_not_fatal(node, panorama, small_camera) -> None:
+    good = render_view(panorama, small_camera, math.radians(45.0))
+    wrong = image_message(good, time.time_ns())
+    wrong.encoding = "bgr9000"
+    short = image_message(good, time.time_ns())
+    short.data = short.data[:1000]
+    for msg in (wrong, short, wrong, short):
+        node.driver.image.write(msg)
+        time.sleep(1.0 / RATE + 0.05)  # one per rate slot, so none is merely replaced
+    assert node.proc.poll() is None
+    assert _deg_err(node.pose_for(good, small_camera).yaw, 45.0) < 1.5  # still working
+    log = node.log.read_text()
+    assert "unsupported encoding 'bgr9000'" in log and "needs" in log
+
+
+def test_second_half_topic_flips_the_heading(node, panorama, small_camera) -> None:
+    view = render_view(panorama, small_camera, math.radians(30.0))
+    flag = node.driver.second_half
+    deadline = time.monotonic() + 10
+    while not flag.get_matched_subscriptions() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    flag.write(m.Bool(True))
+    time.sleep(0.3)
+    assert _deg_err(node.pose_for(view, small_camera).yaw, 210.0) < 1.5
+    flag.write(m.Bool(False))
+    time.sleep(0.3)
+    assert _deg_err(node.pose_for(view, small_camera).yaw, 30.0) < 1.5
+
+
+def test_rate_limit_and_stale_frames_under_a_30hz_camera(node, panorama, small_camera) -> None:
+    view = render_view(panorama, small_camera, math.radians(80.0))
+    before = len(node.listener.poses)
+    start = time.monotonic()
+    while time.monotonic() - start < 2.0:
+        node.driver.publish(view, small_camera)
+        time.sleep(1 / 30)
+    time.sleep(0.5)
+    got = len(node.listener.poses) - before
+    assert 1 <= got <= RATE * 2.5 + 2, got  # about 60 frames sent, at most RATE per second answered
+
+
+def test_stats_at_shutdown(node) -> None:
+    code = _stop(node.proc, signal.SIGINT)
+    assert code == 0, node.log.read_text()
+    stats = json.loads(node.stats.read_text())
+    assert stats["bad"] >= 4 and stats["published"] >= 8 and stats["dropped"] > 0
+    assert stats["latency_ms_median"] > 0 and stats["latency_ms_p99"] >= stats["latency_ms_median"]
+
+
+def test_recording_mode_builds_a_map_on_triggers(dds_env, panorama, small_camera) -> None:
+    root, domain, prefix = dds_env
+    prefix += "rec"
+    params = _write_params(root / "rec.yaml", prefix)
+    out, log = root / "recorded.vcmap", root / "rec.log"
+    proc = _start(["ros-node", "--record", str(out), "--params-file", str(root / "rec.yaml"), "--domain-id", str(domain)], log)
+    dds = DdsTransport(domain, print)
+    driver = CameraDriver(dds, params)
+    tf = dds.writer("/tf", m.TFMessage)
+    capture = dds.writer(params.capture_topic, m.Empty)
+    capture_at = dds.writer(params.capture_heading_topic, m.Float64)
+    try:
+        _wait(lambda: driver.matched() and capture.get_matched_subscriptions() and capture_at.get_matched_subscriptions()
+              and tf.get_matched_subscriptions(), STARTUP_S, "the recorder's subscriptions", proc, log)
+        for heading, trigger in ((0.0, "tf"), (90.0, "tf"), (200.0, "given")):
+            view = render_view(panorama, small_camera, math.radians(heading))
+            stamp = driver.publish(view, small_camera)
+            sec, nanosec = divmod(stamp, 1_000_000_000)
+            yaw = math.radians(heading)
+            transform = m.TransformStamped(m.Header(m.Time(sec, nanosec), "odom"), "base_link",
+                                           m.Transform(m.Vector3(), m.Quaternion(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))))
+            tf.write(m.TFMessage([transform]))
+            time.sleep(0.3)
+            if trigger == "tf":
+                capture.write(m.Empty())
+            else:
+                capture_at.write(m.Float64(math.radians(heading)))
+            _wait(lambda h=heading: f"at {h:.1f} deg" in log.read_text(), 10, f"the capture at {heading}", proc, log)
+        proc.stdin.write(b"q\n")  # the key that saves and quits
+        proc.stdin.flush()
+        assert proc.wait(30) == 0, log.read_text()
+    finally:
+        _stop(proc)
+    fmap = load_map(out)
+    assert sorted(round(math.degrees(i.heading), 3) for i in fmap.images) == [0.0, 90.0, 200.0]
+    assert fmap.cameras[0].source == "camera_info"

@@ -1,0 +1,203 @@
+"""The node's logic without transport: newest frame only, stale frames, rate limit, flip,
+bad frames, covariance, parameters, recording."""
+
+from __future__ import annotations
+
+import math
+import threading
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from viscompass.errors import ViscompassError
+from viscompass.heading_sources import HeadingReading
+from viscompass.io.rosmsg import image_fields, yaw_from_quaternion
+from viscompass.ros.node import CompassNode, Recorder
+from viscompass.ros.params import NodeParams, load_params
+from viscompass.ros.pose import UNKNOWN_VARIANCE, flipped, pose_covariance
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+class FakeSource:
+    """Answers the frame's mean grey level as the heading (so each frame is recognisable)."""
+
+    relative = False
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def read(self, image, t, camera=None) -> HeadingReading:
+        self.calls += 1
+        return HeadingReading(math.radians(float(image.mean())), 0.9, math.radians(2.0), False, 50, 0.8)
+
+
+def image_msg(level: int, stamp: tuple[int, int] = (5, 0), **changes) -> SimpleNamespace:
+    image = np.full((32, 32), level, np.uint8)
+    image[0, 0] = level + 1  # not blank
+    f = image_fields(image)
+    fields = dict(height=f.height, width=f.width, encoding=f.encoding, is_bigendian=0, step=f.step, data=f.data.tobytes())
+    fields.update(changes)
+    return SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=stamp[0], nanosec=stamp[1])), **fields)
+
+
+def make(**params) -> tuple[CompassNode, Clock, FakeSource, list[str]]:
+    clock, source, warnings = Clock(), FakeSource(), []
+    return CompassNode(source, NodeParams(**params), clock=clock, warn=warnings.append), clock, source, warnings
+
+
+def test_newest_frame_only_and_the_replaced_are_counted() -> None:
+    node, clock, _, _ = make()
+    for level in (10, 20, 30):
+        node.offer(image_msg(level))
+    frame = node.take(0.0)
+    out = node.process(frame)
+    assert math.degrees(out.reading.yaw) == pytest.approx(30 + 1 / 1024)
+    assert node.stats.received == 3 and node.stats.dropped == 2
+    assert node.take(0.0) is None
+
+
+def test_stale_frames_are_dropped() -> None:
+    node, clock, _, _ = make(max_age=0.2, max_rate=1.0)
+    node.offer(image_msg(10))
+    assert node.take(0.0) is not None  # processed at t=100; next allowed at 101
+    clock.t += 0.1
+    node.offer(image_msg(20))  # waits for the rate limit ...
+    clock.t += 0.9  # ... and is 0.9 s old when its turn comes
+    assert node.take(0.0) is None
+    assert node.stats.stale == 1
+    node.offer(image_msg(30))
+    assert node.take(0.0).msg.data == image_msg(30).data
+
+
+def test_rate_limit_holds_over_a_stream() -> None:
+    node, clock, _, _ = make(max_rate=5.0)
+    taken = 0
+    for _ in range(300):  # 10 s of a 30 Hz camera
+        node.offer(image_msg(10))
+        if node.take(0.0) is not None:
+            taken += 1
+        clock.t += 1 / 30
+    assert 49 <= taken <= 51
+    assert node.stats.dropped + taken + (node._slot is not None) == 300  # the last one still waits
+
+
+def test_rate_limit_wait_returns_the_frame_when_allowed() -> None:
+    node, _, _, _ = make(max_rate=20.0)  # real clock
+    node.clock = __import__("time").monotonic
+    node.offer(image_msg(10))
+    assert node.take(0.0) is not None
+    node.offer(image_msg(20))
+    assert node.take(0.0) is None  # too early
+    assert node.take(0.5) is not None  # comes after 1/20 s
+
+
+def test_second_half_flips_heading_side_and_position() -> None:
+    node, _, _, _ = make()
+    node.offer(image_msg(30))
+    first = node.process(node.take(0.0))
+    node.set_second_half(True)
+    node.offer(image_msg(30))
+    second = node.process(node.take(0.0))
+    assert math.degrees(second.reading.yaw) == pytest.approx(math.degrees(first.reading.yaw) + 180.0)
+    assert second.p_opponent_half == pytest.approx(1 - first.p_opponent_half)
+    assert yaw_from_quaternion(*second.pose.quaternion) == pytest.approx(math.remainder(second.reading.yaw, 2 * math.pi))
+    reading = HeadingReading(0.5, 0.9, 0.1, False, position=(1.0, -2.0), p_opponent_half=0.7)
+    assert flipped(reading).position == (-1.0, 2.0)
+    rel = HeadingReading(0.5, 0.9, 0.1, True)
+    assert flipped(rel) is rel  # a relative yaw has no field frame
+
+
+def test_bad_frames_are_counted_and_skipped_once_warned() -> None:
+    node, _, source, warnings = make()
+    bad = [
+        image_msg(10, encoding="yuv999"),
+        image_msg(10, data=b"\x00" * 10),
+        image_msg(10, data=b"\x00" * 11),
+        SimpleNamespace(header=None, format="jpeg", data=b"junk"),  # a compressed one with a bad header
+        SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=1, nanosec=0))),  # fields missing
+    ]
+    for msg in bad:
+        node.offer(msg)
+        assert node.process(node.take(0.0)) is None
+    assert node.stats.bad == 5 and source.calls == 0
+    assert len(warnings) == 4  # the two short-data messages are one kind of problem
+    node.offer(image_msg(40))
+    assert node.process(node.take(0.0)) is not None
+
+
+def test_min_confidence_withholds_the_pose_but_not_the_confidence() -> None:
+    node, _, _, _ = make(min_confidence=0.95)
+    node.offer(image_msg(10))
+    out = node.process(node.take(0.0))
+    assert out.pose is None and out.confidence == 0.9
+
+
+def test_spin_publishes_until_stopped() -> None:
+    node, _, _, _ = make()
+    node.clock = __import__("time").monotonic
+    stop, got = threading.Event(), []
+    worker = threading.Thread(target=node.spin, args=(got.append, stop, 3))
+    worker.start()
+    for level in (10, 20, 30):
+        node.offer(image_msg(level))
+        while node._slot is not None:
+            pass
+    worker.join(5)
+    assert not worker.is_alive() and len(got) == 3 and node.stats.summary()["published"] == 3
+    assert node.stats.summary()["latency_ms_median"] >= 0
+
+
+def test_pose_covariance_entries() -> None:
+    cov = np.asarray(pose_covariance(0.1)).reshape(6, 6)
+    assert cov[5, 5] == pytest.approx(0.01)
+    assert list(np.diag(cov)[:5]) == [UNKNOWN_VARIANCE] * 5 and np.count_nonzero(cov) == 6
+    cov = np.asarray(pose_covariance(0.1, np.array([[0.04, 0.01], [0.01, 0.09]]))).reshape(6, 6)
+    assert cov[0, 0] == 0.04 and cov[0, 1] == cov[1, 0] == 0.01 and cov[1, 1] == 0.09
+    assert np.asarray(pose_covariance(math.inf))[35] == UNKNOWN_VARIANCE
+
+
+def test_parameters_file_in_ros2_layout(tmp_path) -> None:
+    path = tmp_path / "params.yaml"
+    path.write_text("visual_compass:\n  ros__parameters:\n    max_rate: 5\n    image_topic: /cam/image_raw\n    second_half: true\n")
+    p = load_params(path)
+    assert p.max_rate == 5.0 and p.image_topic == "/cam/image_raw" and p.second_half and p.output_frame == "map"
+    path.write_text("/**:\n  ros__parameters:\n    relative: true\n")
+    assert load_params(path).output_frame == "odom"
+    path.write_text("visual_compass:\n  ros__parameters:\n    max_rat: 5\n")
+    with pytest.raises(ViscompassError, match="unknown parameter max_rat; known: .*max_rate"):
+        load_params(path)
+    path.write_text("visual_compass:\n  ros__parameters:\n    max_rate: fast\n")
+    with pytest.raises(ViscompassError, match="max_rate must be a number"):
+        load_params(path)
+    path.write_text("other_node:\n  ros__parameters: {}\n")
+    with pytest.raises(ViscompassError, match="no 'visual_compass:'.*other_node"):
+        load_params(path)
+
+
+def test_recorder_captures_with_tf_or_given_heading(panorama, small_camera) -> None:
+    from viscompass.synthetic.panorama import render_view
+
+    rec = Recorder(NodeParams(), small_camera)
+    assert not rec.capture()  # no image yet
+    view = render_view(panorama, small_camera, 0.0)
+    f = image_fields(view)
+    msg = SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=10, nanosec=0)), height=f.height, width=f.width,
+                          encoding="bgr8", is_bigendian=0, step=f.step, data=f.data.tobytes())
+    rec.offer(msg)
+    assert not rec.capture()  # no tf yet
+    rec.tf.add("odom", "base_link", 9.9, (0.0, 0.0, math.sin(0.25), math.cos(0.25)))
+    rec.tf.add("odom", "base_link", 10.1, (0.0, 0.0, math.sin(0.35), math.cos(0.35)))
+    assert rec.capture()
+    assert rec.captured[-1][1] == pytest.approx(0.6, abs=1e-3)
+    assert rec.capture(math.radians(-90))
+    assert rec.captured[-1][1] == pytest.approx(math.radians(270))
+    fmap = rec.build()
+    assert len(fmap.images) == 2 and fmap.images[1].heading == pytest.approx(math.radians(270))

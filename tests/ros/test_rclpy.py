@@ -1,0 +1,50 @@
+"""The rclpy layer: the same node logic as an rclpy node, where ROS 2 is installed."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy", reason="rclpy is not importable here (no ROS 2 installation); the DDS tests cover the node")
+
+
+def test_rclpy_node_publishes_the_heading(panorama, small_camera) -> None:  # pragma: no cover - needs ROS 2
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import Image
+
+    from tests.helpers_map import make_map
+    from viscompass.absolute.compass import AbsoluteCompass
+    from viscompass.heading_sources import MapHeadingSource
+    from viscompass.io.rosmsg import image_fields, yaw_from_quaternion
+    from viscompass.ros.node import CompassNode
+    from viscompass.ros.params import NodeParams
+    from viscompass.ros.rclpy_node import run_rclpy_node
+    from viscompass.synthetic.panorama import render_view
+
+    fmap = make_map(panorama, small_camera, [22.5 * i for i in range(16)])
+    params = NodeParams(image_topic="/vc_rclpy_test/image_raw", pose_topic="/vc_rclpy_test/pose")
+    node = CompassNode(MapHeadingSource(AbsoluteCompass(fmap)), params)
+    stop = threading.Event()
+    worker = threading.Thread(target=run_rclpy_node, args=(node, params, "visual_compass_test", stop), daemon=True)
+    worker.start()
+    time.sleep(1.0)
+    client = rclpy.create_node("vc_rclpy_test_client")
+    got: list[float] = []
+    client.create_subscription(
+        PoseWithCovarianceStamped, params.pose_topic,
+        lambda m: got.append(yaw_from_quaternion(m.pose.pose.orientation.x, m.pose.pose.orientation.y,
+                                                 m.pose.pose.orientation.z, m.pose.pose.orientation.w)), 10)
+    pub = client.create_publisher(Image, params.image_topic, qos_profile_sensor_data)
+    f = image_fields(render_view(panorama, small_camera, math.radians(60.0)))
+    msg = Image(height=f.height, width=f.width, encoding=f.encoding, is_bigendian=0, step=f.step, data=f.data.tobytes())
+    deadline = time.monotonic() + 20
+    while not got and time.monotonic() < deadline:
+        pub.publish(msg)
+        rclpy.spin_once(client, timeout_sec=0.2)
+    stop.set()
+    worker.join(10)
+    assert got and abs(math.degrees(math.remainder(got[0] - math.radians(60.0), 2 * math.pi))) < 1.5
