@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -321,13 +322,22 @@ def _run_frames(
     connections = () if copier is not None else info.connections
     bar = iter(ctx.progress(range(info.msgcount), desc="bag run", total=info.msgcount))
     start = time.perf_counter()
-    for conn, log_ns, raw in reader.messages(connections=connections):
+
+    def read() -> Iterator[tuple[Any, int, bytes, bags.BagFrame | None]]:
+        index = 0
+        for conn, log_ns, raw in reader.messages(connections=connections):
+            frame = None
+            if (conn.id, id(conn.owner)) in image_conns:
+                frame = bags.decode_frame(reader, info.msgtype, index, log_ns, raw)
+                index += 1
+            yield conn, log_ns, raw, frame
+
+    for conn, log_ns, raw, frame in bags.prefetch(read()):
         if copier is not None:
             copier.write(conn, log_ns, raw)
-        if (conn.id, id(conn.owner)) not in image_conns:
+        if frame is None:
             continue
         next(bar, None)
-        frame = bags.decode_frame(reader, info.msgtype, stats.frames, log_ns, raw)
         stats.frames += 1
         reading = None
         if frame.image is None:

@@ -47,6 +47,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=cmd_ros_node)
 
 
+def _dds() -> Any:
+    """The DDS transport module (``cyclonedds`` is part of the ``ros`` extra)."""
+    try:
+        from ..ros import dds
+    except ImportError as exc:
+        raise ViscompassError(f"the DDS transport needs cyclonedds ({exc}): pip install 'viscompass[ros]'") from None
+    return dds
+
+
 def _params(args: argparse.Namespace) -> NodeParams:
     params = load_params(args.params_file, args.node_name) if args.params_file else NodeParams()
     overrides: dict[str, Any] = {}
@@ -100,9 +109,7 @@ def cmd_ros_node(args: argparse.Namespace, ctx: CliContext) -> int:
 
         run_rclpy_node(node, params, args.node_name, stop, args.max_frames)
     else:
-        from ..ros.dds import run_compass_node
-
-        run_compass_node(node, params, domain, stop, ctx.warn, args.max_frames)
+        _dds().run_compass_node(node, params, domain, stop, ctx.warn, args.max_frames)
     summary = node.stats.summary()
     ctx.info(f"{args.node_name}: " + ", ".join(f"{k} {v}" for k, v in summary.items()))
     if args.stats is not None:
@@ -139,9 +146,7 @@ def _record(args: argparse.Namespace, ctx: CliContext, params: NodeParams, domai
     threading.Thread(target=keys, name="record-keys", daemon=True).start()
     if args.transport == "rclpy":
         raise ViscompassError("recording mode runs on --transport dds")
-    from ..ros.dds import run_recorder
-
-    run_recorder(recorder, params, domain, stop, ctx.warn)
+    _dds().run_recorder(recorder, params, domain, stop, ctx.warn)
     fmap = compacted(recorder.build(), args)
     save_map(fmap, args.record)
     ctx.info(f"wrote {args.record}: {len(fmap)} {fmap.detector_name} features from {len(fmap.images)} frames")

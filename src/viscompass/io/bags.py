@@ -12,12 +12,14 @@ import contextlib
 import csv
 import math
 import os
+import queue
 import shutil
 import tempfile
-from collections.abc import Iterator
+import threading
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
@@ -27,6 +29,7 @@ from ..geometry import wrap_2pi
 from ..ros.tf import TfBuffer
 from .rosmsg import camera_from_info_msg, image_from_msg, stamp_to_ns, yaw_from_quaternion
 
+T = TypeVar("T")
 IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
 CAMERA_INFO_TYPE = "sensor_msgs/msg/CameraInfo"
 TF_TYPE = "tf2_msgs/msg/TFMessage"
@@ -189,6 +192,44 @@ def camera_from_bag(reader: Any, topic: str, mount: CameraMount | None = None) -
     raise BagError(f"camera_info topic {topic} has no messages; give --camera YAML or --hfov DEG")
 
 
+def prefetch(items: Iterable[T], depth: int = 8) -> Iterator[T]:
+    """Iterate ``items`` in a background thread, ``depth`` ahead (reading and decoding a bag
+    overlaps with the compass, which releases the GIL in OpenCV and faiss). Exceptions are
+    re-raised here; leaving the loop early stops the thread."""
+    q: queue.Queue = queue.Queue(maxsize=depth)
+    done = object()
+    stop = threading.Event()
+
+    def produce() -> None:
+        try:
+            for item in items:
+                while not stop.is_set():
+                    try:
+                        q.put((item, None), timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+                if stop.is_set():
+                    return
+            q.put((done, None))
+        except BaseException as exc:  # noqa: BLE001 - handed to the consumer
+            q.put((done, exc))
+
+    thread = threading.Thread(target=produce, name="bag-prefetch", daemon=True)
+    thread.start()
+    try:
+        while True:
+            item, exc = q.get()
+            if item is done:
+                if exc is not None:
+                    raise exc
+                return
+            yield item
+    finally:
+        stop.set()
+        thread.join(timeout=5.0)
+
+
 # --------------------------------------------------------------------------- headings per frame
 class HeadingTrack(Protocol):
     """The robot's heading (rad) at a time (s), ``None`` when it is not known then."""
@@ -311,9 +352,62 @@ def storage_for(path: Path) -> str:
     return "mcap" if path.suffix == ".mcap" else "sqlite3"
 
 
+class BagWriterThread:
+    """A rosbag2 writer owned by one background thread (sqlite3 connections are bound to the
+    thread that made them): ``add_connection`` and friends wait for the thread, ``write``
+    queues, so storing the copied frames overlaps with the compass. A write's error is
+    re-raised on the next call."""
+
+    def __init__(self, writer: Any, depth: int = 16):
+        self.writer = writer
+        self._q: queue.Queue = queue.Queue(maxsize=depth)
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="bag-writer", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while (item := self._q.get()) is not None:
+            fn, args, box = item
+            try:
+                result = fn(*args)
+                if box is not None:
+                    box.append((result, None))
+            except BaseException as exc:  # noqa: BLE001 - handed to the caller
+                if box is None:
+                    self._error = self._error or exc
+                else:
+                    box.append((None, exc))
+            finally:
+                self._q.task_done()
+
+    def call(self, fn: Any, *args: Any) -> Any:
+        """Run ``fn(*args)`` in the writer's thread and return its result."""
+        if self._error is not None:
+            raise self._error
+        box: list[tuple[Any, BaseException | None]] = []
+        self._q.put((fn, args, box))
+        self._q.join()
+        result, exc = box[0]
+        if exc is not None:
+            raise exc
+        return result
+
+    def add_connection(self, *args: Any, **kwargs: Any) -> Any:
+        return self.call(lambda: self.writer.add_connection(*args, **kwargs))
+
+    def write(self, connection: Any, timestamp: int, data: bytes | memoryview) -> None:
+        if self._error is not None:
+            raise self._error
+        self._q.put((self.writer.write, (connection, timestamp, data), None))
+
+    def stop(self) -> None:
+        self._q.put(None)
+        self._thread.join()
+
+
 @contextlib.contextmanager
-def new_bag(path: str | Path, storage: str | None = None) -> Iterator[Any]:
-    """A ``rosbags.rosbag2.Writer`` for a new bag folder ``path``, written atomically.
+def new_bag(path: str | Path, storage: str | None = None) -> Iterator[BagWriterThread]:
+    """A writer for a new rosbag2 folder ``path``, written atomically.
 
     The bag is written in a temporary folder beside ``path`` and renamed to ``path`` when the
     block ends without an exception; on an exception nothing is left behind.
@@ -330,16 +424,17 @@ def new_bag(path: str | Path, storage: str | None = None) -> Iterator[Any]:
     except OSError as exc:
         raise BagError(f"cannot write {target}: {exc.strerror or exc}; check the folder and permissions") from exc
     inner = tmp_root / target.name  # the bag's own name, so its storage file is named after it
+    owner: BagWriterThread | None = None
     try:
-        writer = Writer(inner, version=Writer.VERSION_LATEST, storage_plugin=plugin)
-        writer.open()
+        owner = BagWriterThread(Writer(inner, version=Writer.VERSION_LATEST, storage_plugin=plugin))
+        owner.call(owner.writer.open)
         try:
-            yield writer
+            yield owner
         except BaseException:
-            with contextlib.suppress(Exception):
-                writer.close()
+            with contextlib.suppress(BaseException):
+                owner.call(owner.writer.close)
             raise
-        writer.close()
+        owner.call(owner.writer.close)
         if target.exists():
             raise BagError(f"output bag {target} appeared while writing; not replacing it")
         os.replace(inner, target)
@@ -348,18 +443,19 @@ def new_bag(path: str | Path, storage: str | None = None) -> Iterator[Any]:
     except OSError as exc:
         raise BagError(f"cannot write bag {target}: {exc.strerror or exc}; check the path and free space") from exc
     finally:
+        if owner is not None:
+            owner.stop()
         shutil.rmtree(tmp_root, ignore_errors=True)
 
 
 class BagCopier:
-    """Copies a reader's connections into a rosbag2 writer (ROS 1 messages converted to CDR)."""
+    """Copies a reader's connections into a new bag (ROS 1 messages converted to CDR)."""
 
-    def __init__(self, reader: Any, writer: Any):
+    def __init__(self, reader: Any, writer: BagWriterThread):
         from rosbags.convert.converter import create_connections_converters
 
-        self.reader = reader
         self.writer = writer
-        self._conns, self._convert = create_connections_converters(reader.connections, None, reader, writer)
+        self._conns, self._convert = writer.call(create_connections_converters, reader.connections, None, reader, writer.writer)
 
     def write(self, conn: Any, log_ns: int, raw: bytes) -> None:
         self.writer.write(self._conns[(conn.id, conn.owner)], log_ns, self._convert[conn.msgtype](raw))
