@@ -10,7 +10,7 @@ tf), builds a 16-view ORB map, then times, interleaved and repeated:
 
 The ratio ``bag run / baseline`` is the overhead of bag I/O and decoding (target < 1.2).
 
-    python benchmarks/bag_overhead.py [--frames 150] [--repeats 3] [-o results/bag_overhead.json]
+    python benchmarks/bag_overhead.py [--frames 150] [--repeats 5] [-o results/bag_overhead.json]
 """
 
 from __future__ import annotations
@@ -25,37 +25,23 @@ import tempfile
 import time
 from pathlib import Path
 
-import cv2
-import numpy as np
-
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from benchmarks.common import courtyard  # noqa: E402
 from tests.bag_helpers import Frame, write_bag  # noqa: E402  (the tests' bag writer: real rosbags bags)
-from viscompass.absolute.compaction import compact_map  # noqa: E402
 from viscompass.absolute.compass import AbsoluteCompass  # noqa: E402
-from viscompass.absolute.feature_map import MapView, build_feature_map  # noqa: E402
 from viscompass.absolute.mapfile import load_map, save_map  # noqa: E402
-from viscompass.camera import CameraModel  # noqa: E402
 from viscompass.cli import main  # noqa: E402
-from viscompass.data import DEFAULT_PANORAMA, data_path  # noqa: E402
-from viscompass.features import create_detector  # noqa: E402
-from viscompass.synthetic.panorama import random_jitter, render_view  # noqa: E402
 
 
 def main_(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=150, help="frames in the bag (default 150 = 5 s at 30 Hz)")
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("-o", "--output", type=Path)
     args = parser.parse_args(argv)
-    pano = cv2.imread(str(data_path(DEFAULT_PANORAMA)))
-    camera = CameraModel.from_fov(640, 480, 70.0)
-    rng = np.random.default_rng(7)
-    views = [MapView(f"m{i}", math.radians(22.5 * i), (lambda i=i: render_view(pano, camera, math.radians(22.5 * i)))) for i in range(16)]
-    fmap = compact_map(build_feature_map(views, create_detector("orb", 1000), camera))
-    headings = rng.uniform(0, 360, args.frames)
-    images = [render_view(pano, camera, math.radians(h), random_jitter(rng), rng) for h in headings]
+    camera, fmap, images, headings = courtyard(args.frames)
     frames = [Frame(i / 30, img, math.radians(h)) for i, (img, h) in enumerate(zip(images, headings))]
     work = Path(tempfile.mkdtemp(prefix="vc_bag_bench_"))
     try:
@@ -67,41 +53,59 @@ def main_(argv: list[str] | None = None) -> int:
             "mcap jpeg": write_bag(work / "jpeg_mcap", [Frame(f.t, f.image, f.heading, compressed=True) for f in frames], camera, fmt="mcap"),
         }
         AbsoluteCompass(load_map(map_path)).predict(images[0])  # warm up
-        base: list[float] = []
-        runs: dict[str, list[float]] = {}
-        for rep in range(args.repeats):
-            t0 = time.perf_counter()
+        wall: dict[str, list[float]] = {}
+        cpu: dict[str, list[float]] = {}
+
+        def timed(name: str, fn) -> None:
+            w0, c0 = time.perf_counter(), time.process_time()
+            fn()
+            wall.setdefault(name, []).append(time.perf_counter() - w0)
+            cpu.setdefault(name, []).append(time.process_time() - c0)
+
+        def alone() -> None:
             compass = AbsoluteCompass(load_map(map_path))
             for img in images:
                 compass.predict(img)
-            base.append(time.perf_counter() - t0)
+
+        def bag_run(bag: Path, out: Path, extra: list[str]) -> None:
+            argv = ["-q", "bag", "run", str(bag), "--image-topic", "/camera/image_raw", "--map", str(map_path), "-o", str(out), *extra]
+            assert main(argv) == 0
+
+        for rep in range(args.repeats):  # interleaved, so both sides see the same machine load
             for name, bag in bags.items():
-                for out_kind in ("bag", "csv"):
-                    out = work / f"out_{rep}_{name.replace(' ', '_')}{'.csv' if out_kind == 'csv' else '.mcap'}"
-                    t0 = time.perf_counter()
-                    code = main(["-q", "bag", "run", str(bag), "--image-topic", "/camera/image_raw", "--map", str(map_path), "-o", str(out)])
-                    runs.setdefault(f"{name} -> {out_kind}", []).append(time.perf_counter() - t0)
-                    assert code == 0
-        base_s = statistics.median(base)
+                for kind in ("bag", "csv", "compass topics only") if name == "mcap raw bgr8" else ("bag",):
+                    timed("compass alone", alone)
+                    out = work / f"out_{rep}_{name.replace(' ', '_')}_{len(kind)}{'.csv' if kind == 'csv' else '.mcap'}"
+                    extra = ["--compass-topics-only"] if kind == "compass topics only" else []
+                    timed(f"{name} -> {kind}", lambda bag=bag, out=out, extra=extra: bag_run(bag, out, extra))
+        base_wall, base_cpu = min(wall["compass alone"]), min(cpu["compass alone"])
         result = {
             "frames": args.frames,
             "size": "640x480",
             "detector": "orb",
             "map_features": len(fmap),
-            "compass_alone_s": round(base_s, 3),
-            "compass_alone_fps": round(args.frames / base_s, 1),
+            "repeats": args.repeats,
+            "statistic": "min over repeats (least disturbed by other load)",
+            "compass_alone": {"wall_s": round(base_wall, 3), "fps": round(args.frames / base_wall, 1), "cpu_s": round(base_cpu, 3)},
             "runs": {
-                k: {"s": round(statistics.median(v), 3), "fps": round(args.frames / statistics.median(v), 1),
-                    "ratio": round(statistics.median(v) / base_s, 3)}
-                for k, v in runs.items()
+                k: {
+                    "wall_s": round(min(v), 3),
+                    "fps": round(args.frames / min(v), 1),
+                    "wall_ratio": round(min(v) / base_wall, 3),
+                    "cpu_ratio": round(min(cpu[k]) / base_cpu, 3),
+                    "wall_ratio_median": round(statistics.median(v) / statistics.median(wall["compass alone"]), 3),
+                }
+                for k, v in wall.items()
+                if k != "compass alone"
             },
         }
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    print(f"compass alone: {result['compass_alone_fps']} fps ({args.frames} frames 640x480 ORB, median of {args.repeats})")
-    print(f"{'bag run':<28} {'fps':>7} {'ratio to compass alone':>24}")
+    base = result["compass_alone"]
+    print(f"compass alone: {base['fps']} fps ({args.frames} frames 640x480 ORB, min of {args.repeats}, interleaved)")
+    print(f"{'bag run':<36} {'fps':>7} {'wall ratio':>11} {'cpu ratio':>10} {'median wall ratio':>18}")
     for k, v in result["runs"].items():
-        print(f"{k:<28} {v['fps']:>7} {v['ratio']:>24.3f}")
+        print(f"{k:<36} {v['fps']:>7} {v['wall_ratio']:>11.3f} {v['cpu_ratio']:>10.3f} {v['wall_ratio_median']:>18.3f}")
     if args.output:
         args.output.write_text(json.dumps(result, indent=2) + "\n")
     return 0

@@ -72,6 +72,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="OUT",
         help="a new bag (folder; .mcap for mcap storage, else sqlite3), a .csv, or a .tum trajectory",
     )
+    run.add_argument(
+        "--compass-topics-only", action="store_true", help="an output bag with only the compass's topics (no copy of the input)"
+    )
     run.add_argument("--frame-id", metavar="FRAME", help="frame of the published pose (default map; odom with --relative)")
     add_camera_info_option(run)
     add_compass_options(run)
@@ -286,7 +289,7 @@ def cmd_run(args: argparse.Namespace, ctx: CliContext) -> int:
         warn = _Warnings(ctx)
         if kind == "bag":
             with bags.new_bag(out) as writer:
-                copier = bags.BagCopier(reader, writer)
+                copier = None if args.compass_topics_only else bags.BagCopier(reader, writer)
                 topics = bags.CompassTopics(writer, field_side=not source.relative)
                 stats = _run_frames(args, ctx, reader, info, source, camera, frame_id, warn, copier, topics, None)
         else:
@@ -319,7 +322,7 @@ def _run_frames(
     """One pass over the bag: every message copied (bag output), every image frame run."""
     stats = RunStats()
     image_conns = {(c.id, id(c.owner)) for c in info.connections}
-    connections = () if copier is not None else info.connections
+    connections = () if copier is not None else info.connections  # () reads every topic
     bar = iter(ctx.progress(range(info.msgcount), desc="bag run", total=info.msgcount))
     start = time.perf_counter()
 

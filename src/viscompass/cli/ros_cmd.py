@@ -119,6 +119,8 @@ def cmd_ros_node(args: argparse.Namespace, ctx: CliContext) -> int:
 
 
 def _record(args: argparse.Namespace, ctx: CliContext, params: NodeParams, domain: int, stop: threading.Event) -> int:
+    if args.transport == "rclpy":
+        raise ViscompassError("recording mode runs on --transport dds only; drop --transport rclpy")
     camera = camera_from_args(args) if args.hfov is None else None
     recorder = Recorder(params, camera, warn=ctx.warn, hfov_deg=args.hfov, mount=mount_from_args(args))
     ctx.info(
@@ -144,8 +146,6 @@ def _record(args: argparse.Namespace, ctx: CliContext, params: NodeParams, domai
         stop.set()
 
     threading.Thread(target=keys, name="record-keys", daemon=True).start()
-    if args.transport == "rclpy":
-        raise ViscompassError("recording mode runs on --transport dds")
     _dds().run_recorder(recorder, params, domain, stop, ctx.warn)
     fmap = compacted(recorder.build(), args)
     save_map(fmap, args.record)
