@@ -7,12 +7,14 @@ The default transport is DDS through ``cyclonedds`` (no ROS installation needed)
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
 import signal
 import sys
 import threading
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +47,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_camera_options(parser)
     add_keep_duplicates(parser)
     parser.set_defaults(func=cmd_ros_node)
+
+
+@contextlib.contextmanager
+def _stop_on_signals(stop: threading.Event) -> Iterator[None]:
+    """SIGINT and SIGTERM set ``stop`` (a clean shutdown) while the node runs."""
+    previous = {sig: signal.signal(sig, lambda *_a: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _dds() -> Any:
@@ -89,8 +102,6 @@ def cmd_ros_node(args: argparse.Namespace, ctx: CliContext) -> int:
         raise ViscompassError("give --map MAP, --relative or --record MAP (or 'map:' in the parameters file)")
     domain = _domain_id(args)
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_a: stop.set())
     if args.record is not None:
         return _record(args, ctx, params, domain, stop)
     if not params.relative:
@@ -107,9 +118,12 @@ def cmd_ros_node(args: argparse.Namespace, ctx: CliContext) -> int:
     if args.transport == "rclpy":
         from ..ros.rclpy_node import run_rclpy_node
 
-        run_rclpy_node(node, params, args.node_name, stop, args.max_frames)
+        with _stop_on_signals(stop):
+            run_rclpy_node(node, params, args.node_name, stop, args.max_frames)
     else:
-        _dds().run_compass_node(node, params, domain, stop, ctx.warn, args.max_frames)
+        dds = _dds()
+        with _stop_on_signals(stop):
+            dds.run_compass_node(node, params, domain, stop, ctx.warn, args.max_frames)
     summary = node.stats.summary()
     ctx.info(f"{args.node_name}: " + ", ".join(f"{k} {v}" for k, v in summary.items()))
     if args.stats is not None:
@@ -146,7 +160,9 @@ def _record(args: argparse.Namespace, ctx: CliContext, params: NodeParams, domai
         stop.set()
 
     threading.Thread(target=keys, name="record-keys", daemon=True).start()
-    _dds().run_recorder(recorder, params, domain, stop, ctx.warn)
+    dds = _dds()
+    with _stop_on_signals(stop):
+        dds.run_recorder(recorder, params, domain, stop, ctx.warn)
     fmap = compacted(recorder.build(), args)
     save_map(fmap, args.record)
     ctx.info(f"wrote {args.record}: {len(fmap)} {fmap.detector_name} features from {len(fmap.images)} frames")

@@ -1,0 +1,25 @@
+"""``viscompass ros-node`` bad input: one line, exit code 2, before any transport starts."""
+
+from __future__ import annotations
+
+from tests.test_cli_bad_input import assert_user_error, run
+
+
+def test_ros_node_bad_input(capsys, tmp_path, monkeypatch) -> None:
+    code, _, err = run(capsys, "ros-node")
+    assert_user_error(code, err, "give --map MAP, --relative or --record")
+    code, _, err = run(capsys, "ros-node", "--map", str(tmp_path / "none.vcmap"), "--params-file", str(tmp_path / "p.yaml"))
+    assert_user_error(code, err, "parameters file", "does not exist")
+    (tmp_path / "p.yaml").write_text("visual_compass:\n  ros__parameters:\n    max_age: 0\n")
+    code, _, err = run(capsys, "ros-node", "--map", str(tmp_path / "none.vcmap"), "--params-file", str(tmp_path / "p.yaml"))
+    assert_user_error(code, err, "max_age > 0")
+    code, _, err = run(capsys, "ros-node", "--map", str(tmp_path / "none.vcmap"), "--domain-id", "999")
+    assert_user_error(code, err, "domain id 999", "0..232")
+    monkeypatch.setenv("ROS_DOMAIN_ID", "abc")
+    code, _, err = run(capsys, "ros-node", "--map", str(tmp_path / "none.vcmap"))
+    assert_user_error(code, err, "ROS_DOMAIN_ID 'abc'")
+    monkeypatch.delenv("ROS_DOMAIN_ID")
+    code, _, err = run(capsys, "ros-node", "--map", str(tmp_path / "none.vcmap"))
+    assert_user_error(code, err, "none.vcmap")
+    code, _, err = run(capsys, "ros-node", "--record", str(tmp_path / "r.vcmap"), "--transport", "rclpy")
+    assert_user_error(code, err, "--transport dds")
