@@ -50,7 +50,9 @@ def main_(argv: list[str] | None = None) -> int:
         bags = {
             "sqlite3 raw bgr8": write_bag(work / "raw_sqlite3", frames, camera, fmt="sqlite3"),
             "mcap raw bgr8": write_bag(work / "raw_mcap", frames, camera, fmt="mcap"),
-            "mcap jpeg": write_bag(work / "jpeg_mcap", [Frame(f.t, f.image, f.heading, compressed=True) for f in frames], camera, fmt="mcap"),
+            "mcap jpeg": write_bag(
+                work / "jpeg_mcap", [Frame(f.t, f.image, f.heading, compressed=True) for f in frames], camera, fmt="mcap"
+            ),
         }
         AbsoluteCompass(load_map(map_path)).predict(images[0])  # warm up
         wall: dict[str, list[float]] = {}
@@ -68,7 +70,19 @@ def main_(argv: list[str] | None = None) -> int:
                 compass.predict(img)
 
         def bag_run(bag: Path, out: Path, extra: list[str]) -> None:
-            argv = ["-q", "bag", "run", str(bag), "--image-topic", "/camera/image_raw", "--map", str(map_path), "-o", str(out), *extra]
+            argv = [
+                "-q",
+                "bag",
+                "run",
+                str(bag),
+                "--image-topic",
+                "/camera/image_raw",
+                "--map",
+                str(map_path),
+                "-o",
+                str(out),
+                *extra,
+            ]
             assert main(argv) == 0
 
         for rep in range(args.repeats):  # interleaved, so both sides see the same machine load
@@ -86,7 +100,11 @@ def main_(argv: list[str] | None = None) -> int:
             "map_features": len(fmap),
             "repeats": args.repeats,
             "statistic": "min over repeats (least disturbed by other load)",
-            "compass_alone": {"wall_s": round(base_wall, 3), "fps": round(args.frames / base_wall, 1), "cpu_s": round(base_cpu, 3)},
+            "compass_alone": {
+                "wall_s": round(base_wall, 3),
+                "fps": round(args.frames / base_wall, 1),
+                "cpu_s": round(base_cpu, 3),
+            },
             "runs": {
                 k: {
                     "wall_s": round(min(v), 3),

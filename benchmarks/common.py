@@ -21,7 +21,10 @@ def courtyard(frames: int, seed: int = 7) -> tuple[CameraModel, FeatureMap, list
     pano = cv2.imread(str(data_path(DEFAULT_PANORAMA)))
     camera = CameraModel.from_fov(640, 480, 70.0)
     rng = np.random.default_rng(seed)
-    views = [MapView(f"m{i}", math.radians(22.5 * i), (lambda i=i: render_view(pano, camera, math.radians(22.5 * i)))) for i in range(16)]
+    views = [
+        MapView(f"m{i}", math.radians(22.5 * i), (lambda i=i: render_view(pano, camera, math.radians(22.5 * i))))
+        for i in range(16)
+    ]
     fmap = compact_map(build_feature_map(views, create_detector("orb", 1000), camera))
     headings = rng.uniform(0, 360, frames)
     images = [render_view(pano, camera, math.radians(h), random_jitter(rng), rng) for h in headings]

@@ -62,11 +62,19 @@ def main(argv: list[str] | None = None) -> int:
     map_path = work / "map.vcmap"
     save_map(fmap, map_path)
     prefix = f"/bench{os.getpid()}"
-    params = NodeParams(image_topic=f"{prefix}/image_raw", camera_info_topic=f"{prefix}/camera_info", pose_topic=f"{prefix}/pose",
-                        confidence_topic=f"{prefix}/confidence", field_side_topic=f"{prefix}/field_side")
+    params = NodeParams(
+        image_topic=f"{prefix}/image_raw",
+        camera_info_topic=f"{prefix}/camera_info",
+        pose_topic=f"{prefix}/pose",
+        confidence_topic=f"{prefix}/confidence",
+        field_side_topic=f"{prefix}/field_side",
+    )
     (work / "params.yaml").write_text(
         "visual_compass:\n  ros__parameters:\n"
-        + "".join(f"    {k}: {getattr(params, k)}\n" for k in ("image_topic", "camera_info_topic", "pose_topic", "confidence_topic", "field_side_topic"))
+        + "".join(
+            f"    {k}: {getattr(params, k)}\n"
+            for k in ("image_topic", "camera_info_topic", "pose_topic", "confidence_topic", "field_side_topic")
+        )
     )
     compass = AbsoluteCompass(fmap)
     compass.predict(images[0])
@@ -75,8 +83,22 @@ def main(argv: list[str] | None = None) -> int:
 
     log = (work / "node.log").open("w")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "viscompass.cli", "ros-node", "--map", str(map_path), "--params-file", str(work / "params.yaml"),
-         "--domain-id", str(domain), "--stats", str(work / "stats.json")], stdout=log, stderr=subprocess.STDOUT,
+        [
+            sys.executable,
+            "-m",
+            "viscompass.cli",
+            "ros-node",
+            "--map",
+            str(map_path),
+            "--params-file",
+            str(work / "params.yaml"),
+            "--domain-id",
+            str(domain),
+            "--stats",
+            str(work / "stats.json"),
+        ],
+        stdout=log,
+        stderr=subprocess.STDOUT,
     )
     dds = DdsTransport(domain, print)
     driver, listener = CameraDriver(dds, params), CompassListener(dds, params)
@@ -117,7 +139,9 @@ def main(argv: list[str] | None = None) -> int:
         "end_to_end": _ms(e2e),
         "compass_alone": _ms(alone),
     }
-    result["node_latency_over_compass_median"] = round(result["node_latency"]["median_ms"] / result["compass_alone"]["median_ms"], 2)
+    result["node_latency_over_compass_median"] = round(
+        result["node_latency"]["median_ms"] / result["compass_alone"]["median_ms"], 2
+    )
     print(json.dumps(result, indent=2))
     if args.output:
         args.output.write_text(json.dumps(result, indent=2) + "\n")

@@ -77,7 +77,13 @@ def write_bag(
             f = image_fields(fr.image, fr.encoding)
             data = f.data[: len(f.data) // 2] if fr.corrupt else f.data
             msg = T["sensor_msgs/msg/Image"](
-                header=header, height=f.height, width=f.width, encoding=f.encoding, is_bigendian=f.is_bigendian, step=f.step, data=data
+                header=header,
+                height=f.height,
+                width=f.width,
+                encoding=f.encoding,
+                is_bigendian=f.is_bigendian,
+                step=f.step,
+                data=data,
             )
             messages.append((fr.t, image_topic, msg, "sensor_msgs/msg/Image"))
         if camera is not None:
@@ -95,7 +101,9 @@ def write_bag(
                 tr = T["geometry_msgs/msg/TransformStamped"](
                     header=_header(store, t, "odom", ros1),
                     child_frame_id="base_link",
-                    transform=T["geometry_msgs/msg/Transform"](translation=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0), rotation=q),
+                    transform=T["geometry_msgs/msg/Transform"](
+                        translation=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0), rotation=q
+                    ),
                 )
                 messages.append((t, "/tf", T["tf2_msgs/msg/TFMessage"](transforms=[tr]), "tf2_msgs/msg/TFMessage"))
             if odom:

@@ -52,7 +52,9 @@ def bag_map(bag_files, bagdir) -> Path:
     out = bagdir / "from_tf.vcmap"
     from viscompass.cli import main
 
-    assert main(["-q", "bag", "map", str(bag_files["sqlite3"]), "--image-topic", TOPIC, "--heading-from", "tf", "-o", str(out)]) == 0
+    assert (
+        main(["-q", "bag", "map", str(bag_files["sqlite3"]), "--image-topic", TOPIC, "--heading-from", "tf", "-o", str(out)]) == 0
+    )
     return out
 
 
@@ -87,15 +89,27 @@ def test_map_headings_from_tf_in_every_format(capsys, bag_files, bagdir, fmt) ->
 
 def test_map_headings_from_odometry_and_csv(capsys, bag_files, bagdir) -> None:
     out = bagdir / "odom.vcmap"
-    code, _, err = run(capsys, "bag", "map", str(bag_files["mcap"]), "--image-topic", TOPIC, "--heading-from", "/odom", "-o", str(out))
+    code, _, err = run(
+        capsys, "bag", "map", str(bag_files["mcap"]), "--image-topic", TOPIC, "--heading-from", "/odom", "-o", str(out)
+    )
     assert code == 0, err
     assert _map_headings(out) == pytest.approx(sorted(HEADINGS), abs=0.01)
     table = bagdir / "headings.csv"  # every second frame, 45 degrees apart: t on the header clock
     table.write_text("t,heading_deg\n" + "".join(f"{T0 + i / 30:.6f},{h + 1.0}\n" for i, h in enumerate(HEADINGS)))
     out = bagdir / "csv.vcmap"
     code, _, err = run(
-        capsys, "bag", "map", str(bag_files["sqlite3"]), "--image-topic", TOPIC, "--heading-from", str(table),
-        "--step-deg", "40", "-o", str(out),
+        capsys,
+        "bag",
+        "map",
+        str(bag_files["sqlite3"]),
+        "--image-topic",
+        TOPIC,
+        "--heading-from",
+        str(table),
+        "--step-deg",
+        "40",
+        "-o",
+        str(out),
     )
     assert code == 0, err
     assert _map_headings(out) == pytest.approx(sorted((h + 1.0) % 360 for h in HEADINGS[::2]), abs=1e-3)
@@ -105,8 +119,20 @@ def test_map_without_a_heading_for_some_frames_warns_and_exits_2(capsys, bag_fil
     table = bagdir / "half.csv"  # headings for the first half of the frames only
     table.write_text("t,heading_deg\n" + "".join(f"{T0 + i / 30:.6f},{h}\n" for i, h in enumerate(HEADINGS[:8])))
     out = bagdir / "half.vcmap"
-    code, _, err = run(capsys, "bag", "map", str(bag_files["sqlite3"]), "--image-topic", TOPIC, "--heading-from", str(table),
-                       "--max-gap", "0.01", "-o", str(out))
+    code, _, err = run(
+        capsys,
+        "bag",
+        "map",
+        str(bag_files["sqlite3"]),
+        "--image-topic",
+        TOPIC,
+        "--heading-from",
+        str(table),
+        "--max-gap",
+        "0.01",
+        "-o",
+        str(out),
+    )
     assert_warned(code, err, "frame 8", "no heading from CSV")
     assert len(load_map(out).images) == 8
 
@@ -151,7 +177,9 @@ def test_run_writes_a_bag_with_inputs_pose_and_confidence(capsys, bag_files, bag
 
 def test_run_csv_and_tum(capsys, bag_files, bag_map, bagdir) -> None:
     out = bagdir / "run.csv"
-    code, _, err = run(capsys, "bag", "run", str(bag_files["mcap"]), "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(out))
+    code, _, err = run(
+        capsys, "bag", "run", str(bag_files["mcap"]), "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(out)
+    )
     assert code == 0, err
     rows = list(csv.DictReader(out.open()))
     assert [int(r["frame"]) for r in rows] == list(range(16))
@@ -159,7 +187,9 @@ def test_run_csv_and_tum(capsys, bag_files, bag_map, bagdir) -> None:
     errors = [math.remainder(float(r["heading_deg"]) - h, 360.0) for r, h in zip(rows, HEADINGS)]
     assert max(abs(e) for e in errors) < 1.0
     tum = bagdir / "run.tum"
-    code, _, err = run(capsys, "bag", "run", str(bag_files["mcap"]), "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(tum))
+    code, _, err = run(
+        capsys, "bag", "run", str(bag_files["mcap"]), "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(tum)
+    )
     assert code == 0, err
     lines = [line.split() for line in tum.read_text().splitlines()]
     assert len(lines) == 16 and all(len(v) == 8 for v in lines)
@@ -174,8 +204,12 @@ def test_run_keeps_going_past_bad_frames(capsys, frames, camera, bag_map, bagdir
         for i, (f, enc) in enumerate(zip(frames[:6], ["rgb8", "mono8", "bgr8", "bgra8", "bgr8", "rgba8"]))
     ]
     bag = write_bag(bagdir / "mixed", mixed, camera, fmt="mcap")
-    compressed = write_bag(bagdir / "jpeg", [Frame(f.t, f.image, f.heading, compressed=True, corrupt=(i == 1))
-                                             for i, f in enumerate(frames[:4])], camera, fmt="sqlite3")
+    compressed = write_bag(
+        bagdir / "jpeg",
+        [Frame(f.t, f.image, f.heading, compressed=True, corrupt=(i == 1)) for i, f in enumerate(frames[:4])],
+        camera,
+        fmt="sqlite3",
+    )
     out = bagdir / "mixed.csv"
     code, _, err = run(capsys, "bag", "run", str(bag), "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(out))
     assert_warned(code, err, "frame 2", "needs")
@@ -211,27 +245,73 @@ def test_bad_input_is_one_line_with_the_fix(capsys, bag_files, bag_map, bagdir, 
     (bagdir / "empty_dir").mkdir()
     code, _, err = run(capsys, "bag", "info", str(bagdir / "empty_dir"))
     assert_user_error(code, err, "without metadata.yaml")
-    code, _, err = run(capsys, "bag", "run", str(bag_files["sqlite3"]), "--image-topic", "/cam/nope", "--map", str(bag_map),
-                       "-o", str(bagdir / "x.csv"))
+    code, _, err = run(
+        capsys,
+        "bag",
+        "run",
+        str(bag_files["sqlite3"]),
+        "--image-topic",
+        "/cam/nope",
+        "--map",
+        str(bag_map),
+        "-o",
+        str(bagdir / "x.csv"),
+    )
     assert_user_error(code, err, "no topic /cam/nope", TOPIC)  # lists the image topics there are
-    code, _, err = run(capsys, "bag", "map", str(bag_files["sqlite3"]), "--image-topic", "/odom", "--heading-from", "tf",
-                       "-o", str(bagdir / "x.vcmap"))
+    code, _, err = run(
+        capsys,
+        "bag",
+        "map",
+        str(bag_files["sqlite3"]),
+        "--image-topic",
+        "/odom",
+        "--heading-from",
+        "tf",
+        "-o",
+        str(bagdir / "x.vcmap"),
+    )
     assert_user_error(code, err, "nav_msgs/msg/Odometry", TOPIC)
     no_tf = write_bag(bagdir / "no_tf", frames[:2], None, tf=False, odom=False)
-    code, _, err = run(capsys, "bag", "map", str(no_tf), "--image-topic", TOPIC, "--heading-from", "tf", "-o", str(bagdir / "x.vcmap"))
+    code, _, err = run(
+        capsys, "bag", "map", str(no_tf), "--image-topic", TOPIC, "--heading-from", "tf", "-o", str(bagdir / "x.vcmap")
+    )
     assert_user_error(code, err, "no /tf topic")
-    code, _, err = run(capsys, "bag", "map", str(bag_files["mcap"]), "--image-topic", TOPIC, "--heading-from", "tf:map:base_link",
-                       "-o", str(bagdir / "x.vcmap"))
+    code, _, err = run(
+        capsys,
+        "bag",
+        "map",
+        str(bag_files["mcap"]),
+        "--image-topic",
+        TOPIC,
+        "--heading-from",
+        "tf:map:base_link",
+        "-o",
+        str(bagdir / "x.vcmap"),
+    )
     assert_user_error(code, err, "no chain from 'map'", "odom")
     bad_csv = bagdir / "bad.csv"
     bad_csv.write_text("time,yaw\n1,2\n")
-    code, _, err = run(capsys, "bag", "map", str(no_tf), "--image-topic", TOPIC, "--heading-from", str(bad_csv), "-o", str(bagdir / "x.vcmap"))
+    code, _, err = run(
+        capsys, "bag", "map", str(no_tf), "--image-topic", TOPIC, "--heading-from", str(bad_csv), "-o", str(bagdir / "x.vcmap")
+    )
     assert_user_error(code, err, "t,heading_deg")
     table = bagdir / "ok.csv"
     table.write_text(f"t,heading_deg\n{T0},0\n{T0 + 1},0\n")
-    code, _, err = run(capsys, "bag", "map", str(no_tf), "--image-topic", TOPIC, "--heading-from", str(table), "-o", str(bagdir / "x.vcmap"))
+    code, _, err = run(
+        capsys, "bag", "map", str(no_tf), "--image-topic", TOPIC, "--heading-from", str(table), "-o", str(bagdir / "x.vcmap")
+    )
     assert_user_error(code, err, "no camera", "--hfov")
-    code, _, err = run(capsys, "bag", "run", str(bag_files["sqlite3"]), "--image-topic", TOPIC, "--map", str(bag_map),
-                       "-o", str(bag_files["mcap"]))
+    code, _, err = run(
+        capsys,
+        "bag",
+        "run",
+        str(bag_files["sqlite3"]),
+        "--image-topic",
+        TOPIC,
+        "--map",
+        str(bag_map),
+        "-o",
+        str(bag_files["mcap"]),
+    )
     assert_user_error(code, err, "exists already")
     assert not (bagdir / "x.vcmap").exists()

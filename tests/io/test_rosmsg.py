@@ -22,7 +22,9 @@ from viscompass.io.rosmsg import (
 
 def _msg(image: np.ndarray, encoding: str | None = None, **changes: object) -> SimpleNamespace:
     f = image_fields(image, encoding)
-    fields = dict(height=f.height, width=f.width, encoding=f.encoding, is_bigendian=f.is_bigendian, step=f.step, data=f.data.tobytes())
+    fields = dict(
+        height=f.height, width=f.width, encoding=f.encoding, is_bigendian=f.is_bigendian, step=f.step, data=f.data.tobytes()
+    )
     fields.update(changes)
     return SimpleNamespace(**fields)
 

@@ -67,7 +67,11 @@ def _write_params(path: Path, prefix: str, **extra: object) -> NodeParams:
 
 def _start(args: list[str], log: Path) -> subprocess.Popen:
     return subprocess.Popen(
-        [sys.executable, "-m", "viscompass.cli", *args], stdin=subprocess.PIPE, stdout=log.open("w"), stderr=subprocess.STDOUT, env=os.environ.copy()
+        [sys.executable, "-m", "viscompass.cli", *args],
+        stdin=subprocess.PIPE,
+        stdout=log.open("w"),
+        stderr=subprocess.STDOUT,
+        env=os.environ.copy(),
     )
 
 
@@ -100,8 +104,20 @@ def node(dds_env, panorama, small_camera):
     save_map(make_map(panorama, small_camera, [22.5 * i for i in range(16)]), map_path)
     params = _write_params(root / "params.yaml", prefix, max_rate=RATE)
     log, stats = root / "node.log", root / "stats.json"
-    proc = _start(["ros-node", "--map", str(map_path), "--params-file", str(root / "params.yaml"), "--domain-id", str(domain),
-                   "--stats", str(stats)], log)
+    proc = _start(
+        [
+            "ros-node",
+            "--map",
+            str(map_path),
+            "--params-file",
+            str(root / "params.yaml"),
+            "--domain-id",
+            str(domain),
+            "--stats",
+            str(stats),
+        ],
+        log,
+    )
     dds = DdsTransport(domain, print)
     driver, listener = CameraDriver(dds, params), CompassListener(dds, params)
     _wait(driver.matched, STARTUP_S, "the node's image subscription", proc, log)
@@ -204,15 +220,28 @@ def test_recording_mode_builds_a_map_on_triggers(dds_env, panorama, small_camera
     capture = dds.writer(params.capture_topic, m.Empty)
     capture_at = dds.writer(params.capture_heading_topic, m.Float64)
     try:
-        _wait(lambda: driver.matched() and capture.get_matched_subscriptions() and capture_at.get_matched_subscriptions()
-              and tf.get_matched_subscriptions(), STARTUP_S, "the recorder's subscriptions", proc, log)
+        _wait(
+            lambda: (
+                driver.matched()
+                and capture.get_matched_subscriptions()
+                and capture_at.get_matched_subscriptions()
+                and tf.get_matched_subscriptions()
+            ),
+            STARTUP_S,
+            "the recorder's subscriptions",
+            proc,
+            log,
+        )
         for heading, trigger in ((0.0, "tf"), (90.0, "tf"), (200.0, "given")):
             view = render_view(panorama, small_camera, math.radians(heading))
             stamp = driver.publish(view, small_camera)
             sec, nanosec = divmod(stamp, 1_000_000_000)
             yaw = math.radians(heading)
-            transform = m.TransformStamped(m.Header(m.Time(sec, nanosec), "odom"), "base_link",
-                                           m.Transform(m.Vector3(), m.Quaternion(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))))
+            transform = m.TransformStamped(
+                m.Header(m.Time(sec, nanosec), "odom"),
+                "base_link",
+                m.Transform(m.Vector3(), m.Quaternion(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))),
+            )
             tf.write(m.TFMessage([transform]))
             time.sleep(0.3)
             if trigger == "tf":

@@ -166,7 +166,9 @@ def test_pose_covariance_entries() -> None:
 
 def test_parameters_file_in_ros2_layout(tmp_path) -> None:
     path = tmp_path / "params.yaml"
-    path.write_text("visual_compass:\n  ros__parameters:\n    max_rate: 5\n    image_topic: /cam/image_raw\n    second_half: true\n")
+    path.write_text(
+        "visual_compass:\n  ros__parameters:\n    max_rate: 5\n    image_topic: /cam/image_raw\n    second_half: true\n"
+    )
     p = load_params(path)
     assert p.max_rate == 5.0 and p.image_topic == "/cam/image_raw" and p.second_half and p.output_frame == "map"
     path.write_text("/**:\n  ros__parameters:\n    relative: true\n")
@@ -189,8 +191,15 @@ def test_recorder_captures_with_tf_or_given_heading(panorama, small_camera) -> N
     assert not rec.capture()  # no image yet
     view = render_view(panorama, small_camera, 0.0)
     f = image_fields(view)
-    msg = SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=10, nanosec=0)), height=f.height, width=f.width,
-                          encoding="bgr8", is_bigendian=0, step=f.step, data=f.data.tobytes())
+    msg = SimpleNamespace(
+        header=SimpleNamespace(stamp=SimpleNamespace(sec=10, nanosec=0)),
+        height=f.height,
+        width=f.width,
+        encoding="bgr8",
+        is_bigendian=0,
+        step=f.step,
+        data=f.data.tobytes(),
+    )
     rec.offer(msg)
     assert not rec.capture()  # no tf yet
     rec.tf.add("odom", "base_link", 9.9, (0.0, 0.0, math.sin(0.25), math.cos(0.25)))

@@ -35,9 +35,15 @@ def test_rclpy_node_publishes_the_heading(panorama, small_camera) -> None:  # pr
     client = rclpy.create_node("vc_rclpy_test_client")
     got: list[float] = []
     client.create_subscription(
-        PoseWithCovarianceStamped, params.pose_topic,
-        lambda m: got.append(yaw_from_quaternion(m.pose.pose.orientation.x, m.pose.pose.orientation.y,
-                                                 m.pose.pose.orientation.z, m.pose.pose.orientation.w)), 10)
+        PoseWithCovarianceStamped,
+        params.pose_topic,
+        lambda m: got.append(
+            yaw_from_quaternion(
+                m.pose.pose.orientation.x, m.pose.pose.orientation.y, m.pose.pose.orientation.z, m.pose.pose.orientation.w
+            )
+        ),
+        10,
+    )
     pub = client.create_publisher(Image, params.image_topic, qos_profile_sensor_data)
     f = image_fields(render_view(panorama, small_camera, math.radians(60.0)))
     msg = Image(height=f.height, width=f.width, encoding=f.encoding, is_bigendian=0, step=f.step, data=f.data.tobytes())

@@ -62,7 +62,9 @@ def test_relative_source_imports_the_planned_api_lazily(fake_relative_module) ->
 
 def test_relative_without_the_module_is_a_clear_user_error(capsys, monkeypatch, small_bag, tmp_path) -> None:
     monkeypatch.setitem(sys.modules, "viscompass.relative", None)  # import fails as when it does not exist
-    code, _, err = run(capsys, "bag", "run", str(small_bag), "--image-topic", "/camera/image_raw", "--relative", "-o", str(tmp_path / "o.csv"))
+    code, _, err = run(
+        capsys, "bag", "run", str(small_bag), "--image-topic", "/camera/image_raw", "--relative", "-o", str(tmp_path / "o.csv")
+    )
     assert_user_error(code, err, "the relative compass is not available in this version")
     code, _, err = run(capsys, "ros-node", "--relative")
     assert_user_error(code, err, "the relative compass is not available in this version")
@@ -79,7 +81,9 @@ def test_bag_run_relative_publishes_a_relative_pose(capsys, fake_relative_module
     assert [p.header.frame_id for p in poses] == ["odom"] * 5
     for k, p in enumerate(poses):
         q = p.pose.pose.orientation
-        assert math.remainder(yaw_from_quaternion(q.x, q.y, q.z, q.w) - math.radians(100.0 * k), 2 * math.pi) == pytest.approx(0, abs=1e-9)
+        assert math.remainder(yaw_from_quaternion(q.x, q.y, q.z, q.w) - math.radians(100.0 * k), 2 * math.pi) == pytest.approx(
+            0, abs=1e-9
+        )
         assert p.pose.covariance[35] == pytest.approx(math.radians(0.5 + k) ** 2)
     table = tmp_path / "rel.csv"
     code, _, err = run(capsys, "bag", "run", str(small_bag), "--image-topic", "/camera/image_raw", "--relative", "-o", str(table))

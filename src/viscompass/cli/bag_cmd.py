@@ -50,9 +50,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     build.add_argument("-o", "--output", type=Path, required=True, metavar="MAP", help="map file to write")
     build.add_argument(
-        "--step-deg", type=float, default=10.0, metavar="DEG", help="keep a frame when its heading is DEG from all kept (default 10; 0: all)"
+        "--step-deg",
+        type=float,
+        default=10.0,
+        metavar="DEG",
+        help="keep a frame when its heading is DEG from all kept (default 10; 0: all)",
     )
-    build.add_argument("--max-gap", type=float, default=0.25, metavar="S", help="longest time to the nearest heading sample (default 0.25 s)")
+    build.add_argument(
+        "--max-gap", type=float, default=0.25, metavar="S", help="longest time to the nearest heading sample (default 0.25 s)"
+    )
     build.add_argument("--position", type=parse_position, metavar="X,Y", help="field position of the recording (m)")
     add_camera_info_option(build)
     add_detector_options(build)
@@ -197,7 +203,8 @@ def cmd_map(args: argparse.Namespace, ctx: CliContext) -> int:
                 continue
             if camera is None and args.camera is None and args.hfov is None:
                 raise BagError(
-                    f"no camera for {args.image_topic}: the bag has no camera_info topic; give --camera-info-topic, --camera YAML or --hfov DEG"
+                    f"no camera for {args.image_topic}: the bag has no camera_info topic; "
+                    "give --camera-info-topic, --camera YAML or --hfov DEG"
                 )
             if args.step_deg > 0 and any(abs(float(angle_diff(heading, h))) < math.radians(args.step_deg) for _, h, _ in kept):
                 continue
@@ -240,7 +247,9 @@ class _CsvSink:
 
     def add(self, frame: bags.BagFrame, reading: HeadingReading | None, pose: PoseFields | None) -> None:
         if reading is None or reading.yaw is None:
-            self.rows.append(f"{frame.index},{frame.t:.9f},,0.000,," if self.relative else f"{frame.index},{frame.t:.9f},,0.000,0,,0.500,,")
+            self.rows.append(
+                f"{frame.index},{frame.t:.9f},,0.000,," if self.relative else f"{frame.index},{frame.t:.9f},,0.000,0,,0.500,,"
+            )
             return
         std = heading_cell(math.degrees(reading.yaw_std), 3) if math.isfinite(reading.yaw_std) else ""
         if self.relative:
@@ -296,9 +305,10 @@ def cmd_run(args: argparse.Namespace, ctx: CliContext) -> int:
             sink = _CsvSink(out, source.relative) if kind == "csv" else _TumSink(out, source.relative)
             stats = _run_frames(args, ctx, reader, info, source, camera, frame_id, warn, None, None, sink)
             sink.close()
+    total = max(stats.total_s, 1e-9)
     ctx.info(
         f"wrote {out}: {stats.frames} frames, {stats.answered} with a heading, {stats.bad} unusable; "
-        f"{stats.frames / max(stats.total_s, 1e-9):.1f} frames/s ({stats.compass_s / max(stats.total_s, 1e-9):.0%} in the compass)"
+        f"{stats.frames / total:.1f} frames/s ({stats.compass_s / total:.0%} in the compass)"
     )
     if stats.bad:
         ctx.warn(f"{stats.bad} of {stats.frames} frames could not be used")

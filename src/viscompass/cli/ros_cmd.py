@@ -34,7 +34,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument("--map", type=Path, metavar="MAP", help="feature map: publish the absolute heading")
     mode.add_argument("--relative", action="store_true", help="publish the relative yaw (robot_localization differential)")
-    mode.add_argument("--record", type=Path, metavar="MAP", help="recording mode: capture frames on a trigger, save MAP at the end")
+    mode.add_argument(
+        "--record", type=Path, metavar="MAP", help="recording mode: capture frames on a trigger, save MAP at the end"
+    )
     parser.add_argument("--params-file", type=Path, metavar="YAML", help="ROS 2 parameters YAML (ros__parameters layout)")
     parser.add_argument("--node-name", default=NODE_NAME, help=f"node name for the parameters file (default {NODE_NAME})")
     parser.add_argument("--domain-id", type=int, metavar="N", help="ROS domain id (default: $ROS_DOMAIN_ID or 0)")

@@ -486,7 +486,9 @@ class CompassTopics:
         float32 = t["std_msgs/msg/Float32"]
         if pose is not None:
             sec, nanosec = divmod(int(pose.stamp_ns), 1_000_000_000)
-            header = t["std_msgs/msg/Header"](stamp=t["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec), frame_id=pose.frame_id)
+            header = t["std_msgs/msg/Header"](
+                stamp=t["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec), frame_id=pose.frame_id
+            )
             qx, qy, qz, qw = pose.quaternion
             geometry = t["geometry_msgs/msg/Pose"](
                 position=t["geometry_msgs/msg/Point"](x=pose.x, y=pose.y, z=0.0),
@@ -497,6 +499,10 @@ class CompassTopics:
                 pose=t["geometry_msgs/msg/PoseWithCovariance"](pose=geometry, covariance=np.asarray(pose.covariance, np.float64)),
             )
             self.writer.write(self._pose, log_ns, self.store.serialize_cdr(msg, "geometry_msgs/msg/PoseWithCovarianceStamped"))
-        self.writer.write(self._confidence, log_ns, self.store.serialize_cdr(float32(data=float(confidence)), "std_msgs/msg/Float32"))
+        self.writer.write(
+            self._confidence, log_ns, self.store.serialize_cdr(float32(data=float(confidence)), "std_msgs/msg/Float32")
+        )
         if self._side is not None and p_opponent_half is not None:
-            self.writer.write(self._side, log_ns, self.store.serialize_cdr(float32(data=float(p_opponent_half)), "std_msgs/msg/Float32"))
+            self.writer.write(
+                self._side, log_ns, self.store.serialize_cdr(float32(data=float(p_opponent_half)), "std_msgs/msg/Float32")
+            )

@@ -30,9 +30,17 @@ from .node import CompassNode, NodeOutput, Recorder
 from .params import NodeParams
 
 SENSOR_DATA_QOS = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(5), Policy.Durability.Volatile)
-DEFAULT_QOS = Qos(Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)), Policy.History.KeepLast(10), Policy.Durability.Volatile)
+DEFAULT_QOS = Qos(
+    Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
+    Policy.History.KeepLast(10),
+    Policy.Durability.Volatile,
+)
 #: ``/tf_static`` is latched: a transient-local reader receives the transforms sent before it started.
-STATIC_QOS = Qos(Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)), Policy.History.KeepLast(100), Policy.Durability.TransientLocal)
+STATIC_QOS = Qos(
+    Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
+    Policy.History.KeepLast(100),
+    Policy.Durability.TransientLocal,
+)
 
 
 def _header(stamp_ns: int, frame_id: str) -> m.Header:
@@ -145,7 +153,9 @@ def run_compass_node(
     return dds
 
 
-def run_recorder(recorder: Recorder, params: NodeParams, domain_id: int, stop: threading.Event, warn: Callable[[str], None]) -> None:
+def run_recorder(
+    recorder: Recorder, params: NodeParams, domain_id: int, stop: threading.Event, warn: Callable[[str], None]
+) -> None:
     """Recording mode over DDS: images, camera_info, tf and the capture triggers, until ``stop``."""
     dds = DdsTransport(domain_id, warn)
     topic, msgtype = dds.image_topic(params)

@@ -33,10 +33,14 @@ def loopback_config(path: str | Path) -> Path:
     return path
 
 
-def image_message(image: np.ndarray, stamp_ns: int, encoding: str | None = None, frame_id: str = "camera_optical_frame") -> m.Image:
+def image_message(
+    image: np.ndarray, stamp_ns: int, encoding: str | None = None, frame_id: str = "camera_optical_frame"
+) -> m.Image:
     f = image_fields(image, encoding)
     sec, nanosec = ns_to_stamp(stamp_ns)
-    return m.Image(m.Header(m.Time(sec, nanosec), frame_id), f.height, f.width, f.encoding, f.is_bigendian, f.step, f.data.tobytes())
+    return m.Image(
+        m.Header(m.Time(sec, nanosec), frame_id), f.height, f.width, f.encoding, f.is_bigendian, f.step, f.data.tobytes()
+    )
 
 
 def camera_info_message(camera: CameraModel, stamp_ns: int = 0) -> m.CameraInfo:
@@ -108,7 +112,10 @@ class CompassListener:
 
         q = msg.pose.pose.orientation
         yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
-        self._append(self.poses, Received(stamp_to_ns(msg.header.stamp), yaw, list(msg.pose.covariance), msg.header.frame_id, time.time_ns()))
+        self._append(
+            self.poses,
+            Received(stamp_to_ns(msg.header.stamp), yaw, list(msg.pose.covariance), msg.header.frame_id, time.time_ns()),
+        )
 
     def wait_for(self, count: int, timeout: float, what: str = "poses") -> bool:
         """Wait until ``count`` items of ``what`` (poses, confidences) arrived."""

@@ -13,7 +13,9 @@ from .node import CompassNode, NodeOutput
 from .params import NodeParams, with_overrides
 
 
-def run_rclpy_node(node: CompassNode, params: NodeParams, name: str, stop: threading.Event, max_frames: int | None = None) -> None:
+def run_rclpy_node(
+    node: CompassNode, params: NodeParams, name: str, stop: threading.Event, max_frames: int | None = None
+) -> None:
     """Spin an rclpy node around ``node`` until ``stop`` is set (or rclpy shuts down)."""
     try:
         import rclpy
@@ -33,9 +35,13 @@ def run_rclpy_node(node: CompassNode, params: NodeParams, name: str, stop: threa
     for key, value in declared.items():
         ros.declare_parameter(key, value)
     values = {k: ros.get_parameter(k).value for k in declared}
-    node.params = params = with_overrides(params, {k: v for k, v in values.items() if v != declared[k]}, "ROS parameters").validate()
+    node.params = params = with_overrides(
+        params, {k: v for k, v in values.items() if v != declared[k]}, "ROS parameters"
+    ).validate()
     default = QoSProfile(depth=10)
-    image_type, topic = (CompressedImage, params.image_topic.rstrip("/") + "/compressed") if params.compressed else (Image, params.image_topic)
+    image_type, topic = (
+        (CompressedImage, params.image_topic.rstrip("/") + "/compressed") if params.compressed else (Image, params.image_topic)
+    )
     subs: list[Any] = [ros.create_subscription(image_type, topic, node.offer, qos_profile_sensor_data)]
     side = None
     if not node.source.relative:
