@@ -23,6 +23,16 @@ TOPIC = "/camera/image_raw"
 HEADINGS = headings_deg(16)
 
 
+def map_bag(capsys, bag, source, out, *extra: str) -> tuple[int, str, str]:
+    """``viscompass bag map BAG --image-topic TOPIC --heading-from SOURCE -o OUT [extra]``."""
+    return run(capsys, "bag", "map", str(bag), "--image-topic", TOPIC, "--heading-from", str(source), "-o", str(out), *extra)
+
+
+def run_bag(capsys, bag, map_path, out, *extra: str, topic: str = TOPIC) -> tuple[int, str, str]:
+    """``viscompass bag run BAG --image-topic TOPIC --map MAP -o OUT [extra]``."""
+    return run(capsys, "bag", "run", str(bag), "--image-topic", topic, "--map", str(map_path), "-o", str(out), *extra)
+
+
 @pytest.fixture(scope="module")
 def camera() -> CameraModel:
     return CameraModel.from_fov(320, 240, 70.0)
@@ -80,7 +90,7 @@ def test_info_lists_topics_types_counts_and_image_sizes(capsys, bag_files, fmt) 
 @pytest.mark.parametrize("fmt", ["sqlite3", "mcap", "ros1"])
 def test_map_headings_from_tf_in_every_format(capsys, bag_files, bagdir, fmt) -> None:
     out = bagdir / f"tf_{fmt}.vcmap"
-    code, _, err = run(capsys, "bag", "map", str(bag_files[fmt]), "--image-topic", TOPIC, "--heading-from", "tf", "-o", str(out))
+    code, _, err = map_bag(capsys, str(bag_files[fmt]), "tf", str(out))
     assert code == 0, err
     assert _map_headings(out) == pytest.approx(sorted(HEADINGS), abs=0.01)
     fmap = load_map(out)
@@ -89,28 +99,13 @@ def test_map_headings_from_tf_in_every_format(capsys, bag_files, bagdir, fmt) ->
 
 def test_map_headings_from_odometry_and_csv(capsys, bag_files, bagdir) -> None:
     out = bagdir / "odom.vcmap"
-    code, _, err = run(
-        capsys, "bag", "map", str(bag_files["mcap"]), "--image-topic", TOPIC, "--heading-from", "/odom", "-o", str(out)
-    )
+    code, _, err = map_bag(capsys, str(bag_files["mcap"]), "/odom", str(out))
     assert code == 0, err
     assert _map_headings(out) == pytest.approx(sorted(HEADINGS), abs=0.01)
     table = bagdir / "headings.csv"  # every second frame, 45 degrees apart: t on the header clock
     table.write_text("t,heading_deg\n" + "".join(f"{T0 + i / 30:.6f},{h + 1.0}\n" for i, h in enumerate(HEADINGS)))
     out = bagdir / "csv.vcmap"
-    code, _, err = run(
-        capsys,
-        "bag",
-        "map",
-        str(bag_files["sqlite3"]),
-        "--image-topic",
-        TOPIC,
-        "--heading-from",
-        str(table),
-        "--step-deg",
-        "40",
-        "-o",
-        str(out),
-    )
+    code, _, err = map_bag(capsys, str(bag_files["sqlite3"]), str(table), str(out), "--step-deg", "40")
     assert code == 0, err
     assert _map_headings(out) == pytest.approx(sorted((h + 1.0) % 360 for h in HEADINGS[::2]), abs=1e-3)
 
@@ -119,20 +114,7 @@ def test_map_without_a_heading_for_some_frames_warns_and_exits_2(capsys, bag_fil
     table = bagdir / "half.csv"  # headings for the first half of the frames only
     table.write_text("t,heading_deg\n" + "".join(f"{T0 + i / 30:.6f},{h}\n" for i, h in enumerate(HEADINGS[:8])))
     out = bagdir / "half.vcmap"
-    code, _, err = run(
-        capsys,
-        "bag",
-        "map",
-        str(bag_files["sqlite3"]),
-        "--image-topic",
-        TOPIC,
-        "--heading-from",
-        str(table),
-        "--max-gap",
-        "0.01",
-        "-o",
-        str(out),
-    )
+    code, _, err = map_bag(capsys, str(bag_files["sqlite3"]), str(table), str(out), "--max-gap", "0.01")
     assert_warned(code, err, "frame 8", "no heading from CSV")
     assert len(load_map(out).images) == 8
 
@@ -147,7 +129,7 @@ def _read_topic(path: Path, topic: str) -> list[tuple[int, object]]:
 @pytest.mark.parametrize(("fmt", "out_name"), [("ros1", "out_sqlite"), ("mcap", "out.mcap")])
 def test_run_writes_a_bag_with_inputs_pose_and_confidence(capsys, bag_files, bag_map, bagdir, fmt, out_name) -> None:
     out = bagdir / f"{fmt}_{out_name}"
-    code, _, err = run(capsys, "bag", "run", str(bag_files[fmt]), "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(out))
+    code, _, err = run_bag(capsys, str(bag_files[fmt]), str(bag_map), str(out))
     assert code == 0, err
     assert any(out.glob("*.mcap" if out_name.endswith(".mcap") else "*.db3"))
     with AnyReader([out]) as reader:
@@ -177,9 +159,7 @@ def test_run_writes_a_bag_with_inputs_pose_and_confidence(capsys, bag_files, bag
 
 def test_run_csv_and_tum(capsys, bag_files, bag_map, bagdir) -> None:
     out = bagdir / "run.csv"
-    code, _, err = run(
-        capsys, "bag", "run", str(bag_files["mcap"]), "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(out)
-    )
+    code, _, err = run_bag(capsys, str(bag_files["mcap"]), str(bag_map), str(out))
     assert code == 0, err
     rows = list(csv.DictReader(out.open()))
     assert [int(r["frame"]) for r in rows] == list(range(16))
@@ -187,9 +167,7 @@ def test_run_csv_and_tum(capsys, bag_files, bag_map, bagdir) -> None:
     errors = [math.remainder(float(r["heading_deg"]) - h, 360.0) for r, h in zip(rows, HEADINGS)]
     assert max(abs(e) for e in errors) < 1.0
     tum = bagdir / "run.tum"
-    code, _, err = run(
-        capsys, "bag", "run", str(bag_files["mcap"]), "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(tum)
-    )
+    code, _, err = run_bag(capsys, str(bag_files["mcap"]), str(bag_map), str(tum))
     assert code == 0, err
     lines = [line.split() for line in tum.read_text().splitlines()]
     assert len(lines) == 16 and all(len(v) == 8 for v in lines)
@@ -211,13 +189,13 @@ def test_run_keeps_going_past_bad_frames(capsys, frames, camera, bag_map, bagdir
         fmt="sqlite3",
     )
     out = bagdir / "mixed.csv"
-    code, _, err = run(capsys, "bag", "run", str(bag), "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(out))
+    code, _, err = run_bag(capsys, str(bag), str(bag_map), str(out))
     assert_warned(code, err, "frame 2", "needs")
     rows = list(csv.DictReader(out.open()))
     assert [r["heading_deg"] != "" for r in rows] == [True, True, False, True, True, True]
     assert abs(math.remainder(float(rows[1]["heading_deg"]) - HEADINGS[1], 360)) < 2.0  # mono8 works too
     out = bagdir / "jpeg.csv"
-    code, _, err = run(capsys, "bag", "run", str(compressed), "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(out))
+    code, _, err = run_bag(capsys, str(compressed), str(bag_map), str(out))
     assert_warned(code, err, "frame 1", "cannot be decoded")
     rows = list(csv.DictReader(out.open()))
     assert [r["heading_deg"] != "" for r in rows] == [True, False, True, True]
@@ -234,7 +212,7 @@ def test_failed_run_leaves_no_bag(capsys, monkeypatch, bag_files, bag_map, bagdi
 
     monkeypatch.setattr(bags.CompassTopics, "write", boom)
     with pytest.raises(RuntimeError):
-        run(capsys, "bag", "run", str(bag_files["sqlite3"]), "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(out))
+        run_bag(capsys, str(bag_files["sqlite3"]), str(bag_map), str(out))
     assert not out.exists() and not [p for p in bagdir.iterdir() if p.name.startswith(".never")]
 
 
@@ -245,18 +223,7 @@ def test_bad_input_is_one_line_with_the_fix(capsys, bag_files, bag_map, bagdir, 
     (bagdir / "empty_dir").mkdir()
     code, _, err = run(capsys, "bag", "info", str(bagdir / "empty_dir"))
     assert_user_error(code, err, "without metadata.yaml")
-    code, _, err = run(
-        capsys,
-        "bag",
-        "run",
-        str(bag_files["sqlite3"]),
-        "--image-topic",
-        "/cam/nope",
-        "--map",
-        str(bag_map),
-        "-o",
-        str(bagdir / "x.csv"),
-    )
+    code, _, err = run_bag(capsys, str(bag_files["sqlite3"]), str(bag_map), str(bagdir / "x.csv"), topic="/cam/nope")
     assert_user_error(code, err, "no topic /cam/nope", TOPIC)  # lists the image topics there are
     code, _, err = run(
         capsys,
@@ -272,46 +239,18 @@ def test_bad_input_is_one_line_with_the_fix(capsys, bag_files, bag_map, bagdir, 
     )
     assert_user_error(code, err, "nav_msgs/msg/Odometry", TOPIC)
     no_tf = write_bag(bagdir / "no_tf", frames[:2], None, tf=False, odom=False)
-    code, _, err = run(
-        capsys, "bag", "map", str(no_tf), "--image-topic", TOPIC, "--heading-from", "tf", "-o", str(bagdir / "x.vcmap")
-    )
+    code, _, err = map_bag(capsys, str(no_tf), "tf", str(bagdir / "x.vcmap"))
     assert_user_error(code, err, "no /tf topic")
-    code, _, err = run(
-        capsys,
-        "bag",
-        "map",
-        str(bag_files["mcap"]),
-        "--image-topic",
-        TOPIC,
-        "--heading-from",
-        "tf:map:base_link",
-        "-o",
-        str(bagdir / "x.vcmap"),
-    )
+    code, _, err = map_bag(capsys, str(bag_files["mcap"]), "tf:map:base_link", str(bagdir / "x.vcmap"))
     assert_user_error(code, err, "no chain from 'map'", "odom")
     bad_csv = bagdir / "bad.csv"
     bad_csv.write_text("time,yaw\n1,2\n")
-    code, _, err = run(
-        capsys, "bag", "map", str(no_tf), "--image-topic", TOPIC, "--heading-from", str(bad_csv), "-o", str(bagdir / "x.vcmap")
-    )
+    code, _, err = map_bag(capsys, str(no_tf), str(bad_csv), str(bagdir / "x.vcmap"))
     assert_user_error(code, err, "t,heading_deg")
     table = bagdir / "ok.csv"
     table.write_text(f"t,heading_deg\n{T0},0\n{T0 + 1},0\n")
-    code, _, err = run(
-        capsys, "bag", "map", str(no_tf), "--image-topic", TOPIC, "--heading-from", str(table), "-o", str(bagdir / "x.vcmap")
-    )
+    code, _, err = map_bag(capsys, str(no_tf), str(table), str(bagdir / "x.vcmap"))
     assert_user_error(code, err, "no camera", "--hfov")
-    code, _, err = run(
-        capsys,
-        "bag",
-        "run",
-        str(bag_files["sqlite3"]),
-        "--image-topic",
-        TOPIC,
-        "--map",
-        str(bag_map),
-        "-o",
-        str(bag_files["mcap"]),
-    )
+    code, _, err = run_bag(capsys, str(bag_files["sqlite3"]), str(bag_map), str(bag_files["mcap"]))
     assert_user_error(code, err, "exists already")
     assert not (bagdir / "x.vcmap").exists()
