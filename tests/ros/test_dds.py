@@ -249,11 +249,16 @@ def test_recording_mode_builds_a_map_on_triggers(dds_env, panorama, small_camera
             else:
                 capture_at.write(m.Float64(math.radians(heading)))
             _wait(lambda h=heading: f"at {h:.1f} deg" in log.read_text(), 10, f"the capture at {heading}", proc, log)
+        driver.publish(render_view(panorama, small_camera, math.radians(300.0)), small_camera)
+        time.sleep(0.3)
+        proc.stdin.write(b"300\n")  # a heading typed on the keyboard
+        proc.stdin.flush()
+        _wait(lambda: "at 300.0 deg" in log.read_text(), 10, "the keyboard capture", proc, log)
         proc.stdin.write(b"q\n")  # the key that saves and quits
         proc.stdin.flush()
         assert proc.wait(30) == 0, log.read_text()
     finally:
         _stop(proc)
     fmap = load_map(out)
-    assert sorted(round(math.degrees(i.heading), 3) for i in fmap.images) == [0.0, 90.0, 200.0]
+    assert sorted(round(math.degrees(i.heading), 3) for i in fmap.images) == [0.0, 90.0, 200.0, 300.0]
     assert fmap.cameras[0].source == "camera_info"
