@@ -91,3 +91,19 @@ def test_bag_run_relative_publishes_a_relative_pose(capsys, fake_relative_module
     rows = list(csv.DictReader(table.open()))
     assert list(rows[0]) == ["frame", "t", "yaw_deg", "confidence", "yaw_std_deg"]
     assert [float(r["yaw_deg"]) for r in rows] == [0.0, 100.0, 200.0, 300.0, 400.0]  # unwrapped
+
+
+def test_node_with_the_relative_source(fake_relative_module) -> None:
+    from tests.ros.test_node import image_msg
+    from viscompass.ros.node import CompassNode
+    from viscompass.ros.params import NodeParams
+
+    source = heading_sources.relative_source()
+    node = CompassNode(source, NodeParams(relative=True, second_half=True))
+    outputs = []
+    for k in range(3):
+        node.offer(image_msg(10 * k + 10, stamp=(100 + k, 500_000_000)))
+        outputs.append(node.process(node.take(0.0)))
+    assert [t for _s, _d, t in source.tracker.inputs] == [100.5, 101.5, 102.5]  # the header stamps
+    assert [o.pose.frame_id for o in outputs] == ["odom"] * 3 and all(o.p_opponent_half is None for o in outputs)
+    assert outputs[2].reading.yaw == pytest.approx(math.radians(200))  # not flipped: no field frame

@@ -164,7 +164,8 @@ class CompassNode:
         """Decode and estimate one frame; ``None`` (counted as bad) when it cannot be used."""
         try:
             image = image_from_msg(frame.msg)
-            reading = self.source.read(image, frame.received, self.camera)
+            t = frame.stamp_ns * 1e-9 if frame.stamp_ns else frame.received  # the camera's clock when it stamps
+            reading = self.source.read(image, t, self.camera)
         except ViscompassError as exc:
             self._report_bad(re.sub(r"[0-9]+", "#", str(exc)), str(exc))
             return None
