@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import shutil
 import statistics
 import sys
@@ -58,11 +59,15 @@ def main_(argv: list[str] | None = None) -> int:
         wall: dict[str, list[float]] = {}
         cpu: dict[str, list[float]] = {}
 
+        paired: dict[str, list[float]] = {}  # each bag run over the baseline run just before it
+
         def timed(name: str, fn) -> None:
             w0, c0 = time.perf_counter(), time.process_time()
             fn()
             wall.setdefault(name, []).append(time.perf_counter() - w0)
             cpu.setdefault(name, []).append(time.process_time() - c0)
+            if name != "compass alone":
+                paired.setdefault(name, []).append(wall[name][-1] / wall["compass alone"][-1])
 
         def alone() -> None:
             compass = AbsoluteCompass(load_map(map_path))
@@ -99,7 +104,8 @@ def main_(argv: list[str] | None = None) -> int:
             "detector": "orb",
             "map_features": len(fmap),
             "repeats": args.repeats,
-            "statistic": "min over repeats (least disturbed by other load)",
+            "load_average_1_5_15": [round(v, 2) for v in os.getloadavg()],  # other jobs on this 2-core machine
+            "statistic": "paired: median over repeats of (bag run / the baseline run just before it); min: min / min",
             "compass_alone": {
                 "wall_s": round(base_wall, 3),
                 "fps": round(args.frames / base_wall, 1),
@@ -109,9 +115,9 @@ def main_(argv: list[str] | None = None) -> int:
                 k: {
                     "wall_s": round(min(v), 3),
                     "fps": round(args.frames / min(v), 1),
-                    "wall_ratio": round(min(v) / base_wall, 3),
-                    "cpu_ratio": round(min(cpu[k]) / base_cpu, 3),
-                    "wall_ratio_median": round(statistics.median(v) / statistics.median(wall["compass alone"]), 3),
+                    "paired_wall_ratio": round(statistics.median(paired[k]), 3),
+                    "min_wall_ratio": round(min(v) / base_wall, 3),
+                    "min_cpu_ratio": round(min(cpu[k]) / base_cpu, 3),
                 }
                 for k, v in wall.items()
                 if k != "compass alone"
@@ -121,9 +127,9 @@ def main_(argv: list[str] | None = None) -> int:
         shutil.rmtree(work, ignore_errors=True)
     base = result["compass_alone"]
     print(f"compass alone: {base['fps']} fps ({args.frames} frames 640x480 ORB, min of {args.repeats}, interleaved)")
-    print(f"{'bag run':<36} {'fps':>7} {'wall ratio':>11} {'cpu ratio':>10} {'median wall ratio':>18}")
+    print(f"{'bag run':<36} {'fps':>7} {'paired wall ratio':>18} {'min wall ratio':>15} {'min cpu ratio':>14}")
     for k, v in result["runs"].items():
-        print(f"{k:<36} {v['fps']:>7} {v['wall_ratio']:>11.3f} {v['cpu_ratio']:>10.3f} {v['wall_ratio_median']:>18.3f}")
+        print(f"{k:<36} {v['fps']:>7} {v['paired_wall_ratio']:>18.3f} {v['min_wall_ratio']:>15.3f} {v['min_cpu_ratio']:>14.3f}")
     if args.output:
         args.output.write_text(json.dumps(result, indent=2) + "\n")
     return 0

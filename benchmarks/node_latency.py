@@ -132,6 +132,7 @@ def main(argv: list[str] | None = None) -> int:
         "frames_sent": len(sent),
         "camera_hz": args.rate,
         "size": "640x480 bgr8",
+        "load_average_1_5_15": [round(v, 2) for v in os.getloadavg()],  # other jobs on this 2-core machine
         "answered": len(poses),
         "answered_hz": round(len(poses) / args.seconds, 1),
         "node": {k: stats[k] for k in ("received", "processed", "published", "dropped", "stale", "bad")},
