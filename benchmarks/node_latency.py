@@ -37,7 +37,14 @@ from viscompass.ros.params import NodeParams  # noqa: E402
 
 def _ms(values: list[float]) -> dict[str, float]:
     a = np.asarray(values, dtype=np.float64) * 1e3
-    return {"median_ms": round(float(np.median(a)), 2), "p99_ms": round(float(np.percentile(a, 99)), 2), "n": int(a.size)}
+    return {
+        "median_ms": round(float(np.median(a)), 2),
+        "p90_ms": round(float(np.percentile(a, 90)), 2),
+        "p99_ms": round(float(np.percentile(a, 99)), 2),
+        "max_ms": round(float(a.max()), 2),
+        "over_100ms": int(np.sum(a > 100)),
+        "n": int(a.size),
+    }
 
 
 def _alone(compass: AbsoluteCompass, images: list[np.ndarray]) -> list[float]:
@@ -128,6 +135,8 @@ def main(argv: list[str] | None = None) -> int:
     sent_set = set(sent)
     poses = [p for p in listener.poses[first:] if p.stamp_ns in sent_set]
     e2e = [(p.received_ns - p.stamp_ns) * 1e-9 for p in poses]
+    if os.environ.get("VC_BENCH_TRACE"):
+        print("e2e ms in order:", [round(v * 1e3) for v in e2e])
     result = {
         "frames_sent": len(sent),
         "camera_hz": args.rate,

@@ -254,3 +254,24 @@ def test_bad_input_is_one_line_with_the_fix(capsys, bag_files, bag_map, bagdir, 
     code, _, err = run_bag(capsys, str(bag_files["sqlite3"]), str(bag_map), str(bag_files["mcap"]))
     assert_user_error(code, err, "exists already")
     assert not (bagdir / "x.vcmap").exists()
+
+
+@pytest.mark.parametrize("little_endian", [True, False])
+@pytest.mark.parametrize(
+    ("frame_id", "encoding"), [("", "mono8"), ("cam", "bgr8"), ("camera_optical", "rgba16"), ("ab", "yuv422")]
+)
+def test_image_cdr_parser_matches_rosbags(frame_id, encoding, little_endian) -> None:
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    T = store.types
+    data = np.arange(7 * 5 * 3, dtype=np.uint8)
+    header = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=-3, nanosec=999), frame_id=frame_id)
+    msg = T["sensor_msgs/msg/Image"](header=header, height=5, width=7, encoding=encoding, is_bigendian=1, step=21, data=data)
+    raw = store.serialize_cdr(msg, "sensor_msgs/msg/Image", little_endian=little_endian)
+    got = bags.parse_image_cdr(raw)
+    assert (got.header.stamp.sec, got.header.stamp.nanosec, got.header.frame_id) == (-3, 999, frame_id)
+    assert (got.height, got.width, got.encoding, got.is_bigendian, got.step) == (5, 7, encoding, 1, 21)
+    assert bytes(got.data) == data.tobytes()
+    with pytest.raises(ValueError):
+        bags.parse_image_cdr(bytes(raw)[:-10])

@@ -189,6 +189,11 @@ def cmd_map(args: argparse.Namespace, ctx: CliContext) -> int:
         info = bags.require_topic(reader, args.image_topic, bags.IMAGE_TYPES, "image")
         track = bags.heading_track(reader, args.heading_from, args.max_gap)
         camera = _bag_camera(args, ctx, reader, None)
+        if camera is None and args.camera is None and args.hfov is None:
+            raise BagError(
+                f"no camera for {args.image_topic}: the bag has no camera_info topic; "
+                "give --camera-info-topic, --camera YAML or --hfov DEG"
+            )
         frames = ctx.progress(bags.iter_frames(reader, args.image_topic), desc="bag frames", total=info.msgcount)
         for frame in frames:
             if frame.image is None:
@@ -201,11 +206,6 @@ def cmd_map(args: argparse.Namespace, ctx: CliContext) -> int:
                     f"{args.max_gap} s; record the heading source or raise --max-gap"
                 )
                 continue
-            if camera is None and args.camera is None and args.hfov is None:
-                raise BagError(
-                    f"no camera for {args.image_topic}: the bag has no camera_info topic; "
-                    "give --camera-info-topic, --camera YAML or --hfov DEG"
-                )
             if args.step_deg > 0 and any(abs(float(angle_diff(heading, h))) < math.radians(args.step_deg) for _, h, _ in kept):
                 continue
             kept.append((f"{args.image_topic}#{frame.index}@{frame.t:.6f}", heading, frame.image))

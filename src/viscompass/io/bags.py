@@ -14,6 +14,7 @@ import math
 import os
 import queue
 import shutil
+import struct
 import tempfile
 import threading
 from collections.abc import Iterable, Iterator
@@ -148,11 +149,78 @@ class BagFrame:
         return (self.stamp_ns or self.log_ns) * 1e-9
 
 
+@dataclass(frozen=True)
+class _CdrImage:
+    header: Any
+    height: int
+    width: int
+    encoding: str
+    is_bigendian: int
+    step: int
+    data: memoryview
+
+
+def parse_image_cdr(raw: bytes | memoryview) -> _CdrImage:
+    """A CDR ``sensor_msgs/msg/Image`` with its pixels as a view into ``raw`` (no copy).
+
+    The general deserialiser copies the pixel array; this reads the fixed layout directly
+    (XCDR1, either byte order, alignment counted after the 4-byte encapsulation header).
+    Raises ``ValueError`` for data that does not fit the layout.
+    """
+    buf = memoryview(raw).cast("B")
+    if len(buf) < 8 or buf[0] != 0 or buf[1] not in (0, 1):
+        raise ValueError("not a CDR message")
+    fmt = "<" if buf[1] == 1 else ">"
+    body = buf[4:]
+    pos = 0
+
+    def take(code: str, size: int) -> int:
+        nonlocal pos
+        pos = (pos + size - 1) // size * size
+        (value,) = struct.unpack_from(fmt + code, body, pos)
+        pos += size
+        return int(value)
+
+    def string() -> str:
+        nonlocal pos
+        n = take("I", 4)
+        if n == 0 or pos + n > len(body):
+            raise ValueError("string runs past the message")
+        text = bytes(body[pos : pos + n - 1]).decode("utf-8", "replace")
+        pos += n
+        return text
+
+    sec, nanosec = take("i", 4), take("I", 4)
+    frame_id = string()
+    height, width = take("I", 4), take("I", 4)
+    encoding = string()
+    is_bigendian = take("B", 1)
+    step = take("I", 4)
+    n = take("I", 4)
+    if pos + n > len(body):
+        raise ValueError(f"image data of {n} bytes runs past the message")
+    stamp = _Stamp(sec, nanosec)
+    return _CdrImage(_Header(stamp, frame_id), height, width, encoding, is_bigendian, step, body[pos : pos + n])
+
+
+@dataclass(frozen=True)
+class _Stamp:
+    sec: int
+    nanosec: int
+
+
+@dataclass(frozen=True)
+class _Header:
+    stamp: _Stamp
+    frame_id: str
+
+
 def decode_frame(reader: Any, msgtype: str, index: int, log_ns: int, raw: bytes) -> BagFrame:
     """One image message as a :class:`BagFrame` (with the error when it cannot be used)."""
     stamp = 0
     try:
-        msg = reader.deserialize(raw, msgtype)
+        fast = reader.is2 and msgtype == "sensor_msgs/msg/Image"
+        msg = parse_image_cdr(raw) if fast else reader.deserialize(raw, msgtype)
         stamp = stamp_to_ns(msg.header.stamp)
         return BagFrame(index, int(log_ns), stamp, image_from_msg(msg, f"frame {index}"))
     except ViscompassError as exc:
