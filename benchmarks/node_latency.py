@@ -146,6 +146,7 @@ def main(argv: list[str] | None = None) -> int:
         "answered_hz": round(len(poses) / args.seconds, 1),
         "node": {k: stats[k] for k in ("received", "processed", "published", "dropped", "stale", "bad")},
         "node_latency": {"median_ms": stats.get("latency_ms_median"), "p99_ms": stats.get("latency_ms_p99")},
+        "node_stages": {k: v for k, v in stats.items() if k.split("_")[0] in ("wait", "compass", "publish")},
         "end_to_end": _ms(e2e),
         "compass_alone": _ms(alone),
     }

@@ -63,3 +63,25 @@ def test_degenerate_inputs_give_typed_empty_results():
 def test_auto_picks_approximate_search_for_large_maps():
     assert DescriptorIndex(_binary(100, 6), "hamming").method == "exact"
     assert DescriptorIndex(_binary(5000, 7), "hamming").method == "approx"
+
+
+def test_search_is_single_threaded_in_any_calling_thread() -> None:
+    """OpenMP's thread count is per calling thread; a worker thread must not spin up a team."""
+    import threading
+
+    import cv2
+
+    from viscompass.matching import _faiss
+
+    rng = np.random.default_rng(3)
+    index = DescriptorIndex(rng.integers(0, 256, (3000, 32), dtype=np.uint8), cv2.NORM_HAMMING, "approx")
+    seen = []
+
+    def worker() -> None:
+        index.knn(rng.integers(0, 256, (10, 32), dtype=np.uint8), k=2)
+        seen.append(_faiss().omp_get_max_threads())
+
+    t = threading.Thread(target=worker)
+    t.start()
+    t.join()
+    assert seen == [1]

@@ -12,6 +12,7 @@ section 7.1 (ratio of the nearest to the second-nearest neighbour distance).
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import cv2
@@ -94,7 +95,8 @@ class DescriptorIndex:
     * ``auto``: ``approx`` for maps of 2,000 descriptors or more, else ``exact``.
 
     faiss runs single-threaded here: on a small robot computer a second thread mostly adds
-    latency jitter (``omp_set_num_threads`` is process-wide, so this is set once on first use).
+    latency jitter. OpenMP keeps that setting per calling thread, so it is made in every thread
+    that searches (a ROS node's worker thread, not only the main thread).
     """
 
     APPROX_MIN_SIZE = 2000
@@ -151,6 +153,7 @@ class DescriptorIndex:
             raise ValueError(f"query descriptors have shape {q.shape}, the map has {self.descriptors.shape[1]} columns")
         if self.method == "opencv":
             return self._knn_opencv(q, k)
+        _single_threaded_here()
         distances, indices = self._index.search(q, k)  # type: ignore[attr-defined]
         indices = indices.astype(np.int64)
         distances = distances.astype(np.float32)
@@ -171,6 +174,14 @@ class DescriptorIndex:
 
 
 _FAISS = None
+_THREAD = threading.local()
+
+
+def _single_threaded_here() -> None:
+    """faiss on one OpenMP thread in the calling thread (OpenMP's setting is per thread)."""
+    if not getattr(_THREAD, "single", False):
+        _faiss().omp_set_num_threads(1)
+        _THREAD.single = True
 
 
 def _faiss():  # type: ignore[no-untyped-def]

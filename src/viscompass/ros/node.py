@@ -62,16 +62,23 @@ class NodeStats:
     stale: int = 0  # older than max_age when their turn came
     bad: int = 0  # could not be decoded or used
     latencies: collections.deque[float] = field(default_factory=lambda: collections.deque(maxlen=100_000))
+    #: per published frame: (waiting for the worker, decode + compass, publishing), seconds
+    stages: collections.deque[tuple[float, float, float]] = field(default_factory=lambda: collections.deque(maxlen=100_000))
 
     def summary(self) -> dict[str, Any]:
-        lat = np.asarray(self.latencies, dtype=np.float64) * 1e3
         out: dict[str, Any] = {k: getattr(self, k) for k in ("received", "processed", "published", "dropped", "stale", "bad")}
+        lat = np.asarray(self.latencies, dtype=np.float64) * 1e3
         if lat.size:
             out.update(
                 latency_ms_median=round(float(np.median(lat)), 3),
                 latency_ms_p99=round(float(np.percentile(lat, 99)), 3),
                 latency_ms_max=round(float(lat.max()), 3),
             )
+        stages = np.asarray(self.stages, dtype=np.float64).reshape(-1, 3) * 1e3
+        for i, name in enumerate(("wait", "compass", "publish")):
+            if stages.size:
+                out[f"{name}_ms_median"] = round(float(np.median(stages[:, i])), 3)
+                out[f"{name}_ms_p99"] = round(float(np.percentile(stages[:, i], 99)), 3)
         return out
 
 
@@ -180,10 +187,14 @@ class CompassNode:
             pose = None
         return NodeOutput(pose, reading.confidence, reading.p_opponent_half, frame.received, reading)
 
-    def published(self, output: NodeOutput) -> None:
-        """Record that ``output`` went out now (for the latency figures)."""
+    def published(self, output: NodeOutput, taken: float | None = None, processed: float | None = None) -> None:
+        """Record that ``output`` went out now (for the latency figures); ``taken`` and
+        ``processed`` are the clock when the worker took the frame and finished it."""
+        now = self.clock()
         self.stats.published += 1
-        self.stats.latencies.append(self.clock() - output.received)
+        self.stats.latencies.append(now - output.received)
+        if taken is not None and processed is not None:
+            self.stats.stages.append((taken - output.received, processed - taken, now - processed))
 
     def _report_bad(self, kind: str, message: str) -> None:
         self.stats.bad += 1
@@ -197,10 +208,12 @@ class CompassNode:
             frame = self.take(0.1)
             if frame is None:
                 continue
+            taken = self.clock()
             output = self.process(frame)
             if output is not None:
+                processed = self.clock()
                 publish(output)
-                self.published(output)
+                self.published(output, taken, processed)
             if max_frames is not None and self.stats.processed + self.stats.bad >= max_frames:
                 stop.set()
 
