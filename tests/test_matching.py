@@ -69,12 +69,10 @@ def test_search_is_single_threaded_in_any_calling_thread() -> None:
     """OpenMP's thread count is per calling thread; a worker thread must not spin up a team."""
     import threading
 
-    import cv2
-
     from viscompass.matching import _faiss
 
     rng = np.random.default_rng(3)
-    index = DescriptorIndex(rng.integers(0, 256, (3000, 32), dtype=np.uint8), cv2.NORM_HAMMING, "approx")
+    index = DescriptorIndex(_binary(3000, 3), "hamming", "approx")
     seen = []
 
     def worker() -> None:
