@@ -15,7 +15,7 @@ from tests.bag_helpers import T0, Frame, headings_deg, rendered_frames, write_ba
 from tests.test_cli_bad_input import assert_user_error, assert_warned, run
 from viscompass.absolute.mapfile import load_map
 from viscompass.camera import CameraModel
-from viscompass.io import bags
+from viscompass.io import bag_writer, bags
 from viscompass.io.rosmsg import yaw_from_quaternion
 from viscompass.ros.pose import UNKNOWN_VARIANCE
 
@@ -136,8 +136,8 @@ def test_run_writes_a_bag_with_inputs_pose_and_confidence(capsys, bag_files, bag
         counts = {n: i.msgcount for n, i in reader.topics.items()}
         types = {n: i.msgtype for n, i in reader.topics.items()}
     assert counts[TOPIC] == 16 and counts["/tf"] > 0 and counts["/odom"] > 0 and counts["/camera/camera_info"] == 16
-    assert types[bags.POSE_TOPIC] == "geometry_msgs/msg/PoseWithCovarianceStamped"
-    poses = _read_topic(out, bags.POSE_TOPIC)
+    assert types[bag_writer.POSE_TOPIC] == "geometry_msgs/msg/PoseWithCovarianceStamped"
+    poses = _read_topic(out, bag_writer.POSE_TOPIC)
     images = _read_topic(out, TOPIC)
     assert len(poses) == 16
     for (t_pose, pose), (t_img, image), heading in zip(poses, images, HEADINGS):
@@ -150,9 +150,9 @@ def test_run_writes_a_bag_with_inputs_pose_and_confidence(capsys, bag_files, bag
         cov = np.asarray(pose.pose.covariance).reshape(6, 6)
         assert 0 < cov[5, 5] < math.radians(3) ** 2  # yaw variance from the estimate's spread
         assert np.all(np.diag(cov)[:5] == UNKNOWN_VARIANCE) and np.count_nonzero(cov - np.diag(np.diag(cov))) == 0
-    confidences = [m.data for _, m in _read_topic(out, bags.CONFIDENCE_TOPIC)]
+    confidences = [m.data for _, m in _read_topic(out, bag_writer.CONFIDENCE_TOPIC)]
     assert len(confidences) == 16 and min(confidences) > 0.9
-    sides = [m.data for _, m in _read_topic(out, bags.FIELD_SIDE_TOPIC)]
+    sides = [m.data for _, m in _read_topic(out, bag_writer.FIELD_SIDE_TOPIC)]
     clear = [i for i, h in enumerate(HEADINGS) if abs(math.cos(math.radians(h))) > 0.1]  # not side-on
     assert [sides[i] > 0.5 for i in clear] == [math.cos(math.radians(HEADINGS[i])) > 0 for i in clear]
 
@@ -210,7 +210,7 @@ def test_failed_run_leaves_no_bag(capsys, monkeypatch, bag_files, bag_map, bagdi
         if len(calls) == 3:
             raise RuntimeError("disk on fire")
 
-    monkeypatch.setattr(bags.CompassTopics, "write", boom)
+    monkeypatch.setattr(bag_writer.CompassTopics, "write", boom)
     with pytest.raises(RuntimeError):
         run_bag(capsys, str(bag_files["sqlite3"]), str(bag_map), str(out))
     assert not out.exists() and not [p for p in bagdir.iterdir() if p.name.startswith(".never")]

@@ -17,7 +17,7 @@ from tests.bag_helpers import rendered_frames, write_bag
 from tests.test_cli_bad_input import assert_user_error, run
 from viscompass import heading_sources
 from viscompass.camera import CameraModel
-from viscompass.io import bags
+from viscompass.io import bag_writer
 from viscompass.io.rosmsg import yaw_from_quaternion
 
 
@@ -75,8 +75,8 @@ def test_bag_run_relative_publishes_a_relative_pose(capsys, fake_relative_module
     code, _, err = run(capsys, "bag", "run", str(small_bag), "--image-topic", "/camera/image_raw", "--relative", "-o", str(out))
     assert code == 0, err
     with AnyReader([out]) as reader:
-        assert bags.FIELD_SIDE_TOPIC not in reader.topics  # no field side for a relative yaw
-        conns = [c for c in reader.connections if c.topic == bags.POSE_TOPIC]
+        assert bag_writer.FIELD_SIDE_TOPIC not in reader.topics  # no field side for a relative yaw
+        conns = [c for c in reader.connections if c.topic == bag_writer.POSE_TOPIC]
         poses = [reader.deserialize(raw, c.msgtype) for c, _t, raw in reader.messages(connections=conns)]
     assert [p.header.frame_id for p in poses] == ["odom"] * 5
     for k, p in enumerate(poses):

@@ -17,7 +17,7 @@ from ..camera import CameraModel, CameraMount
 from ..errors import BagError, ViscompassError
 from ..geometry import angle_diff
 from ..heading_sources import HeadingReading, HeadingSource, MapHeadingSource, relative_source
-from ..io import bags
+from ..io import bag_headings, bag_writer, bags
 from ..io.atomic import atomic_writer
 from ..io.predictions import heading_cell
 from ..ros.pose import PoseFields, pose_fields
@@ -187,7 +187,7 @@ def cmd_map(args: argparse.Namespace, ctx: CliContext) -> int:
     kept: list[tuple[str, float, Any]] = []
     with bags.open_bag(args.bag) as reader:
         info = bags.require_topic(reader, args.image_topic, bags.IMAGE_TYPES, "image")
-        track = bags.heading_track(reader, args.heading_from, args.max_gap)
+        track = bag_headings.heading_track(reader, args.heading_from, args.max_gap)
         camera = _bag_camera(args, ctx, reader, None)
         if camera is None and args.camera is None and args.hfov is None:
             raise BagError(
@@ -297,9 +297,9 @@ def cmd_run(args: argparse.Namespace, ctx: CliContext) -> int:
             camera = _bag_camera(args, ctx, reader, mount)
         warn = _Warnings(ctx)
         if kind == "bag":
-            with bags.new_bag(out) as writer:
-                copier = None if args.compass_topics_only else bags.BagCopier(reader, writer)
-                topics = bags.CompassTopics(writer, field_side=not source.relative)
+            with bag_writer.new_bag(out) as writer:
+                copier = None if args.compass_topics_only else bag_writer.BagCopier(reader, writer)
+                topics = bag_writer.CompassTopics(writer, field_side=not source.relative)
                 stats = _run_frames(args, ctx, reader, info, source, camera, frame_id, warn, copier, topics, None)
         else:
             sink = _CsvSink(out, source.relative) if kind == "csv" else _TumSink(out, source.relative)
@@ -325,8 +325,8 @@ def _run_frames(
     camera: CameraModel | None,
     frame_id: str,
     warn: _Warnings,
-    copier: bags.BagCopier | None,
-    topics: bags.CompassTopics | None,
+    copier: bag_writer.BagCopier | None,
+    topics: bag_writer.CompassTopics | None,
     sink: _CsvSink | None,
 ) -> RunStats:
     """One pass over the bag: every message copied (bag output), every image frame run."""

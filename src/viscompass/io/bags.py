@@ -1,46 +1,30 @@
-"""Recorded bags: ROS 1 ``.bag`` files and rosbag2 folders (sqlite3 or mcap), via ``rosbags``.
+"""Reading recorded bags: ROS 1 ``.bag`` files and rosbag2 folders (sqlite3 or mcap), via ``rosbags``.
 
-Reading: the topic table (``bag info``), image frames, the camera from ``camera_info``, and
-the robot's heading per frame from tf, an odometry/pose topic or a CSV (``bag map``). Writing:
-a new rosbag2 folder with the input's messages plus the compass's, built in a temporary folder
-and renamed into place, so a failure never leaves a half-written bag.
+The topic table (``bag info``), image frames (decoded, read ahead in a thread) and the camera
+from ``camera_info``. The heading per frame is in :mod:`.bag_headings`, writing in
+:mod:`.bag_writer`.
 """
 
 from __future__ import annotations
 
 import contextlib
-import csv
-import math
-import os
 import queue
-import shutil
 import struct
-import tempfile
 import threading
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 
 from ..camera import CameraModel, CameraMount
 from ..errors import BagError, ViscompassError
-from ..geometry import wrap_2pi
-from ..ros.tf import TfBuffer
-from .rosmsg import camera_from_info_msg, image_from_msg, stamp_to_ns, yaw_from_quaternion
+from .rosmsg import camera_from_info_msg, image_from_msg, stamp_to_ns
 
 T = TypeVar("T")
 IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
 CAMERA_INFO_TYPE = "sensor_msgs/msg/CameraInfo"
-TF_TYPE = "tf2_msgs/msg/TFMessage"
-#: Message types with an orientation, and how to reach it.
-POSE_TYPES = {
-    "nav_msgs/msg/Odometry": lambda m: m.pose.pose.orientation,
-    "geometry_msgs/msg/PoseStamped": lambda m: m.pose.orientation,
-    "geometry_msgs/msg/PoseWithCovarianceStamped": lambda m: m.pose.pose.orientation,
-    "geometry_msgs/msg/TransformStamped": lambda m: m.transform.rotation,
-}
 
 
 def _rosbags() -> Any:
@@ -296,281 +280,3 @@ def prefetch(items: Iterable[T], depth: int = 8) -> Iterator[T]:
     finally:
         stop.set()
         thread.join(timeout=5.0)
-
-
-# --------------------------------------------------------------------------- headings per frame
-class HeadingTrack(Protocol):
-    """The robot's heading (rad) at a time (s), ``None`` when it is not known then."""
-
-    description: str
-
-    def heading_at(self, t: float) -> float | None: ...
-
-
-class SampledTrack:
-    """Headings sampled over time, interpolated on the circle between neighbours ``max_gap`` apart."""
-
-    def __init__(self, times: list[float], headings: list[float], max_gap: float, description: str):
-        order = np.argsort(times, kind="stable")
-        self.times = np.asarray(times, dtype=np.float64)[order]
-        self.headings = np.asarray(headings, dtype=np.float64)[order]
-        self.max_gap = max_gap
-        self.description = description
-
-    def heading_at(self, t: float) -> float | None:
-        n = len(self.times)
-        if n == 0:
-            return None
-        i = int(np.searchsorted(self.times, t))
-        if i < n and abs(self.times[i] - t) < 1e-9:
-            return float(wrap_2pi(self.headings[i]))
-        if i == 0 or i == n:
-            j = 0 if i == 0 else n - 1
-            return float(wrap_2pi(self.headings[j])) if abs(self.times[j] - t) <= self.max_gap else None
-        t0, t1 = self.times[i - 1], self.times[i]
-        if min(t - t0, t1 - t) > self.max_gap:
-            return None
-        h0, h1 = self.headings[i - 1], self.headings[i]
-        dh = math.remainder(h1 - h0, 2.0 * math.pi)
-        return float(wrap_2pi(h0 + dh * (t - t0) / (t1 - t0)))
-
-
-class TfTrack:
-    """Heading of ``child`` in ``parent`` from the bag's ``/tf`` and ``/tf_static``."""
-
-    def __init__(self, tf: TfBuffer, parent: str, child: str):
-        self.tf, self.parent, self.child = tf, parent, child
-        self.description = f"tf {parent} -> {child}"
-
-    def heading_at(self, t: float) -> float | None:
-        yaw = self.tf.yaw(self.parent, self.child, t)
-        return None if yaw is None else float(wrap_2pi(yaw))
-
-
-def read_heading_csv(path: Path, max_gap: float) -> SampledTrack:
-    """A CSV with header ``t,heading_deg`` (seconds on the image header clock, degrees CCW)."""
-    if not path.is_file():
-        raise ViscompassError(f"heading CSV {path} does not exist; give a file with columns t,heading_deg")
-    times, headings = [], []
-    with path.open(newline="", encoding="utf-8") as handle:
-        reader = csv.DictReader(handle)
-        fields = reader.fieldnames or []
-        if "t" not in fields or "heading_deg" not in fields:
-            raise ViscompassError(f"{path}: needs the columns t,heading_deg, found {','.join(fields) or 'none'}")
-        for line, row in enumerate(reader, start=2):
-            try:
-                t, h = float(row["t"]), float(row["heading_deg"])
-            except (TypeError, ValueError):
-                raise ViscompassError(f"{path} line {line}: t and heading_deg must be numbers") from None
-            if not (math.isfinite(t) and math.isfinite(h)):
-                raise ViscompassError(f"{path} line {line}: t and heading_deg must be finite")
-            times.append(t)
-            headings.append(math.radians(h))
-    if not times:
-        raise ViscompassError(f"{path} has no rows; add t,heading_deg lines")
-    return SampledTrack(times, headings, max_gap, f"CSV {path}")
-
-
-def _tf_buffer(reader: Any, max_gap: float) -> TfBuffer:
-    tf = TfBuffer(max_gap)
-    conns = [c for c in reader.connections if c.msgtype == TF_TYPE]
-    for conn, _t, raw in reader.messages(connections=conns):
-        tf.add_message(reader.deserialize(raw, TF_TYPE), static=conn.topic.endswith("tf_static"))
-    return tf
-
-
-def heading_track(reader: Any, spec: str, max_gap: float = 0.25) -> HeadingTrack:
-    """The heading source ``--heading-from`` names.
-
-    ``tf`` (``map`` or else ``odom`` -> ``base_link`` or else ``base_footprint``),
-    ``tf:PARENT:CHILD``, a topic of ``nav_msgs/Odometry``, ``geometry_msgs/PoseStamped``,
-    ``PoseWithCovarianceStamped`` or ``TransformStamped``, or a ``.csv`` file (``t,heading_deg``).
-    """
-    if spec.lower().endswith(".csv") or (Path(spec).is_file() and not spec.startswith("/")):
-        return read_heading_csv(Path(spec), max_gap)
-    if spec == "tf" or spec.startswith("tf:"):
-        if not any(c.msgtype == TF_TYPE for c in reader.connections):
-            raise BagError(f"the bag has no /tf topic for --heading-from {spec}; use an odometry topic or a CSV")
-        tf = _tf_buffer(reader, max_gap)
-        parts = spec.split(":")
-        if len(parts) == 3 and all(parts[1:]):
-            parent, child = parts[1], parts[2]
-        elif len(parts) == 1:
-            parent = next((f for f in ("map", "odom") if tf.has_frame(f)), "map")
-            child = next((f for f in ("base_link", "base_footprint") if tf.has_frame(f)), "base_link")
-        else:
-            raise ViscompassError(f"--heading-from {spec!r}: write tf or tf:PARENT:CHILD, e.g. tf:odom:base_link")
-        tf.yaw(parent, child, 0.0)  # raises when the frames are not connected
-        return TfTrack(tf, parent, child)
-    info = require_topic(reader, spec, tuple(POSE_TYPES), "odometry or pose")
-    orientation = POSE_TYPES[info.msgtype]
-    times, headings = [], []
-    for _conn, log_ns, raw in reader.messages(connections=info.connections):
-        msg = reader.deserialize(raw, info.msgtype)
-        q = orientation(msg)
-        stamp = stamp_to_ns(msg.header.stamp) or int(log_ns)
-        times.append(stamp * 1e-9)
-        headings.append(yaw_from_quaternion(q.x, q.y, q.z, q.w))
-    return SampledTrack(times, headings, max_gap, f"topic {spec}")
-
-
-# --------------------------------------------------------------------------- writing
-def storage_for(path: Path) -> str:
-    """``mcap`` for a ``.mcap`` output name, else ``sqlite3``."""
-    return "mcap" if path.suffix == ".mcap" else "sqlite3"
-
-
-class BagWriterThread:
-    """A rosbag2 writer owned by one background thread (sqlite3 connections are bound to the
-    thread that made them): ``add_connection`` and friends wait for the thread, ``write``
-    queues, so storing the copied frames overlaps with the compass. A write's error is
-    re-raised on the next call."""
-
-    def __init__(self, writer: Any, depth: int = 16):
-        self.writer = writer
-        self._q: queue.Queue = queue.Queue(maxsize=depth)
-        self._error: BaseException | None = None
-        self._thread = threading.Thread(target=self._run, name="bag-writer", daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        while (item := self._q.get()) is not None:
-            fn, args, box = item
-            try:
-                result = fn(*args)
-                if box is not None:
-                    box.append((result, None))
-            except BaseException as exc:  # noqa: BLE001 - handed to the caller
-                if box is None:
-                    self._error = self._error or exc
-                else:
-                    box.append((None, exc))
-            finally:
-                self._q.task_done()
-
-    def call(self, fn: Any, *args: Any) -> Any:
-        """Run ``fn(*args)`` in the writer's thread and return its result."""
-        if self._error is not None:
-            raise self._error
-        box: list[tuple[Any, BaseException | None]] = []
-        self._q.put((fn, args, box))
-        self._q.join()
-        result, exc = box[0]
-        if exc is not None:
-            raise exc
-        return result
-
-    def add_connection(self, *args: Any, **kwargs: Any) -> Any:
-        return self.call(lambda: self.writer.add_connection(*args, **kwargs))
-
-    def write(self, connection: Any, timestamp: int, data: bytes | memoryview) -> None:
-        if self._error is not None:
-            raise self._error
-        self._q.put((self.writer.write, (connection, timestamp, data), None))
-
-    def stop(self) -> None:
-        self._q.put(None)
-        self._thread.join()
-
-
-@contextlib.contextmanager
-def new_bag(path: str | Path, storage: str | None = None) -> Iterator[BagWriterThread]:
-    """A writer for a new rosbag2 folder ``path``, written atomically.
-
-    The bag is written in a temporary folder beside ``path`` and renamed to ``path`` when the
-    block ends without an exception; on an exception nothing is left behind.
-    """
-    from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
-
-    target = Path(path)
-    if target.exists():
-        raise BagError(f"output bag {target} exists already; give a new name or remove it")
-    plugin = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}[storage or storage_for(target)]
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        tmp_root = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
-    except OSError as exc:
-        raise BagError(f"cannot write {target}: {exc.strerror or exc}; check the folder and permissions") from exc
-    inner = tmp_root / target.name  # the bag's own name, so its storage file is named after it
-    owner: BagWriterThread | None = None
-    try:
-        owner = BagWriterThread(Writer(inner, version=Writer.VERSION_LATEST, storage_plugin=plugin))
-        owner.call(owner.writer.open)
-        try:
-            yield owner
-        except BaseException:
-            with contextlib.suppress(BaseException):
-                owner.call(owner.writer.close)
-            raise
-        owner.call(owner.writer.close)
-        if target.exists():
-            raise BagError(f"output bag {target} appeared while writing; not replacing it")
-        os.replace(inner, target)
-    except WriterError as exc:
-        raise BagError(f"cannot write bag {target}: {exc}") from exc
-    except OSError as exc:
-        raise BagError(f"cannot write bag {target}: {exc.strerror or exc}; check the path and free space") from exc
-    finally:
-        if owner is not None:
-            owner.stop()
-        shutil.rmtree(tmp_root, ignore_errors=True)
-
-
-class BagCopier:
-    """Copies a reader's connections into a new bag (ROS 1 messages converted to CDR)."""
-
-    def __init__(self, reader: Any, writer: BagWriterThread):
-        from rosbags.convert.converter import create_connections_converters
-
-        self.writer = writer
-        self._conns, self._convert = writer.call(create_connections_converters, reader.connections, None, reader, writer.writer)
-
-    def write(self, conn: Any, log_ns: int, raw: bytes) -> None:
-        self.writer.write(self._conns[(conn.id, conn.owner)], log_ns, self._convert[conn.msgtype](raw))
-
-
-POSE_TOPIC = "/visual_compass/pose"
-CONFIDENCE_TOPIC = "/visual_compass/confidence"
-FIELD_SIDE_TOPIC = "/visual_compass/field_side"
-
-
-class CompassTopics:
-    """The compass's topics in an output bag: the pose (``PoseWithCovarianceStamped``), the
-    confidence and, for the absolute compass, P(facing the opponent half) (``std_msgs/Float32``)."""
-
-    def __init__(self, writer: Any, field_side: bool = True):
-        from rosbags.typesys import Stores, get_typestore
-
-        self.store = get_typestore(Stores.ROS2_HUMBLE)
-        self.writer = writer
-        pose_type, float_type = "geometry_msgs/msg/PoseWithCovarianceStamped", "std_msgs/msg/Float32"
-        self._pose = writer.add_connection(POSE_TOPIC, pose_type, typestore=self.store)
-        self._confidence = writer.add_connection(CONFIDENCE_TOPIC, float_type, typestore=self.store)
-        self._side = writer.add_connection(FIELD_SIDE_TOPIC, float_type, typestore=self.store) if field_side else None
-
-    def write(self, log_ns: int, pose: Any | None, confidence: float, p_opponent_half: float | None) -> None:
-        """Write one frame's messages; ``pose`` is a :class:`viscompass.ros.pose.PoseFields` or ``None``."""
-        t = self.store.types
-        float32 = t["std_msgs/msg/Float32"]
-        if pose is not None:
-            sec, nanosec = divmod(int(pose.stamp_ns), 1_000_000_000)
-            header = t["std_msgs/msg/Header"](
-                stamp=t["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec), frame_id=pose.frame_id
-            )
-            qx, qy, qz, qw = pose.quaternion
-            geometry = t["geometry_msgs/msg/Pose"](
-                position=t["geometry_msgs/msg/Point"](x=pose.x, y=pose.y, z=0.0),
-                orientation=t["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw),
-            )
-            msg = t["geometry_msgs/msg/PoseWithCovarianceStamped"](
-                header=header,
-                pose=t["geometry_msgs/msg/PoseWithCovariance"](pose=geometry, covariance=np.asarray(pose.covariance, np.float64)),
-            )
-            self.writer.write(self._pose, log_ns, self.store.serialize_cdr(msg, "geometry_msgs/msg/PoseWithCovarianceStamped"))
-        self.writer.write(
-            self._confidence, log_ns, self.store.serialize_cdr(float32(data=float(confidence)), "std_msgs/msg/Float32")
-        )
-        if self._side is not None and p_opponent_half is not None:
-            self.writer.write(
-                self._side, log_ns, self.store.serialize_cdr(float32(data=float(p_opponent_half)), "std_msgs/msg/Float32")
-            )

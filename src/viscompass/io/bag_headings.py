@@ -1,0 +1,141 @@
+"""The robot's heading at each frame of a bag, for ``bag map --heading-from``: tf, an
+odometry or pose topic, or a CSV ``t,heading_deg``."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from ..errors import BagError, ViscompassError
+from ..geometry import wrap_2pi
+from ..ros.tf import TfBuffer
+from .bags import require_topic
+from .rosmsg import stamp_to_ns, yaw_from_quaternion
+
+TF_TYPE = "tf2_msgs/msg/TFMessage"
+#: Message types with an orientation, and how to reach it.
+POSE_TYPES = {
+    "nav_msgs/msg/Odometry": lambda m: m.pose.pose.orientation,
+    "geometry_msgs/msg/PoseStamped": lambda m: m.pose.orientation,
+    "geometry_msgs/msg/PoseWithCovarianceStamped": lambda m: m.pose.pose.orientation,
+    "geometry_msgs/msg/TransformStamped": lambda m: m.transform.rotation,
+}
+
+
+class HeadingTrack(Protocol):
+    """The robot's heading (rad) at a time (s), ``None`` when it is not known then."""
+
+    description: str
+
+    def heading_at(self, t: float) -> float | None: ...
+
+
+class SampledTrack:
+    """Headings sampled over time, interpolated on the circle between neighbours ``max_gap`` apart."""
+
+    def __init__(self, times: list[float], headings: list[float], max_gap: float, description: str):
+        order = np.argsort(times, kind="stable")
+        self.times = np.asarray(times, dtype=np.float64)[order]
+        self.headings = np.asarray(headings, dtype=np.float64)[order]
+        self.max_gap = max_gap
+        self.description = description
+
+    def heading_at(self, t: float) -> float | None:
+        n = len(self.times)
+        if n == 0:
+            return None
+        i = int(np.searchsorted(self.times, t))
+        if i < n and abs(self.times[i] - t) < 1e-9:
+            return float(wrap_2pi(self.headings[i]))
+        if i == 0 or i == n:
+            j = 0 if i == 0 else n - 1
+            return float(wrap_2pi(self.headings[j])) if abs(self.times[j] - t) <= self.max_gap else None
+        t0, t1 = self.times[i - 1], self.times[i]
+        if min(t - t0, t1 - t) > self.max_gap:
+            return None
+        h0, h1 = self.headings[i - 1], self.headings[i]
+        dh = math.remainder(h1 - h0, 2.0 * math.pi)
+        return float(wrap_2pi(h0 + dh * (t - t0) / (t1 - t0)))
+
+
+class TfTrack:
+    """Heading of ``child`` in ``parent`` from the bag's ``/tf`` and ``/tf_static``."""
+
+    def __init__(self, tf: TfBuffer, parent: str, child: str):
+        self.tf, self.parent, self.child = tf, parent, child
+        self.description = f"tf {parent} -> {child}"
+
+    def heading_at(self, t: float) -> float | None:
+        yaw = self.tf.yaw(self.parent, self.child, t)
+        return None if yaw is None else float(wrap_2pi(yaw))
+
+
+def read_heading_csv(path: Path, max_gap: float) -> SampledTrack:
+    """A CSV with header ``t,heading_deg`` (seconds on the image header clock, degrees CCW)."""
+    if not path.is_file():
+        raise ViscompassError(f"heading CSV {path} does not exist; give a file with columns t,heading_deg")
+    times, headings = [], []
+    with path.open(newline="", encoding="utf-8") as handle:
+        reader = csv.DictReader(handle)
+        fields = reader.fieldnames or []
+        if "t" not in fields or "heading_deg" not in fields:
+            raise ViscompassError(f"{path}: needs the columns t,heading_deg, found {','.join(fields) or 'none'}")
+        for line, row in enumerate(reader, start=2):
+            try:
+                t, h = float(row["t"]), float(row["heading_deg"])
+            except (TypeError, ValueError):
+                raise ViscompassError(f"{path} line {line}: t and heading_deg must be numbers") from None
+            if not (math.isfinite(t) and math.isfinite(h)):
+                raise ViscompassError(f"{path} line {line}: t and heading_deg must be finite")
+            times.append(t)
+            headings.append(math.radians(h))
+    if not times:
+        raise ViscompassError(f"{path} has no rows; add t,heading_deg lines")
+    return SampledTrack(times, headings, max_gap, f"CSV {path}")
+
+
+def _tf_buffer(reader: Any, max_gap: float) -> TfBuffer:
+    tf = TfBuffer(max_gap)
+    conns = [c for c in reader.connections if c.msgtype == TF_TYPE]
+    for conn, _t, raw in reader.messages(connections=conns):
+        tf.add_message(reader.deserialize(raw, TF_TYPE), static=conn.topic.endswith("tf_static"))
+    return tf
+
+
+def heading_track(reader: Any, spec: str, max_gap: float = 0.25) -> HeadingTrack:
+    """The heading source ``--heading-from`` names.
+
+    ``tf`` (``map`` or else ``odom`` -> ``base_link`` or else ``base_footprint``),
+    ``tf:PARENT:CHILD``, a topic of ``nav_msgs/Odometry``, ``geometry_msgs/PoseStamped``,
+    ``PoseWithCovarianceStamped`` or ``TransformStamped``, or a ``.csv`` file (``t,heading_deg``).
+    """
+    if spec.lower().endswith(".csv") or (Path(spec).is_file() and not spec.startswith("/")):
+        return read_heading_csv(Path(spec), max_gap)
+    if spec == "tf" or spec.startswith("tf:"):
+        if not any(c.msgtype == TF_TYPE for c in reader.connections):
+            raise BagError(f"the bag has no /tf topic for --heading-from {spec}; use an odometry topic or a CSV")
+        tf = _tf_buffer(reader, max_gap)
+        parts = spec.split(":")
+        if len(parts) == 3 and all(parts[1:]):
+            parent, child = parts[1], parts[2]
+        elif len(parts) == 1:
+            parent = next((f for f in ("map", "odom") if tf.has_frame(f)), "map")
+            child = next((f for f in ("base_link", "base_footprint") if tf.has_frame(f)), "base_link")
+        else:
+            raise ViscompassError(f"--heading-from {spec!r}: write tf or tf:PARENT:CHILD, e.g. tf:odom:base_link")
+        tf.yaw(parent, child, 0.0)  # raises when the frames are not connected
+        return TfTrack(tf, parent, child)
+    info = require_topic(reader, spec, tuple(POSE_TYPES), "odometry or pose")
+    orientation = POSE_TYPES[info.msgtype]
+    times, headings = [], []
+    for _conn, log_ns, raw in reader.messages(connections=info.connections):
+        msg = reader.deserialize(raw, info.msgtype)
+        q = orientation(msg)
+        stamp = stamp_to_ns(msg.header.stamp) or int(log_ns)
+        times.append(stamp * 1e-9)
+        headings.append(yaw_from_quaternion(q.x, q.y, q.z, q.w))
+    return SampledTrack(times, headings, max_gap, f"topic {spec}")
