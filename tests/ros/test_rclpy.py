@@ -28,6 +28,7 @@ def test_rclpy_node_publishes_the_heading(panorama, small_camera) -> None:  # pr
     fmap = make_map(panorama, small_camera, [22.5 * i for i in range(16)])
     params = NodeParams(image_topic="/vc_rclpy_test/image_raw", pose_topic="/vc_rclpy_test/pose")
     node = CompassNode(MapHeadingSource(AbsoluteCompass(fmap)), params)
+    rclpy.init()  # in the main thread, where rclpy installs its signal handlers
     stop = threading.Event()
     worker = threading.Thread(target=run_rclpy_node, args=(node, params, "visual_compass_test", stop), daemon=True)
     worker.start()
@@ -53,4 +54,6 @@ def test_rclpy_node_publishes_the_heading(panorama, small_camera) -> None:  # pr
         rclpy.spin_once(client, timeout_sec=0.2)
     stop.set()
     worker.join(10)
+    client.destroy_node()
+    rclpy.shutdown()
     assert got and abs(math.degrees(math.remainder(got[0] - math.radians(60.0), 2 * math.pi))) < 1.5

@@ -29,7 +29,9 @@ def run_rclpy_node(
 
         raise ViscompassError(f"--transport rclpy needs a sourced ROS 2 installation ({exc}); use --transport dds") from None
 
-    rclpy.init()
+    owns_context = not rclpy.ok()  # an application that already runs rclpy keeps its context
+    if owns_context:
+        rclpy.init()
     ros = rclpy.create_node(name)
     declared = {f.name: getattr(params, f.name) for f in fields(params)}
     for key, value in declared.items():
@@ -38,6 +40,7 @@ def run_rclpy_node(
     node.params = params = with_overrides(
         params, {k: v for k, v in values.items() if v != declared[k]}, "ROS parameters"
     ).validate()
+    node.set_second_half(params.second_half)
     default = QoSProfile(depth=10)
     image_type, topic = (
         (CompressedImage, params.image_topic.rstrip("/") + "/compressed") if params.compressed else (Image, params.image_topic)
@@ -78,4 +81,5 @@ def run_rclpy_node(
         node.wake()
         worker.join(timeout=5.0)
         ros.destroy_node()
-        rclpy.try_shutdown()
+        if owns_context:
+            rclpy.try_shutdown()
