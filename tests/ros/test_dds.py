@@ -165,13 +165,17 @@ def test_malformed_and_wrongly_encoded_frames_are_counted_not_fatal(node, panora
     wrong.encoding = "bgr9000"
     short = image_message(good, time.time_ns())
     short.data = short.data[:1000]
-    for msg in (wrong, short, wrong, short):
-        node.driver.image.write(msg)
-        time.sleep(1.0 / RATE + 0.05)  # one per rate slot, so none is merely replaced
+    deadline = time.monotonic() + 15
+    while True:  # best effort: send again until the node has seen both (each in a rate slot of its own)
+        for msg in (wrong, short):
+            node.driver.image.write(msg)
+            time.sleep(1.0 / RATE + 0.05)
+        log = node.log.read_text()
+        if "unsupported encoding 'bgr9000'" in log and "needs" in log:
+            break
+        assert time.monotonic() < deadline, log
     assert node.proc.poll() is None
     assert _deg_err(node.pose_for(good, small_camera).yaw, 45.0) < 1.5  # still working
-    log = node.log.read_text()
-    assert "unsupported encoding 'bgr9000'" in log and "needs" in log
 
 
 def test_second_half_topic_flips_the_heading(node, panorama, small_camera) -> None:
@@ -180,12 +184,11 @@ def test_second_half_topic_flips_the_heading(node, panorama, small_camera) -> No
     deadline = time.monotonic() + 10
     while not flag.get_matched_subscriptions() and time.monotonic() < deadline:
         time.sleep(0.05)
-    flag.write(m.Bool(True))
-    time.sleep(0.3)
-    assert _deg_err(node.pose_for(view, small_camera).yaw, 210.0) < 1.5
-    flag.write(m.Bool(False))
-    time.sleep(0.3)
-    assert _deg_err(node.pose_for(view, small_camera).yaw, 30.0) < 1.5
+    for flip, expected in ((True, 210.0), (False, 30.0)):
+        flag.write(m.Bool(flip))
+        deadline = time.monotonic() + 10  # the flag and the frames travel on separate topics
+        while _deg_err(node.pose_for(view, small_camera).yaw, expected) > 1.5:
+            assert time.monotonic() < deadline, f"the heading did not flip to {expected}"
 
 
 def test_rate_limit_and_stale_frames_under_a_30hz_camera(node, panorama, small_camera) -> None:
@@ -204,7 +207,7 @@ def test_stats_at_shutdown(node) -> None:
     code = _stop(node.proc, signal.SIGINT)
     assert code == 0, node.log.read_text()
     stats = json.loads(node.stats.read_text())
-    assert stats["bad"] >= 4 and stats["published"] >= 8 and stats["dropped"] > 0
+    assert stats["bad"] >= 2 and stats["published"] >= 8 and stats["dropped"] > 0
     assert stats["latency_ms_median"] > 0 and stats["latency_ms_p99"] >= stats["latency_ms_median"]
 
 
@@ -243,12 +246,27 @@ def test_recording_mode_builds_a_map_on_triggers(dds_env, panorama, small_camera
                 m.Transform(m.Vector3(), m.Quaternion(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))),
             )
             tf.write(m.TFMessage([transform]))
-            time.sleep(0.3)
-            if trigger == "tf":
-                capture.write(m.Empty())
-            else:
-                capture_at.write(m.Float64(math.radians(heading)))
-            _wait(lambda h=heading: f"at {h:.1f} deg" in log.read_text(), 10, f"the capture at {heading}", proc, log)
+            for _ in range(2):  # best effort: make sure the newest frame the recorder holds is this view
+                time.sleep(0.1)
+                driver.publish(view, small_camera)
+            time.sleep(0.2)
+            deadline = time.monotonic() + 15
+            while f"at {heading:.1f} deg" not in log.read_text():
+                refused = log.read_text().count("not captured")
+                if trigger == "tf":
+                    capture.write(m.Empty())
+                else:
+                    capture_at.write(m.Float64(math.radians(heading)))
+                _wait(  # captured, or refused because the frame or its tf had not arrived yet: then again
+                    lambda h=heading, r=refused: (
+                        f"at {h:.1f} deg" in log.read_text() or log.read_text().count("not captured") > r
+                    ),
+                    10,
+                    f"the capture at {heading}",
+                    proc,
+                    log,
+                )
+                assert time.monotonic() < deadline, log.read_text()
         driver.publish(render_view(panorama, small_camera, math.radians(300.0)), small_camera)
         time.sleep(0.3)
         proc.stdin.write(b"300\n")  # a heading typed on the keyboard

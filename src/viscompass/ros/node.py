@@ -261,7 +261,7 @@ class Recorder:
         with self._lock:
             frame = self._latest
         if frame is None:
-            self.warn("no image received yet; nothing captured")
+            self.warn("frame not captured: no image received yet; check the image topic")
             return False
         try:
             image = image_from_msg(frame.msg)
