@@ -36,7 +36,9 @@ def _cases():
     k, r, p = [float(v) for v in range(9)], [1.0] * 9, [2.0] * 12
     yield (
         "sensor_msgs/msg/CameraInfo",
-        m.CameraInfo(_header(False), 480, 640, "plumb_bob", [0.1, -0.2, 0.0, 0.0, 0.01], k, r, p, 1, 1, m.RegionOfInterest(1, 2, 3, 4, True)),
+        m.CameraInfo(
+            _header(False), 480, 640, "plumb_bob", [0.1, -0.2, 0.0, 0.0, 0.01], k, r, p, 1, 1, m.RegionOfInterest(1, 2, 3, 4, True)
+        ),
         T["sensor_msgs/msg/CameraInfo"](
             header=_header(True), height=480, width=640, distortion_model="plumb_bob",
             d=np.array([0.1, -0.2, 0.0, 0.0, 0.01]), k=np.array(k), r=np.array(r), p=np.array(p), binning_x=1, binning_y=1,
