@@ -37,7 +37,7 @@ def _cases():
     yield (
         "sensor_msgs/msg/CameraInfo",
         m.CameraInfo(
-            _header(False), 480, 640, "plumb_bob", [0.1, -0.2, 0.0, 0.0, 0.01], k, r, p, 1, 1, m.RegionOfInterest(1, 2, 3, 4, True)
+            _header(False), 480, 640, "plumb_bob", [0.1, -0.2, 0.0, 0.0, 0.01], k, r, p, 1, 1, m.RegionOfInterest(1, 2, 3, 4, 1)
         ),
         T["sensor_msgs/msg/CameraInfo"](
             header=_header(True), height=480, width=640, distortion_model="plumb_bob",
