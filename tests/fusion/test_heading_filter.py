@@ -127,9 +127,11 @@ def test_out_of_order_measurements_are_refused():
         f.gyro(0.5, 0.0)
 
 
-def test_ros_covariance_layout():
+def test_ros_covariance_of_the_belief():
+    from viscompass.ros.pose import UNKNOWN_VARIANCE, fused_pose_fields
+
     b = HeadingFilter(heading=1.0, std=2 * DEG).belief(0.0)
-    cov = b.pose_covariance()
-    assert len(cov) == 36 and cov[35] == b.yaw_variance
+    cov = fused_pose_fields(b, 5, "map").covariance
+    assert len(cov) == 36 and cov[35] == pytest.approx(b.yaw_variance)
     assert b.yaw_variance == pytest.approx(b.std**2 + b.flip_probability * math.pi**2, rel=0.05)
-    assert cov[0] == cov[7] == cov[14] == cov[21] == cov[28] == 1e6 and cov[1] == 0.0
+    assert cov[0] == cov[7] == cov[14] == cov[21] == cov[28] == UNKNOWN_VARIANCE and cov[1] == 0.0

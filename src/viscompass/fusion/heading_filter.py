@@ -30,8 +30,6 @@ from numpy.typing import NDArray
 from ..geometry import wrap_2pi
 from .likelihood import fix_likelihood, wrapped_normal
 
-UNKNOWN_VARIANCE = 1e6  # a ROS covariance entry for a quantity the compass does not observe
-
 
 @dataclass(frozen=True)
 class FilterSettings:
@@ -68,7 +66,7 @@ class HeadingBelief:
     floor of the kidnap model); ``flip_probability`` is the belief mass more than 90 degrees
     from it (the other half); ``yaw_variance`` is the second moment of the whole belief about
     ``heading`` (rad^2), about ``std^2 + flip_probability * pi^2`` -- the honest variance for a
-    Gaussian consumer such as a ROS covariance. ``bias`` and ``bias_std``
+    Gaussian consumer such as a ROS covariance (``viscompass.ros.pose.fused_pose_fields``). ``bias`` and ``bias_std``
     estimate the gyro's z bias (rad/s).
     """
 
@@ -79,14 +77,6 @@ class HeadingBelief:
     yaw_variance: float
     bias: float
     bias_std: float
-
-    def pose_covariance(self) -> list[float]:
-        """Row-major 6x6 ``PoseWithCovariance`` covariance: yaw observed, the rest unknown (REP 145 style)."""
-        cov = [0.0] * 36
-        for i in range(5):
-            cov[i * 7] = UNKNOWN_VARIANCE
-        cov[35] = self.yaw_variance
-        return cov
 
 
 class HeadingFilter:

@@ -1,0 +1,44 @@
+"""The heading filter fed frame by frame (``bag run --fuse``): gyro samples and compass readings as they come."""
+
+from __future__ import annotations
+
+import math
+
+from .heading_filter import FilterSettings, HeadingBelief, HeadingFilter
+
+
+class OnlineFusion:
+    """Feeds a :class:`HeadingFilter` from a stream in time order; out-of-order samples are dropped and counted."""
+
+    def __init__(self, settings: FilterSettings = FilterSettings()) -> None:
+        self.settings = settings
+        self.filter: HeadingFilter | None = None
+        self.late = 0  # samples older than the filter's time, skipped
+
+    def _ready(self, t: float) -> HeadingFilter | None:
+        if self.filter is None:
+            self.filter = HeadingFilter(self.settings, t0=t)
+        elif t < self.filter.t + self.filter._gyro_time - 1e-9:
+            self.late += 1
+            return None
+        return self.filter
+
+    def gyro(self, t: float, rate: float) -> None:
+        """A z rate (rad/s, counter-clockwise) at ``t`` (s)."""
+        f = self._ready(t)
+        if f is not None and math.isfinite(rate):
+            f.gyro(t, rate)
+
+    def fall(self, t: float) -> None:
+        f = self._ready(t)
+        if f is not None:
+            f.kidnap(t)
+
+    def fix(self, t: float, heading: float | None, confidence: float, std: float | None) -> HeadingBelief | None:
+        """Fuse one compass answer (``heading`` ``None``: no answer) and return the belief at ``t``."""
+        f = self._ready(t)
+        if f is None:
+            return None
+        if heading is not None and math.isfinite(heading):
+            f.fix(t, heading, confidence, std if std is not None and math.isfinite(std) else None)
+        return f.belief(t)

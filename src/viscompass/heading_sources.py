@@ -1,0 +1,108 @@
+"""One interface for "where does the robot face" over a stream of frames.
+
+``bag run`` and the ROS node work on a :class:`HeadingSource`: the absolute map compass
+(:class:`MapHeadingSource`) or the relative UAV tracker (:class:`RelativeHeadingSource`, a thin
+adapter over ``viscompass.relative.RelativeTracker``). Both answer with a :class:`HeadingReading`
+in radians, counter-clockwise (REP 103).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .absolute.compass import AbsoluteCompass
+from .camera import CameraModel
+from .io.sequences import to_sequence_gray
+from .relative.tracker import RelativeTracker, TrackerSettings
+
+
+@dataclass(frozen=True)
+class HeadingReading:
+    """The answer for one frame.
+
+    yaw : rad. Absolute: heading in ``[0, 2*pi)`` from the field's +x axis. Relative: unwrapped
+        yaw since the first frame. ``None`` when there is no answer.
+    confidence : in ``[0, 1]``.
+    yaw_std : standard deviation of ``yaw`` (rad); ``inf`` without an answer.
+    relative : ``True`` for a relative source (a filter fuses it as a differential measurement).
+    p_opponent_half : P(facing the opponent half); ``None`` for a relative source.
+    position, position_cov : field position (m) and its 2x2 covariance when a pose was solved.
+    """
+
+    yaw: float | None
+    confidence: float
+    yaw_std: float
+    relative: bool
+    matches: int = 0
+    p_opponent_half: float | None = None
+    position: tuple[float, float] | None = None
+    position_cov: NDArray[np.float64] | None = None
+    method: str = ""
+
+
+class HeadingSource(Protocol):
+    """Anything that turns frames into :class:`HeadingReading`\\ s."""
+
+    relative: bool
+
+    def read(self, image: NDArray, t: float, camera: CameraModel | None = None) -> HeadingReading:
+        """The reading for ``image`` taken at ``t`` seconds; raises ``ViscompassError`` for a bad image."""
+        ...
+
+
+class MapHeadingSource:
+    """The absolute compass against a feature map."""
+
+    relative = False
+
+    def __init__(self, compass: AbsoluteCompass, position_prior: tuple[float, float, float] | None = None):
+        self.compass = compass
+        self.position_prior = position_prior
+
+    def read(self, image: NDArray, t: float, camera: CameraModel | None = None) -> HeadingReading:
+        p = self.compass.predict(image, camera, self.position_prior)
+        est = p.estimate
+        return HeadingReading(
+            yaw=est.heading,
+            confidence=float(est.confidence),
+            yaw_std=float(est.heading_std) if est.heading is not None else math.inf,
+            relative=False,
+            matches=int(est.matches),
+            p_opponent_half=float(est.p_opponent_half),
+            position=p.position,
+            position_cov=p.position_cov,
+            method=p.method,
+        )
+
+
+class RelativeHeadingSource:
+    """Adapter over :class:`viscompass.relative.RelativeTracker` (the downward UAV compass).
+
+    A frame without an increment (black, featureless) keeps the previous yaw with confidence 0,
+    as ``viscompass track`` writes it.
+    """
+
+    relative = True
+
+    def __init__(self, tracker: RelativeTracker):
+        self.tracker = tracker
+
+    def read(self, image: NDArray, t: float, camera: CameraModel | None = None) -> HeadingReading:
+        est = self.tracker.update(to_sequence_gray(image))
+        return HeadingReading(
+            yaw=float(est.yaw),
+            confidence=float(est.confidence),
+            yaw_std=float(est.yaw_std),
+            relative=True,
+            method="keyframe" if est.keyframe else est.status,
+        )
+
+
+def relative_source(method: str = "pl") -> RelativeHeadingSource:
+    """A :class:`RelativeHeadingSource` over a new tracker with ``method`` (``pl``, ``affine``, ``phase``)."""
+    return RelativeHeadingSource(RelativeTracker(TrackerSettings(method=method)))
