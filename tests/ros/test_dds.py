@@ -58,6 +58,10 @@ def _write_params(path: Path, prefix: str, **extra: object) -> NodeParams:
         "second_half_topic": f"{prefix}/second_half",
         "capture_topic": f"{prefix}/capture",
         "capture_heading_topic": f"{prefix}/capture_heading",
+        "imu_topic": f"{prefix}/imu",
+        "fall_topic": f"{prefix}/fall",
+        "fused_pose_topic": f"{prefix}/fused_pose",
+        "flip_topic": f"{prefix}/flip_probability",
         **extra,
     }
     lines = ["visual_compass:", "  ros__parameters:"] + [f"    {k}: {json.dumps(v)}" for k, v in values.items()]
@@ -121,14 +125,14 @@ def node(dds_env, panorama, small_camera):
     dds = DdsTransport(domain, print)
     driver, listener = CameraDriver(dds, params), CompassListener(dds, params)
     _wait(driver.matched, STARTUP_S, "the node's image subscription", proc, log)
-    yield SimpleNode(proc, driver, listener, log, stats)
+    yield SimpleNode(proc, driver, listener, log, stats, dds.writer(params.imu_topic, m.Imu))
     code = _stop(proc)
     assert code == 0, log.read_text()
 
 
 class SimpleNode:
-    def __init__(self, proc, driver, listener, log, stats):
-        self.proc, self.driver, self.listener, self.log, self.stats = proc, driver, listener, log, stats
+    def __init__(self, proc, driver, listener, log, stats, imu):
+        self.proc, self.driver, self.listener, self.log, self.stats, self.imu = proc, driver, listener, log, stats, imu
 
     def pose_for(self, image, camera, timeout: float = 10.0):
         """Publish ``image`` (again every 0.3 s: best effort) until the pose stamped with it comes."""
@@ -157,6 +161,25 @@ def test_headings_over_dds(node, panorama, small_camera) -> None:
         assert 0 < pose.covariance[35] < math.radians(3) ** 2 and pose.covariance[0] == UNKNOWN_VARIANCE
     assert node.listener.wait_for(4, 5, "confidences") and max(node.listener.confidences) > 0.9
     assert node.listener.wait_for(4, 5, "field_sides")
+
+
+def test_fused_heading_over_dds_with_the_imu(node, panorama, small_camera) -> None:
+    """The node fuses its fixes with an IMU topic and publishes the fused pose and the flip probability."""
+    from viscompass.io.rosmsg import ns_to_stamp
+
+    view = render_view(panorama, small_camera, math.radians(150.0))
+    deadline = time.monotonic() + 15
+    while True:
+        now = time.time_ns()
+        for k in range(5):  # a still robot: zero rate, stamped on the camera's clock (the driver stamps time_ns)
+            node.imu.write(m.Imu(header=m.Header(m.Time(*ns_to_stamp(now - (5 - k) * 10_000_000)), "imu")))
+        node.pose_for(view, small_camera)
+        fused = [p for p in node.listener.fused if _deg_err(p.yaw, 150.0) < 2.0]
+        if len(fused) >= 3 and node.listener.flips and node.listener.flips[-1] < 0.05:
+            break
+        assert time.monotonic() < deadline, f"no fused pose near 150 degrees: {node.listener.fused[-3:]}\n{node.log.read_text()}"
+    # the yaw variance is the belief's second moment: the mode's std^2 + flip probability x pi^2
+    assert fused[-1].covariance[35] < math.radians(3.0) ** 2 + 0.05 * math.pi**2 and fused[-1].frame_id == "map"
 
 
 def test_malformed_and_wrongly_encoded_frames_are_counted_not_fatal(node, panorama, small_camera) -> None:

@@ -74,6 +74,22 @@ def _cases():
         m.TFMessage([m.TransformStamped(_header(False), "base_link", m.Transform(m.Vector3(1.0, 0.0, 0.5), m.Quaternion(*q)))]),
         T["tf2_msgs/msg/TFMessage"](transforms=[transform]),
     )
+    cov9 = [0.01 * i for i in range(9)]
+    yield (
+        "sensor_msgs/msg/Imu",
+        m.Imu(
+            _header(False), m.Quaternion(*q), [-1.0] + [0.0] * 8, m.Vector3(0.0, 0.0, 0.3), cov9, m.Vector3(0.0, 0.0, 9.8), cov9
+        ),
+        T["sensor_msgs/msg/Imu"](
+            header=_header(True),
+            orientation=T["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3]),
+            orientation_covariance=np.array([-1.0] + [0.0] * 8),
+            angular_velocity=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.3),
+            angular_velocity_covariance=np.array(cov9),
+            linear_acceleration=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=9.8),
+            linear_acceleration_covariance=np.array(cov9),
+        ),
+    )
     yield "std_msgs/msg/Float32", m.Float32(0.25), T["std_msgs/msg/Float32"](data=0.25)
     yield "std_msgs/msg/Float64", m.Float64(-1.5), T["std_msgs/msg/Float64"](data=-1.5)
     yield "std_msgs/msg/Bool", m.Bool(True), T["std_msgs/msg/Bool"](data=True)

@@ -210,3 +210,37 @@ def test_recorder_captures_with_tf_or_given_heading(panorama, small_camera) -> N
     assert rec.captured[-1][1] == pytest.approx(math.radians(270))
     fmap = rec.build()
     assert len(fmap.images) == 2 and fmap.images[1].heading == pytest.approx(math.radians(270))
+
+
+def imu_msg(t: float, rate: float) -> SimpleNamespace:
+    sec = int(t)
+    stamp = SimpleNamespace(sec=sec, nanosec=int(round((t - sec) * 1e9)))
+    return SimpleNamespace(header=SimpleNamespace(stamp=stamp), angular_velocity=SimpleNamespace(x=0.0, y=0.0, z=rate))
+
+
+def test_fusion_in_the_node_follows_the_imu_rejects_a_mirrored_fix_and_forgets_after_a_fall() -> None:
+    node, _, _, warnings = make(imu_topic="imu/data")
+    assert node.fusion is not None
+    fused = []
+    for k in range(20):
+        for j in range(10):  # IMU at 10 Hz up to this frame: 1 deg/s, as the headings turn
+            node.imu(imu_msg(1 + k + j / 10, math.radians(1.0)))
+        level = 10 + k + (180 if k == 12 else 0)  # frame 12 sees the other goal
+        node.offer(image_msg(level, stamp=(1 + k, 0)))
+        out = node.process(node.take(0.0))
+        fused.append(out.fused)
+        assert out.fused_pose is not None and out.fused_pose.covariance[35] == pytest.approx(out.fused.yaw_variance)
+    errors = [abs(math.degrees(b.heading) - (10 + k)) for k, b in enumerate(fused)]
+    assert errors[12] < 3.0 and max(errors[5:]) < 3.0 and fused[-1].flip_probability < 0.01
+    node.fall()
+    after = []
+    for k in range(20, 23):
+        node.offer(image_msg(100, stamp=(1 + k, 0)))
+        after.append(node.process(node.take(0.0)).fused)
+    assert after[0].flip_probability > 0.05 and after[-1].flip_probability < 0.05  # one fix is not enough to be sure
+    assert abs(math.degrees(after[-1].heading) - 100) < 3.0 and not warnings
+
+
+def test_no_fusion_for_the_relative_compass_or_by_default() -> None:
+    assert make()[0].fusion is None
+    assert make(relative=True, fuse=True)[0].fusion is None

@@ -42,6 +42,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--domain-id", type=int, metavar="N", help="ROS domain id (default: $ROS_DOMAIN_ID or 0)")
     parser.add_argument("--rate", type=float, metavar="HZ", help="max_rate parameter: frames per second at most")
     parser.add_argument("--second-half", action="store_true", help="second_half parameter: flip the heading by 180 degrees")
+    parser.add_argument("--fuse", action="store_true", help="fuse parameter: also publish the fused heading (with --map)")
+    parser.add_argument(
+        "--imu-topic", metavar="T", help="imu_topic parameter: sensor_msgs/Imu for the fused heading (implies --fuse)"
+    )
     parser.add_argument("--transport", choices=("dds", "rclpy"), default="dds", help="dds (cyclonedds, default) or rclpy")
     parser.add_argument("--max-frames", type=int, metavar="N", help="stop after N frames (tests, benchmarks)")
     parser.add_argument("--stats", type=Path, metavar="JSON", help="write the frame counts and latencies here at exit")
@@ -82,6 +86,10 @@ def _params(args: argparse.Namespace) -> NodeParams:
         overrides["max_rate"] = float(args.rate)
     if args.second_half:
         overrides["second_half"] = True
+    if args.fuse:
+        overrides["fuse"] = True
+    if args.imu_topic:
+        overrides["imu_topic"] = args.imu_topic
     if args.estimator != "default":
         overrides["estimator"] = args.estimator
     return with_overrides(params, overrides, "command line").validate()

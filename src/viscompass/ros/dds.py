@@ -28,6 +28,7 @@ from ..io.rosmsg import ns_to_stamp
 from . import messages as m
 from .node import CompassNode, NodeOutput, Recorder
 from .params import NodeParams
+from .pose import PoseFields
 
 SENSOR_DATA_QOS = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(5), Policy.Durability.Volatile)
 DEFAULT_QOS = Qos(
@@ -50,9 +51,11 @@ def _header(stamp_ns: int, frame_id: str) -> m.Header:
 
 def pose_message(output: NodeOutput) -> m.PoseWithCovarianceStamped | None:
     """The ``PoseWithCovarianceStamped`` of a node output (``None`` without a pose)."""
-    p = output.pose
-    if p is None:
-        return None
+    return None if output.pose is None else pose_message_from_fields(output.pose)
+
+
+def pose_message_from_fields(p: PoseFields) -> m.PoseWithCovarianceStamped:
+    """``PoseWithCovarianceStamped`` of :class:`viscompass.ros.pose.PoseFields`."""
     qx, qy, qz, qw = p.quaternion
     pose = m.Pose(m.Point(p.x, p.y, 0.0), m.Quaternion(qx, qy, qz, qw))
     return m.PoseWithCovarianceStamped(_header(p.stamp_ns, p.frame_id), m.PoseWithCovariance(pose, list(p.covariance)))
@@ -131,6 +134,13 @@ def run_compass_node(
     if not node.source.relative:
         dds.subs.add(params.camera_info_topic, m.CameraInfo, SENSOR_DATA_QOS, lambda msg, _r: node.set_camera_info(msg))
         dds.subs.add(params.second_half_topic, m.Bool, DEFAULT_QOS, on_second_half)
+    fused_writer = flip_writer = None
+    if node.fusion is not None:
+        if params.imu_topic:
+            dds.subs.add(params.imu_topic, m.Imu, SENSOR_DATA_QOS, lambda msg, _r: node.imu(msg))
+        dds.subs.add(params.fall_topic, m.Empty, DEFAULT_QOS, lambda _msg, _r: node.fall())
+        fused_writer = dds.writer(params.fused_pose_topic, m.PoseWithCovarianceStamped)
+        flip_writer = dds.writer(params.flip_topic, m.Float32)
     pose_writer = dds.writer(params.pose_topic, m.PoseWithCovarianceStamped)
     confidence_writer = dds.writer(params.confidence_topic, m.Float32)
     side_writer = None if node.source.relative else dds.writer(params.field_side_topic, m.Float32)
@@ -142,6 +152,9 @@ def run_compass_node(
         confidence_writer.write(m.Float32(float(output.confidence)))
         if side_writer is not None and output.p_opponent_half is not None:
             side_writer.write(m.Float32(float(output.p_opponent_half)))
+        if fused_writer is not None and flip_writer is not None and output.fused is not None and output.fused_pose is not None:
+            fused_writer.write(pose_message_from_fields(output.fused_pose))
+            flip_writer.write(m.Float32(float(output.fused.flip_probability)))
 
     worker = threading.Thread(target=node.spin, args=(publish, stop, max_frames), name="compass-worker", daemon=True)
     worker.start()

@@ -97,23 +97,33 @@ class CompassListener:
         self.poses: list[Received] = []
         self.confidences: list[float] = []
         self.field_sides: list[float] = []
+        self.fused: list[Received] = []
+        self.flips: list[float] = []
         self._cond = threading.Condition()
         dds.subs.add(params.pose_topic, m.PoseWithCovarianceStamped, DEFAULT_QOS, self._on_pose)
         dds.subs.add(params.confidence_topic, m.Float32, DEFAULT_QOS, lambda msg, _r: self._append(self.confidences, msg.data))
         dds.subs.add(params.field_side_topic, m.Float32, DEFAULT_QOS, lambda msg, _r: self._append(self.field_sides, msg.data))
+        if params.fusing:
+            dds.subs.add(
+                params.fused_pose_topic,
+                m.PoseWithCovarianceStamped,
+                DEFAULT_QOS,
+                lambda msg, _r: self._on_pose(msg, _r, self.fused),
+            )
+            dds.subs.add(params.flip_topic, m.Float32, DEFAULT_QOS, lambda msg, _r: self._append(self.flips, msg.data))
 
     def _append(self, items: list, value: object) -> None:
         with self._cond:
             items.append(value)
             self._cond.notify_all()
 
-    def _on_pose(self, msg: m.PoseWithCovarianceStamped, _received: float) -> None:
+    def _on_pose(self, msg: m.PoseWithCovarianceStamped, _received: float, into: list | None = None) -> None:
         from ..io.rosmsg import stamp_to_ns, yaw_from_quaternion
 
         q = msg.pose.pose.orientation
         yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
         self._append(
-            self.poses,
+            self.poses if into is None else into,
             Received(stamp_to_ns(msg.header.stamp), yaw, list(msg.pose.covariance), msg.header.frame_id, time.time_ns()),
         )
 

@@ -7,6 +7,10 @@
 - **Rate limit.** At most ``max_rate`` frames per second are processed (0: no limit).
 - **Second half.** The heading is flipped by 180 degrees while ``second_half`` is set.
 - **Bad frames** (unknown encoding, wrong size, undecodable) are counted and skipped.
+- **Fusion** (``fuse`` / ``imu_topic``, absolute compass): IMU z rates are buffered as they come
+  and fed to the heading filter (:mod:`viscompass.fusion`) up to each frame's stamp before its
+  fix, so the filter sees time order although images and IMU arrive on different threads; a fall
+  message makes the heading unknown.
 """
 
 from __future__ import annotations
@@ -26,10 +30,12 @@ from ..absolute.feature_map import FeatureMap, MapView, build_feature_map
 from ..camera import CameraModel, CameraMount
 from ..errors import ViscompassError
 from ..features import create_detector
+from ..fusion.heading_filter import HeadingBelief
+from ..fusion.online import OnlineFusion
 from ..heading_sources import HeadingReading, HeadingSource
 from ..io.rosmsg import camera_from_info_msg, image_from_msg, stamp_to_ns
 from .params import NodeParams
-from .pose import PoseFields, flipped, pose_fields
+from .pose import PoseFields, flipped, fused_pose_fields, pose_fields
 from .tf import TfBuffer
 
 
@@ -51,6 +57,8 @@ class NodeOutput:
     p_opponent_half: float | None
     received: float
     reading: HeadingReading
+    fused: HeadingBelief | None = None  # with fusion: the filter's belief at the frame's stamp
+    fused_pose: PoseFields | None = None
 
 
 @dataclass
@@ -106,6 +114,9 @@ class CompassNode:
         self._cond = threading.Condition()
         self._next_allowed = -math.inf
         self._bad_kinds: set[str] = set()
+        self.fusion = OnlineFusion() if params.fusing else None
+        self._imu: collections.deque[tuple[float, float]] = collections.deque(maxlen=10_000)
+        self._fell = False
 
     # ----------------------------------------------------------------- transport side
     def offer(self, msg: Any, received: float | None = None) -> None:
@@ -134,6 +145,32 @@ class CompassNode:
             self._info_key = key
         except ViscompassError as exc:
             self._report_bad("camera_info", f"camera_info ignored: {exc}")
+
+    def imu(self, msg: Any) -> None:
+        """A ``sensor_msgs/Imu`` message: its z rate is buffered for the heading filter."""
+        try:
+            t = stamp_to_ns(msg.header.stamp) * 1e-9
+            rate = float(msg.angular_velocity.z)
+        except (AttributeError, TypeError, ValueError) as exc:
+            self._report_bad("imu", f"malformed IMU message ({type(exc).__name__})")
+            return
+        self._imu.append((t, rate))
+
+    def fall(self) -> None:
+        """The robot fell: the fused heading is unknown from the next frame on."""
+        self._fell = True
+
+    def _fuse(self, reading: HeadingReading, stamp_ns: int, t: float) -> tuple[HeadingBelief | None, PoseFields | None]:
+        assert self.fusion is not None
+        while self._imu and self._imu[0][0] <= t:
+            self.fusion.gyro(*self._imu.popleft())
+        if self._fell:
+            self.fusion.fall(t)
+            self._fell = False
+        belief = self.fusion.fix(t, reading.yaw, reading.confidence, reading.yaw_std)
+        if belief is None:
+            return None, None
+        return belief, fused_pose_fields(belief, stamp_ns, self.params.output_frame)
 
     def set_second_half(self, flag: bool) -> None:
         self.second_half = bool(flag)
@@ -185,7 +222,13 @@ class CompassNode:
         pose = pose_fields(reading, frame.stamp_ns, self.params.output_frame)
         if pose is not None and reading.confidence < self.params.min_confidence:
             pose = None
-        return NodeOutput(pose, reading.confidence, reading.p_opponent_half, frame.received, reading)
+        fused, fused_pose = None, None
+        if self.fusion is not None:
+            if frame.stamp_ns:  # the filter runs on header stamps, the IMU's clock
+                fused, fused_pose = self._fuse(reading, frame.stamp_ns, frame.stamp_ns * 1e-9)
+            else:
+                self._report_bad("unstamped", "an image without a header stamp cannot be fused with the IMU")
+        return NodeOutput(pose, reading.confidence, reading.p_opponent_half, frame.received, reading, fused, fused_pose)
 
     def published(self, output: NodeOutput, taken: float | None = None, processed: float | None = None) -> None:
         """Record that ``output`` went out now (for the latency figures); ``taken`` and

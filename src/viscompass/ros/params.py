@@ -38,6 +38,12 @@ class NodeParams:
     second_half: bool = False  # flip the heading by 180 degrees (teams changed sides)
     min_confidence: float = 0.0  # no pose below this confidence (the confidence is still published)
     estimator: str = "default"
+    # fusion (absolute compass only): the heading filter over fixes and the IMU's z rate
+    fuse: bool = False  # implied by imu_topic
+    imu_topic: str = ""  # sensor_msgs/Imu; empty: fuse the fixes alone
+    fall_topic: str = "/visual_compass/fall"  # std_msgs/Empty: the robot fell, heading unknown
+    fused_pose_topic: str = "/visual_compass/fused_pose"
+    flip_topic: str = "/visual_compass/flip_probability"
     # recording mode
     capture_topic: str = "/visual_compass/capture"  # std_msgs/Empty: capture with the heading from tf
     capture_heading_topic: str = "/visual_compass/capture_heading"  # std_msgs/Float64: capture at this heading (rad)
@@ -45,6 +51,10 @@ class NodeParams:
     base_frame: str = "base_link"
     detector: str = "orb"
     features: int = 1000
+
+    @property
+    def fusing(self) -> bool:
+        return (self.fuse or bool(self.imu_topic)) and not self.relative
 
     @property
     def output_frame(self) -> str:
