@@ -4,9 +4,12 @@ A two-minute walk (default) through the demo hall: the robot walks and turns, th
 at 5 Hz on rendered frames with game conditions, the z gyro at 100 Hz drifts 5 degrees per
 minute, and once the robot falls and gets up turned by an amount the gyro never saw. The map is
 recorded at five positions (centre and halfway to the corners, 16 headings each, landmarks
-triangulated). Prints, for the fused heading (fall signalled, as a humanoid's fall detector
-does, and unsignalled), the compass alone and the gyro alone: median, p90 and max error, the
-number of confident wrong-half answers, and the time to regain the correct half after the fall.
+triangulated), and the demo's map from the centre alone; each map's confidence is calibrated on
+240 views of its own (random places and headings), as ``eval --calibrate`` would. Prints, per
+map, for the fused heading (fall signalled, as a humanoid's fall detector does, and not), the
+compass alone and the gyro alone: median, p90 and max error, the number of confident wrong-half
+answers, and the time to regain the correct half after the fall; ``--learning`` adds the same
+with the map learning while running.
 
     python benchmarks/hall_walk_fusion.py -o benchmarks/results/hall_walk_fusion.json
     python benchmarks/hall_walk_fusion.py --seconds 30 --size 320x240     # quick look
@@ -17,15 +20,15 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from viscompass.absolute.compass import AbsoluteCompass, CompassSettings
+from viscompass.absolute.learning import LearningCompass
 from viscompass.camera import CameraModel
-from viscompass.evaluation.walk import compass_fixes, evaluate_walk, hall_map, online_learning_walk, wrapped_error_deg
+from viscompass.evaluation.walk import calibrated_hall_map, compass_fixes, evaluate_walk, hall_map, online_learning_walk
 from viscompass.synthetic.hall import FIVE_MAP_POSITIONS, HallScene
 from viscompass.synthetic.hall_walk import WalkSpec, plan_walk, render_walk
 
@@ -72,58 +75,40 @@ def main() -> None:
     width, height = (int(v) for v in args.size.split("x"))
     camera = CameraModel.from_fov(width, height, 70.0)
     scene = HallScene(seed=args.seed)
-    started = time.perf_counter()
-    fmap = hall_map(scene, camera, FIVE_MAP_POSITIONS)
     walk = plan_walk(WalkSpec(seconds=args.seconds, fall_at=args.fall_at, fall_turn_deg=args.fall_turn, seed=args.seed))
-    compass = AbsoluteCompass(fmap, CompassSettings(calibrated=False), camera=camera)
-    predictions = compass_fixes(compass, render_walk(scene, camera, walk, seed=args.seed))
-    result = evaluate_walk(walk, predictions)
-    rows = {
-        "fused (fall signalled)": result.fused,
-        "fused (fall not signalled)": result.fused_unsignalled,
-        "compass alone": result.compass,
-        "gyro alone": result.gyro,
-    }
     turn = math.degrees(walk.fall_turn)
-    elapsed = time.perf_counter() - started
-    print(f"walk {args.seconds:.0f} s, {walk.frame_t.size} frames, fall at {walk.fall_t} s, turn {turn:.0f} deg; {elapsed:.0f} s")
-    print(f"{'answer':<28}{'median':>9}{'p90':>9}{'max':>9}{'confident wrong half':>22}{'regained after':>16}")
-    for name, s in rows.items():
-        regained = "-" if s.recovery_s is None else f"{s.recovery_s:.1f} s"
-        print(f"{name:<28}{s.median_deg:>8.2f}°{s.p90_deg:>8.2f}°{s.max_deg:>8.1f}°{s.confident_wrong_half:>22}{regained:>16}")
-    learning = {}
-    if args.learning:
-        from viscompass.absolute.learning import LearningCompass
-
-        centre = hall_map(scene, camera, [(0.0, 0.0)])
-        for label, learn in (("centre map, compass alone", False), ("centre map, learning", True)):
-            if learn:
-                learner = LearningCompass(centre, CompassSettings(calibrated=False), camera=camera)
-                preds = online_learning_walk(walk, render_walk(scene, camera, walk, seed=args.seed), learner)
-                kept, refused = len(learner.learned), learner.refused_frames
-                extra = f"; learned {learner.added_total} features ({kept} kept, {refused} frames refused)"
-            else:
-                plain = AbsoluteCompass(centre, CompassSettings(calibrated=False), camera=camera)
-                preds = compass_fixes(plain, render_walk(scene, camera, walk, seed=args.seed))
-                extra = ""
-            r = evaluate_walk(walk, preds)
-            learning[label] = {"compass": r.compass.as_dict(), "fused": r.fused.as_dict()}
-            within = float(np.mean(wrapped_error_deg(r.compass_heading, r.truth) <= 45.0))
-            learning[label]["compass_within_45"] = within
-            print(
-                f"{label:<28} compass median {r.compass.median_deg:.2f}°, p90 {r.compass.p90_deg:.2f}°, within 45° {within:.1%}; "
-                f"fused median {r.fused.median_deg:.2f}°, p90 {r.fused.p90_deg:.2f}°, "
-                f"confident wrong half {r.fused.confident_wrong_half}, regained after {r.fused.recovery_s} s{extra}"
-            )
+    print(f"walk {args.seconds:.0f} s, {walk.frame_t.size} frames, fall at {walk.fall_t} s, turn {turn:.0f} deg")
+    print(f"{'map / answer':<38}{'median':>9}{'p90':>9}{'max':>9}{'confident wrong half':>22}{'regained after':>16}")
+    results: dict[str, dict] = {}
+    plotted = None
+    for map_name, positions in (("five positions", FIVE_MAP_POSITIONS), ("centre (the demo's)", [(0.0, 0.0)])):
+        fmap = calibrated_hall_map(hall_map(scene, camera, positions), scene, camera)
+        settings = CompassSettings(calibrated=True)
+        runs = {
+            "": compass_fixes(AbsoluteCompass(fmap, settings, camera=camera), render_walk(scene, camera, walk, seed=args.seed))
+        }
+        if args.learning:
+            learner = LearningCompass(fmap, settings, camera=camera)
+            runs[", learning"] = online_learning_walk(walk, render_walk(scene, camera, walk, seed=args.seed), learner)
+            kept, refused = len(learner.learned), learner.refused_frames
+            print(f"  (learning: {learner.added_total} features added, {kept} kept, {refused} frames refused)")
+        for suffix, predictions in runs.items():
+            result = evaluate_walk(walk, predictions)
+            plotted = plotted or result
+            rows = {"fused, fall signalled": result.fused, "fused, fall not signalled": result.fused_unsignalled}
+            rows |= {"compass alone": result.compass, "gyro alone": result.gyro}
+            for name, sc in rows.items():
+                label = f"{map_name}{suffix}: {name}"
+                results[label] = sc.as_dict()
+                regained = "-" if sc.recovery_s is None else f"{sc.recovery_s:.1f} s"
+                print(
+                    f"{label:<38}{sc.median_deg:>8.2f}°{sc.p90_deg:>8.2f}°{sc.max_deg:>8.1f}°{sc.confident_wrong_half:>22}{regained:>16}"
+                )
     if args.output:
         args.output.parent.mkdir(parents=True, exist_ok=True)
-        payload = {
-            "setup": vars(args) | {"output": str(args.output)},
-            **{k: v.as_dict() for k, v in rows.items()},
-            "learning": learning,
-        }
+        payload = {"setup": vars(args) | {"output": str(args.output)}, "results": results}
         args.output.write_text(json.dumps(payload, indent=2) + "\n")
-        plot(result, walk, args.output.with_suffix(".png"))
+        plot(plotted, walk, args.output.with_suffix(".png"))
 
 
 if __name__ == "__main__":

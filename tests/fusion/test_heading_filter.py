@@ -75,7 +75,7 @@ def test_after_a_fall_both_halves_stay_alive_until_the_evidence_decides():
     doubtful = f.belief(t)
     assert 0.3 < doubtful.flip_probability < 0.7
     assert min(err_deg(doubtful.heading, 2.0), err_deg(doubtful.heading, 2.0 + math.pi)) < 2.0
-    for _ in range(5):  # then clear views of the true goal
+    for _ in range(15):  # then 3 s of clear views of the true goal (one view: counted as new once per 2 s)
         t += 0.2
         f.fix(t, 2.0, 0.9, 2 * DEG)
     decided = f.belief(t)
@@ -83,6 +83,7 @@ def test_after_a_fall_both_halves_stay_alive_until_the_evidence_decides():
 
 
 def test_an_unsignalled_kidnap_is_recovered_from_by_the_kidnap_rate():
+    """Slower than a signalled fall: the new heading has only the kidnap rate's prior mass."""
     f = HeadingFilter()
     t = 0.0
     for _ in range(25):
@@ -92,7 +93,7 @@ def test_an_unsignalled_kidnap_is_recovered_from_by_the_kidnap_rate():
     while err_deg(f.belief().heading, 2.5) > 2.0:
         t += 0.2
         f.fix(t, 2.5, 0.9, 2 * DEG)
-        assert t - turned_at < 3.0
+        assert t - turned_at < 5.0  # standing still: one view, new evidence only as time passes
     assert f.belief().flip_probability < 0.5
 
 

@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..absolute.compass import AbsoluteCompass
+from ..absolute.compass import AbsoluteCompass, CompassSettings
 from ..fusion.heading_filter import FilterSettings, HeadingBelief
 from ..fusion.streams import Fix, RateSample, run_fusion
 from ..synthetic.hall_walk import Walk
@@ -202,3 +202,25 @@ def online_learning_walk(
         learner.learn(t, b.heading, b.std, b.flip_probability)
         out.append((t, p))
     return out
+
+
+def calibrated_hall_map(fmap, scene, camera, views: int = 240, seed: int = 99, window_deg: float = 45.0):  # type: ignore[no-untyped-def]
+    """``fmap`` with its confidence calibrated on views of the hall at random places and headings
+    (game conditions; a set of its own, not the walk's): what ``eval --calibrate`` stores, so the
+    filter gets the probability of being within ``window_deg`` that its measurement model assumes."""
+    from dataclasses import replace as _replace
+
+    from ..absolute.calibration import fit_calibration
+    from ..synthetic.hall_game import random_game_conditions
+
+    rng = np.random.default_rng(seed)
+    compass = AbsoluteCompass(fmap, CompassSettings(calibrated=False), camera=camera)
+    half_x, half_y = scene.config.field_length / 2, scene.config.field_width / 2
+    raw, correct = [], []
+    for _ in range(views):
+        x, y, h = rng.uniform(-half_x, half_x), rng.uniform(-half_y, half_y), rng.uniform(0, 2 * math.pi)
+        p = compass.predict(scene.render(camera, x, y, h, random_game_conditions(rng, scene.config), rng))
+        raw.append(p.raw_confidence)
+        correct.append(p.heading is not None and wrapped_error_deg(np.array([p.heading]), np.array([h]))[0] <= window_deg)
+    calibration = fit_calibration(raw, correct, window_deg)
+    return _replace(fmap, calibration={**fmap.calibration, "default": calibration.to_dict()})

@@ -13,7 +13,10 @@ complementary filter) and the UAV compass combined its relative yaw with an exte
   Gaussian blur a product, so neither smears the grid. The bias rows diffuse by the bias random
   walk. An unsignalled jump (a kidnap) has a small rate: that share of the belief becomes uniform.
 * **Absolute fix** (heading, confidence, std): multiplied by :func:`.likelihood.fix_likelihood`,
-  whose outlier components reject confident-but-wrong fixes without a threshold.
+  whose outlier components reject confident-but-wrong fixes without a threshold. The fix's std
+  is at least the robust spread of the recent fixes about the filter's mode (an innovation-based
+  noise estimate): a compass whose reported std is too small -- bearings biased by parallax --
+  would otherwise look like one that points exactly at the mirrored heading.
 * **Relative increments with a gyro**: the gyro drives the heading and the increments observe the
   bias (each bias row's predicted rotation against the measured one).
 * **Fall or kidnap** (:meth:`HeadingFilter.kidnap`): the heading becomes uniform, the bias is kept.
@@ -21,6 +24,7 @@ complementary filter) and the UAV compass combined its relative yaw with an exte
 
 from __future__ import annotations
 
+import collections
 import math
 from dataclasses import dataclass
 
@@ -36,8 +40,10 @@ class FilterSettings:
     """Noise models and grid. Angles in rad, rates in rad/s, times in s.
 
     ``gyro_noise_density``: angle random walk, rad/s/sqrt(Hz). ``bias_walk``: rad/s/sqrt(s).
-    ``kidnap_rate``: unsignalled heading jumps per second. ``correlation_time``: how long
-    compass errors stay correlated (see :mod:`.likelihood`). A relative increment whose source
+    ``kidnap_rate``: unsignalled heading jumps per second. ``correlation_time`` and
+    ``correlation_turn``: how long, and over how much turning, compass errors stay correlated
+    (see :mod:`.likelihood`): a robot that stands facing one confusing view gets the same wrong
+    answer again and again, and only a new view is new evidence. A relative increment whose source
     gives no std gets ``sqrt((relative_scale_error * increment)^2 + relative_drift^2 * dt)``: a
     keyframe tracker's error grows with the rotation it measures and slowly with time, not per
     frame (its frame-to-frame increments are not independent).
@@ -50,10 +56,12 @@ class FilterSettings:
     gyro_noise_density: float = math.radians(0.02)
     bias_walk: float = math.radians(0.002)
     kidnap_rate: float = 1.0 / 600.0
-    correlation_time: float = 0.4
+    correlation_time: float = 2.0
+    correlation_turn: float = math.radians(15.0)
     max_confidence: float = 0.9
     flip_share: float = 0.5
     min_fix_std: float = math.radians(1.0)
+    innovation_window: int = 30  # recent fix residuals for the empirical fix std
     relative_drift: float = math.radians(0.05)  # rad/sqrt(s)
     relative_scale_error: float = 0.005
 
@@ -103,6 +111,8 @@ class HeadingFilter:
         self._uses_gyro = False
         self._relative_gyro = (0.0, 0.0)  # raw gyro integral and time since the last relative sample
         self._last_fix_t: float | None = None
+        self._turned = 0.0  # |gyro rotation| since the last fix (rad)
+        self._residuals: collections.deque[float] = collections.deque(maxlen=settings.innovation_window)
         self._last_relative_t: float | None = None
 
     # ------------------------------------------------------------------ motion
@@ -118,6 +128,7 @@ class HeadingFilter:
             raise ValueError(f"measurement at t={t} is older than the filter time {self.t + self._gyro_time}; feed in time order")
         if dt > 0 and self._rate is not None:
             self._gyro_angle += self._rate * dt
+            self._turned += abs(self._rate) * dt
             a, T = self._relative_gyro
             self._relative_gyro = (a + self._rate * dt, T + dt)
         if dt > 0:
@@ -172,12 +183,33 @@ class HeadingFilter:
         """An absolute compass fix: heading (rad), confidence in [0, 1], its std (rad)."""
         self.propagate(t)
         s = self.settings
-        kappa = 1.0 if self._last_fix_t is None else min(1.0, (t - self._last_fix_t) / s.correlation_time)
-        sigma = max(std if std is not None and std > 0 else s.min_fix_std, s.min_fix_std)
+        if self._last_fix_t is None:
+            kappa = 1.0
+        else:  # a fix is new evidence in proportion to the time and the turning since the last one
+            kappa = min(1.0, (t - self._last_fix_t) / s.correlation_time + self._turned / s.correlation_turn)
+        sigma = max(std if std is not None and std > 0 else s.min_fix_std, s.min_fix_std, self._empirical_std())
+        self._note_residual(heading)
         likelihood = fix_likelihood(self.headings, heading, sigma, confidence, s.flip_share, s.max_confidence, kappa)
         self.p *= likelihood[None, :]
         self._normalise()
         self._last_fix_t = t
+        self._turned = 0.0
+
+    def _note_residual(self, heading: float) -> None:
+        """Remember how far a fix lies from the belief's mode (same half only: a mirrored fix is no noise sample)."""
+        marginal = self.p.sum(axis=0)
+        mode = float(self.headings[int(np.argmax(marginal))])
+        if float(marginal.max()) * marginal.size < 20.0:  # no clear mode yet (e.g. after a fall)
+            return
+        residual = abs((heading - mode + math.pi) % (2.0 * math.pi) - math.pi)
+        if residual < math.pi / 4:
+            self._residuals.append(residual)
+
+    def _empirical_std(self) -> float:
+        """1.4826 x the median absolute residual of the recent fixes (0 with fewer than 5)."""
+        if len(self._residuals) < 5:
+            return 0.0
+        return 1.4826 * float(np.median(self._residuals))
 
     # ------------------------------------------------------------------ output
     def belief(self, t: float | None = None) -> HeadingBelief:

@@ -12,8 +12,11 @@ model: on a symmetric field a wrong fix is most often the mirror image (``rho`` 
 anywhere. Capping the confidence keeps a single confident fix from ever being certain. Because
 consecutive fixes of a robot looking at the same scene are not independent (the same confusing
 view gives the same wrong answer again), the likelihood is tempered -- raised to
-``kappa = min(1, dt / correlation_time)`` -- so that a burst of fixes within one correlation time
-counts about as much as one fix.
+``kappa = min(1, dt / correlation_time + turned / correlation_turn)`` (2 s, 15 degrees by
+default), so that the fixes of one view count about as much as one fix until the robot turns or
+time passes. Measured on the walk benchmark: with 0.4 s and no turn term, a robot facing one
+parallax-biased view for 6 s (compass 27 degrees off, low confidence) was pulled into the
+mirrored half, because the mirror component explains a biased fix better than the uniform one.
 """
 
 from __future__ import annotations
