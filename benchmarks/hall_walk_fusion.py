@@ -78,7 +78,7 @@ def main() -> None:
     walk = plan_walk(WalkSpec(seconds=args.seconds, fall_at=args.fall_at, fall_turn_deg=args.fall_turn, seed=args.seed))
     turn = math.degrees(walk.fall_turn)
     print(f"walk {args.seconds:.0f} s, {walk.frame_t.size} frames, fall at {walk.fall_t} s, turn {turn:.0f} deg")
-    print(f"{'map / answer':<38}{'median':>9}{'p90':>9}{'max':>9}{'confident wrong half':>22}{'regained after':>16}")
+    print(f"{'map / answer':<56}{'median':>9}{'p90':>9}{'max':>9}{'confident wrong half':>22}{'regained after':>16}")
     results: dict[str, dict] = {}
     plotted = None
     for map_name, positions in (("five positions", FIVE_MAP_POSITIONS), ("centre (the demo's)", [(0.0, 0.0)])):
@@ -102,7 +102,7 @@ def main() -> None:
                 results[label] = sc.as_dict()
                 regained = "-" if sc.recovery_s is None else f"{sc.recovery_s:.1f} s"
                 print(
-                    f"{label:<38}{sc.median_deg:>8.2f}°{sc.p90_deg:>8.2f}°{sc.max_deg:>8.1f}°{sc.confident_wrong_half:>22}{regained:>16}"
+                    f"{label:<56}{sc.median_deg:>8.2f}°{sc.p90_deg:>8.2f}°{sc.max_deg:>8.1f}°{sc.confident_wrong_half:>22}{regained:>16}"
                 )
     if args.output:
         args.output.parent.mkdir(parents=True, exist_ok=True)
