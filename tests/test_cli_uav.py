@@ -8,14 +8,14 @@ import json
 import cv2
 import pytest
 
-from tests.conftest import shared
 from tests.test_cli_bad_input import assert_user_error, run
 from viscompass.cli import main
+from viscompass.data import DEFAULT_AERIAL, data_path
 
 
 @pytest.fixture(scope="module")
 def photo_path():
-    return shared("aerial", "odm-1JI_0064.jpg")
+    return data_path(DEFAULT_AERIAL)  # the shipped CC0 NEON orthophoto, 0.10 m per pixel
 
 
 def short(out, photo, *extra: str) -> list[str]:
@@ -28,7 +28,7 @@ def short(out, photo, *extra: str) -> list[str]:
         "--photo",
         str(photo),
         "--gsd",
-        "0.16",
+        "0.1",
         "--seconds",
         "1",
         "--fps",
@@ -53,8 +53,8 @@ def test_render_uav_writes_frames_truth_and_metadata(tmp_path, photo_path):
     assert t[0] == 0.0 and all(b > a for a, b in zip(t, t[1:])) and t[-1] == pytest.approx(0.9)
     assert float(rows[0]["yaw_deg"]) == 0.0 and [int(r["frame"]) for r in rows] == list(range(10))
     meta = json.loads((root / "sequence.json").read_text())
-    assert meta["spec"]["scenario"] == "RcDe" and meta["frames"] == 10 and meta["gsd_m_per_px"] == 0.16
-    assert meta["photo"]["name"] == "odm-1JI_0064.jpg" and meta["altitude_m"] > 0
+    assert meta["spec"]["scenario"] == "RcDe" and meta["frames"] == 10 and meta["gsd_m_per_px"] == 0.1
+    assert meta["photo"]["name"] == "neon-yellowstone-road.jpg" and meta["altitude_m"] > 0
     assert not [p for p in root.rglob(".*")]  # no temporary files left
 
 
@@ -74,7 +74,7 @@ def test_render_uav_all_sequences_and_a_video(tmp_path, photo_path):
 
 def test_render_uav_uses_the_shipped_photo_by_default(tmp_path, photo_path):
     argv = short(tmp_path, photo_path, "--scenario", "ScSe", "--light", "medium", "--seconds", "0.2")
-    argv = [a for a in argv if a not in ("--photo", str(photo_path), "--gsd", "0.16")]
+    argv = [a for a in argv if a not in ("--photo", str(photo_path), "--gsd", "0.1")]
     assert main(argv) == 0
     assert len(list((tmp_path / "ScSe-medium" / "frames").iterdir())) == 2
 
@@ -105,10 +105,10 @@ def test_render_uav_bad_input_is_one_line_exit_2(tmp_path, photo_path, capsys, c
 def test_render_uav_unreadable_photo(tmp_path, capsys):
     bad = tmp_path / "photo.jpg"
     bad.write_bytes(b"not a jpeg")
-    code, _, err = run(capsys, "dataset", "render-uav", str(tmp_path / "out"), "--photo", str(bad), "--gsd", "0.16")
+    code, _, err = run(capsys, "dataset", "render-uav", str(tmp_path / "out"), "--photo", str(bad), "--gsd", "0.1")
     assert_user_error(code, err, "cannot be decoded")
     code, _, err = run(
-        capsys, "dataset", "render-uav", str(tmp_path / "out"), "--photo", str(tmp_path / "nope.jpg"), "--gsd", "0.16"
+        capsys, "dataset", "render-uav", str(tmp_path / "out"), "--photo", str(tmp_path / "nope.jpg"), "--gsd", "0.1"
     )
     assert_user_error(code, err, "does not exist")
     assert not (tmp_path / "out").exists()

@@ -8,21 +8,21 @@ import cv2
 import numpy as np
 import pytest
 
-from tests.conftest import shared
 from viscompass.camera import CameraModel
+from viscompass.data import DEFAULT_AERIAL, data_path
 from viscompass.errors import ViscompassError
 from viscompass.synthetic.uav import UavSequenceSpec, exposure_samples, plan_uav_flight, render_uav_sequence, start_uav_sequence
 from viscompass.synthetic.uav_camera import UavPose, footprint, ground_to_image, photo_to_image
 from viscompass.synthetic.uav_scene import draw_vehicles, make_clouds, make_vehicles
 from viscompass.synthetic.uav_sensor import LIGHTS, expose
 
-GSD = 0.16  # the shared ODM frames, metres per pixel
+GSD = 0.10  # the shipped CC0 NEON orthophoto, metres per pixel
 
 
 @pytest.fixture(scope="module")
 def photo() -> np.ndarray:
-    image = cv2.imread(str(shared("aerial", "odm-1JI_0064.jpg")))
-    assert image is not None and image.shape == (900, 1200, 3)
+    image = cv2.imread(str(data_path(DEFAULT_AERIAL)))
+    assert image is not None and image.shape == (1035, 1249, 3)
     return image
 
 
