@@ -99,7 +99,7 @@ class RelativeHeadingSource:
             confidence=float(est.confidence),
             yaw_std=float(est.yaw_std),
             relative=True,
-            method="keyframe" if est.keyframe else est.status,
+            method=est.status,  # ok, keyframe, lost or reanchored
         )
 
 

@@ -32,9 +32,9 @@ def test_nothing_is_learned_from_a_doubtful_or_disagreeing_heading(hall):
     assert learner.learn(0.0, 0.3, heading_std=1 * DEG, flip_probability=0.2) == 0  # other half alive
     assert learner.learn(0.0, 0.3 + math.pi, heading_std=1 * DEG, flip_probability=0.0) == 0  # compass disagrees
     assert learner.refused_frames == 3 and len(learner.learned) == 0
+    detections = learner._last[0]
     added = learner.learn(0.0, 0.3, heading_std=1 * DEG, flip_probability=0.0)
     assert 0 < added <= learner.settings.max_per_frame
-    detections = learner._last[0]
     expected = np.sort(np.mod(0.3 + detections.bearings, 2 * math.pi))
     assert np.all(np.isin(np.round(learner.learned.world_bearings, 9), np.round(expected, 9)))  # heading + image bearing
 
@@ -71,3 +71,16 @@ def test_the_learned_set_is_bounded_and_ages(hall):
     learner.rebuild(100.0)  # nothing matched for far longer than max_age
     assert len(learner.learned) == 0
     assert len(learner.current_map()) == len(fmap)
+
+
+def test_aging_goes_on_while_learning_is_refused_and_a_frame_is_learned_once(hall):
+    scene, camera, fmap = hall
+    settings = LearningSettings(max_age=5.0, rebuild_every=2)
+    learner = LearningCompass(fmap, CompassSettings(calibrated=False), camera=camera, settings=settings)
+    learner.predict(scene.render(camera, 0.0, 0.0, 0.3), t=0.0)
+    assert learner.learn(0.0, 0.3, 0.5 * DEG, 0.0) > 0
+    assert learner.learn(0.0, 0.3, 0.5 * DEG, 0.0) == 0  # the same frame again: nothing more
+    for k in range(1, 5):  # 20 s of refused frames (the fused heading is doubtful)
+        learner.predict(scene.render(camera, 0.0, 0.0, 2.0), t=5.0 * k)
+        learner.learn(5.0 * k, 2.0, 10 * DEG, 0.3)
+    assert len(learner.learned) == 0  # never matched again within 5 s: aged out

@@ -136,3 +136,35 @@ def test_ros_covariance_of_the_belief():
     assert len(cov) == 36 and cov[35] == pytest.approx(b.yaw_variance)
     assert b.yaw_variance == pytest.approx(b.std**2 + b.flip_probability * math.pi**2, rel=0.05)
     assert cov[0] == cov[7] == cov[14] == cov[21] == cov[28] == UNKNOWN_VARIANCE and cov[1] == 0.0
+
+
+def test_fixes_alone_follow_a_turning_robot():
+    """No gyro, no relative yaw: the heading may wander, and fixes are not tempered."""
+    f = HeadingFilter()
+    t = 0.0
+    for _ in range(40):  # 8 s at 5 Hz, turning at 10 deg/s
+        t += 0.2
+        f.fix(t, 0.5 + 10 * DEG * t, 0.9, 2 * DEG)
+    b = f.belief()
+    assert err_deg(b.heading, 0.5 + 10 * DEG * t) < 2.0 and b.flip_probability < 0.05
+
+
+def test_relative_turning_makes_fixes_new_evidence():
+    """With relative yaw and no gyro, turning between fixes counts like the gyro's turning."""
+    f = HeadingFilter()
+    f.reset_relative(0.0)
+    t, heading = 0.0, 1.0
+    for _ in range(10):
+        for _ in range(6):  # 30 deg/s between fixes
+            t += 0.2 / 6
+            heading += 1 * DEG
+            f.relative(t, 1 * DEG, 0.05 * DEG)
+        assert math.degrees(f._turned) == pytest.approx(6.0)
+        f.fix(t, heading, 0.9, 2 * DEG)
+    assert err_deg(f.belief().heading, heading) < 1.0
+
+
+def test_rotate_turns_the_belief_for_the_second_half():
+    f = HeadingFilter(heading=0.3, std=DEG)
+    f.rotate(math.pi)
+    assert err_deg(f.belief(0.0).heading, 0.3 + math.pi) < 0.01

@@ -244,3 +244,23 @@ def test_fusion_in_the_node_follows_the_imu_rejects_a_mirrored_fix_and_forgets_a
 def test_no_fusion_for_the_relative_compass_or_by_default() -> None:
     assert make()[0].fusion is None
     assert make(relative=True, fuse=True)[0].fusion is None
+
+
+def test_second_half_turns_the_fused_belief_with_the_fixes() -> None:
+    node, _, _, _ = make(imu_topic="imu/data")
+    for k in range(10):
+        node.imu(imu_msg(1 + k, 0.0))
+        node.offer(image_msg(20, stamp=(1 + k, 0)))
+        out = node.process(node.take(0.0))
+    assert abs(math.degrees(out.fused.heading) - 20) < 2
+    node.set_second_half(True)
+    node.imu(imu_msg(11, 0.0))
+    node.offer(image_msg(20, stamp=(11, 0)))
+    out = node.process(node.take(0.0))
+    assert abs(math.degrees(out.fused.heading) - 200) < 2 and out.fused.flip_probability < 0.05
+
+
+def test_unstamped_imu_messages_are_refused() -> None:
+    node, _, _, warnings = make(imu_topic="imu/data")
+    node.imu(imu_msg(0.0, 0.1))
+    assert node.stats.bad == 1 and "without a header stamp" in warnings[0] and not node._imu

@@ -118,6 +118,9 @@ class LearningCompass:
             or abs(float(angle_diff(own, heading))) > s.max_disagreement
         ):
             self.refused_frames += 1
+            self._frames_since_rebuild += 1  # aging goes on while nothing is learned
+            if self._frames_since_rebuild >= s.rebuild_every and len(self.learned):
+                self.rebuild(t)
             return 0
         unmatched = np.ones(len(detections.features), dtype=bool)
         unmatched[prediction.matched_features] = False
@@ -136,6 +139,7 @@ class LearningCompass:
             for name in ("descriptors", "world_bearings", "image_bearings", "elevations", "points", "last_hit"):
                 setattr(self.learned, name, np.concatenate([getattr(self.learned, name), getattr(new, name)]))
             self.added_total += int(idx.size)
+        self._last = None  # a frame is learned from once
         self._frames_since_rebuild += 1
         if self._frames_since_rebuild >= s.rebuild_every:
             self.rebuild(t)

@@ -270,7 +270,7 @@ class _CsvSink:
     def _add(self, frame: bags.BagFrame, reading: HeadingReading | None) -> None:
         if reading is None or reading.yaw is None:
             self.rows.append(
-                f"{frame.index},{frame.t:.9f},,0.000,," if self.relative else f"{frame.index},{frame.t:.9f},,0.000,0,,0.500,,"
+                f"{frame.index},{frame.t:.9f},,0.000," if self.relative else f"{frame.index},{frame.t:.9f},,0.000,0,,0.500,,"
             )
             return
         std = heading_cell(math.degrees(reading.yaw_std), 3) if math.isfinite(reading.yaw_std) else ""
@@ -280,7 +280,7 @@ class _CsvSink:
         x, y = (f"{reading.position[0]:.4f}", f"{reading.position[1]:.4f}") if reading.position else ("", "")
         self.rows.append(
             f"{frame.index},{frame.t:.9f},{heading_cell(math.degrees(reading.yaw))},{reading.confidence:.3f},"
-            f"{reading.matches},{std},{(reading.p_opponent_half or 0.5):.3f},{x},{y}"
+            f"{reading.matches},{std},{(0.5 if reading.p_opponent_half is None else reading.p_opponent_half):.3f},{x},{y}"
         )
 
     def close(self) -> None:

@@ -67,6 +67,13 @@ def cmd_fuse(args: argparse.Namespace, ctx: CliContext) -> int:
         raise ViscompassError(f"{args.absolute} has no fix with a heading; nothing to fuse")
     relative = read_relative(args.relative) if args.relative else []
     gyro = read_gyro(args.gyro) if args.gyro else []
+    first, last = fixes[0].t, fixes[-1].t
+    for name, stream in (("relative", relative), ("gyro", gyro)):
+        if stream and (stream[-1].t < first or stream[0].t > last):
+            raise ViscompassError(
+                f"the {name} times ({stream[0].t:g}..{stream[-1].t:g} s) do not overlap the fixes' ({first:g}..{last:g} s); "
+                "give all files on one clock"
+            )
     settings = FilterSettings(
         gyro_noise_density=math.radians(args.gyro_noise),
         bias_walk=math.radians(args.gyro_bias_walk),
@@ -77,6 +84,10 @@ def cmd_fuse(args: argparse.Namespace, ctx: CliContext) -> int:
     times = None
     if args.rate is not None:
         stamps = [f.t for f in fixes] + [r.t for r in relative] + [g.t for g in gyro]
+        if (max(stamps) - min(stamps)) * args.rate > 10_000_000:
+            raise ViscompassError(
+                f"--rate {args.rate} over {max(stamps) - min(stamps):g} s is more than 10 million rows; lower it"
+            )
         times = output_grid(min(stamps), max(stamps), args.rate)
     beliefs = run_fusion(fixes, relative, gyro, args.falls, times, settings)
     if args.output is None:

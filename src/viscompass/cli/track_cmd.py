@@ -13,7 +13,7 @@ from ..errors import ViscompassError
 from ..io.atomic import write_bytes_atomic
 from ..io.sequences import BadFrame, FrameSequence, to_sequence_gray
 from ..io.yaw_csv import YawRow, format_track, read_yaw_csv, save_track
-from ..relative.debug_video import DebugVideo, draw_overlay
+from ..relative.debug_video import CODECS, DebugVideo, draw_overlay
 from ..relative.tracker import METHODS, RelativeTracker, TrackerSettings
 from .common import CliContext
 
@@ -44,6 +44,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def cmd_track(args: argparse.Namespace, ctx: CliContext) -> int:
     if args.initial_heading is not None and not math.isfinite(args.initial_heading):
         raise ViscompassError("--initial-heading must be a finite number of degrees")
+    if args.debug_video is not None and args.debug_video.suffix.lower() not in CODECS:
+        raise ViscompassError(f"debug video {args.debug_video} has an unknown extension; use one of {', '.join(CODECS)}")
     initial = None if args.initial_heading is None else math.radians(args.initial_heading)
     tracker = RelativeTracker(TrackerSettings(method=args.method, initial_heading=initial))
     rows: list[YawRow] = []

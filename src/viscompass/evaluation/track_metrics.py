@@ -58,7 +58,7 @@ def compare(predicted: YawSeries, truth: YawSeries) -> TrackComparison:
             "the prediction and the truth share fewer than 2 frame numbers; check that they belong to the same sequence"
         )
     pred = predicted.yaw_deg[pi]
-    true = np.degrees(np.unwrap(np.radians(truth.yaw_deg[ti])))  # tolerates a truth file wrapped into [0, 360)
+    true = np.degrees(np.unwrap(np.radians(truth.yaw_deg)))[ti]  # tolerates a truth file wrapped into [0, 360)
     conf = predicted.confidence[pi] if predicted.confidence is not None else None
     return TrackComparison(common, truth.t[ti], pred - pred[0], true - true[0], conf, int(truth.frame.size - common.size))
 

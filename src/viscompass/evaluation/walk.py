@@ -26,14 +26,14 @@ from numpy.typing import NDArray
 from ..absolute.compass import AbsoluteCompass, CompassSettings
 from ..fusion.heading_filter import FilterSettings, HeadingBelief
 from ..fusion.streams import Fix, RateSample, run_fusion
+from ..geometry import angle_diff
 from ..synthetic.hall_walk import Walk
 
 F64 = NDArray[np.float64]
 
 
 def wrapped_error_deg(estimate: NDArray, truth: NDArray) -> F64:
-    d = (np.asarray(estimate, np.float64) - np.asarray(truth, np.float64) + math.pi) % (2 * math.pi) - math.pi
-    return np.abs(np.degrees(d))
+    return np.abs(np.degrees(angle_diff(estimate, truth)))
 
 
 @dataclass(frozen=True)
@@ -182,24 +182,24 @@ def online_learning_walk(
     Returns ``(t, Prediction)`` per frame (the learning compass's own answers, to score like the
     compass alone).
     """
-    from ..fusion.heading_filter import HeadingFilter
+    from ..fusion.online import OnlineFusion
 
-    filt = HeadingFilter(settings, t0=float(walk.t[0]))
+    fusion = OnlineFusion(settings)
     gyro = gyro_samples(walk)
     g = 0
-    falls = [walk.fall_t] if walk.fall_t is not None else []
+    fall_pending = walk.fall_t is not None
     out = []
     for t, image in frames:
         while g < len(gyro) and gyro[g].t <= t:
-            if falls and gyro[g].t >= falls[0]:
-                filt.kidnap(falls.pop(0))
-            filt.gyro(gyro[g].t, gyro[g].rate)
+            fusion.gyro(gyro[g].t, gyro[g].rate)
             g += 1
+        if fall_pending and walk.fall_t is not None and t >= walk.fall_t:
+            fusion.fall(t)
+            fall_pending = False
         p = learner.predict(image, t)
-        if p.heading is not None:
-            filt.fix(t, p.heading, p.confidence, p.estimate.heading_std)
-        b = filt.belief(t)
-        learner.learn(t, b.heading, b.std, b.flip_probability)
+        b = fusion.fix(t, p.heading, p.confidence, p.estimate.heading_std)
+        if b is not None:
+            learner.learn(t, b.heading, b.std, b.flip_probability)
         out.append((t, p))
     return out
 

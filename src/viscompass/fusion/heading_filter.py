@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..geometry import wrap_2pi
+from ..geometry import MAD_TO_SIGMA, angle_diff, wrap_2pi
 from .likelihood import fix_likelihood, wrapped_normal
 
 
@@ -46,7 +46,10 @@ class FilterSettings:
     answer again and again, and only a new view is new evidence. A relative increment whose source
     gives no std gets ``sqrt((relative_scale_error * increment)^2 + relative_drift^2 * dt)``: a
     keyframe tracker's error grows with the rotation it measures and slowly with time, not per
-    frame (its frame-to-frame increments are not independent).
+    frame (its frame-to-frame increments are not independent). With neither a gyro nor relative
+    yaw, the heading follows a random walk of ``heading_walk`` (a robot may turn at any time) and
+    fixes are not tempered: without a motion input the filter cannot tell a new view from the same
+    one, and tempering would make it lag a turning robot.
     """
 
     bins: int = 720
@@ -62,6 +65,7 @@ class FilterSettings:
     flip_share: float = 0.5
     min_fix_std: float = math.radians(1.0)
     innovation_window: int = 30  # recent fix residuals for the empirical fix std
+    heading_walk: float = math.radians(10.0)  # rad/sqrt(s): how the heading may wander with no motion input
     relative_drift: float = math.radians(0.05)  # rad/sqrt(s)
     relative_scale_error: float = 0.005
 
@@ -109,6 +113,7 @@ class HeadingFilter:
         self._gyro_angle = 0.0  # integral of the raw rate since the last propagation
         self._gyro_time = 0.0
         self._uses_gyro = False
+        self._uses_relative = False
         self._relative_gyro = (0.0, 0.0)  # raw gyro integral and time since the last relative sample
         self._last_fix_t: float | None = None
         self._turned = 0.0  # |gyro rotation| since the last fix (rad)
@@ -144,6 +149,8 @@ class HeadingFilter:
             shifts = self._gyro_angle - self.biases * T
             self._shift(shifts, self.settings.gyro_noise_density**2 * T)
             self._diffuse_bias(self.settings.bias_walk**2 * T)
+        elif not self._uses_relative:  # no motion input at all: the heading may have wandered
+            self._shift(np.zeros(self.biases.size), self.settings.heading_walk**2 * T)
         self._kidnap_mix(self.settings.kidnap_rate * T)
         self.t += T
         self._gyro_angle = 0.0
@@ -151,6 +158,7 @@ class HeadingFilter:
 
     def relative(self, t: float, increment: float, std: float | None = None) -> None:
         """A yaw increment (rad) since the previous relative sample (relative compass, odometry)."""
+        self._uses_relative = True
         self.propagate(t)
         if std is None or not std > 0:
             dt = 0.0 if self._last_relative_t is None else max(t - self._last_relative_t, 0.0)
@@ -165,12 +173,24 @@ class HeadingFilter:
             self._normalise()
         else:
             self._shift(np.full(self.biases.size, increment), std**2)
+            self._turned += abs(increment)
         self._relative_gyro = (0.0, 0.0)
 
     def reset_relative(self, t: float | None = None) -> None:
         """Start a new relative interval at ``t`` (the first sample of a relative stream)."""
+        self._uses_relative = True
         self._relative_gyro = (0.0, 0.0)
         self._last_relative_t = t
+
+    @property
+    def time(self) -> float:
+        """The time up to which measurements have been taken in (s)."""
+        return self.t + self._gyro_time
+
+    def rotate(self, angle: float) -> None:
+        """Turn the whole belief by ``angle`` (rad), e.g. pi when the teams change sides."""
+        self._shift(np.full(self.biases.size, float(angle)), 0.0)
+        self._residuals.clear()
 
     def kidnap(self, t: float) -> None:
         """A fall or a kidnap at ``t``: the heading is unknown from now on; the bias is kept."""
@@ -183,7 +203,7 @@ class HeadingFilter:
         """An absolute compass fix: heading (rad), confidence in [0, 1], its std (rad)."""
         self.propagate(t)
         s = self.settings
-        if self._last_fix_t is None:
+        if self._last_fix_t is None or not (self._uses_gyro or self._uses_relative):
             kappa = 1.0
         else:  # a fix is new evidence in proportion to the time and the turning since the last one
             kappa = min(1.0, (t - self._last_fix_t) / s.correlation_time + self._turned / s.correlation_turn)
@@ -201,7 +221,7 @@ class HeadingFilter:
         mode = float(self.headings[int(np.argmax(marginal))])
         if float(marginal.max()) * marginal.size < 20.0:  # no clear mode yet (e.g. after a fall)
             return
-        residual = abs((heading - mode + math.pi) % (2.0 * math.pi) - math.pi)
+        residual = abs(float(angle_diff(heading, mode)))
         if residual < math.pi / 4:
             self._residuals.append(residual)
 
@@ -209,7 +229,7 @@ class HeadingFilter:
         """1.4826 x the median absolute residual of the recent fixes (0 with fewer than 5)."""
         if len(self._residuals) < 5:
             return 0.0
-        return 1.4826 * float(np.median(self._residuals))
+        return MAD_TO_SIGMA * float(np.median(self._residuals))
 
     # ------------------------------------------------------------------ output
     def belief(self, t: float | None = None) -> HeadingBelief:
@@ -223,7 +243,7 @@ class HeadingFilter:
         peak = marginal - float(marginal.min())
         heading, std, _ = _half_circle_moments(self.headings, peak, mode)
         heading, std, _ = _half_circle_moments(self.headings, peak, heading)  # re-centred on the mean
-        delta = (self.headings - heading + math.pi) % (2.0 * math.pi) - math.pi
+        delta = angle_diff(self.headings, heading)
         flip = float(marginal[np.abs(delta) >= math.pi / 2].sum())
         variance = float(marginal @ delta**2)  # second moment of the whole belief about the heading
         bias_marginal = self.p.sum(axis=1)
@@ -271,7 +291,7 @@ class HeadingFilter:
 
 def _half_circle_moments(headings: NDArray, density: NDArray, centre: float) -> tuple[float, float, float]:
     """Circular mean and std of the density within 90 degrees of ``centre``, and the mass outside."""
-    delta = (headings - centre + math.pi) % (2.0 * math.pi) - math.pi
+    delta = angle_diff(headings, centre)
     near = np.abs(delta) < math.pi / 2
     mass = float(density[near].sum())
     if mass <= 0:

@@ -18,7 +18,7 @@ class OnlineFusion:
     def _ready(self, t: float) -> HeadingFilter | None:
         if self.filter is None:
             self.filter = HeadingFilter(self.settings, t0=t)
-        elif t < self.filter.t + self.filter._gyro_time - 1e-9:
+        elif t < self.filter.time - 1e-9:
             self.late += 1
             return None
         return self.filter
@@ -28,6 +28,11 @@ class OnlineFusion:
         f = self._ready(t)
         if f is not None and math.isfinite(rate):
             f.gyro(t, rate)
+
+    def rotate(self, angle: float) -> None:
+        """Turn the belief by ``angle`` (rad): the second half's 180 degrees."""
+        if self.filter is not None:
+            self.filter.rotate(angle)
 
     def fall(self, t: float) -> None:
         f = self._ready(t)

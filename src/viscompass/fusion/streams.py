@@ -64,6 +64,8 @@ def run_fusion(
         return []
     events.sort(key=lambda e: (e[0], e[1]))
     filt = HeadingFilter(settings, t0=events[0][0])
+    if relative:
+        filt.reset_relative()  # relative yaw is the motion input from the start
     last_good: YawSample | None = None
     gap = False
     beliefs: list[HeadingBelief] = []

@@ -84,7 +84,11 @@ def read_relative(path: str | Path) -> list[YawSample]:
     for line, row in rows:
         t = _number(row, "t", path, line, "relative")
         _check_time(t, samples[-1].t if samples else None, path, line, "relative")
-        conf = _number(row, "confidence", path, line, "relative") if "confidence" in fields else 1.0
+        if not (row.get("yaw_deg") or "").strip():  # no answer for that frame (bag run --relative): a gap
+            samples.append(YawSample(t, math.nan, 0.0))
+            continue
+        has_conf = "confidence" in fields and (row.get("confidence") or "").strip()
+        conf = _number(row, "confidence", path, line, "relative") if has_conf else 1.0
         samples.append(YawSample(t, math.radians(_number(row, "yaw_deg", path, line, "relative")), conf))
     return samples
 

@@ -7,6 +7,7 @@ reports it instead of stopping or silently skipping a time step.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,7 +54,7 @@ class FrameSequence:
 
     def __init__(self, path: str | Path, fps: float | None = None) -> None:
         self.path = Path(path)
-        if fps is not None and not fps > 0:
+        if fps is not None and not (math.isfinite(fps) and fps > 0):
             raise ViscompassError(f"--fps {fps} is not positive; give the frame rate in frames per second")
         if not self.path.exists():
             raise SourceError(f"{self.path} does not exist; give a video file or a folder of frames")

@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from .increments import evidence_confidence
 from .method import Increment, Overlay
 from .similarity import Similarity
 
@@ -83,5 +84,5 @@ class AffineMethod:
         rms = float(np.sqrt((residual**2).sum(axis=1).mean()))
         std = max(rms / math.sqrt(max(spread, 1e-9)) * scale, math.radians(0.01))
         ratio = n / len(good)
-        conf = (1.0 - math.exp(-n / 8.0)) * ratio * math.exp(-0.5 * (std / math.radians(0.5)) ** 2)
+        conf = evidence_confidence(n, ratio, std)
         return Increment(yaw, std, conf, motion, n, ratio, Overlay(points=ci))

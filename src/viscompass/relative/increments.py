@@ -121,8 +121,20 @@ def fuse(points: YawMeasurement | None, lines: YawMeasurement | None, gate: floa
     return FusedYaw(best.yaw, best.std, best.source, False, best.count, best.inlier_ratio)
 
 
-def confidence(fused: FusedYaw, reference_std: float = math.radians(0.5), support_scale: float = 8.0) -> float:
-    """A [0, 1] score: evidence (inlier count) x agreement (inlier ratio) x precision, halved on point/line conflict."""
-    support = 1.0 - math.exp(-fused.count / support_scale)
-    precision = math.exp(-0.5 * (fused.std / reference_std) ** 2)
-    return float(support * fused.inlier_ratio * precision * (1.0 if fused.agree else 0.5))
+REFERENCE_STD = math.radians(0.5)  # an increment this uncertain scores exp(-1/2) on precision
+SUPPORT_SCALE = 8.0  # inliers for 1 - 1/e of the full evidence
+
+
+def precision_score(std: float, reference_std: float = REFERENCE_STD) -> float:
+    """``exp(-1/2 (std / reference)^2)``: 1 for a precise increment, 0 for a vague one."""
+    return math.exp(-0.5 * (std / reference_std) ** 2)
+
+
+def evidence_confidence(count: float, inlier_ratio: float, std: float) -> float:
+    """A [0, 1] score shared by the methods: evidence (inliers) x agreement (inlier ratio) x precision."""
+    return float((1.0 - math.exp(-count / SUPPORT_SCALE)) * inlier_ratio * precision_score(std))
+
+
+def confidence(fused: FusedYaw) -> float:
+    """:func:`evidence_confidence` of the fused increment, halved on a point/line conflict."""
+    return evidence_confidence(fused.count, fused.inlier_ratio, fused.std) * (1.0 if fused.agree else 0.5)

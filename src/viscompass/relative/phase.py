@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..geometry import wrap_pi
+from .increments import precision_score
 from .method import Increment
 from .similarity import Similarity
 
@@ -76,6 +77,6 @@ class PhaseMethod:
         yaw = min((base, base + math.pi, base - math.pi), key=lambda a: abs(float(wrap_pi(a - prior.yaw))))
         yaw = prior.yaw + float(wrap_pi(yaw - prior.yaw))
         std = math.radians(0.5 * 360.0 / self.settings.angles) / max(response, 1e-3) ** 0.5
-        conf = min(1.0, response / 0.3) * math.exp(-0.5 * (std / math.radians(0.5)) ** 2)
+        conf = min(1.0, response / 0.3) * precision_score(std)
         # no features to count: the keyframe rule's count tests do not apply (tracked=None)
         return Increment(yaw, std, conf, Similarity(yaw, prior.scale, prior.tx, prior.ty), None, 1.0)

@@ -7,10 +7,12 @@
 - **Rate limit.** At most ``max_rate`` frames per second are processed (0: no limit).
 - **Second half.** The heading is flipped by 180 degrees while ``second_half`` is set.
 - **Bad frames** (unknown encoding, wrong size, undecodable) are counted and skipped.
-- **Fusion** (``fuse`` / ``imu_topic``, absolute compass): IMU z rates are buffered as they come
-  and fed to the heading filter (:mod:`viscompass.fusion`) up to each frame's stamp before its
-  fix, so the filter sees time order although images and IMU arrive on different threads; a fall
-  message makes the heading unknown.
+- **Fusion** (``fuse`` / ``imu_topic``, absolute compass): IMU z rates are buffered in arrival
+  order (an IMU's stamps increase) and fed to the heading filter (:mod:`viscompass.fusion`) up to
+  each frame's stamp before its fix, so the filter sees time order although images and IMU come
+  on different threads; samples older than the filter's time are dropped and counted
+  (``imu_late``). A fall message makes the heading unknown; the second-half flag turns the
+  belief by 180 degrees with the fixes.
 """
 
 from __future__ import annotations
@@ -69,12 +71,15 @@ class NodeStats:
     dropped: int = 0  # replaced by a newer frame before their turn
     stale: int = 0  # older than max_age when their turn came
     bad: int = 0  # could not be decoded or used
+    imu_late: int = 0  # IMU samples (or fixes) older than the heading filter's time, dropped
     latencies: collections.deque[float] = field(default_factory=lambda: collections.deque(maxlen=100_000))
     #: per published frame: (waiting for the worker, decode + compass, publishing), seconds
     stages: collections.deque[tuple[float, float, float]] = field(default_factory=lambda: collections.deque(maxlen=100_000))
 
     def summary(self) -> dict[str, Any]:
-        out: dict[str, Any] = {k: getattr(self, k) for k in ("received", "processed", "published", "dropped", "stale", "bad")}
+        out: dict[str, Any] = {
+            k: getattr(self, k) for k in ("received", "processed", "published", "dropped", "stale", "bad", "imu_late")
+        }
         lat = np.asarray(self.latencies, dtype=np.float64) * 1e3
         if lat.size:
             out.update(
@@ -116,7 +121,9 @@ class CompassNode:
         self._bad_kinds: set[str] = set()
         self.fusion = OnlineFusion() if params.fusing else None
         self._imu: collections.deque[tuple[float, float]] = collections.deque(maxlen=10_000)
-        self._fell = False
+        self._imu_lock = threading.Lock()  # the IMU buffer and the fall count: listener vs worker thread
+        self._falls = 0
+        self._pending_turn = 0.0
 
     # ----------------------------------------------------------------- transport side
     def offer(self, msg: Any, received: float | None = None) -> None:
@@ -149,31 +156,48 @@ class CompassNode:
     def imu(self, msg: Any) -> None:
         """A ``sensor_msgs/Imu`` message: its z rate is buffered for the heading filter."""
         try:
-            t = stamp_to_ns(msg.header.stamp) * 1e-9
+            stamp = stamp_to_ns(msg.header.stamp)
             rate = float(msg.angular_velocity.z)
         except (AttributeError, TypeError, ValueError) as exc:
             self._report_bad("imu", f"malformed IMU message ({type(exc).__name__})")
             return
-        self._imu.append((t, rate))
+        if not stamp:
+            self._report_bad("imu_unstamped", "an IMU message without a header stamp cannot be fused")
+            return
+        with self._imu_lock:
+            self._imu.append((stamp * 1e-9, rate))
 
     def fall(self) -> None:
         """The robot fell: the fused heading is unknown from the next frame on."""
-        self._fell = True
+        with self._imu_lock:
+            self._falls += 1
 
     def _fuse(self, reading: HeadingReading, stamp_ns: int, t: float) -> tuple[HeadingBelief | None, PoseFields | None]:
         assert self.fusion is not None
-        while self._imu and self._imu[0][0] <= t:
-            self.fusion.gyro(*self._imu.popleft())
-        if self._fell:
+        with self._imu_lock:
+            samples = []
+            while self._imu and self._imu[0][0] <= t:
+                samples.append(self._imu.popleft())
+            fell, self._falls = self._falls > 0, 0
+            turn, self._pending_turn = self._pending_turn, 0.0
+        for sample in samples:
+            self.fusion.gyro(*sample)
+        if turn:
+            self.fusion.rotate(turn)
+        if fell:
             self.fusion.fall(t)
-            self._fell = False
         belief = self.fusion.fix(t, reading.yaw, reading.confidence, reading.yaw_std)
+        self.stats.imu_late = self.fusion.late
         if belief is None:
             return None, None
         return belief, fused_pose_fields(belief, stamp_ns, self.params.output_frame)
 
     def set_second_half(self, flag: bool) -> None:
-        self.second_half = bool(flag)
+        flag = bool(flag)
+        if flag != self.second_half and self.fusion is not None:
+            with self._imu_lock:  # applied by the worker before the next fix
+                self._pending_turn += math.pi  # the fixes turn by 180 degrees from now on: so does the belief
+        self.second_half = flag
 
     def wake(self) -> None:
         """Let a waiting :meth:`take` return (e.g. at shutdown)."""
