@@ -18,26 +18,13 @@ from ..errors import DatasetError
 from ..fusion.heading_filter import HeadingBelief
 from ..fusion.streams import Fix, RateSample, YawSample
 from .atomic import atomic_writer
+from .csv_rows import read_csv_rows
 
 FUSED_COLUMNS = ("t", "heading_deg", "heading_std_deg", "flip_probability", "yaw_variance_rad2", "gyro_bias_deg_s")
 
 
 def _rows(path: Path, what: str, required: tuple[str, ...]) -> tuple[list[str], list[tuple[int, dict[str, str]]]]:
-    if not path.is_file():
-        raise DatasetError(f"{what} file {path} does not exist; give a CSV with columns {','.join(required)}")
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DatasetError(f"cannot read {what} file {path}: {exc}; give a UTF-8 CSV") from exc
-    reader = csv.DictReader(io.StringIO(text))
-    fields = list(reader.fieldnames or [])
-    missing = [c for c in required if c not in fields]
-    if missing:
-        raise DatasetError(f"{what} file {path} lacks the column(s) {', '.join(missing)}; see the README for the layout")
-    rows = list(enumerate(reader, start=2))
-    if not rows:
-        raise DatasetError(f"{what} file {path} has no rows")
-    return fields, rows
+    return read_csv_rows(path, f"{what} file", required, "see the README for the layout")
 
 
 def _number(row: dict[str, str], key: str, path: Path, line: int, what: str) -> float:

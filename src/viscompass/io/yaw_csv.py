@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from ..errors import DatasetError
 from .atomic import atomic_writer
+from .csv_rows import read_csv_rows
 
 COLUMNS = ("frame", "t", "yaw_deg", "confidence")
 
@@ -61,20 +62,10 @@ class YawSeries:
 
 def read_yaw_csv(path: str | Path, what: str = "yaw file") -> YawSeries:
     """Read a track or ground-truth CSV; :class:`DatasetError` with the line number on any problem."""
-    path = Path(path)
-    if not path.is_file():
-        raise DatasetError(f"{what} {path} does not exist; give a CSV with columns frame,t,yaw_deg")
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DatasetError(f"cannot read {what} {path}: {exc}; give a UTF-8 CSV file") from exc
-    reader = csv.DictReader(io.StringIO(text))
-    missing = [c for c in COLUMNS[:3] if c not in (reader.fieldnames or [])]
-    if missing:
-        raise DatasetError(f"{what} {path} lacks the column(s) {', '.join(missing)}; the header must start frame,t,yaw_deg")
-    has_conf = "confidence" in (reader.fieldnames or [])
+    fields, rows = read_csv_rows(Path(path), what, COLUMNS[:3], "the header must start frame,t,yaw_deg")
+    has_conf = "confidence" in fields
     frames, times, yaws, confs = [], [], [], []
-    for line, row in enumerate(reader, start=2):
+    for line, row in rows:
         try:
             frame, t, yaw = int(row["frame"]), float(row["t"]), float(row["yaw_deg"])
             conf = float(row["confidence"]) if has_conf and row["confidence"] not in ("", None) else math.nan
@@ -90,6 +81,4 @@ def read_yaw_csv(path: str | Path, what: str = "yaw file") -> YawSeries:
         times.append(t)
         yaws.append(yaw)
         confs.append(conf)
-    if not frames:
-        raise DatasetError(f"{what} {path} has no rows")
     return YawSeries(np.asarray(frames, np.int64), np.asarray(times), np.asarray(yaws), np.asarray(confs) if has_conf else None)

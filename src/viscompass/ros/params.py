@@ -14,6 +14,7 @@ from typing import Any
 import yaml
 
 from ..errors import ViscompassError
+from ..io.bag_writer import FLIP_TOPIC, FUSED_POSE_TOPIC
 
 NODE_NAME = "visual_compass"
 
@@ -42,8 +43,8 @@ class NodeParams:
     fuse: bool = False  # implied by imu_topic
     imu_topic: str = ""  # sensor_msgs/Imu; empty: fuse the fixes alone
     fall_topic: str = "/visual_compass/fall"  # std_msgs/Empty: the robot fell, heading unknown
-    fused_pose_topic: str = "/visual_compass/fused_pose"
-    flip_topic: str = "/visual_compass/flip_probability"
+    fused_pose_topic: str = FUSED_POSE_TOPIC
+    flip_topic: str = FLIP_TOPIC
     # recording mode
     capture_topic: str = "/visual_compass/capture"  # std_msgs/Empty: capture with the heading from tf
     capture_heading_topic: str = "/visual_compass/capture_heading"  # std_msgs/Float64: capture at this heading (rad)
