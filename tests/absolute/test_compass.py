@@ -9,7 +9,10 @@ import pytest
 from tests.conftest import shared
 from tests.helpers_map import make_map
 from viscompass.absolute.compaction import compact_map
-from viscompass.absolute.compass import AbsoluteCompass, CompassSettings
+from viscompass.absolute.compass import AbsoluteCompass, CompassSettings, pose_beats_votes
+from viscompass.absolute.estimators import HeadingEstimate
+from viscompass.absolute.planar import Pose
+from viscompass.absolute.pose_estimator import VERIFIED_INLIERS, PoseAnswer
 from viscompass.camera import CameraModel, CameraMount
 from viscompass.errors import ViscompassError
 from viscompass.geometry import angle_diff
@@ -145,3 +148,23 @@ def test_elevation_weights_ramp():
     assert elevation_weights(np.zeros(3), None) is None
     with pytest.raises(ViscompassError, match="elevation prior"):
         elevation_weights(np.zeros(3), (10.0, 0.0, 0.1))
+
+
+def _pose_answer(heading_deg: float, std_deg: float, inliers: int, confidence: float) -> PoseAnswer:
+    cov = np.diag([0.01, 0.01, math.radians(std_deg) ** 2])
+    return PoseAnswer(Pose(0.5, 3.0, math.radians(heading_deg), cov, np.ones(inliers, bool)), confidence, inliers)
+
+
+def _votes(heading_deg: float | None, confidence: float) -> HeadingEstimate:
+    if heading_deg is None:
+        return HeadingEstimate.none(10, "default")
+    return HeadingEstimate(math.radians(heading_deg), confidence, 40, 20.0, math.radians(1.0), 0.5, "default")
+
+
+def test_pose_replaces_votes_unless_near_degenerate_or_outvoted():
+    votes = _votes(150.0, 0.9)
+    assert pose_beats_votes(_pose_answer(200.0, 1.0, VERIFIED_INLIERS, 0.3), votes)  # verified: parallax-free
+    assert not pose_beats_votes(_pose_answer(200.0, 1.0, VERIFIED_INLIERS - 1, 0.3), votes)  # unverified, disagrees
+    assert pose_beats_votes(_pose_answer(160.0, 1.0, VERIFIED_INLIERS - 1, 0.3), votes)  # unverified but agrees
+    assert not pose_beats_votes(_pose_answer(150.0, 8.0, 20, 0.5), votes)  # landmarks in a narrow cone
+    assert pose_beats_votes(_pose_answer(150.0, 30.0, 3, 0.0), _votes(None, 0.0))  # no votes at all

@@ -31,13 +31,14 @@ from .estimators import (
     vote_estimate,
 )
 from .feature_map import FeatureMap
-from .pose_estimator import VERIFIED_INLIERS, solve_pose
+from .pose_estimator import VERIFIED_INLIERS, PoseAnswer, solve_pose
 
 ESTIMATORS = ("default", "seed")
 #: Measured in ``benchmarks/README.md`` (elevation study).
 DEFAULT_ELEVATION_PRIOR = (0.0, 15.0, 0.05)
 #: A pose whose heading std is wider than this (a near-degenerate geometry) does not replace
-#: the bearing votes' answer (rad).
+#: the bearing votes' answer (rad). Measured: on fountain-P11 such poses (6-8 degrees std,
+#: 15-22 inliers) were up to 19 degrees off, worse than the votes.
 MAX_POSE_STD = math.radians(5.0)
 
 
@@ -267,29 +268,44 @@ class AbsoluteCompass:
             coarse = self._recording.coarse(matched, votes, estimate.heading, DEFAULT_MAX_WINDOW)
             if coarse is not None:
                 answer = solve_pose(self._landmarks, rows, bearings, coarse, area)
-        disagree = (
-            answer is not None
-            and estimate.heading is not None
-            and abs(float(angle_diff(answer.pose.heading, estimate.heading))) > DEFAULT_RIVAL_DISTANCE
-        )
-        # bearing votes are biased by parallax; a pose verified by enough landmarks is not
-        verified = answer is not None and int(answer.pose.inliers.sum()) >= VERIFIED_INLIERS
-        usable = answer is not None and (estimate.heading is None or answer.pose.heading_std <= MAX_POSE_STD)
-        if answer is not None and usable and not (disagree and not verified and estimate.confidence > answer.confidence):
+        if answer is not None and pose_beats_votes(answer, estimate):
             pose = answer.pose
             p_side = field_side_probability(pose.heading, pose.heading_std, answer.confidence, votes)
             estimate = HeadingEstimate(
                 pose.heading, answer.confidence, estimate.matches, float(pose.inliers.sum()), pose.heading_std, p_side, "pose"
             )
             return estimate, (pose.x, pose.y), pose.cov[:2, :2], "pose"
-        if estimate.heading is not None:
-            ids = self._landmarks.ids[rows]
-            shift = self._recording.parallax_std(matched[ids >= 0], self._landmarks.xy[ids[ids >= 0]])
-            if shift > 0.0:
-                std = math.hypot(estimate.heading_std, shift)
-                p_side = field_side_probability(estimate.heading, std, estimate.confidence, votes)
-                estimate = replace(estimate, heading_std=std, p_opponent_half=p_side)
+        bearing_std = self._bearing_std(estimate, matched)
+        if estimate.heading is not None and bearing_std > estimate.heading_std:
+            p_side = field_side_probability(estimate.heading, bearing_std, estimate.confidence, votes)
+            estimate = replace(estimate, heading_std=bearing_std, p_opponent_half=p_side)
         return estimate, None, None, method
+
+    def _bearing_std(self, estimate: HeadingEstimate, matched: NDArray[np.intp]) -> float:
+        """The votes' heading std widened by the parallax they cannot see (rad; ``matched`` are
+        rows of the searched map); inf without an answer."""
+        assert self._landmarks is not None and self._recording is not None
+        if estimate.heading is None:
+            return math.inf
+        ids = self._landmarks.ids[self._map_rows[matched]]
+        shift = self._recording.parallax_std(matched[ids >= 0], self._landmarks.xy[ids[ids >= 0]])
+        return math.hypot(estimate.heading_std, shift)
+
+
+def pose_beats_votes(answer: PoseAnswer, votes: HeadingEstimate) -> bool:
+    """Whether the landmark pose replaces the bearing votes' answer.
+
+    Bearing votes are biased by parallax, a pose verified by enough landmarks is not; but a
+    pose whose heading std exceeds :data:`MAX_POSE_STD` (landmarks in a narrow cone) never
+    replaces votes, and an unverified pose that disagrees with more confident votes loses.
+    """
+    if votes.heading is None:
+        return True
+    if answer.pose.heading_std > MAX_POSE_STD:
+        return False
+    verified = int(answer.pose.inliers.sum()) >= VERIFIED_INLIERS
+    disagree = abs(float(angle_diff(answer.pose.heading, votes.heading))) > DEFAULT_RIVAL_DISTANCE
+    return not (disagree and not verified and votes.confidence > answer.confidence)
 
 
 def elevation_weights(elevations: NDArray[np.floating], prior: tuple[float, float, float] | None) -> NDArray[np.float64] | None:
