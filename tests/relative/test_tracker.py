@@ -66,7 +66,7 @@ def test_initial_heading_makes_headings_absolute(aerial):
 def test_frames_of_another_size_are_refused(aerial):
     tracker = RelativeTracker()
     tracker.update(nadir_view(aerial, 0.0))
-    with pytest.raises(ViscompassError, match="differs"):
+    with pytest.raises(ViscompassError, match="frame is 320x240, the sequence 640x480; give frames of one size"):
         tracker.update(nadir_view(aerial, 0.0, size=(320, 240)))
 
 

@@ -52,22 +52,15 @@ def cmd_track(args: argparse.Namespace, ctx: CliContext) -> int:
     bad: list[str] = []
     lost = 0
     video = None
-    size: tuple[int, int] | None = None
     started = time.perf_counter()
     with FrameSequence(args.input, args.fps) as sequence:
         try:
             for item in ctx.progress(sequence, desc=f"track ({args.method})", total=sequence.count):
                 if not isinstance(item, BadFrame):
                     gray = to_sequence_gray(item.image)
-                    frame_size = (gray.shape[1], gray.shape[0])
-                    size = size or frame_size
-                    if frame_size != size:
-                        item = BadFrame(
-                            item.index,
-                            item.t,
-                            item.name,
-                            f"frame is {frame_size[0]}x{frame_size[1]}, the sequence {size[0]}x{size[1]}",
-                        )
+                    problem = tracker.size_problem(gray)
+                    if problem is not None:
+                        item = BadFrame(item.index, item.t, item.name, problem)
                 if isinstance(item, BadFrame):
                     bad.append(f"{item.name}: {item.reason}")
                     estimate = tracker.no_frame()
@@ -75,7 +68,7 @@ def cmd_track(args: argparse.Namespace, ctx: CliContext) -> int:
                     estimate = tracker.update(gray)
                     if args.debug_video is not None:
                         if video is None:
-                            video = DebugVideo(args.debug_video, sequence.fps, size)
+                            video = DebugVideo(args.debug_video, sequence.fps, (gray.shape[1], gray.shape[0]))
                         video.write(draw_overlay(item.image if item.image.ndim == 3 else gray, estimate))
                 lost += estimate.status in ("lost", "reanchored")
                 heading = None if estimate.heading is None else math.degrees(estimate.heading)

@@ -130,16 +130,21 @@ class RelativeTracker:
         self._lost += 1
         return self._estimate(self._yaw, 0.0, self._std, False, "lost")
 
+    def size_problem(self, gray: NDArray[np.uint8]) -> str | None:
+        """Why ``update`` would refuse this frame's size, or ``None`` when it fits the sequence."""
+        size = (gray.shape[1], gray.shape[0])
+        if self._size is None or size == self._size:
+            return None
+        return f"frame is {size[0]}x{size[1]}, the sequence {self._size[0]}x{self._size[1]}"
+
     def update(self, gray: NDArray[np.uint8]) -> YawEstimate:
         """Process the next frame (grey uint8, same size as the first)."""
+        problem = self.size_problem(gray)
+        if problem is not None:
+            raise ViscompassError(f"{problem}; give frames of one size")
         size = (gray.shape[1], gray.shape[0])
         if self._size is None:
             self._size = size
-        elif size != self._size:
-            raise ViscompassError(
-                f"frame size {size[0]}x{size[1]} differs from the sequence's {self._size[0]}x{self._size[1]}; "
-                "give frames of one size"
-            )
         if self._key is None:  # no anchor yet (start, or re-anchoring after a long loss)
             key = self.method.keyframe(gray)
             if key is None:
