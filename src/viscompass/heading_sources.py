@@ -50,8 +50,17 @@ class HeadingSource(Protocol):
 
     relative: bool
 
-    def read(self, image: NDArray, t: float, camera: CameraModel | None = None) -> HeadingReading:
-        """The reading for ``image`` taken at ``t`` seconds; raises ``ViscompassError`` for a bad image."""
+    def read(
+        self,
+        image: NDArray,
+        t: float,
+        camera: CameraModel | None = None,
+        position_prior: tuple[float, float, float] | None = None,
+    ) -> HeadingReading:
+        """The reading for ``image`` taken at ``t`` seconds; raises ``ViscompassError`` for a bad image.
+
+        ``position_prior`` is ``(x, y, sigma)`` in metres, e.g. a localisation filter's estimate
+        (sources without a field position ignore it)."""
         ...
 
 
@@ -64,8 +73,14 @@ class MapHeadingSource:
         self.compass = compass
         self.position_prior = position_prior
 
-    def read(self, image: NDArray, t: float, camera: CameraModel | None = None) -> HeadingReading:
-        p = self.compass.predict(image, camera, self.position_prior)
+    def read(
+        self,
+        image: NDArray,
+        t: float,
+        camera: CameraModel | None = None,
+        position_prior: tuple[float, float, float] | None = None,
+    ) -> HeadingReading:
+        p = self.compass.predict(image, camera, position_prior or self.position_prior)
         est = p.estimate
         return HeadingReading(
             yaw=est.heading,
@@ -92,7 +107,13 @@ class RelativeHeadingSource:
     def __init__(self, tracker: RelativeTracker):
         self.tracker = tracker
 
-    def read(self, image: NDArray, t: float, camera: CameraModel | None = None) -> HeadingReading:
+    def read(
+        self,
+        image: NDArray,
+        t: float,
+        camera: CameraModel | None = None,
+        position_prior: tuple[float, float, float] | None = None,
+    ) -> HeadingReading:
         est = self.tracker.update(to_sequence_gray(image))
         return HeadingReading(
             yaw=float(est.yaw),

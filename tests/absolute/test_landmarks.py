@@ -128,3 +128,40 @@ def test_cli_predict_adds_position_columns_and_map_info_shows_landmarks(hall, fi
     with pytest.raises(SystemExit) as stop:  # argparse refuses a zero sigma
         main(["predict", "--map", str(path), str(image_path), "--position", "1,2,0"])
     assert stop.value.code == 2
+
+
+def test_the_node_feeds_a_localisation_estimate_to_the_pose_solution(hall, five_position_map):
+    """ros-node --prior-topic: the newest PoseWithCovarianceStamped becomes the compass's prior."""
+    from types import SimpleNamespace
+
+    from viscompass.heading_sources import MapHeadingSource
+    from viscompass.io.rosmsg import image_fields
+    from viscompass.ros.node import CompassNode
+    from viscompass.ros.params import NodeParams
+
+    scene, camera = hall
+    image = scene.render(camera, 2.0, 1.0, math.radians(80.0))
+    stamp = SimpleNamespace(sec=12, nanosec=0)
+    covariance = [0.0] * 36
+    covariance[0] = covariance[7] = 0.2**2
+    prior = SimpleNamespace(
+        header=SimpleNamespace(stamp=stamp),
+        pose=SimpleNamespace(pose=SimpleNamespace(position=SimpleNamespace(x=2.0, y=1.0)), covariance=covariance),
+    )
+    f = image_fields(image)
+    frame = SimpleNamespace(
+        header=SimpleNamespace(stamp=stamp),
+        height=f.height,
+        width=f.width,
+        encoding=f.encoding,
+        is_bigendian=0,
+        step=f.step,
+        data=f.data.tobytes(),
+    )
+    node = CompassNode(MapHeadingSource(AbsoluteCompass(five_position_map)), NodeParams(position_prior_topic="/amcl_pose"))
+    node.position_prior(prior)
+    node.offer(frame)
+    out = node.process(node.take(0.0))
+    assert node.stats.prior_used == 1 and out.reading.method == "pose"
+    assert math.dist(out.reading.position, (2.0, 1.0)) < 0.3
+    assert abs(math.degrees(float(angle_diff(out.reading.yaw, math.radians(80.0))))) < 2.0

@@ -62,6 +62,7 @@ def _write_params(path: Path, prefix: str, **extra: object) -> NodeParams:
         "fall_topic": f"{prefix}/fall",
         "fused_pose_topic": f"{prefix}/fused_pose",
         "flip_topic": f"{prefix}/flip_probability",
+        "position_prior_topic": f"{prefix}/localization_pose",
         **extra,
     }
     lines = ["visual_compass:", "  ros__parameters:"] + [f"    {k}: {json.dumps(v)}" for k, v in values.items()]
@@ -125,14 +126,23 @@ def node(dds_env, panorama, small_camera):
     dds = DdsTransport(domain, print)
     driver, listener = CameraDriver(dds, params), CompassListener(dds, params)
     _wait(driver.matched, STARTUP_S, "the node's image subscription", proc, log)
-    yield SimpleNode(proc, driver, listener, log, stats, dds.writer(params.imu_topic, m.Imu))
+    yield SimpleNode(
+        proc,
+        driver,
+        listener,
+        log,
+        stats,
+        dds.writer(params.imu_topic, m.Imu),
+        dds.writer(params.position_prior_topic, m.PoseWithCovarianceStamped),
+    )
     code = _stop(proc)
     assert code == 0, log.read_text()
 
 
 class SimpleNode:
-    def __init__(self, proc, driver, listener, log, stats, imu):
-        self.proc, self.driver, self.listener, self.log, self.stats, self.imu = proc, driver, listener, log, stats, imu
+    def __init__(self, proc, driver, listener, log, stats, imu, prior):
+        self.proc, self.driver, self.listener, self.log, self.stats = proc, driver, listener, log, stats
+        self.imu, self.prior = imu, prior
 
     def pose_for(self, image, camera, timeout: float = 10.0):
         """Publish ``image`` (again every 0.3 s: best effort) until the pose stamped with it comes."""
@@ -226,11 +236,26 @@ def test_rate_limit_and_stale_frames_under_a_30hz_camera(node, panorama, small_c
     assert 1 <= got <= RATE * 2.5 + 2, got  # about 60 frames sent, at most RATE per second answered
 
 
+def test_a_localisation_estimate_on_the_prior_topic_reaches_the_compass(node, panorama, small_camera) -> None:
+    """The map here has one position (no landmarks), so the prior changes no answer: the node's
+    count of frames estimated with a prior (checked at shutdown) shows it arrived."""
+    from viscompass.io.rosmsg import ns_to_stamp
+
+    view = render_view(panorama, small_camera, math.radians(60.0))
+    covariance = [0.0] * 36
+    covariance[0] = covariance[7] = 0.25
+    for _ in range(3):
+        header = m.Header(m.Time(*ns_to_stamp(time.time_ns())), "map")
+        pose = m.PoseWithCovariance(m.Pose(m.Point(1.0, -0.5, 0.0), m.Quaternion(0.0, 0.0, 0.0, 1.0)), covariance)
+        node.prior.write(m.PoseWithCovarianceStamped(header, pose))
+        assert _deg_err(node.pose_for(view, small_camera).yaw, 60.0) < 1.5
+
+
 def test_stats_at_shutdown(node) -> None:
     code = _stop(node.proc, signal.SIGINT)
     assert code == 0, node.log.read_text()
     stats = json.loads(node.stats.read_text())
-    assert stats["bad"] >= 2 and stats["published"] >= 8 and stats["dropped"] > 0
+    assert stats["bad"] >= 2 and stats["published"] >= 8 and stats["dropped"] > 0 and stats["prior_used"] >= 1
     assert stats["latency_ms_median"] > 0 and stats["latency_ms_p99"] >= stats["latency_ms_median"]
 
 

@@ -33,9 +33,11 @@ class FakeSource:
 
     def __init__(self) -> None:
         self.calls = 0
+        self.priors: list = []
 
-    def read(self, image, t, camera=None) -> HeadingReading:
+    def read(self, image, t, camera=None, position_prior=None) -> HeadingReading:
         self.calls += 1
+        self.priors.append(position_prior)
         return HeadingReading(math.radians(float(image.mean())), 0.9, math.radians(2.0), False, 50, 0.8)
 
 
@@ -264,3 +266,46 @@ def test_unstamped_imu_messages_are_refused() -> None:
     node, _, _, warnings = make(imu_topic="imu/data")
     node.imu(imu_msg(0.0, 0.1))
     assert node.stats.bad == 1 and "without a header stamp" in warnings[0] and not node._imu
+
+
+def prior_msg(x: float, y: float, variance: float, stamp: tuple[int, int] = (5, 0)) -> SimpleNamespace:
+    covariance = [0.0] * 36
+    covariance[0] = covariance[7] = variance
+    position = SimpleNamespace(x=x, y=y, z=0.0)
+    return SimpleNamespace(
+        header=SimpleNamespace(stamp=SimpleNamespace(sec=stamp[0], nanosec=stamp[1])),
+        pose=SimpleNamespace(pose=SimpleNamespace(position=position), covariance=covariance),
+    )
+
+
+def _prior_seen(node: CompassNode, source: FakeSource, stamp: tuple[int, int]):
+    node.offer(image_msg(40, stamp))
+    node.process(node.take(0.0))
+    return source.priors[-1]
+
+
+def test_position_prior_reaches_the_compass_near_its_stamp_and_turns_with_the_second_half() -> None:
+    node, _, source, _ = make(position_prior_topic="/localization/pose")
+    assert _prior_seen(node, source, (5, 0)) is None  # none received yet
+    node.position_prior(prior_msg(2.0, 1.0, 0.04, stamp=(5, 0)))
+    assert _prior_seen(node, source, (5, 300_000_000)) == pytest.approx((2.0, 1.0, 0.2))
+    assert _prior_seen(node, source, (7, 0)) is None  # 2 s from the prior: older than max_prior_age
+    node.set_second_half(True)  # the estimate is in the output frame, the map is not
+    assert _prior_seen(node, source, (4, 500_000_000)) == pytest.approx((-2.0, -1.0, 0.2))
+    assert node.stats.prior_used == 2
+
+
+def test_position_priors_without_stamp_or_covariance_are_refused_once_warned() -> None:
+    node, _, source, warnings = make(position_prior_topic="/localization/pose")
+    node.position_prior(prior_msg(2.0, 1.0, 0.0))  # zero covariance: unknown, not exact
+    node.position_prior(prior_msg(2.0, 1.0, 0.0))
+    node.position_prior(prior_msg(2.0, 1.0, 0.04, stamp=(0, 0)))
+    node.position_prior(SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=5, nanosec=0))))
+    assert _prior_seen(node, source, (5, 0)) is None
+    assert len(warnings) == 3 and node.stats.bad == 4
+    assert any("positive x/y variances" in w for w in warnings) and any("header stamp" in w for w in warnings)
+
+
+def test_max_prior_age_must_be_positive() -> None:
+    with pytest.raises(ViscompassError, match="max_prior_age"):
+        NodeParams(max_prior_age=0.0).validate()

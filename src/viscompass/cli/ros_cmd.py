@@ -46,6 +46,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--imu-topic", metavar="T", help="imu_topic parameter: sensor_msgs/Imu for the fused heading (implies --fuse)"
     )
+    parser.add_argument(
+        "--prior-topic",
+        metavar="T",
+        help="position_prior_topic parameter: geometry_msgs/PoseWithCovarianceStamped of a localisation filter, "
+        "the position prior of a multi-position map's pose solution",
+    )
     parser.add_argument("--transport", choices=("dds", "rclpy"), default="dds", help="dds (cyclonedds, default) or rclpy")
     parser.add_argument("--max-frames", type=int, metavar="N", help="stop after N frames (tests, benchmarks)")
     parser.add_argument("--stats", type=Path, metavar="JSON", help="write the frame counts and latencies here at exit")
@@ -90,6 +96,8 @@ def _params(args: argparse.Namespace) -> NodeParams:
         overrides["fuse"] = True
     if args.imu_topic:
         overrides["imu_topic"] = args.imu_topic
+    if args.prior_topic:
+        overrides["position_prior_topic"] = args.prior_topic
     if args.estimator != "default":
         overrides["estimator"] = args.estimator
     return with_overrides(params, overrides, "command line").validate()

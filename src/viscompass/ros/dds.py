@@ -134,6 +134,9 @@ def run_compass_node(
     if not node.source.relative:
         dds.subs.add(params.camera_info_topic, m.CameraInfo, SENSOR_DATA_QOS, lambda msg, _r: node.set_camera_info(msg))
         dds.subs.add(params.second_half_topic, m.Bool, DEFAULT_QOS, on_second_half)
+        if params.position_prior_topic:
+            prior_type = m.PoseWithCovarianceStamped
+            dds.subs.add(params.position_prior_topic, prior_type, DEFAULT_QOS, lambda msg, _r: node.position_prior(msg))
     fused_writer = flip_writer = None
     if node.fusion is not None:
         if params.imu_topic:

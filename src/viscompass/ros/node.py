@@ -13,6 +13,10 @@
   on different threads; samples older than the filter's time are dropped and counted
   (``imu_late``). A fall message makes the heading unknown; the second-half flag turns the
   belief by 180 degrees with the fixes.
+- **Position prior** (``position_prior_topic``, absolute compass): the newest
+  ``PoseWithCovarianceStamped`` of a localisation filter constrains the compass's pose solution
+  (two landmarks then suffice) for frames stamped within ``max_prior_age`` of it. It is in the
+  output frame, so in the second half it is turned back into the map's frame.
 """
 
 from __future__ import annotations
@@ -51,6 +55,16 @@ class Frame:
 
 
 @dataclass(frozen=True)
+class PositionPrior:
+    """A localisation filter's position estimate: stamp (s), x, y and sigma (m), output frame."""
+
+    t: float
+    x: float
+    y: float
+    sigma: float
+
+
+@dataclass(frozen=True)
 class NodeOutput:
     """What to publish for one frame."""
 
@@ -72,13 +86,15 @@ class NodeStats:
     stale: int = 0  # older than max_age when their turn came
     bad: int = 0  # could not be decoded or used
     imu_late: int = 0  # IMU samples (or fixes) older than the heading filter's time, dropped
+    prior_used: int = 0  # frames estimated with a position prior
     latencies: collections.deque[float] = field(default_factory=lambda: collections.deque(maxlen=100_000))
     #: per published frame: (waiting for the worker, decode + compass, publishing), seconds
     stages: collections.deque[tuple[float, float, float]] = field(default_factory=lambda: collections.deque(maxlen=100_000))
 
     def summary(self) -> dict[str, Any]:
         out: dict[str, Any] = {
-            k: getattr(self, k) for k in ("received", "processed", "published", "dropped", "stale", "bad", "imu_late")
+            k: getattr(self, k)
+            for k in ("received", "processed", "published", "dropped", "stale", "bad", "imu_late", "prior_used")
         }
         lat = np.asarray(self.latencies, dtype=np.float64) * 1e3
         if lat.size:
@@ -124,6 +140,8 @@ class CompassNode:
         self._imu_lock = threading.Lock()  # the IMU buffer and the fall count: listener vs worker thread
         self._falls = 0
         self._pending_turn = 0.0
+        self._prior: PositionPrior | None = None
+        self._prior_lock = threading.Lock()
 
     # ----------------------------------------------------------------- transport side
     def offer(self, msg: Any, received: float | None = None) -> None:
@@ -166,6 +184,36 @@ class CompassNode:
             return
         with self._imu_lock:
             self._imu.append((stamp * 1e-9, rate))
+
+    def position_prior(self, msg: Any) -> None:
+        """A ``geometry_msgs/PoseWithCovarianceStamped`` from a localisation filter: kept as the
+        position prior, its sigma the root of the larger of the x and y variances."""
+        try:
+            stamp = stamp_to_ns(msg.header.stamp)
+            x, y = float(msg.pose.pose.position.x), float(msg.pose.pose.position.y)
+            variance = max(float(msg.pose.covariance[0]), float(msg.pose.covariance[7]))
+        except (AttributeError, TypeError, ValueError, IndexError) as exc:
+            self._report_bad("prior", f"malformed position prior message ({type(exc).__name__})")
+            return
+        if not stamp:
+            self._report_bad("prior_unstamped", "a position prior without a header stamp cannot be matched to frames")
+            return
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(variance) and variance > 0.0):
+            self._report_bad("prior_cov", "a position prior needs finite x, y and positive x/y variances in its covariance")
+            return
+        with self._prior_lock:
+            self._prior = PositionPrior(stamp * 1e-9, x, y, math.sqrt(variance))
+
+    def _prior_for(self, stamp_ns: int) -> tuple[float, float, float] | None:
+        """The prior for a frame stamped ``stamp_ns``, in the map's frame; ``None`` when there is
+        none near that stamp (or the frame is unstamped)."""
+        with self._prior_lock:
+            prior = self._prior
+        if prior is None or not stamp_ns or abs(stamp_ns * 1e-9 - prior.t) > self.params.max_prior_age:
+            return None
+        if self.second_half:  # the estimate is in the output frame: turn it back by 180 degrees
+            return -prior.x, -prior.y, prior.sigma
+        return prior.x, prior.y, prior.sigma
 
     def fall(self) -> None:
         """The robot fell: the fused heading is unknown from the next frame on."""
@@ -233,7 +281,8 @@ class CompassNode:
         try:
             image = image_from_msg(frame.msg)
             t = frame.stamp_ns * 1e-9 if frame.stamp_ns else frame.received  # the camera's clock when it stamps
-            reading = self.source.read(image, t, self.camera)
+            prior = self._prior_for(frame.stamp_ns)
+            reading = self.source.read(image, t, self.camera, prior)
         except ViscompassError as exc:
             self._report_bad(re.sub(r"[0-9]+", "#", str(exc)), str(exc))
             return None
@@ -241,6 +290,7 @@ class CompassNode:
             self._report_bad(type(exc).__name__, f"malformed image message ({type(exc).__name__}: {exc})")
             return None
         self.stats.processed += 1
+        self.stats.prior_used += prior is not None
         if self.second_half:
             reading = flipped(reading)
         pose = pose_fields(reading, frame.stamp_ns, self.params.output_frame)

@@ -39,6 +39,10 @@ class NodeParams:
     second_half: bool = False  # flip the heading by 180 degrees (teams changed sides)
     min_confidence: float = 0.0  # no pose below this confidence (the confidence is still published)
     estimator: str = "default"
+    #: geometry_msgs/PoseWithCovarianceStamped: a localisation filter's estimate in the output
+    #: frame, used as the compass's position prior (issue 5); empty: none
+    position_prior_topic: str = ""
+    max_prior_age: float = 1.0  # s; a prior further than this from the frame's stamp is not used
     # fusion (absolute compass only): the heading filter over fixes and the IMU's z rate
     fuse: bool = False  # implied by imu_topic
     imu_topic: str = ""  # sensor_msgs/Imu; empty: fuse the fixes alone
@@ -64,6 +68,8 @@ class NodeParams:
     def validate(self) -> NodeParams:
         if self.max_rate < 0 or self.max_age <= 0:
             raise ViscompassError(f"max_rate must be >= 0 and max_age > 0 (got {self.max_rate}, {self.max_age})")
+        if not self.max_prior_age > 0:
+            raise ViscompassError(f"max_prior_age must be > 0 seconds, got {self.max_prior_age}")
         if not 0.0 <= self.min_confidence <= 1.0:
             raise ViscompassError(f"min_confidence must be in [0, 1], got {self.min_confidence}")
         return self

@@ -1,6 +1,7 @@
 """The compass node as an ``rclpy`` node (where ROS 2 is installed): a thin layer over
 :class:`viscompass.ros.node.CompassNode`, with the same topics, QoS and parameters as the DDS
-transport. The node's parameters are declared, so ``--ros-args --params-file`` works too.
+transport, except the fused heading (``fuse``/``imu_topic``), which only the DDS transport
+publishes. The node's parameters are declared, so ``--ros-args --params-file`` works too.
 """
 
 from __future__ import annotations
@@ -50,6 +51,9 @@ def run_rclpy_node(
     if not node.source.relative:
         subs.append(ros.create_subscription(CameraInfo, params.camera_info_topic, node.set_camera_info, qos_profile_sensor_data))
         subs.append(ros.create_subscription(Bool, params.second_half_topic, lambda m: node.set_second_half(m.data), default))
+        if params.position_prior_topic:
+            prior_type = PoseWithCovarianceStamped
+            subs.append(ros.create_subscription(prior_type, params.position_prior_topic, node.position_prior, default))
         side = ros.create_publisher(Float32, params.field_side_topic, default)
     pose_pub = ros.create_publisher(PoseWithCovarianceStamped, params.pose_topic, default)
     confidence_pub = ros.create_publisher(Float32, params.confidence_topic, default)
