@@ -48,9 +48,11 @@ def write_bag(
     tf: bool = True,
     odom: bool = True,
     imu_bias: float | None = None,
+    priors: list[tuple[float, float, float, float]] | None = None,
 ) -> Path:
     """Write a bag: frames on ``image_topic``, ``camera_info`` beside it, ``/tf`` (odom ->
-    base_link at 50 Hz over the frames' span), ``/tf_static`` and ``/odom``."""
+    base_link at 50 Hz over the frames' span), ``/tf_static`` and ``/odom``; ``priors``
+    ``(t, x, y, variance)`` as ``PoseWithCovarianceStamped`` on ``/localization/pose``."""
     ros1 = fmt == "ros1"
     store = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
     if "tf2_msgs/msg/TFMessage" not in store.types:  # the noetic store lacks tf2_msgs
@@ -135,6 +137,18 @@ def write_bag(
                 linear_acceleration_covariance=np.zeros(9),
             )
             messages.append((float(t), "/imu/data", msg, "sensor_msgs/msg/Imu"))
+    for t, x, y, variance in priors or []:
+        pose = T["geometry_msgs/msg/Pose"](
+            position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
+            orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+        )
+        covariance = np.zeros(36)
+        covariance[0] = covariance[7] = variance
+        msg = T["geometry_msgs/msg/PoseWithCovarianceStamped"](
+            header=_header(store, t, "map", ros1),
+            pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=covariance),
+        )
+        messages.append((t, "/localization/pose", msg, "geometry_msgs/msg/PoseWithCovarianceStamped"))
     messages.sort(key=lambda m: m[0])
     with writer:
         conns = {}

@@ -314,3 +314,27 @@ def test_fuse_needs_a_map_and_an_imu_topic_of_the_right_type(capsys, turning_imu
     assert_user_error(code, err, "--fuse needs absolute fixes")
     code, _, err = run_bag(capsys, turning_imu_bag, bag_map, bagdir / "x.csv", "--imu-topic", TOPIC)
     assert_user_error(code, err, "not sensor_msgs/msg/Imu")
+
+
+def test_run_takes_a_localisation_estimate_as_the_position_prior(capsys, panorama, camera, bag_map, bagdir) -> None:
+    """--prior-topic: the newest estimate within --max-prior-age of a frame is its prior; an
+    estimate without a variance is skipped with a warning (the map here has no landmarks, so the
+    prior changes no heading: the count shows it reached the compass)."""
+    from viscompass.cli import main
+
+    frames = rendered_frames(panorama, camera, [10.0 * k for k in range(6)], dt=0.1)
+    priors = [(frames[0].t - 0.05, 1.0, 0.5, 0.04), (frames[3].t - 0.01, 1.1, 0.5, 0.0)]
+    bag = write_bag(bagdir / "with_prior.mcap", frames, camera, fmt="mcap", tf=False, odom=False, priors=priors)
+    argv = ["bag", "run", str(bag), "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(bagdir / "with_prior.csv")]
+    capsys.readouterr()
+    code = main([*argv, "--prior-topic", "/localization/pose", "--max-prior-age", "0.3"])  # not quiet: the summary
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert "positive x/y variances" in err  # the second estimate, skipped
+    assert "3 with a position prior" in err  # frames 0-2 are within 0.3 s of the first; 3-5 are not
+    code, _, err = run_bag(capsys, bag, bag_map, bagdir / "x.csv", "--prior-topic", "/nope")
+    assert code == 2 and "/localization/pose" in err  # the missing topic, with the ones that fit
+    code = main(
+        ["-q", "bag", "run", str(bag), "--image-topic", TOPIC, "--relative", "-o", str(bagdir / "r.csv"), "--prior-topic", "/p"]
+    )
+    assert code == 2 and "--prior-topic needs --map" in capsys.readouterr().err

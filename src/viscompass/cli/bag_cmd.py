@@ -21,9 +21,10 @@ from ..heading_sources import HeadingReading, HeadingSource, MapHeadingSource, r
 from ..io import bag_headings, bag_writer, bags
 from ..io.atomic import atomic_writer
 from ..io.predictions import heading_cell
+from ..io.rosmsg import PositionPrior, position_prior_from_msg
 from ..relative.tracker import METHODS
 from ..ros.pose import PoseFields, fused_pose_fields, pose_fields
-from .common import CliContext, add_camera_options, camera_from_args, mount_from_args
+from .common import CliContext, add_camera_options, camera_from_args, mount_from_args, positive_float
 from .map_cmd import add_detector_options, add_keep_duplicates, compacted, detector_from_args
 from .predict_cmd import add_compass_options, compass_from_args, parse_position
 
@@ -84,6 +85,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--compass-topics-only", action="store_true", help="an output bag with only the compass's topics (no copy of the input)"
     )
     run.add_argument("--frame-id", metavar="FRAME", help="frame of the published pose (default map; odom with --relative)")
+    run.add_argument(
+        "--prior-topic",
+        metavar="T",
+        help="geometry_msgs/PoseWithCovarianceStamped topic of a localisation filter: the position prior of a "
+        "multi-position map's pose solution (with --map)",
+    )
+    run.add_argument(
+        "--max-prior-age",
+        type=positive_float,
+        default=1.0,
+        metavar="S",
+        help="use a prior for frames stamped within S seconds of it (default 1)",
+    )
     fuse = run.add_argument_group("fusion (with --map): one heading over time, see viscompass fuse")
     fuse.add_argument(
         "--fuse", action="store_true", help="also write the fused heading (/visual_compass/fused_pose, flip_probability)"
@@ -243,6 +257,7 @@ class RunStats:
     frames: int = 0
     answered: int = 0
     bad: int = 0
+    with_prior: int = 0
     compass_s: float = 0.0
     total_s: float = 0.0
 
@@ -315,10 +330,15 @@ def cmd_run(args: argparse.Namespace, ctx: CliContext) -> int:
         raise ViscompassError(
             "--fuse needs absolute fixes: use it with --map (fuse a relative track with viscompass fuse --relative)"
         )
+    if args.prior_topic and args.relative:
+        raise ViscompassError("--prior-topic needs --map: the relative compass has no field position")
     source = heading_source_from_args(args)
     with bags.open_bag(args.bag) as reader:
         info = bags.require_topic(reader, args.image_topic, bags.IMAGE_TYPES, "image")
         imu = bags.require_topic(reader, args.imu_topic, (bags.IMU_TYPE,), "IMU") if args.imu_topic else None
+        prior = None
+        if args.prior_topic:
+            prior = bags.require_topic(reader, args.prior_topic, (bags.POSE_COV_TYPE,), "position prior")
         fusion = OnlineFusion() if args.fuse else None
         camera = None
         if not source.relative:
@@ -331,15 +351,19 @@ def cmd_run(args: argparse.Namespace, ctx: CliContext) -> int:
                 topics = bag_writer.CompassTopics(writer, field_side=not source.relative)
                 if fusion is not None:
                     topics.add_fused()
-                stats = _run_frames(args, ctx, reader, info, source, camera, frame_id, warn, copier, topics, None, fusion, imu)
+                stats = _run_frames(
+                    args, ctx, reader, info, source, camera, frame_id, warn, copier, topics, None, fusion, imu, prior
+                )
         else:
             fused_columns = fusion is not None and kind == "csv"
             sink = _CsvSink(out, source.relative, fused_columns) if kind == "csv" else _TumSink(out, source.relative)
-            stats = _run_frames(args, ctx, reader, info, source, camera, frame_id, warn, None, None, sink, fusion, imu)
+            stats = _run_frames(args, ctx, reader, info, source, camera, frame_id, warn, None, None, sink, fusion, imu, prior)
             sink.close()
     total = max(stats.total_s, 1e-9)
     ctx.info(
-        f"wrote {out}: {stats.frames} frames, {stats.answered} with a heading, {stats.bad} unusable; "
+        f"wrote {out}: {stats.frames} frames, {stats.answered} with a heading, {stats.bad} unusable"
+        + (f", {stats.with_prior} with a position prior" if args.prior_topic else "")
+        + "; "
         f"{stats.frames / total:.1f} frames/s ({stats.compass_s / total:.0%} in the compass)"
     )
     if stats.bad:
@@ -362,8 +386,12 @@ def _run_frames(
     sink: _CsvSink | None,
     fusion: OnlineFusion | None = None,
     imu: Any | None = None,
+    prior: Any | None = None,
 ) -> RunStats:
     """One pass over the bag: every message copied (bag output), every image frame run.
+
+    With ``prior`` (a ``PoseWithCovarianceStamped`` topic), the newest estimate stamped within
+    ``--max-prior-age`` of a frame is its position prior.
 
     With ``fusion``, IMU z rates and compass readings feed the heading filter on the bag's log
     time (the order the messages are read in; header stamps of different sensors may interleave).
@@ -371,7 +399,10 @@ def _run_frames(
     stats = RunStats()
     image_conns = {(c.id, id(c.owner)) for c in info.connections}
     imu_conns = {(c.id, id(c.owner)) for c in imu.connections} if imu is not None else set()
-    connections = () if copier is not None else tuple(info.connections) + (tuple(imu.connections) if imu is not None else ())
+    prior_conns = {(c.id, id(c.owner)) for c in prior.connections} if prior is not None else set()
+    side = tuple(c for t in (imu, prior) if t is not None for c in t.connections)
+    connections = () if copier is not None else tuple(info.connections) + side
+    latest_prior: PositionPrior | None = None
     bar = iter(ctx.progress(range(info.msgcount), desc="bag run", total=info.msgcount))
     start = time.perf_counter()
 
@@ -393,6 +424,12 @@ def _run_frames(
             except Exception as exc:  # a malformed IMU message is skipped, not fatal
                 warn(f"IMU message at {log_ns * 1e-9:.3f} s cannot be read ({type(exc).__name__}); skipped")
             continue
+        if (conn.id, id(conn.owner)) in prior_conns:
+            try:
+                latest_prior = position_prior_from_msg(reader.deserialize(raw, conn.msgtype))
+            except Exception as exc:  # a malformed or unusable estimate is skipped, not fatal
+                warn(f"position prior at {log_ns * 1e-9:.3f} s skipped: {exc}")
+            continue
         if frame is None:
             continue
         next(bar, None)
@@ -404,7 +441,9 @@ def _run_frames(
         else:
             t0 = time.perf_counter()
             try:
-                reading = source.read(frame.image, frame.t, camera)
+                near = None if latest_prior is None else latest_prior.near(frame.stamp_ns or frame.log_ns, args.max_prior_age)
+                stats.with_prior += near is not None
+                reading = source.read(frame.image, frame.t, camera, near)
             except ViscompassError as exc:
                 stats.bad += 1
                 warn(f"frame {frame.index}: {exc}")

@@ -59,6 +59,17 @@ def parse_triple(text: str) -> tuple[float, float, float]:
     return values  # type: ignore[return-value]
 
 
+def positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
+    return value
+
+
 def parse_key_values(items: list[str] | None) -> dict[str, Any]:
     """``KEY=VALUE`` options into a dict with numbers converted."""
     out: dict[str, Any] = {}

@@ -26,6 +26,7 @@ T = TypeVar("T")
 IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
 CAMERA_INFO_TYPE = "sensor_msgs/msg/CameraInfo"
 IMU_TYPE = "sensor_msgs/msg/Imu"
+POSE_COV_TYPE = "geometry_msgs/msg/PoseWithCovarianceStamped"
 
 
 def _rosbags() -> Any:

@@ -169,3 +169,37 @@ def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
 def quaternion_from_yaw(yaw: float) -> tuple[float, float, float, float]:
     """``(x, y, z, w)`` of a rotation by ``yaw`` (rad) about +z."""
     return 0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0)
+
+
+@dataclass(frozen=True)
+class PositionPrior:
+    """A localisation filter's position estimate: stamp (s), x, y and sigma (m)."""
+
+    t: float
+    x: float
+    y: float
+    sigma: float
+
+    def near(self, stamp_ns: int, max_age: float) -> tuple[float, float, float] | None:
+        """``(x, y, sigma)`` for a frame stamped ``stamp_ns``; ``None`` when more than
+        ``max_age`` seconds away (or the frame is unstamped)."""
+        if not stamp_ns or abs(stamp_ns * 1e-9 - self.t) > max_age:
+            return None
+        return self.x, self.y, self.sigma
+
+
+def position_prior_from_msg(msg: Any) -> PositionPrior:
+    """The prior of a ``geometry_msgs/PoseWithCovarianceStamped``: its position, and as sigma the
+    root of the larger of its x and y variances. Refused (``ViscompassError``) when malformed,
+    unstamped, or without a positive variance (zero means unknown, not exact)."""
+    try:
+        stamp = stamp_to_ns(msg.header.stamp)
+        x, y = float(msg.pose.pose.position.x), float(msg.pose.pose.position.y)
+        variance = max(float(msg.pose.covariance[0]), float(msg.pose.covariance[7]))
+    except (AttributeError, TypeError, ValueError, IndexError) as exc:
+        raise ViscompassError(f"malformed position prior message ({type(exc).__name__})") from None
+    if not stamp:
+        raise ViscompassError("a position prior without a header stamp cannot be matched to frames")
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(variance) and variance > 0.0):
+        raise ViscompassError("a position prior needs finite x, y and positive x/y variances in its covariance")
+    return PositionPrior(stamp * 1e-9, x, y, math.sqrt(variance))

@@ -39,7 +39,7 @@ from ..features import create_detector
 from ..fusion.heading_filter import HeadingBelief
 from ..fusion.online import OnlineFusion
 from ..heading_sources import HeadingReading, HeadingSource
-from ..io.rosmsg import camera_from_info_msg, image_from_msg, stamp_to_ns
+from ..io.rosmsg import PositionPrior, camera_from_info_msg, image_from_msg, position_prior_from_msg, stamp_to_ns
 from .params import NodeParams
 from .pose import PoseFields, flipped, fused_pose_fields, pose_fields
 from .tf import TfBuffer
@@ -52,16 +52,6 @@ class Frame:
     msg: Any
     received: float
     stamp_ns: int
-
-
-@dataclass(frozen=True)
-class PositionPrior:
-    """A localisation filter's position estimate: stamp (s), x, y and sigma (m), output frame."""
-
-    t: float
-    x: float
-    y: float
-    sigma: float
 
 
 @dataclass(frozen=True)
@@ -187,33 +177,24 @@ class CompassNode:
 
     def position_prior(self, msg: Any) -> None:
         """A ``geometry_msgs/PoseWithCovarianceStamped`` from a localisation filter: kept as the
-        position prior, its sigma the root of the larger of the x and y variances."""
+        position prior (:func:`viscompass.io.rosmsg.position_prior_from_msg`)."""
         try:
-            stamp = stamp_to_ns(msg.header.stamp)
-            x, y = float(msg.pose.pose.position.x), float(msg.pose.pose.position.y)
-            variance = max(float(msg.pose.covariance[0]), float(msg.pose.covariance[7]))
-        except (AttributeError, TypeError, ValueError, IndexError) as exc:
-            self._report_bad("prior", f"malformed position prior message ({type(exc).__name__})")
-            return
-        if not stamp:
-            self._report_bad("prior_unstamped", "a position prior without a header stamp cannot be matched to frames")
-            return
-        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(variance) and variance > 0.0):
-            self._report_bad("prior_cov", "a position prior needs finite x, y and positive x/y variances in its covariance")
+            prior = position_prior_from_msg(msg)
+        except ViscompassError as exc:
+            self._report_bad(f"prior: {re.sub(r'[0-9]+', '#', str(exc))}", str(exc))
             return
         with self._prior_lock:
-            self._prior = PositionPrior(stamp * 1e-9, x, y, math.sqrt(variance))
+            self._prior = prior
 
     def _prior_for(self, stamp_ns: int) -> tuple[float, float, float] | None:
         """The prior for a frame stamped ``stamp_ns``, in the map's frame; ``None`` when there is
         none near that stamp (or the frame is unstamped)."""
         with self._prior_lock:
             prior = self._prior
-        if prior is None or not stamp_ns or abs(stamp_ns * 1e-9 - prior.t) > self.params.max_prior_age:
-            return None
-        if self.second_half:  # the estimate is in the output frame: turn it back by 180 degrees
-            return -prior.x, -prior.y, prior.sigma
-        return prior.x, prior.y, prior.sigma
+        near = None if prior is None else prior.near(stamp_ns, self.params.max_prior_age)
+        if near is not None and self.second_half:  # the estimate is in the output frame: turn it back
+            return -near[0], -near[1], near[2]
+        return near
 
     def fall(self) -> None:
         """The robot fell: the fused heading is unknown from the next frame on."""
