@@ -8,6 +8,7 @@ and atomic writes (a failed build leaves no file, no temporary file and no chang
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import os
 import shutil
@@ -21,6 +22,7 @@ import pytest
 
 import viscompass.absolute.mapfile as mapfile
 from tests.conftest import camera_yaml
+from viscompass.absolute.calibration import ConfidenceCalibration
 from viscompass.camera import CameraModel
 from viscompass.cli import main
 from viscompass.errors import InvalidImageError, ViscompassError
@@ -206,11 +208,12 @@ def test_predict_folder_input_without_index_is_an_error(capsys, tmp_path, orb_ma
     assert out == ""
 
 
-def test_predict_nonexistent_image(capsys, tmp_path, orb_map):
+def test_predict_nonexistent_image_is_a_bad_item_of_the_batch(capsys, tmp_path, orb_map, queries):
     missing = tmp_path / "nope.png"
-    code, out, err = run(capsys, "predict", str(missing), "--map", str(orb_map))
-    assert_user_error(code, err, "nope.png", "does not exist")
-    assert out == ""
+    code, out, err = run(capsys, "predict", str(missing), str(queries[10.0]), "--map", str(orb_map))
+    assert_warned(code, err, "nope.png", "does not exist")
+    rows = out.strip().splitlines()
+    assert len(rows) == 3 and rows[1].startswith(str(missing) + ",,") and rows[2].split(",")[1] != ""  # the other answered
 
 
 def test_predict_image_of_other_aspect_ratio(capsys, tmp_path, orb_map, panorama):
@@ -338,7 +341,6 @@ INDEX_CASES = {
     "non_numeric_heading": ("file,heading_deg\n0000.png,0\n0001.png,north\n", ("line 3", "heading_deg 'north' is not a number")),
     "nan_heading": ("file,heading_deg\n0000.png,nan\n", ("line 2", "not a finite number")),
     "empty_heading": ("file,heading_deg\n0000.png,0\n0001.png,\n", ("line 3", "heading_deg is empty")),
-    "unknown_file": ("file,heading_deg\n0000.png,0\nmissing.png,10\n", ("line 3", "'missing.png' not found")),
     "x_without_y": ("file,heading_deg,x,y\n0000.png,0,1.5,\n", ("line 2", "both x and y")),
     "non_numeric_x": ("file,heading_deg,x,y\n0000.png,0,one,2\n", ("line 2", "x 'one' is not a number")),
     "too_many_values": ("file,heading_deg\n0000.png,0,extra\n", ("line 2", "more values than header")),
@@ -359,6 +361,14 @@ def test_map_build_malformed_index(case, capsys, tmp_path, small_map_dataset):
     code, _, err = run(capsys, "map", "build", str(root), "-o", str(out))
     assert_user_error(code, err, "index.csv", *phrases)
     assert not out.exists()
+
+
+def test_map_build_goes_past_an_image_the_index_lists_but_the_folder_lacks(capsys, tmp_path, small_map_dataset):
+    root = make_dataset(tmp_path / "ds", small_map_dataset, "file,heading_deg\n0000.png,0\nmissing.png,10\n")
+    out = tmp_path / "out" / "m.vcmap"
+    code, _, err = run(capsys, "map", "build", str(root), "-o", str(out))
+    assert_warned(code, err, "missing.png", "does not exist")
+    assert out.exists() and len(mapfile.load_map(out).images) == 1
 
 
 def test_map_build_without_index(capsys, tmp_path, small_map_dataset):
@@ -749,3 +759,67 @@ def test_predict_failed_run_keeps_existing_csv(capsys, tmp_path, queries):
     assert_user_error(code, err, "does not exist")
     assert out_csv.read_text() == "file,heading_deg,confidence,matches\nold.png,1.0,0.5,10\n"
     assert listing(tmp_path) == ["out.csv"]
+
+
+# --------------------------------------------------------------------------- review fixes
+def test_map_build_param_that_is_an_option_of_its_own(capsys, tmp_path, small_map_dataset):
+    out = tmp_path / "p.vcmap"
+    code, _, err = run(capsys, "map", "build", str(small_map_dataset), "-o", str(out), "--param", "max_features=5")
+    assert_user_error(code, err, "max_features", "use --features")
+    code, _, err = run(capsys, "map", "build", str(small_map_dataset), "-o", str(out), "--param", "n_levels=2.5")
+    assert_user_error(code, err, "n_levels", "whole number")
+    assert not out.exists()
+
+
+def test_predict_goes_on_when_a_debug_image_cannot_be_written(capsys, tmp_path, orb_map, queries):
+    debug = tmp_path / "dbg"
+    (debug / f"{queries[10.0].stem}.png").mkdir(parents=True)  # a folder where the debug image should go
+    out = tmp_path / "p.csv"
+    code, _, err = run(
+        capsys,
+        "predict",
+        str(queries[10.0]),
+        str(queries[100.0]),
+        "--map",
+        str(orb_map),
+        "-o",
+        str(out),
+        "--debug-dir",
+        str(debug),
+    )
+    assert_warned(code, err, queries[10.0].name, "no debug image")
+    rows = read_csv(out)
+    assert len(rows) == 2 and all(r["heading_deg"] for r in rows)  # both predicted
+    assert (debug / f"{queries[100.0].stem}.png").is_file()
+
+
+def test_map_append_says_the_calibration_is_dropped(capsys, tmp_path, orb_map, small_map_dataset):
+    fmap = mapfile.load_map(orb_map)
+    calibrated = tmp_path / "cal.vcmap"
+    mapfile.save_map(
+        dataclasses.replace(fmap, calibration={"default": ConfidenceCalibration((0.0, 1.0), (0.0, 1.0), 45.0, 10).to_dict()}),
+        calibrated,
+    )
+    code, _, err = run(capsys, "map", "append", str(calibrated), str(small_map_dataset), "-o", str(tmp_path / "more.vcmap"))
+    assert code == 0 and "calibration" in err and "rerun eval --calibrate" in err
+    assert mapfile.load_map(tmp_path / "more.vcmap").calibration == {}
+
+
+def test_a_calibration_that_does_not_invert_at_the_edges_gives_a_usable_map(capsys, tmp_path, small_map_dataset, queries):
+    """Rational-polynomial coefficients whose undistortion fails at the corners: those features
+    are dropped, the map loads and predicts."""
+    k = ", ".join(f"{v:.6f}" for v in np.asarray(CAMERA.camera_matrix).ravel())
+    yaml = (
+        f"image_width: {CAMERA.width}\nimage_height: {CAMERA.height}\ncamera_name: weird\n"
+        f"camera_matrix:\n  rows: 3\n  cols: 3\n  data: [{k}]\ndistortion_model: rational_polynomial\n"
+        "distortion_coefficients:\n  rows: 1\n  cols: 8\n  data: [0, 0, 0, 0, 0, 5, 0, 0]\n"
+    )
+    weird = tmp_path / "weird.yaml"
+    weird.write_text(yaml)
+    out = tmp_path / "weird.vcmap"
+    code, _, err = run(capsys, "map", "build", str(small_map_dataset), "-o", str(out), "--camera", str(weird))
+    assert code == 0, err
+    fmap = mapfile.load_map(out)  # all bearings finite, or the loader would refuse it
+    assert len(fmap) > 100  # about half the image does not invert with k6 = 5
+    code, stdout, err = run(capsys, "predict", str(queries[10.0]), "--map", str(out), "--camera", str(weird))
+    assert code == 0 and "RuntimeWarning" not in err and stdout.splitlines()[1].split(",")[1] != ""

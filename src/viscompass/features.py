@@ -174,6 +174,11 @@ def create_detector(name: str = "orb", max_features: int = DEFAULT_MAX_FEATURES,
         raise ViscompassError(f"unknown {key} parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(defaults))}")
     merged = {**defaults, **params}
     _check_ranges(key, merged)
+    for param, default in defaults.items():  # integer parameters: stored as used
+        if isinstance(default, int):
+            if float(merged[param]) != int(merged[param]):
+                raise ViscompassError(f"{key} parameter {param}={merged[param]!r} must be a whole number")
+            merged[param] = int(merged[param])
     spec = DetectorSpec(key, {"max_features": int(max_features), **merged})
     try:
         impl = make(int(max_features), merged)

@@ -142,3 +142,18 @@ def test_version_1_maps_still_load(orb_map):
     header = dict(meta_block, format_version="1", sha256=mapfile._digest(meta_block["viscompass"], tensors))
     old = map_from_bytes(save(tensors, metadata=header))
     assert old.landmarks is None and len(old) == len(orb_map)
+
+
+def test_landmarks_without_recording_positions_are_refused(orb_map):
+    """A forged map: a landmark table although no image has a position (map info would crash)."""
+    ids = np.full(len(orb_map), -1, np.int32)
+    ids[0] = 0
+    forged = _forge(
+        orb_map,
+        landmark_ids=ids,
+        landmarks=np.zeros((1, 2)),
+        landmark_cov=np.full((1, 3), 0.01),
+        landmark_rays=np.full(1, 2, np.int32),
+    )
+    with pytest.raises(MapFormatError, match="fewer than two recording positions"):
+        map_from_bytes(forged)

@@ -49,6 +49,12 @@ def test_triangulation_refuses_degenerate_rays(origins, bearings):
         triangulate(origins, bearings)
 
 
+def test_one_antiparallel_pair_does_not_refuse_rays_that_fix_the_point():
+    """Rays from (0,0) and (10,0) face each other along one line; the ray from (5,-5) fixes the point."""
+    lm = triangulate([[0, 0], [10, 0], [5, -5]], [0.0, math.pi, math.pi / 2])
+    assert lm.xy == pytest.approx((5.0, 0.0), abs=1e-9) and lm.rays == 3
+
+
 @pytest.mark.parametrize("count", [3, 4, 6])
 @pytest.mark.parametrize("pose", [(0.0, 0.0, 0.3), (2.5, -1.5, 4.0), (-3.0, 2.0, 1.7)])
 def test_resection_recovers_the_pose_to_1e9(pose, count):

@@ -90,3 +90,23 @@ def test_eval_bad_options(small_map_dataset, tmp_path, capsys):
         ["eval", "--map-set", str(small_map_dataset), "--test-set", str(small_map_dataset), "-o", str(tmp_path), "--window", "0"]
     )
     assert code == 2 and "window" in capsys.readouterr().err
+
+
+def test_eval_with_hfov_and_a_test_set_too_small_to_calibrate(small_map_dataset, test_set_with_positions, tmp_path, capsys):
+    """--hfov sizes the camera from the first map image; --calibrate on one test image warns
+    and keeps the raw confidences instead of stopping."""
+    import shutil
+
+    maps, tests = tmp_path / "maps", tmp_path / "one"
+    shutil.copytree(small_map_dataset, maps)
+    (maps / "camera.yaml").unlink()
+    tests.mkdir()
+    shutil.copyfile(test_set_with_positions / "t00.png", tests / "t00.png")
+    heading = (test_set_with_positions / "index.csv").read_text().splitlines()[1].split(",")[1]
+    (tests / "index.csv").write_text(f"file,heading_deg\nt00.png,{heading}\n")
+    argv = ["-q", "eval", "--map-set", str(maps), "--test-set", str(tests), "-o", str(tmp_path / "r"), "--hfov", "70"]
+    code = main([*argv, "--detector", "orb", "--estimator", "default", "--calibrate"])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err and "not calibrated" in err and "larger test set" in err
+    rows = list(csv.DictReader((tmp_path / "r" / "predictions_orb_default.csv").open()))
+    assert len(rows) == 1 and abs(float(rows[0]["heading_deg"]) - float(heading)) < 2.0

@@ -29,3 +29,13 @@ def test_write_index_round_trip(tmp_path):
     )
     ds = load_dataset(tmp_path)
     assert [(e.file, e.heading_deg, e.x, e.y) for e in ds.entries] == [("a.png", 10.0, 1.0, 2.0), ("b.png", 355.5, None, None)]
+
+
+def test_write_index_keeps_other_columns_and_writes_headings_in_0_360(tmp_path):
+    (tmp_path / "index.csv").write_text("file,heading_deg,x,y,light\na.png,0,1,2,bright\n")
+    entries = list(load_dataset(tmp_path).entries)
+    entries.append(DatasetEntry("b.png", tmp_path / "b.png", 359.9999999999, None, None))
+    entries.append(DatasetEntry("c.png", tmp_path / "c.png", 123.4567891, -2.0, 1.5))
+    write_index(tmp_path, entries)
+    lines = (tmp_path / "index.csv").read_text().splitlines()
+    assert lines == ["file,heading_deg,x,y,light", "a.png,0,1,2,bright", "b.png,0,,,", "c.png,123.4567891,-2,1.5,"]

@@ -176,8 +176,10 @@ class AbsoluteCompass:
         feats = self.detector.detect(image, self.mask)  # validates the image first
         camera = (camera or self.camera).scaled_to(image.shape[1], image.shape[0])
         bearing, elevation = camera.bearings(feats.points)
-        if self.settings.min_elevation is not None and len(feats):
-            keep = elevation >= self.settings.min_elevation
+        keep = np.isfinite(bearing) & np.isfinite(elevation)  # a calibration may not invert at the edges
+        if self.settings.min_elevation is not None:
+            keep &= elevation >= self.settings.min_elevation
+        if not keep.all():
             feats, bearing, elevation = feats.subset(keep), bearing[keep], elevation[keep]
         return Detections(feats, bearing, elevation)
 

@@ -110,7 +110,7 @@ class FeatureMap:
 
     @property
     def mean_features_per_image(self) -> float:
-        """Mean number of features kept per map image (the ``s`` of seed eq. 1)."""
+        """Mean number of features detected per map image, before compaction (the ``s`` of seed eq. 1)."""
         if not self.images:
             return 0.0
         return float(np.mean([img.n_features for img in self.images]))
@@ -128,7 +128,7 @@ class FeatureMap:
         """Landmark count, features on landmarks, and the distance of landmarks from the
         nearest recording position (quartiles, metres)."""
         lm = self.landmarks
-        if lm is None or len(lm) == 0:
+        if lm is None or len(lm) == 0 or not self.positions:
             return {"landmarks": 0, "features_on_landmarks": 0, "bearing_only_features": len(self)}
         positions = np.array(self.positions)
         dist = np.min(np.linalg.norm(lm.xy[:, None, :] - positions[None, :, :], axis=2), axis=1)
@@ -264,13 +264,17 @@ def build_feature_map(
         if cam not in cameras:
             cameras.append(cam)
         world, bearing, elevation = features_to_map_arrays(feats, cam, view.heading)
+        finite = np.isfinite(world) & np.isfinite(elevation)  # a calibration may not invert at the edges
+        if not finite.all():
+            feats, world, bearing, elevation = feats.subset(finite), world[finite], bearing[finite], elevation[finite]
         parts["desc"].append(feats.descriptors)
         parts["world"].append(world)
         parts["bear"].append(bearing)
         parts["elev"].append(elevation)
         parts["pts"].append(feats.points)
         parts["ids"].append(np.full(len(feats), len(images), np.int32))
-        images.append(MapImage(view.file, float(view.heading), view.x, view.y, cameras.index(cam), len(feats)))
+        heading = float(wrap_2pi(view.heading))
+        images.append(MapImage(view.file, heading, view.x, view.y, cameras.index(cam), len(feats)))
     if not images:
         raise ViscompassError("no usable map image; check the images listed in index.csv")
     if sum(len(d) for d in parts["desc"]) == 0:

@@ -214,6 +214,9 @@ def _assemble(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> FeatureMap
         if not (np.all(np.isfinite(arrays["landmarks"])) and np.all(np.isfinite(arrays["landmark_cov"]))):
             raise ValueError("landmarks hold values that are not finite")
         landmarks = LandmarkTable(arrays["landmark_ids"], arrays["landmarks"], arrays["landmark_cov"], arrays["landmark_rays"])
+        positions = {(i.x, i.y) for i in images if i.x is not None and i.y is not None}
+        if len(landmarks) and len(positions) < 2:
+            raise ValueError("the map has landmarks but fewer than two recording positions")
     return FeatureMap(
         detector=detector,
         descriptors=desc,

@@ -53,16 +53,16 @@ def triangulate(
 
     Each ray's perpendicular distance is weighted by ``1 / (sigma * range_i)^2`` (a bearing error
     ``sigma`` moves the point sideways by ``range * sigma``), re-weighted once at the first
-    estimate. Raises :class:`DegenerateGeometry` when the rays span less than ``min_angle`` (the
-    depth is then unknown) or the intersection lies behind a ray.
+    estimate. Raises :class:`DegenerateGeometry` when no two rays cross at ``min_angle`` or more
+    (all parallel or antiparallel: the depth is then unknown) or the intersection lies behind a ray.
     """
     p = np.asarray(origins, dtype=np.float64).reshape(-1, 2)
     b = np.asarray(bearings, dtype=np.float64).ravel()
     if p.shape[0] != b.size or b.size < 2:
         raise DegenerateGeometry("triangulation needs at least two rays")
     d = np.column_stack([np.cos(b), np.sin(b)])
-    spread = float(np.max(np.abs(angle_diff(b[:, None], b[None, :]))))
-    if spread < min_angle or abs(spread - math.pi) < min_angle:
+    crossing = float(np.max(np.abs(np.sin(angle_diff(b[:, None], b[None, :])))))
+    if crossing < math.sin(min_angle):
         raise DegenerateGeometry("the rays are (anti)parallel: the landmark's distance is unknown")
     n = np.column_stack([-d[:, 1], d[:, 0]])  # normals
     weights = np.ones(b.size)

@@ -14,6 +14,8 @@ from tqdm import tqdm
 
 from ..camera import CameraModel, CameraMount
 from ..errors import ViscompassError
+from ..io.dataset import Dataset
+from ..io.images import read_image
 
 T = TypeVar("T")
 
@@ -70,6 +72,17 @@ def positive_float(text: str) -> float:
     return value
 
 
+def positive_int(text: str) -> int:
+    """An argparse type: an integer > 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be an integer > 0")
+    return value
+
+
 def parse_key_values(items: list[str] | None) -> dict[str, Any]:
     """``KEY=VALUE`` options into a dict with numbers converted."""
     out: dict[str, Any] = {}
@@ -101,12 +114,24 @@ def with_mount_option(camera: CameraModel, args: argparse.Namespace) -> CameraMo
     return camera if mount is None else camera.with_mount(mount)
 
 
+def first_image_size(dataset: Dataset) -> tuple[int, int]:
+    """(width, height) of the first readable image of a dataset (for ``--hfov``)."""
+    for entry in dataset.entries:
+        try:
+            image = read_image(entry.path)
+        except ViscompassError:
+            continue
+        return image.shape[1], image.shape[0]
+    raise ViscompassError(f"no image in {dataset.root} can be read; check index.csv")
+
+
 def camera_from_args(
     args: argparse.Namespace, fallback_yaml: Path | None = None, image_size: tuple[int, int] | None = None
 ) -> CameraModel | None:
-    """The camera the options describe: ``--camera`` first, then ``fallback_yaml``, then ``--hfov``.
+    """The camera the options describe: ``--camera`` first, then ``--hfov``, then ``fallback_yaml``
+    (a dataset's own ``camera.yaml``).
 
-    ``--hfov`` needs the image size (taken from the first image). Returns ``None`` when
+    ``--hfov`` needs the image size (see :func:`first_image_size`). Returns ``None`` when
     nothing describes a camera.
     """
     mount = mount_from_args(args) or CameraMount()

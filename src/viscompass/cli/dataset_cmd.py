@@ -68,7 +68,7 @@ def _register_uav(dsub: argparse._SubParsersAction) -> None:
     )
     uav.add_argument("output", type=Path, metavar="DIR", help="writes DIR/<scenario>-<light>/ (frames or video, truth.csv)")
     uav.add_argument("--scenario", choices=(*SCENARIOS, "all"), default="all", help="the paper's scenario (default all)")
-    uav.add_argument("--light", choices=(*LIGHT_NAMES, "all"), default="all", help="light level +++/++/+ (default all)")
+    uav.add_argument("--light", choices=(*LIGHT_NAMES, "all"), default="all", help="light level (default all)")
     uav.add_argument("--seconds", type=float, default=20.0, metavar="S", help="duration (default 20)")
     uav.add_argument("--fps", type=float, default=30.0, metavar="F", help="frame rate (default 30)")
     uav.add_argument("--size", default="640x480", metavar="WxH", help="image size (default 640x480)")

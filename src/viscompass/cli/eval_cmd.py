@@ -9,7 +9,7 @@ from ..absolute.compass import ESTIMATORS
 from ..errors import ViscompassError
 from ..features import DEFAULT_MAX_FEATURES, DETECTOR_NAMES
 from ..io.dataset import load_dataset
-from .common import CliContext, add_camera_options, camera_from_args
+from .common import CliContext, add_camera_options, camera_from_args, first_image_size
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -81,7 +81,7 @@ def cmd_eval(args: argparse.Namespace, ctx: CliContext) -> int:
     options = eval_options(args)
     map_set = load_dataset(args.map_set)
     test_set = load_dataset(args.test_set)
-    map_camera = camera_from_args(args, map_set.camera_file, None)
+    map_camera = camera_from_args(args, map_set.camera_file, first_image_size(map_set) if args.hfov is not None else None)
     if map_camera is None:
         raise ViscompassError(f"no camera model: add {args.map_set}/camera.yaml, or pass --camera YAML")
     test_camera = map_camera if (args.camera or args.hfov) else (camera_from_args(args, test_set.camera_file) or map_camera)

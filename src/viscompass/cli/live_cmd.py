@@ -22,7 +22,7 @@ from ..io.atomic import write_bytes_atomic
 from ..io.dataset import CAMERA_NAME, INDEX_NAME, DatasetEntry, load_dataset, write_index
 from ..io.predictions import heading_cell
 from ..io.sources import FrameSource
-from .common import CliContext, add_camera_options
+from .common import CliContext, add_camera_options, positive_int
 from .predict_cmd import add_compass_options, compass_from_args
 
 
@@ -32,7 +32,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     mode = parser.add_mutually_exclusive_group(required=True)
     mode.add_argument("--map", type=Path, metavar="MAP", help="print heading and confidence per frame")
     mode.add_argument("--record", type=Path, metavar="DIR", help="save frames at headings typed on the keyboard")
-    parser.add_argument("--max-frames", type=int, metavar="N", help="stop after N frames")
+    parser.add_argument(
+        "--max-frames", type=positive_int, metavar="N", help="stop after N frames (recording: after saving N in this session)"
+    )
     add_compass_options(parser)
     add_camera_options(parser)
     parser.set_defaults(func=cmd_live)
@@ -92,6 +94,7 @@ def _record(args: argparse.Namespace, ctx: CliContext, source: FrameSource) -> i
         shutil.copyfile(args.camera, root / CAMERA_NAME)
     taken = {e.file for e in entries}
     counter = len(entries)
+    saved = 0
     print("type a heading in degrees [x y] and Enter to save the current frame; q to quit", file=sys.stderr, flush=True)
     for line in sys.stdin:
         if line.strip().lower() in ("q", "quit", "exit"):
@@ -116,10 +119,11 @@ def _record(args: argparse.Namespace, ctx: CliContext, source: FrameSource) -> i
             continue
         write_bytes_atomic(root / name, png.tobytes())
         taken.add(name)
+        saved += 1
         entries.append(DatasetEntry(name, root / name, heading, x, y))
         write_index(root, entries)
         print(f"saved {name} at {heading:.1f} deg", file=sys.stderr, flush=True)
-        if args.max_frames is not None and len(entries) >= args.max_frames:
+        if args.max_frames is not None and saved >= args.max_frames:
             break
     ctx.info(f"{root}: {len(entries)} frames in {INDEX_NAME}")
     return 0

@@ -14,9 +14,9 @@ from ..absolute.mapfile import load_map, save_map
 from ..camera import CameraModel
 from ..errors import ViscompassError
 from ..features import DEFAULT_MAX_FEATURES, DETECTOR_NAMES, FeatureDetector, create_detector, detector_from_spec
-from ..io.dataset import Dataset, load_dataset
+from ..io.dataset import load_dataset
 from ..io.images import read_image, read_mask
-from .common import CliContext, add_camera_options, camera_from_args, parse_key_values, with_mount_option
+from .common import CliContext, add_camera_options, camera_from_args, first_image_size, parse_key_values, with_mount_option
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -64,7 +64,12 @@ def add_detector_options(parser: argparse.ArgumentParser) -> None:
 
 
 def detector_from_args(args: argparse.Namespace) -> FeatureDetector:
-    return create_detector(args.detector, args.features, **parse_key_values(args.param))
+    params = parse_key_values(args.param)
+    reserved = {"name": "--detector", "max_features": "--features"}
+    for key, option in reserved.items():
+        if key in params:
+            raise ViscompassError(f"--param {key}=... is not a detector parameter; use {option}")
+    return create_detector(args.detector, args.features, **params)
 
 
 def add_keep_duplicates(parser: argparse.ArgumentParser) -> None:
@@ -81,22 +86,12 @@ def compacted(fmap: FeatureMap, args: argparse.Namespace) -> FeatureMap:
     return with_landmarks(fmap) if len(fmap.positions) >= 2 else fmap
 
 
-def _first_image_size(dataset: Dataset) -> tuple[int, int]:
-    for entry in dataset.entries:
-        try:
-            image = read_image(entry.path)
-        except ViscompassError:
-            continue
-        return image.shape[1], image.shape[0]
-    raise ViscompassError(f"no image in {dataset.root} can be read; check index.csv")
-
-
 def _map_from_dataset(
     args: argparse.Namespace, ctx: CliContext, detector: FeatureDetector, default_camera: CameraModel | None = None
 ) -> tuple[FeatureMap, int]:
     """Build a map of the dataset folder ``args.dataset``; returns it and the skipped count."""
     dataset = load_dataset(args.dataset)
-    size = _first_image_size(dataset) if args.hfov is not None else None
+    size = first_image_size(dataset) if args.hfov is not None else None
     camera = camera_from_args(args, dataset.camera_file, size) or default_camera
     if camera is None:
         raise ViscompassError(
@@ -141,10 +136,16 @@ def cmd_append(args: argparse.Namespace, ctx: CliContext) -> int:
     default_camera = with_mount_option(base.cameras[0], args)
     extra, skipped = _map_from_dataset(args, ctx, detector_from_spec(base.detector), default_camera=default_camera)
     merged = compacted(base.merged(extra), args)
+    _warn_calibration_dropped(ctx, base)
     out = args.output or args.map
     save_map(merged, out)
     ctx.info(f"wrote {out}: {len(merged)} features from {len(merged.images)} images (+{len(extra.images)})")
     return 2 if skipped else 0
+
+
+def _warn_calibration_dropped(ctx: CliContext, *maps: FeatureMap) -> None:
+    if any(fmap.calibration for fmap in maps):
+        ctx.warn("the confidence calibration does not describe the new map and is dropped; rerun eval --calibrate")
 
 
 def cmd_info(args: argparse.Namespace, ctx: CliContext) -> int:
@@ -186,9 +187,11 @@ def cmd_info(args: argparse.Namespace, ctx: CliContext) -> int:
 def cmd_merge(args: argparse.Namespace, ctx: CliContext) -> int:
     if len(args.maps) < 2:
         raise ViscompassError("merge needs at least two maps")
-    merged = load_map(args.maps[0])
-    for path in args.maps[1:]:
-        merged = merged.merged(load_map(path))
+    maps = [load_map(path) for path in args.maps]
+    _warn_calibration_dropped(ctx, *maps)
+    merged = maps[0]
+    for fmap in maps[1:]:
+        merged = merged.merged(fmap)
     merged = compacted(merged, args)
     save_map(merged, args.output)
     ctx.info(f"wrote {args.output}: {len(merged)} features from {len(merged.images)} images")

@@ -90,7 +90,9 @@ class _Input:
 
 
 def collect_inputs(items: list[str]) -> list[_Input]:
-    """Image files as given; dataset folders expanded in their index.csv order."""
+    """Image files as given; dataset folders expanded in their index.csv order (their rows'
+    ``file`` prefixed by the folder when several inputs are given, so that labels stay unique).
+    A missing image file is kept: it is reported as a bad item when read."""
     out: list[_Input] = []
     for item in items:
         path = Path(item)
@@ -98,9 +100,8 @@ def collect_inputs(items: list[str]) -> list[_Input]:
             if not (path / INDEX_NAME).is_file():
                 raise ViscompassError(f"{path} is a folder without {INDEX_NAME}; give image files or a dataset folder")
             dataset = load_dataset(path, require_heading=False)
-            out.extend(_Input(e.file, e.path, dataset.camera_file) for e in dataset.entries)
-        elif not path.exists():
-            raise ViscompassError(f"input {path} does not exist; check the path")
+            prefix = "" if len(items) == 1 else f"{item.rstrip('/')}/"
+            out.extend(_Input(prefix + e.file, e.path, dataset.camera_file) for e in dataset.entries)
         else:
             out.append(_Input(item, path))
     return out
@@ -143,7 +144,7 @@ def cmd_predict(args: argparse.Namespace, ctx: CliContext) -> int:
     if args.debug_dir:
         args.debug_dir.mkdir(parents=True, exist_ok=True)
     rows: list[PredictionRow] = []
-    failed = 0
+    failed = debug_failed = 0
     used_names: set[str] = set()
     for item in ctx.progress(inputs, desc="predict", total=len(inputs)):
         try:
@@ -165,8 +166,13 @@ def cmd_predict(args: argparse.Namespace, ctx: CliContext) -> int:
 
             name = _unique_name(Path(item.label).stem, used_names)
             ok, png = cv2.imencode(".png", draw_prediction(image, prediction, compass.settings.inlier_window))
-            if ok:
+            try:
+                if not ok:
+                    raise ViscompassError("the debug image cannot be encoded")
                 write_bytes_atomic(args.debug_dir / f"{name}.png", png.tobytes())
+            except ViscompassError as exc:  # the prediction stands; only its picture is missing
+                ctx.warn(f"{item.label}: no debug image ({exc})")
+                debug_failed += 1
     if args.output:
         save_rows(args.output, rows, args.details)
         ctx.info(f"wrote {args.output}: {len(rows)} rows, {sum(r.heading_deg is not None for r in rows)} with a heading")
@@ -174,8 +180,9 @@ def cmd_predict(args: argparse.Namespace, ctx: CliContext) -> int:
         sys.stdout.write(format_rows(rows, args.details))
     if failed:
         ctx.warn(f"{failed} of {len(inputs)} inputs could not be used (empty rows)")
-        return 2
-    return 0
+    if debug_failed:
+        ctx.warn(f"{debug_failed} debug images could not be written to {args.debug_dir}")
+    return 2 if failed or debug_failed else 0
 
 
 def _unique_name(stem: str, used: set[str]) -> str:

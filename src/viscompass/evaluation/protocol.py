@@ -47,7 +47,10 @@ def evaluate(
         for run in det_runs:
             run.raw_scores = score_run(run, options.threshold, options.window_deg)
             if options.calibrate:
-                calibrate_run(run, options.window_deg)
+                try:
+                    calibrate_run(run, options.window_deg)
+                except ValueError as exc:  # too few or uniform confidences: keep the raw ones
+                    warn(f"{detector}/{run.estimator}: not calibrated ({exc}); give a larger test set")
             run.scores = score_run(run, options.threshold, options.window_deg)
             run.timing_ms = timing_ms(run)
         path = out / f"map_{detector}.vcmap"

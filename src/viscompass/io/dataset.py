@@ -59,10 +59,12 @@ def _optional_float(value: str | None, column: str, where: str) -> float | None:
 
 
 def load_dataset(root: str | Path, require_heading: bool = True) -> Dataset:
-    """Read a dataset folder's ``index.csv``, checking columns, numbers and files.
+    """Read a dataset folder's ``index.csv``, checking its columns and numbers.
 
     With ``require_heading`` every row needs a heading (map building); without it the heading
-    column may be missing or empty (prediction of unlabelled images).
+    column may be missing or empty (prediction of unlabelled images). The images are checked
+    when they are read: a missing or unreadable one is a bad item that a batch reports and
+    goes past, not a reason to refuse the whole folder.
     """
     root = Path(root)
     if not root.exists():
@@ -99,8 +101,6 @@ def load_dataset(root: str | Path, require_heading: bool = True) -> Dataset:
         if (x is None) != (y is None):
             raise DatasetError(f"{where}: give both x and y or neither")
         path = (root / name).resolve()
-        if not path.is_file():
-            raise DatasetError(f"{where}: image {name!r} not found in {root}")
         extra = {k: v for k, v in row.items() if k not in ("file", "heading_deg", "x", "y") and v is not None}
         entries.append(DatasetEntry(name, path, heading, x, y, extra))
     if not entries:
@@ -109,21 +109,35 @@ def load_dataset(root: str | Path, require_heading: bool = True) -> Dataset:
 
 
 def write_index(root: str | Path, entries: list[DatasetEntry]) -> None:
-    """Write ``index.csv`` atomically for ``entries`` (used by recording tools)."""
+    """Write ``index.csv`` atomically for ``entries`` (used by recording tools), keeping every
+    entry's other columns (``extra``; empty where an entry has none). Headings are written in
+    ``[0, 360)``."""
     from .atomic import atomic_writer
 
     root = Path(root)
     has_xy = any(e.x is not None for e in entries)
-    header = ["file", "heading_deg"] + (["x", "y"] if has_xy else [])
+    extra = list(dict.fromkeys(k for e in entries for k in e.extra))
+    header = ["file", "heading_deg"] + (["x", "y"] if has_xy else []) + extra
     with atomic_writer(root / INDEX_NAME, "w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle)
         writer.writerow(header)
         for e in entries:
-            row = [e.file, _fmt(e.heading_deg)]
+            row = [e.file, _heading(e.heading_deg)]
             if has_xy:
-                row += [_fmt(e.x), _fmt(e.y)]
-            writer.writerow(row)
+                row += [_number(e.x), _number(e.y)]
+            writer.writerow(row + [e.extra.get(k, "") for k in extra])
 
 
-def _fmt(value: float | None) -> str:
-    return "" if value is None else f"{value:.6g}"
+def _heading(value: float | None) -> str:
+    """A heading rounded to 1e-9 degrees and wrapped into ``[0, 360)`` after rounding."""
+    if value is None:
+        return ""
+    return _number(round(value, 9) % 360.0)
+
+
+def _number(value: float | None) -> str:
+    """Fixed point to 1e-9, trailing zeros dropped: ``-2``, ``1.5``, ``359.99999999``."""
+    if value is None:
+        return ""
+    text = f"{float(value):.9f}".rstrip("0").rstrip(".")
+    return "0" if text == "-0" else text
