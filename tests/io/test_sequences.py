@@ -43,6 +43,23 @@ def test_video_round_trip_uses_the_container_fps(tmp_path):
     assert FrameSequence(path, fps=50.0).fps == 50.0
 
 
+def test_a_truncated_video_ends_with_a_bad_frame_saying_so(tmp_path):
+    path = tmp_path / "clip.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 25.0, (64, 48))
+    for image in frames(40):
+        writer.write(image)
+    writer.release()
+    cut = tmp_path / "cut.avi"
+    cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])  # the index says 40 frames
+    sequence = FrameSequence(cut)
+    items = list(sequence)
+    good = [i for i in items if isinstance(i, Frame)]
+    if sequence.count is None or len(good) >= sequence.count - 1:
+        pytest.skip("this OpenCV build reads no frame count from a cut AVI")
+    assert isinstance(items[-1], BadFrame) and "truncated or damaged" in items[-1].reason
+    assert len(items) == len(good) + 1
+
+
 @pytest.mark.parametrize(
     "make, message",
     [

@@ -309,3 +309,21 @@ def test_position_priors_without_stamp_or_covariance_are_refused_once_warned() -
 def test_max_prior_age_must_be_positive() -> None:
     with pytest.raises(ViscompassError, match="max_prior_age"):
         NodeParams(max_prior_age=0.0).validate()
+
+
+def test_a_failing_publish_is_counted_and_the_worker_goes_on() -> None:
+    node, _, _, warnings = make()
+    stop = threading.Event()
+    calls = {"n": 0}
+
+    def publish(output) -> None:
+        calls["n"] += 1
+        if calls["n"] == 1:
+            raise RuntimeError("DDS write timed out")
+
+    for level in (10, 20):
+        node.offer(image_msg(level))
+        node.spin(publish, stop, max_frames=node.stats.processed + 1)
+        stop.clear()
+    assert calls["n"] == 2 and node.stats.published == 1 and node.stats.publish_failed == 1
+    assert any("publishing failed" in w for w in warnings)

@@ -68,6 +68,9 @@ class FilterSettings:
     heading_walk: float = math.radians(10.0)  # rad/sqrt(s): how the heading may wander with no motion input
     relative_drift: float = math.radians(0.05)  # rad/sqrt(s)
     relative_scale_error: float = 0.005
+    #: s: a relative stream silent for longer (tracker lost, file ended) is no motion input any more:
+    #: the heading walks and fixes are not tempered, as without one
+    relative_timeout: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -149,12 +152,24 @@ class HeadingFilter:
             shifts = self._gyro_angle - self.biases * T
             self._shift(shifts, self.settings.gyro_noise_density**2 * T)
             self._diffuse_bias(self.settings.bias_walk**2 * T)
-        elif not self._uses_relative:  # no motion input at all: the heading may have wandered
-            self._shift(np.zeros(self.biases.size), self.settings.heading_walk**2 * T)
+        else:  # no motion input over (part of) the interval: the heading may have wandered
+            unseen = T - self._relative_cover(self.t, self.t + T)
+            if unseen > 0:
+                self._shift(np.zeros(self.biases.size), self.settings.heading_walk**2 * unseen)
         self._kidnap_mix(self.settings.kidnap_rate * T)
         self.t += T
         self._gyro_angle = 0.0
         self._gyro_time = 0.0
+
+    def _relative_cover(self, start: float, stop: float) -> float:
+        """How much of ``[start, stop]`` a live relative stream covers (s): up to
+        ``relative_timeout`` after its last sample (all of it before a first timed sample)."""
+        if not self._uses_relative:
+            return 0.0
+        if self._last_relative_t is None:
+            return stop - start
+        live_until = self._last_relative_t + self.settings.relative_timeout
+        return max(0.0, min(stop, live_until) - start)
 
     def relative(self, t: float, increment: float, std: float | None = None) -> None:
         """A yaw increment (rad) since the previous relative sample (relative compass, odometry)."""
@@ -203,7 +218,8 @@ class HeadingFilter:
         """An absolute compass fix: heading (rad), confidence in [0, 1], its std (rad)."""
         self.propagate(t)
         s = self.settings
-        if self._last_fix_t is None or not (self._uses_gyro or self._uses_relative):
+        relative_live = self._relative_cover(t, t + 1e-9) > 0
+        if self._last_fix_t is None or not (self._uses_gyro or relative_live):
             kappa = 1.0
         else:  # a fix is new evidence in proportion to the time and the turning since the last one
             kappa = min(1.0, (t - self._last_fix_t) / s.correlation_time + self._turned / s.correlation_turn)

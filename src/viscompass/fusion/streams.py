@@ -3,8 +3,10 @@
 Streams are merged in time order (at equal times: gyro, falls, relative, fixes). Relative yaw
 comes as the relative compass writes it -- unwrapped yaw per frame -- and is turned into
 increments between consecutive rows with a confidence; rows with confidence 0 carry no increment,
-and the increment across such a gap gets ``gap_std`` (the relative tracker may have re-anchored
-there, losing the rotation during the gap).
+and the increment across such a gap gets ``gap_std``. Across a gap longer than the filter's
+``relative_timeout`` no increment is taken (the tracker re-anchored there, losing the rotation
+during the gap): the heading walks during the loss as with no motion input, and the fixes count
+in full, so the filter follows them.
 """
 
 from __future__ import annotations
@@ -79,7 +81,9 @@ def run_fusion(
             if sample.confidence <= 0:
                 gap = True
                 continue
-            if last_good is None:
+            if last_good is None or t - last_good.t > settings.relative_timeout:
+                # a first sample, or one after a long loss: the turn across the loss is unknown (the
+                # tracker re-anchored); the heading walked meanwhile, the stream restarts here
                 filt.propagate(t)
                 filt.reset_relative(t)
             else:

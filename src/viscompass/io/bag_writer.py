@@ -58,6 +58,8 @@ class BagWriterThread:
         box: list[tuple[Any, BaseException | None]] = []
         self._q.put((fn, args, box))
         self._q.join()
+        if self._error is not None:  # a queued write failed while this call waited
+            raise self._error
         result, exc = box[0]
         if exc is not None:
             raise exc

@@ -2,7 +2,8 @@
 
 * absolute fixes: ``t,heading_deg,confidence`` (+ optional ``heading_std_deg``; ``live`` writes
   this; rows with an empty heading are skipped),
-* relative yaw: ``t,yaw_deg`` (+ optional ``confidence``): ``track`` output, or odometry yaw,
+* relative yaw: ``t,yaw_deg`` (+ optional ``confidence``): ``track`` output, or odometry yaw
+  (wrapped yaw is unwrapped: a step between rows is taken as the shorter way round),
 * gyro: ``t,wz_deg_s`` or ``t,wz_rad_s`` (z rate, counter-clockwise),
 * output: ``t,heading_deg,heading_std_deg,flip_probability,yaw_variance_rad2,gyro_bias_deg_s``.
 """
@@ -68,6 +69,7 @@ def read_relative(path: str | Path) -> list[YawSample]:
     path = Path(path)
     fields, rows = _rows(path, "relative", ("t", "yaw_deg"))
     samples: list[YawSample] = []
+    previous: float | None = None  # the last yaw read (rad, unwrapped)
     for line, row in rows:
         t = _number(row, "t", path, line, "relative")
         _check_time(t, samples[-1].t if samples else None, path, line, "relative")
@@ -76,7 +78,11 @@ def read_relative(path: str | Path) -> list[YawSample]:
             continue
         has_conf = "confidence" in fields and (row.get("confidence") or "").strip()
         conf = _number(row, "confidence", path, line, "relative") if has_conf else 1.0
-        samples.append(YawSample(t, math.radians(_number(row, "yaw_deg", path, line, "relative")), conf))
+        yaw = math.radians(_number(row, "yaw_deg", path, line, "relative"))
+        if previous is not None:  # odometry yaw wraps at +-180: the shorter way round from the last one
+            yaw = previous + math.remainder(yaw - previous, 2 * math.pi)
+        previous = yaw
+        samples.append(YawSample(t, yaw, conf))
     return samples
 
 

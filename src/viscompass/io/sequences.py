@@ -102,6 +102,9 @@ class FrameSequence:
                 break
             yield Frame(index, index / self.fps, str(index), image)
             index += 1
+        if self.count is not None and index < self.count - 1:  # container counts may be one off
+            reason = f"the video ends after {index} of the {self.count} frames its container lists; it is truncated or damaged"
+            yield BadFrame(index, index / self.fps, str(index), reason)
 
     def close(self) -> None:
         if self._capture is not None:

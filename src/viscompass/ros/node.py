@@ -77,6 +77,7 @@ class NodeStats:
     bad: int = 0  # could not be decoded or used
     imu_late: int = 0  # IMU samples (or fixes) older than the heading filter's time, dropped
     prior_used: int = 0  # frames estimated with a position prior
+    publish_failed: int = 0  # outputs whose publishing raised (counted in bad too)
     latencies: collections.deque[float] = field(default_factory=lambda: collections.deque(maxlen=100_000))
     #: per published frame: (waiting for the worker, decode + compass, publishing), seconds
     stages: collections.deque[tuple[float, float, float]] = field(default_factory=lambda: collections.deque(maxlen=100_000))
@@ -84,7 +85,7 @@ class NodeStats:
     def summary(self) -> dict[str, Any]:
         out: dict[str, Any] = {
             k: getattr(self, k)
-            for k in ("received", "processed", "published", "dropped", "stale", "bad", "imu_late", "prior_used")
+            for k in ("received", "processed", "published", "dropped", "stale", "bad", "imu_late", "prior_used", "publish_failed")
         }
         lat = np.asarray(self.latencies, dtype=np.float64) * 1e3
         if lat.size:
@@ -310,8 +311,13 @@ class CompassNode:
             output = self.process(frame)
             if output is not None:
                 processed = self.clock()
-                publish(output)
-                self.published(output, taken, processed)
+                try:
+                    publish(output)
+                except Exception as exc:  # noqa: BLE001 - a failed write (e.g. a DDS timeout) must not stop the node
+                    self.stats.publish_failed += 1
+                    self._report_bad("publish", f"publishing failed ({type(exc).__name__}: {exc})")
+                else:
+                    self.published(output, taken, processed)
             if max_frames is not None and self.stats.processed + self.stats.bad >= max_frames:
                 stop.set()
 
@@ -337,7 +343,7 @@ class Recorder:
         self.camera = camera
         self.hfov_deg = hfov_deg
         self.mount = mount
-        self.tf = TfBuffer(max_gap=0.5)
+        self.tf = TfBuffer(max_gap=0.5, history=30.0)  # live: a bounded history
         self.warn = warn or (lambda _m: None)
         self._latest: Frame | None = None
         self._lock = threading.Lock()

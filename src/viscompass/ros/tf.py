@@ -2,13 +2,16 @@
 
 Each edge ``parent -> child`` keeps its history of rotations (static edges keep one). A lookup
 walks from the child up to the target frame, composes the rotations at time ``t`` (each edge
-interpolated between its two nearest samples) and returns the yaw (rad, CCW, REP 103).
+interpolated between its two nearest samples) and returns the yaw (rad, CCW, REP 103). A live
+buffer keeps a bounded ``history``; adding and looking up are thread-safe (a DDS listener adds
+while another thread looks up).
 """
 
 from __future__ import annotations
 
 import bisect
 import math
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,13 +28,17 @@ class _Edge:
     times: list[float] = field(default_factory=list)
     quats: list[NDArray[np.float64]] = field(default_factory=list)  # x, y, z, w
 
-    def add(self, t: float, q: NDArray[np.float64]) -> None:
+    def add(self, t: float, q: NDArray[np.float64], history: float | None = None) -> None:
         if self.static:
             self.times, self.quats = [t], [q]
             return
         i = bisect.bisect_right(self.times, t)
         self.times.insert(i, t)
         self.quats.insert(i, q)
+        if history is not None:  # forget samples older than the newest by more than ``history``
+            cut = bisect.bisect_left(self.times, self.times[-1] - history)
+            if cut > 0:
+                del self.times[:cut], self.quats[:cut]
 
     def at(self, t: float, max_gap: float) -> NDArray[np.float64] | None:
         if self.static:
@@ -43,7 +50,7 @@ class _Edge:
             j = 0 if i == 0 else len(self.times) - 1
             return self.quats[j] if abs(self.times[j] - t) <= max_gap else None
         t0, t1 = self.times[i - 1], self.times[i]
-        if t1 - t0 > max_gap * 2 and min(t - t0, t1 - t) > max_gap:
+        if min(t - t0, t1 - t) > max_gap:
             return None
         q0, q1 = self.quats[i - 1], self.quats[i]
         if float(np.dot(q0, q1)) < 0.0:
@@ -70,10 +77,13 @@ def quat_multiply(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.
 class TfBuffer:
     """Rotations of the tf tree over time; :meth:`yaw` looks one up."""
 
-    def __init__(self, max_gap: float = 0.5):
-        """``max_gap``: the longest time (s) a lookup may be from a recorded sample of each edge."""
+    def __init__(self, max_gap: float = 0.5, history: float | None = None):
+        """``max_gap``: the longest time (s) a lookup may be from a recorded sample of each edge;
+        ``history``: how long (s) each edge keeps its samples (``None``: all, e.g. for a bag)."""
         self.max_gap = max_gap
+        self.history = history
         self._edges: dict[str, _Edge] = {}
+        self._lock = threading.RLock()  # _yaw names the frames in its error
 
     def add(self, parent: str, child: str, t: float, quaternion: tuple[float, float, float, float], static: bool = False) -> None:
         """Record the rotation of ``child`` in ``parent`` at ``t`` seconds (``x, y, z, w``)."""
@@ -82,10 +92,11 @@ class TfBuffer:
         n = float(np.linalg.norm(q))
         if not math.isfinite(n) or n < 1e-9:
             return
-        edge = self._edges.get(child)
-        if edge is None or edge.parent != parent:
-            edge = self._edges[child] = _Edge(parent, static)
-        edge.add(t, q / n)
+        with self._lock:
+            edge = self._edges.get(child)
+            if edge is None or edge.parent != parent:
+                edge = self._edges[child] = _Edge(parent, static)
+            edge.add(t, q / n, self.history)
 
     def add_message(self, msg: object, static: bool = False) -> None:
         """Record every transform of a ``tf2_msgs/TFMessage``."""
@@ -95,7 +106,8 @@ class TfBuffer:
 
     @property
     def frames(self) -> set[str]:
-        return set(self._edges) | {e.parent for e in self._edges.values()}
+        with self._lock:
+            return set(self._edges) | {e.parent for e in self._edges.values()}
 
     def has_frame(self, frame: str) -> bool:
         return frame.lstrip("/") in self.frames
@@ -104,6 +116,10 @@ class TfBuffer:
         """Yaw (rad) of frame ``source`` in frame ``target`` at ``t``; ``None`` when no transform
         is recorded near ``t``. Raises :class:`ViscompassError` when the frames are not connected."""
         target, source = target.lstrip("/"), source.lstrip("/")
+        with self._lock:
+            return self._yaw(target, source, t)
+
+    def _yaw(self, target: str, source: str, t: float) -> float | None:
         q = np.array([0.0, 0.0, 0.0, 1.0])
         frame, seen = source, set()
         while frame != target:
