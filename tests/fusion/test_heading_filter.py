@@ -168,3 +168,20 @@ def test_rotate_turns_the_belief_for_the_second_half():
     f = HeadingFilter(heading=0.3, std=DEG)
     f.rotate(math.pi)
     assert err_deg(f.belief(0.0).heading, 0.3 + math.pi) < 0.01
+
+
+def test_non_finite_inputs_are_refused_not_silently_resetting_the_belief():
+    from viscompass.fusion.online import OnlineFusion
+
+    f = HeadingFilter(heading=30 * DEG, std=2 * DEG)
+    for bad in ({"heading": math.nan, "confidence": 0.8}, {"heading": 0.5, "confidence": math.nan}):
+        with pytest.raises(ValueError, match="non-finite"):
+            f.fix(1.0, **bad)
+    with pytest.raises(ValueError, match="non-finite"):
+        f.gyro(1.0, math.inf)
+    online = OnlineFusion()
+    online.fix(0.0, 30 * DEG, 0.9, 2 * DEG)
+    before = online.fix(0.1, 30 * DEG, 0.9, 2 * DEG)
+    after = online.fix(0.2, 0.7, math.nan, 2 * DEG)  # a NaN confidence: no answer, the belief stays
+    assert before is not None and after is not None
+    assert err_deg(after.heading, 30 * DEG) < 1.0 and after.flip_probability < 0.05

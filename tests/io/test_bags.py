@@ -103,7 +103,8 @@ def test_map_headings_from_odometry_and_csv(capsys, bag_files, bagdir) -> None:
     assert code == 0, err
     assert _map_headings(out) == pytest.approx(sorted(HEADINGS), abs=0.01)
     table = bagdir / "headings.csv"  # every second frame, 45 degrees apart: t on the header clock
-    table.write_text("t,heading_deg\n" + "".join(f"{T0 + i / 30:.6f},{h + 1.0}\n" for i, h in enumerate(HEADINGS)))
+    # with a byte-order mark, as spreadsheet programs write it
+    table.write_text("\ufefft,heading_deg\n" + "".join(f"{T0 + i / 30:.6f},{h + 1.0}\n" for i, h in enumerate(HEADINGS)))
     out = bagdir / "csv.vcmap"
     code, _, err = map_bag(capsys, str(bag_files["sqlite3"]), str(table), str(out), "--step-deg", "40")
     assert code == 0, err
@@ -338,3 +339,49 @@ def test_run_takes_a_localisation_estimate_as_the_position_prior(capsys, panoram
         ["-q", "bag", "run", str(bag), "--image-topic", TOPIC, "--relative", "-o", str(bagdir / "r.csv"), "--prior-topic", "/p"]
     )
     assert code == 2 and "--prior-topic needs --map" in capsys.readouterr().err
+
+
+def test_leaving_a_prefetched_loop_early_does_not_wait_for_the_reader() -> None:
+    import time
+
+    from viscompass.io.bags import prefetch
+
+    start = time.perf_counter()
+    for item in prefetch(iter(range(3)), depth=2):  # the reader is done, its last put waits on a full queue
+        time.sleep(0.05)
+        if item == 0:
+            break
+    assert time.perf_counter() - start < 1.0
+
+
+def test_run_goes_past_a_malformed_message_of_another_topic(capsys, panorama, camera, bagdir) -> None:
+    """A ROS 1 bag whose one /odom message is 3 bytes: the run copies the rest, warns, exits 2."""
+    from rosbags.rosbag1 import Writer as Writer1
+    from rosbags.typesys import Stores, get_typestore
+
+    from viscompass.cli import main
+    from viscompass.io.rosmsg import image_fields
+
+    store = get_typestore(Stores.ROS1_NOETIC)
+    T = store.types
+    path = bagdir / "odd.bag"
+    with Writer1(path) as writer:
+        images = writer.add_connection("/camera/image_raw", "sensor_msgs/msg/Image", typestore=store)
+        odom = writer.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=store)
+        for i, frame in enumerate(rendered_frames(panorama, camera, [0.0, 10.0, 20.0])):
+            f = image_fields(frame.image)
+            stamp = T["builtin_interfaces/msg/Time"](sec=1_700_000_000, nanosec=i * 100_000_000)
+            msg = T["sensor_msgs/msg/Image"](
+                header=T["std_msgs/msg/Header"](seq=0, stamp=stamp, frame_id="cam"),
+                height=f.height, width=f.width, encoding=f.encoding, is_bigendian=0, step=f.step, data=f.data,
+            )  # fmt: skip
+            t_ns = 1_700_000_000_000_000_000 + i * 100_000_000
+            writer.write(images, t_ns, store.serialize_ros1(msg, "sensor_msgs/msg/Image"))
+            if i == 1:
+                writer.write(odom, t_ns + 1, b"\x01\x02\x03")
+    out = bagdir / "odd_out"
+    capsys.readouterr()
+    code = main(["-q", "bag", "run", str(path), "--image-topic", "/camera/image_raw", "--relative", "-o", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err and "/odom message cannot be converted" in err
+    assert len(_read_topic(out, "/camera/image_raw")) == 3 and len(_read_topic(out, "/visual_compass/pose")) == 3

@@ -100,3 +100,14 @@ def test_camera_info_message_to_camera() -> None:
 @pytest.mark.parametrize("yaw", [0.0, 0.3, -2.0, math.pi - 1e-6, 3.5])
 def test_quaternion_round_trip(yaw: float) -> None:
     assert math.isclose(math.remainder(yaw_from_quaternion(*quaternion_from_yaw(yaw)) - yaw, 2 * math.pi), 0.0, abs_tol=1e-9)
+
+
+def test_yaw_of_a_quaternion_does_not_depend_on_its_norm():
+    import math
+
+    from viscompass.io.rosmsg import quaternion_from_yaw, yaw_from_quaternion
+
+    for yaw in (0.3, 1.5707963, -2.5, 3.0):
+        q = quaternion_from_yaw(yaw)
+        for scale in (0.5, 1.0, 2.0):
+            assert math.isclose(yaw_from_quaternion(*(scale * v for v in q)), yaw, abs_tol=1e-12)

@@ -23,3 +23,8 @@ def test_ros_node_bad_input(capsys, tmp_path, monkeypatch) -> None:
     assert_user_error(code, err, "none.vcmap")
     code, _, err = run(capsys, "ros-node", "--record", str(tmp_path / "r.vcmap"), "--transport", "rclpy")
     assert_user_error(code, err, "--transport dds")
+    (tmp_path / "nan.yaml").write_text("visual_compass:\n  ros__parameters:\n    max_rate: .nan\n")
+    code, _, err = run(capsys, "ros-node", "--map", str(tmp_path / "none.vcmap"), "--params-file", str(tmp_path / "nan.yaml"))
+    assert_user_error(code, err, "max_rate must be >= 0", "finite")
+    code, _, err = run(capsys, "ros-node", "--map", str(tmp_path / "none.vcmap"), "--fuse", "--transport", "rclpy")
+    assert_user_error(code, err, "--transport dds only")

@@ -214,6 +214,8 @@ def cmd_map(args: argparse.Namespace, ctx: CliContext) -> int:
     with bags.open_bag(args.bag) as reader:
         info = bags.require_topic(reader, args.image_topic, bags.IMAGE_TYPES, "image")
         track = bag_headings.heading_track(reader, args.heading_from, args.max_gap)
+        if track.skipped:
+            warn(f"{track.skipped} messages of {track.description} could not be read or hold no orientation; skipped")
         camera = _bag_camera(args, ctx, reader, None)
         if camera is None and args.camera is None and args.hfov is None:
             raise BagError(
@@ -258,6 +260,7 @@ class RunStats:
     answered: int = 0
     bad: int = 0
     with_prior: int = 0
+    skipped_messages: int = 0  # messages of other topics that could not be copied
     compass_s: float = 0.0
     total_s: float = 0.0
 
@@ -288,7 +291,7 @@ class _CsvSink:
                 f"{frame.index},{frame.t:.9f},,0.000," if self.relative else f"{frame.index},{frame.t:.9f},,0.000,0,,0.500,,"
             )
             return
-        std = heading_cell(math.degrees(reading.yaw_std), 3) if math.isfinite(reading.yaw_std) else ""
+        std = f"{math.degrees(reading.yaw_std):.3f}" if math.isfinite(reading.yaw_std) else ""  # a std, not an angle to wrap
         if self.relative:
             self.rows.append(f"{frame.index},{frame.t:.9f},{math.degrees(reading.yaw):.4f},{reading.confidence:.3f},{std}")
             return
@@ -366,10 +369,11 @@ def cmd_run(args: argparse.Namespace, ctx: CliContext) -> int:
         + "; "
         f"{stats.frames / total:.1f} frames/s ({stats.compass_s / total:.0%} in the compass)"
     )
+    if stats.skipped_messages:
+        ctx.warn(f"{stats.skipped_messages} messages of other topics could not be copied into {out}")
     if stats.bad:
         ctx.warn(f"{stats.bad} of {stats.frames} frames could not be used")
-        return 2
-    return 0
+    return 2 if stats.bad or stats.skipped_messages else 0
 
 
 def _run_frames(
@@ -417,7 +421,11 @@ def _run_frames(
 
     for conn, log_ns, raw, frame in bags.prefetch(read()):
         if copier is not None:
-            copier.write(conn, log_ns, raw)
+            try:
+                copier.write(conn, log_ns, raw)
+            except bag_writer.UnreadableMessage as exc:  # one malformed message of another topic: skipped
+                stats.skipped_messages += 1
+                warn(f"{exc} at {log_ns * 1e-9:.3f} s; skipped")
         if fusion is not None and (conn.id, id(conn.owner)) in imu_conns:
             try:
                 fusion.gyro(log_ns * 1e-9, float(reader.deserialize(raw, conn.msgtype).angular_velocity.z))

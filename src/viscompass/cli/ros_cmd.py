@@ -118,6 +118,8 @@ def cmd_ros_node(args: argparse.Namespace, ctx: CliContext) -> int:
     params = _params(args)
     if args.record is None and not params.relative and not params.map:
         raise ViscompassError("give --map MAP, --relative or --record MAP (or 'map:' in the parameters file)")
+    if args.transport == "rclpy" and params.fusing:
+        raise ViscompassError("the fused heading (--fuse, --imu-topic) is published by --transport dds only; drop one of them")
     domain = _domain_id(args)
     stop = threading.Event()
     if args.record is not None:

@@ -126,6 +126,7 @@ class HeadingFilter:
     # ------------------------------------------------------------------ motion
     def gyro(self, t: float, rate: float) -> None:
         """A gyro z sample (rad/s, counter-clockwise) at time ``t``; held until the next one."""
+        _require_finite(t=t, rate=rate)
         self._advance_gyro(t)
         self._rate = float(rate)
         self._uses_gyro = True
@@ -173,6 +174,7 @@ class HeadingFilter:
 
     def relative(self, t: float, increment: float, std: float | None = None) -> None:
         """A yaw increment (rad) since the previous relative sample (relative compass, odometry)."""
+        _require_finite(t=t, increment=increment)
         self._uses_relative = True
         self.propagate(t)
         if std is None or not std > 0:
@@ -216,6 +218,7 @@ class HeadingFilter:
     # ------------------------------------------------------------------ absolute fixes
     def fix(self, t: float, heading: float, confidence: float, std: float | None = None) -> None:
         """An absolute compass fix: heading (rad), confidence in [0, 1], its std (rad)."""
+        _require_finite(t=t, heading=heading, confidence=confidence)
         self.propagate(t)
         s = self.settings
         relative_live = self._relative_cover(t, t + 1e-9) > 0
@@ -249,7 +252,8 @@ class HeadingFilter:
 
     # ------------------------------------------------------------------ output
     def belief(self, t: float | None = None) -> HeadingBelief:
-        """The belief at ``t`` (default: now); propagates first."""
+        """The belief at ``t``, propagated there first; without ``t``, at the last propagation
+        (gyro samples taken in since then are not applied yet)."""
         if t is not None:
             self.propagate(t)
         marginal = self.p.sum(axis=0)
@@ -266,10 +270,6 @@ class HeadingFilter:
         bias = float(bias_marginal @ self.biases)
         bias_std = float(np.sqrt(max(bias_marginal @ (self.biases - bias) ** 2, 0.0)))
         return HeadingBelief(self.t, heading, std, flip, variance, bias, bias_std)
-
-    def heading_density(self) -> NDArray[np.float64]:
-        """The marginal heading density per grid cell (sums to 1), for plots."""
-        return self.p.sum(axis=0)
 
     # ------------------------------------------------------------------ internals
     def _shift(self, shifts: NDArray, variance: float) -> None:
@@ -317,3 +317,10 @@ def _half_circle_moments(headings: NDArray, density: NDArray, centre: float) -> 
     r = min(math.hypot(c, s), 1.0)
     std = math.sqrt(max(-2.0 * math.log(max(r, 1e-12)), 0.0))
     return float(wrap_2pi(centre + math.atan2(s, c))), std, 1.0 - mass
+
+
+def _require_finite(**values: float) -> None:
+    """A NaN would silently reset the belief (every cell's likelihood NaN): refuse it."""
+    bad = [name for name, value in values.items() if not math.isfinite(value)]
+    if bad:
+        raise ValueError(f"non-finite {', '.join(bad)} given to the heading filter")

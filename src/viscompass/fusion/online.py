@@ -44,6 +44,6 @@ class OnlineFusion:
         f = self._ready(t)
         if f is None:
             return None
-        if heading is not None and math.isfinite(heading):
+        if heading is not None and math.isfinite(heading) and math.isfinite(confidence):
             f.fix(t, heading, confidence, std if std is not None and math.isfinite(std) else None)
         return f.belief(t)

@@ -3,7 +3,6 @@ odometry or pose topic, or a CSV ``t,heading_deg``."""
 
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
 from typing import Any, Protocol
@@ -14,6 +13,7 @@ from ..errors import BagError, ViscompassError
 from ..geometry import wrap_2pi
 from ..ros.tf import TfBuffer
 from .bags import require_topic
+from .csv_rows import read_csv_rows
 from .rosmsg import stamp_to_ns, yaw_from_quaternion
 
 TF_TYPE = "tf2_msgs/msg/TFMessage"
@@ -30,6 +30,7 @@ class HeadingTrack(Protocol):
     """The robot's heading (rad) at a time (s), ``None`` when it is not known then."""
 
     description: str
+    skipped: int  # messages of the source that could not be used
 
     def heading_at(self, t: float) -> float | None: ...
 
@@ -37,7 +38,8 @@ class HeadingTrack(Protocol):
 class SampledTrack:
     """Headings sampled over time, interpolated on the circle between neighbours ``max_gap`` apart."""
 
-    def __init__(self, times: list[float], headings: list[float], max_gap: float, description: str):
+    def __init__(self, times: list[float], headings: list[float], max_gap: float, description: str, skipped: int = 0):
+        self.skipped = skipped  # messages that could not be used
         order = np.argsort(times, kind="stable")
         self.times = np.asarray(times, dtype=np.float64)[order]
         self.headings = np.asarray(headings, dtype=np.float64)[order]
@@ -65,9 +67,10 @@ class SampledTrack:
 class TfTrack:
     """Heading of ``child`` in ``parent`` from the bag's ``/tf`` and ``/tf_static``."""
 
-    def __init__(self, tf: TfBuffer, parent: str, child: str):
+    def __init__(self, tf: TfBuffer, parent: str, child: str, skipped: int = 0):
         self.tf, self.parent, self.child = tf, parent, child
         self.description = f"tf {parent} -> {child}"
+        self.skipped = skipped
 
     def heading_at(self, t: float) -> float | None:
         yaw = self.tf.yaw(self.parent, self.child, t)
@@ -76,34 +79,31 @@ class TfTrack:
 
 def read_heading_csv(path: Path, max_gap: float) -> SampledTrack:
     """A CSV with header ``t,heading_deg`` (seconds on the image header clock, degrees CCW)."""
-    if not path.is_file():
-        raise ViscompassError(f"heading CSV {path} does not exist; give a file with columns t,heading_deg")
+    _, rows = read_csv_rows(path, "heading CSV", ("t", "heading_deg"), "give a file with columns t,heading_deg")
     times, headings = [], []
-    with path.open(newline="", encoding="utf-8") as handle:
-        reader = csv.DictReader(handle)
-        fields = reader.fieldnames or []
-        if "t" not in fields or "heading_deg" not in fields:
-            raise ViscompassError(f"{path}: needs the columns t,heading_deg, found {','.join(fields) or 'none'}")
-        for line, row in enumerate(reader, start=2):
-            try:
-                t, h = float(row["t"]), float(row["heading_deg"])
-            except (TypeError, ValueError):
-                raise ViscompassError(f"{path} line {line}: t and heading_deg must be numbers") from None
-            if not (math.isfinite(t) and math.isfinite(h)):
-                raise ViscompassError(f"{path} line {line}: t and heading_deg must be finite")
-            times.append(t)
-            headings.append(math.radians(h))
-    if not times:
-        raise ViscompassError(f"{path} has no rows; add t,heading_deg lines")
+    for line, row in rows:
+        try:
+            t, h = float(row["t"]), float(row["heading_deg"])
+        except (TypeError, ValueError):
+            raise ViscompassError(f"{path} line {line}: t and heading_deg must be numbers") from None
+        if not (math.isfinite(t) and math.isfinite(h)):
+            raise ViscompassError(f"{path} line {line}: t and heading_deg must be finite")
+        times.append(t)
+        headings.append(math.radians(h))
     return SampledTrack(times, headings, max_gap, f"CSV {path}")
 
 
-def _tf_buffer(reader: Any, max_gap: float) -> TfBuffer:
+def _tf_buffer(reader: Any, max_gap: float) -> tuple[TfBuffer, int]:
+    """The bag's tf tree and the number of tf messages that could not be read."""
     tf = TfBuffer(max_gap)
+    skipped = 0
     conns = [c for c in reader.connections if c.msgtype == TF_TYPE]
     for conn, _t, raw in reader.messages(connections=conns):
-        tf.add_message(reader.deserialize(raw, TF_TYPE), static=conn.topic.endswith("tf_static"))
-    return tf
+        try:
+            tf.add_message(reader.deserialize(raw, TF_TYPE), static=conn.topic.endswith("tf_static"))
+        except Exception:  # noqa: BLE001 - a malformed message is skipped and counted
+            skipped += 1
+    return tf, skipped
 
 
 def heading_track(reader: Any, spec: str, max_gap: float = 0.25) -> HeadingTrack:
@@ -118,7 +118,7 @@ def heading_track(reader: Any, spec: str, max_gap: float = 0.25) -> HeadingTrack
     if spec == "tf" or spec.startswith("tf:"):
         if not any(c.msgtype == TF_TYPE for c in reader.connections):
             raise BagError(f"the bag has no /tf topic for --heading-from {spec}; use an odometry topic or a CSV")
-        tf = _tf_buffer(reader, max_gap)
+        tf, skipped = _tf_buffer(reader, max_gap)
         parts = spec.split(":")
         if len(parts) == 3 and all(parts[1:]):
             parent, child = parts[1], parts[2]
@@ -128,14 +128,24 @@ def heading_track(reader: Any, spec: str, max_gap: float = 0.25) -> HeadingTrack
         else:
             raise ViscompassError(f"--heading-from {spec!r}: write tf or tf:PARENT:CHILD, e.g. tf:odom:base_link")
         tf.yaw(parent, child, 0.0)  # raises when the frames are not connected
-        return TfTrack(tf, parent, child)
+        return TfTrack(tf, parent, child, skipped)
     info = require_topic(reader, spec, tuple(POSE_TYPES), "odometry or pose")
     orientation = POSE_TYPES[info.msgtype]
     times, headings = [], []
+    unusable = 0
     for _conn, log_ns, raw in reader.messages(connections=info.connections):
-        msg = reader.deserialize(raw, info.msgtype)
-        q = orientation(msg)
-        stamp = stamp_to_ns(msg.header.stamp) or int(log_ns)
+        try:
+            msg = reader.deserialize(raw, info.msgtype)
+            q = orientation(msg)
+            stamp = stamp_to_ns(msg.header.stamp) or int(log_ns)
+        except Exception:  # noqa: BLE001 - a malformed message is one unusable sample, not the end
+            unusable += 1
+            continue
+        if not math.hypot(q.x, q.y, q.z, q.w) > 1e-9:  # orientation not filled in
+            unusable += 1
+            continue
         times.append(stamp * 1e-9)
         headings.append(yaw_from_quaternion(q.x, q.y, q.z, q.w))
-    return SampledTrack(times, headings, max_gap, f"topic {spec}")
+    if not times:
+        raise BagError(f"topic {spec} holds no usable orientation ({unusable} messages malformed or with a zero quaternion)")
+    return SampledTrack(times, headings, max_gap, f"topic {spec}", skipped=unusable)

@@ -131,7 +131,17 @@ class BagCopier:
         self._conns, self._convert = writer.call(create_connections_converters, reader.connections, None, reader, writer.writer)
 
     def write(self, conn: Any, log_ns: int, raw: bytes) -> None:
-        self.writer.write(self._conns[(conn.id, conn.owner)], log_ns, self._convert[conn.msgtype](raw))
+        """Copy one message; :class:`UnreadableMessage` when it cannot be converted (the bag's
+        own writing errors pass through as they are)."""
+        try:
+            data = self._convert[conn.msgtype](raw)
+        except Exception as exc:  # noqa: BLE001 - rosbags raises several kinds for a malformed message
+            raise UnreadableMessage(f"{conn.topic} message cannot be converted ({type(exc).__name__})") from exc
+        self.writer.write(self._conns[(conn.id, conn.owner)], log_ns, data)
+
+
+class UnreadableMessage(Exception):
+    """A message of the input bag that cannot be read or converted (one bad item, not the end)."""
 
 
 POSE_TOPIC = "/visual_compass/pose"

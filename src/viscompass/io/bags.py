@@ -254,20 +254,24 @@ def prefetch(items: Iterable[T], depth: int = 8) -> Iterator[T]:
     done = object()
     stop = threading.Event()
 
+    def put(entry: tuple[object, BaseException | None]) -> bool:
+        """Queue ``entry`` unless the consumer has left (then ``False``)."""
+        while not stop.is_set():
+            try:
+                q.put(entry, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
     def produce() -> None:
         try:
             for item in items:
-                while not stop.is_set():
-                    try:
-                        q.put((item, None), timeout=0.1)
-                        break
-                    except queue.Full:
-                        continue
-                if stop.is_set():
+                if not put((item, None)):
                     return
-            q.put((done, None))
+            put((done, None))
         except BaseException as exc:  # noqa: BLE001 - handed to the consumer
-            q.put((done, exc))
+            put((done, exc))
 
     thread = threading.Thread(target=produce, name="bag-prefetch", daemon=True)
     thread.start()

@@ -162,8 +162,9 @@ def camera_from_info_msg(msg: Any, mount: CameraMount | None = None, origin: str
 
 
 def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
-    """Yaw (rad, CCW about +z, REP 103) of a unit quaternion, intrinsic Z-Y'-X''."""
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    """Yaw (rad, CCW about +z, REP 103) of a quaternion, intrinsic Z-Y'-X''; the form
+    ``atan2(2(wz + xy), w² + x² - y² - z²)`` does not depend on the quaternion's norm."""
+    return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
 
 
 def quaternion_from_yaw(yaw: float) -> tuple[float, float, float, float]:

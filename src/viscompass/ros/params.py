@@ -7,6 +7,7 @@ refused with the list of known parameters.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
@@ -66,11 +67,11 @@ class NodeParams:
         return self.frame_id or ("odom" if self.relative else "map")
 
     def validate(self) -> NodeParams:
-        if self.max_rate < 0 or self.max_age <= 0:
-            raise ViscompassError(f"max_rate must be >= 0 and max_age > 0 (got {self.max_rate}, {self.max_age})")
+        if not (0 <= self.max_rate < math.inf and 0 < self.max_age < math.inf):  # NaN fails too
+            raise ViscompassError(f"max_rate must be >= 0 and max_age > 0, both finite (got {self.max_rate}, {self.max_age})")
         if not self.max_prior_age > 0:
             raise ViscompassError(f"max_prior_age must be > 0 seconds, got {self.max_prior_age}")
-        if not 0.0 <= self.min_confidence <= 1.0:
+        if not 0.0 <= self.min_confidence <= 1.0:  # NaN fails too
             raise ViscompassError(f"min_confidence must be in [0, 1], got {self.min_confidence}")
         return self
 
