@@ -114,3 +114,20 @@ def test_scaled_calibration_keeps_bearings(cam90):
 def test_bad_fov_refused():
     with pytest.raises(CameraModelError, match="field of view"):
         CameraModel.from_fov(640, 480, 200.0)
+
+
+@pytest.mark.parametrize("distortion", [(), (1e-9, 0.0, 0.0, 0.0, 0.0), (-0.2, 0.05, 0.001, -0.001, 0.0)])
+def test_skew_is_inverted_with_and_without_distortion(distortion):
+    """A camera matrix with skew: project() inverts rays() whatever the distortion, and a
+    negligible distortion does not change the bearings (OpenCV's functions ignore skew)."""
+    import dataclasses
+
+    base = CameraModel.from_fov(320, 240, 70.0)
+    matrix = np.asarray(base.matrix, dtype=np.float64).reshape(3, 3).copy()
+    matrix[0, 1] = 30.0
+    camera = dataclasses.replace(base, matrix=tuple(matrix.ravel()), distortion=tuple(distortion))
+    pixels = np.array([[10.0, 10.0], [300.0, 200.0], [160.0, 120.0], [50.0, 220.0]])
+    np.testing.assert_allclose(camera.project(camera.rays(pixels)), pixels, atol=1e-6)
+    if distortion and max(abs(d) for d in distortion) < 1e-6:
+        skew_only = dataclasses.replace(camera, distortion=())
+        np.testing.assert_allclose(camera.bearings(pixels)[0], skew_only.bearings(pixels)[0], atol=1e-6)

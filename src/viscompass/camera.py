@@ -276,23 +276,27 @@ class CameraModel:
         return self.mount.rotation() @ _OPTICAL_TO_BODY
 
     def normalized_points(self, points: NDArray[np.floating]) -> NDArray[np.float64]:
-        """Undistorted normalised image coordinates ``(x/z, y/z)`` of pixels, shape (N, 2)."""
+        """Undistorted normalised image coordinates ``(x/z, y/z)`` of pixels, shape (N, 2).
+
+        The camera matrix (skew included) is inverted first and the distortion model is undone
+        on the normalised coordinates, as the model is defined; OpenCV's own functions ignore skew.
+        """
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
         if pts.shape[0] == 0:
             return np.zeros((0, 2), dtype=np.float64)
+        k = self.camera_matrix
+        y = (pts[:, 1] - k[1, 2]) / k[1, 1]
+        x = (pts[:, 0] - k[0, 2] - k[0, 1] * y) / k[0, 0]
         dist = self.dist_coeffs
         if dist.size == 0 or not np.any(dist):
-            k = self.camera_matrix
-            x = (pts[:, 0] - k[0, 2]) / k[0, 0]
-            y = (pts[:, 1] - k[1, 2]) / k[1, 1]
-            x = x - (k[0, 1] / k[0, 0]) * y  # skew
             return np.stack([x, y], axis=1)
         criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-12)
-        src = pts.reshape(-1, 1, 2)
+        src = np.stack([x, y], axis=1).reshape(-1, 1, 2)
+        eye = np.eye(3)
         if hasattr(cv2, "undistortPointsIter"):  # OpenCV 4
-            und = cv2.undistortPointsIter(src, self.camera_matrix, dist, None, None, criteria)
+            und = cv2.undistortPointsIter(src, eye, dist, None, None, criteria)
         else:  # OpenCV 5 takes the criteria in undistortPoints itself
-            und = cv2.undistortPoints(src, self.camera_matrix, dist, None, None, None, criteria)
+            und = cv2.undistortPoints(src, eye, dist, None, None, None, criteria)
         return und.reshape(-1, 2).astype(np.float64)
 
     def rays(self, points: NDArray[np.floating]) -> NDArray[np.float64]:
@@ -316,14 +320,16 @@ class CameraModel:
         out = np.full((len(r), 2), np.nan)
         front = optical[:, 2] > 1e-9
         if np.any(front):
-            pts, _ = cv2.projectPoints(
+            normalised, _ = cv2.projectPoints(  # distorted normalised coordinates (identity matrix)
                 optical[front].reshape(-1, 1, 3),
                 np.zeros(3),
                 np.zeros(3),
-                self.camera_matrix,
+                np.eye(3),
                 self.dist_coeffs if self.dist_coeffs.size else None,
             )
-            out[front] = pts.reshape(-1, 2)
+            xd, yd = normalised.reshape(-1, 2).T
+            k = self.camera_matrix
+            out[front] = np.column_stack([k[0, 0] * xd + k[0, 1] * yd + k[0, 2], k[1, 1] * yd + k[1, 2]])
         return out
 
 
