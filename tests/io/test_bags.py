@@ -385,3 +385,7 @@ def test_run_goes_past_a_malformed_message_of_another_topic(capsys, panorama, ca
     err = capsys.readouterr().err
     assert code == 2 and "Traceback" not in err and "/odom message cannot be converted" in err
     assert len(_read_topic(out, "/camera/image_raw")) == 3 and len(_read_topic(out, "/visual_compass/pose")) == 3
+    argv = ["bag", "map", str(path), "--image-topic", "/camera/image_raw", "--heading-from", "/odom", "--hfov", "60"]
+    code = main(["-q", *argv, "-o", str(bagdir / "odd.vcmap")])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err and "/odom holds no usable orientation (1 messages malformed" in err
