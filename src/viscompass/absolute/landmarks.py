@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from ..features import descriptor_norm
 from ..matching import DescriptorIndex, ratio_test
+from .compaction import compact_map
 from .feature_map import FeatureMap, LandmarkTable
 from .planar import DegenerateGeometry, triangulate
 
@@ -132,3 +133,11 @@ def build_landmarks(fmap: FeatureMap, **kwargs: float) -> LandmarkTable:
 def with_landmarks(fmap: FeatureMap, **kwargs: float) -> FeatureMap:
     """The map with its landmark table built (maps from one position get an empty one)."""
     return replace(fmap, landmarks=build_landmarks(fmap, **kwargs))
+
+
+def finished_map(fmap: FeatureMap, compact: bool = True) -> FeatureMap:
+    """A freshly built map made ready to use: the copies of a point seen in overlapping views
+    merged (:func:`compaction.compact_map`, unless ``compact`` is false), then, for a map
+    recorded at two or more positions, its landmarks triangulated."""
+    fmap = compact_map(fmap) if compact else fmap
+    return with_landmarks(fmap) if len(fmap.positions) >= 2 else fmap

@@ -4,18 +4,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 
-from ..absolute.compaction import compact_map
-from ..absolute.feature_map import FeatureMap, MapView, build_feature_map
-from ..absolute.landmarks import with_landmarks
+from ..absolute.feature_map import FeatureMap, build_feature_map
+from ..absolute.landmarks import finished_map
 from ..absolute.mapfile import load_map, save_map
 from ..camera import CameraModel
 from ..errors import ViscompassError
 from ..features import DEFAULT_MAX_FEATURES, DETECTOR_NAMES, FeatureDetector, create_detector, detector_from_spec
-from ..io.dataset import load_dataset
-from ..io.images import read_image, read_mask
+from ..io.dataset import load_dataset, map_views
+from ..io.images import read_mask
 from .common import CliContext, add_camera_options, camera_from_args, first_image_size, parse_key_values, with_mount_option
 
 
@@ -82,8 +80,7 @@ def add_keep_duplicates(parser: argparse.ArgumentParser) -> None:
 
 def compacted(fmap: FeatureMap, args: argparse.Namespace) -> FeatureMap:
     """Compaction (unless --keep-duplicates), then the landmarks of a multi-position map."""
-    fmap = fmap if args.keep_duplicates else compact_map(fmap)
-    return with_landmarks(fmap) if len(fmap.positions) >= 2 else fmap
+    return finished_map(fmap, compact=not args.keep_duplicates)
 
 
 def _map_from_dataset(
@@ -98,9 +95,7 @@ def _map_from_dataset(
             f"no camera model for {args.dataset}: add {args.dataset}/camera.yaml, or pass --camera YAML or --hfov DEG"
         )
     mask = read_mask(args.mask) if args.mask else None
-    views = [
-        MapView(e.file, math.radians(e.heading_deg or 0.0), (lambda p=e.path: read_image(p)), e.x, e.y) for e in dataset.entries
-    ]
+    views = map_views(dataset)
     skipped: list[str] = []
 
     def skip(file: str, reason: str) -> None:

@@ -17,16 +17,15 @@ from pathlib import Path
 import numpy as np
 
 from ..absolute.calibration import ConfidenceCalibration, cross_validated_confidence, fit_calibration
-from ..absolute.compaction import compact_map
 from ..absolute.compass import AbsoluteCompass, CompassSettings
 from ..absolute.estimators import field_side_probability
-from ..absolute.feature_map import FeatureMap, MapView, build_feature_map
-from ..absolute.landmarks import with_landmarks
+from ..absolute.feature_map import FeatureMap, build_feature_map
+from ..absolute.landmarks import finished_map
 from ..absolute.mapfile import save_map
 from ..camera import CameraModel
 from ..errors import ViscompassError
 from ..features import create_detector
-from ..io.dataset import Dataset
+from ..io.dataset import Dataset, map_views
 from ..io.images import read_image
 from ..io.predictions import PredictionRow
 from .metrics import Scores, heading_errors_deg, score
@@ -92,13 +91,8 @@ class Run:
 def build_map(
     dataset: Dataset, detector: str, camera: CameraModel, features: int, on_skip: Callable[[str, str], object]
 ) -> FeatureMap:
-    views = [
-        MapView(e.file, math.radians(e.heading_deg or 0.0), (lambda p=e.path: read_image(p)), e.x, e.y) for e in dataset.entries
-    ]
-    fmap = compact_map(
-        build_feature_map(views, create_detector(detector, features), camera, source=str(dataset.root), on_skip=on_skip)
-    )
-    return with_landmarks(fmap) if len(fmap.positions) >= 2 else fmap
+    detect = create_detector(detector, features)
+    return finished_map(build_feature_map(map_views(dataset), detect, camera, source=str(dataset.root), on_skip=on_skip))
 
 
 def run_detector(

@@ -154,9 +154,8 @@ def evaluate_walk(walk: Walk, predictions: list[tuple[float, object]], settings:
 
 def hall_map(scene, camera, positions: list[tuple[float, float]], headings: int = 16, detector: str = "orb"):  # type: ignore[no-untyped-def]
     """A map of the hall recorded at ``positions`` (``headings`` each), with landmarks when several."""
-    from ..absolute.compaction import compact_map
     from ..absolute.feature_map import MapView, build_feature_map
-    from ..absolute.landmarks import with_landmarks
+    from ..absolute.landmarks import finished_map
     from ..features import create_detector
 
     views = [
@@ -170,8 +169,7 @@ def hall_map(scene, camera, positions: list[tuple[float, float]], headings: int 
         for p, (x, y) in enumerate(positions)
         for k in range(headings)
     ]
-    fmap = compact_map(build_feature_map(views, create_detector(detector), camera, source="hall"))
-    return with_landmarks(fmap) if len(positions) >= 2 else fmap
+    return finished_map(build_feature_map(views, create_detector(detector), camera, source="hall"))
 
 
 def online_learning_walk(

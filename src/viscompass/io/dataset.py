@@ -11,8 +11,12 @@ import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import DatasetError
+
+if TYPE_CHECKING:
+    from ..absolute.feature_map import MapView
 
 INDEX_NAME = "index.csv"
 CAMERA_NAME = "camera.yaml"
@@ -141,3 +145,13 @@ def _number(value: float | None) -> str:
         return ""
     text = f"{float(value):.9f}".rstrip("0").rstrip(".")
     return "0" if text == "-0" else text
+
+
+def map_views(dataset: Dataset) -> list[MapView]:
+    """The dataset's images as map views (heading in radians, position when given), read lazily."""
+    from ..absolute.feature_map import MapView
+    from .images import read_image
+
+    return [
+        MapView(e.file, math.radians(e.heading_deg or 0.0), (lambda p=e.path: read_image(p)), e.x, e.y) for e in dataset.entries
+    ]
