@@ -132,32 +132,14 @@ def test_cli_predict_adds_position_columns_and_map_info_shows_landmarks(hall, fi
 
 def test_the_node_feeds_a_localisation_estimate_to_the_pose_solution(hall, five_position_map):
     """ros-node --prior-topic: the newest PoseWithCovarianceStamped becomes the compass's prior."""
-    from types import SimpleNamespace
-
+    from tests.ros.test_node import image_message_of, prior_msg
     from viscompass.heading_sources import MapHeadingSource
-    from viscompass.io.rosmsg import image_fields
     from viscompass.ros.node import CompassNode
     from viscompass.ros.params import NodeParams
 
     scene, camera = hall
     image = scene.render(camera, 2.0, 1.0, math.radians(80.0))
-    stamp = SimpleNamespace(sec=12, nanosec=0)
-    covariance = [0.0] * 36
-    covariance[0] = covariance[7] = 0.2**2
-    prior = SimpleNamespace(
-        header=SimpleNamespace(stamp=stamp),
-        pose=SimpleNamespace(pose=SimpleNamespace(position=SimpleNamespace(x=2.0, y=1.0)), covariance=covariance),
-    )
-    f = image_fields(image)
-    frame = SimpleNamespace(
-        header=SimpleNamespace(stamp=stamp),
-        height=f.height,
-        width=f.width,
-        encoding=f.encoding,
-        is_bigendian=0,
-        step=f.step,
-        data=f.data.tobytes(),
-    )
+    prior, frame = prior_msg(2.0, 1.0, 0.2**2, stamp=(12, 0)), image_message_of(image, (12, 0))
     node = CompassNode(MapHeadingSource(AbsoluteCompass(five_position_map)), NodeParams(position_prior_topic="/amcl_pose"))
     node.position_prior(prior)
     node.offer(frame)

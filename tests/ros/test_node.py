@@ -41,13 +41,18 @@ class FakeSource:
         return HeadingReading(math.radians(float(image.mean())), 0.9, math.radians(2.0), False, 50, 0.8)
 
 
-def image_msg(level: int, stamp: tuple[int, int] = (5, 0), **changes) -> SimpleNamespace:
-    image = np.full((32, 32), level, np.uint8)
-    image[0, 0] = level + 1  # not blank
+def image_message_of(image: np.ndarray, stamp: tuple[int, int] = (5, 0), **changes) -> SimpleNamespace:
+    """A ``sensor_msgs/Image``-like message of ``image`` stamped ``(sec, nanosec)``."""
     f = image_fields(image)
     fields = dict(height=f.height, width=f.width, encoding=f.encoding, is_bigendian=0, step=f.step, data=f.data.tobytes())
     fields.update(changes)
     return SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=stamp[0], nanosec=stamp[1])), **fields)
+
+
+def image_msg(level: int, stamp: tuple[int, int] = (5, 0), **changes) -> SimpleNamespace:
+    image = np.full((32, 32), level, np.uint8)
+    image[0, 0] = level + 1  # not blank
+    return image_message_of(image, stamp, **changes)
 
 
 def make(**params) -> tuple[CompassNode, Clock, FakeSource, list[str]]:

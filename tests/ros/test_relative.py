@@ -84,24 +84,12 @@ def test_bag_run_relative_publishes_the_tracked_yaw(capsys, uav_bag, tmp_path) -
 
 
 def test_node_with_the_relative_source(photo) -> None:
-    from types import SimpleNamespace
-
-    from viscompass.io.rosmsg import image_fields
+    from tests.ros.test_node import image_message_of
     from viscompass.ros.node import CompassNode
     from viscompass.ros.params import NodeParams
 
     def message(image, k):
-        f = image_fields(image)
-        stamp = SimpleNamespace(sec=100 + k, nanosec=0)
-        return SimpleNamespace(
-            header=SimpleNamespace(stamp=stamp),
-            height=f.height,
-            width=f.width,
-            encoding=f.encoding,
-            is_bigendian=0,
-            step=f.step,
-            data=f.data.tobytes(),
-        )
+        return image_message_of(image, (100 + k, 0))
 
     node = CompassNode(heading_sources.relative_source(), NodeParams(relative=True, second_half=True))
     outputs = []
