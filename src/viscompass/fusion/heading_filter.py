@@ -172,6 +172,12 @@ class HeadingFilter:
         live_until = self._last_relative_t + self.settings.relative_timeout
         return max(0.0, min(stop, live_until) - start)
 
+    def _relative_live(self, t: float) -> bool:
+        """Whether a relative stream is a motion input at ``t`` (a sample within ``relative_timeout``)."""
+        if not self._uses_relative:
+            return False
+        return self._last_relative_t is None or t <= self._last_relative_t + self.settings.relative_timeout
+
     def relative(self, t: float, increment: float, std: float | None = None) -> None:
         """A yaw increment (rad) since the previous relative sample (relative compass, odometry)."""
         _require_finite(t=t, increment=increment)
@@ -221,8 +227,7 @@ class HeadingFilter:
         _require_finite(t=t, heading=heading, confidence=confidence)
         self.propagate(t)
         s = self.settings
-        relative_live = self._relative_cover(t, t + 1e-9) > 0
-        if self._last_fix_t is None or not (self._uses_gyro or relative_live):
+        if self._last_fix_t is None or not (self._uses_gyro or self._relative_live(t)):
             kappa = 1.0
         else:  # a fix is new evidence in proportion to the time and the turning since the last one
             kappa = min(1.0, (t - self._last_fix_t) / s.correlation_time + self._turned / s.correlation_turn)
