@@ -30,14 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
-from viscompass.absolute.compaction import compact_map
 from viscompass.absolute.compass import AbsoluteCompass, CompassSettings
 from viscompass.absolute.feature_map import MapView, build_feature_map
-from viscompass.absolute.landmarks import with_landmarks
+from viscompass.absolute.landmarks import finished_map
 from viscompass.camera import CameraModel
 from viscompass.features import create_detector
 from viscompass.geometry import angle_diff
-from viscompass.io.dataset import DatasetEntry, load_dataset
+from viscompass.io.dataset import DatasetEntry, load_dataset, map_views
 from viscompass.io.images import read_image
 from viscompass.synthetic.hall import HallScene
 from viscompass.synthetic.hall_geometry import HallConfig
@@ -53,10 +52,9 @@ def zone(x: float, y: float, config: HallConfig) -> str:
     return "lines" if on_goal_line or on_touch_line else "inside"
 
 
-def map_views(
-    entries: list[DatasetEntry], scene: HallScene, camera: CameraModel, extra: list[tuple[float, float]]
-) -> list[MapView]:
-    views = [MapView(e.file, math.radians(e.heading_deg), (lambda p=e.path: read_image(p)), e.x, e.y) for e in entries]
+def extra_views(scene: HallScene, camera: CameraModel, extra: list[tuple[float, float]]) -> list[MapView]:
+    """16 map views at each extra position, rendered from the hall's scene."""
+    views = []
     for x, y in extra:
         for k in range(16):
             h = math.radians(22.5 * k)
@@ -109,8 +107,9 @@ def main() -> None:
     results: dict = {"dataset": str(args.dataset), "extra_positions": extra, "runs": {}}
     for detector in args.detectors:
         for label, positions in variants.items():
-            fmap = build_feature_map(map_views(maps.entries, scene, camera, positions), create_detector(detector, 1000), camera)
-            compass = AbsoluteCompass(with_landmarks(compact_map(fmap)), CompassSettings(calibrated=False), camera=camera)
+            views = map_views(maps) + extra_views(scene, camera, positions)
+            fmap = finished_map(build_feature_map(views, create_detector(detector, 1000), camera))
+            compass = AbsoluteCompass(fmap, CompassSettings(calibrated=False), camera=camera)
             run = evaluate(compass, tests.entries, scene.config)
             results["runs"][f"{detector}, {label}"] = run
             print(f"{detector:5s} {label:22s} fps {run['fps']:6.1f}")
