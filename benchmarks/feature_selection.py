@@ -33,9 +33,9 @@ from viscompass.errors import ViscompassError
 from viscompass.evaluation.metrics import roc_auc
 from viscompass.features import create_detector
 from viscompass.geometry import angle_diff
+from viscompass.images import read_image
 from viscompass.io.dataset import load_dataset
-from viscompass.io.images import read_image
-from viscompass.synthetic.panorama import random_jitter, render_view
+from viscompass.synthetic.panorama.views import random_jitter, render_view
 
 SETTINGS: dict[str, dict] = {
     "all votes alike": {"elevation_prior": None},

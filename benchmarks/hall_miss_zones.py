@@ -36,10 +36,10 @@ from viscompass.absolute.landmarks import finished_map
 from viscompass.camera import CameraModel
 from viscompass.features import create_detector
 from viscompass.geometry import angle_diff
+from viscompass.images import read_image
 from viscompass.io.dataset import DatasetEntry, load_dataset, map_views
-from viscompass.io.images import read_image
-from viscompass.synthetic.hall import HallScene
-from viscompass.synthetic.hall_geometry import HallConfig
+from viscompass.synthetic.hall.geometry import HallConfig
+from viscompass.synthetic.hall.scene import HallScene
 
 ZONES = ("goal mouth", "lines", "inside")
 

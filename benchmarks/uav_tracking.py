@@ -32,7 +32,7 @@ from viscompass.data import DEFAULT_AERIAL, DEFAULT_AERIAL_GSD, data_path
 from viscompass.io.sequences import to_sequence_gray
 from viscompass.relative import KeyframeRule, RelativeTracker, TrackerSettings
 from viscompass.relative.affine import AffineMethod
-from viscompass.synthetic.uav import LIGHT_NAMES, SCENARIOS, UavSequenceSpec, render_uav_sequence
+from viscompass.synthetic.uav.flight import LIGHT_NAMES, SCENARIOS, UavSequenceSpec, render_uav_sequence
 
 METHODS = ("pl", "affine", "phase", "opencv-naive")
 NAIVE_RULE = KeyframeRule(

@@ -19,8 +19,8 @@ from viscompass.absolute.feature_map import MapView
 from viscompass.camera import CameraModel
 from viscompass.data import DEFAULT_PANORAMA, data_path
 from viscompass.features import create_detector
-from viscompass.io.images import read_image
-from viscompass.synthetic.panorama import random_jitter, render_view
+from viscompass.images import read_image
+from viscompass.synthetic.panorama.views import random_jitter, render_view
 
 
 def main(out_dir: Path, size: tuple[int, int] = (640, 480), queries: int = 5) -> list[tuple[float, float | None, float]]:

@@ -12,7 +12,7 @@ import numpy as np
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from viscompass.camera import CameraModel
-from viscompass.io.rosmsg import image_fields, quaternion_from_yaw
+from viscompass.ros.rosmsg import image_fields, quaternion_from_yaw
 
 T0 = 1_700_000_000.0  # header stamps in seconds, a realistic epoch
 
@@ -186,6 +186,6 @@ def headings_deg(n: int, start: float = 0.0, step: float = 22.5) -> list[float]:
 
 
 def rendered_frames(panorama, camera, headings: list[float], dt: float = 1 / 30, **kw) -> list[Frame]:
-    from viscompass.synthetic.panorama import render_view
+    from viscompass.synthetic.panorama.views import render_view
 
     return [Frame(i * dt, render_view(panorama, camera, math.radians(h)), math.radians(h), **kw) for i, h in enumerate(headings)]

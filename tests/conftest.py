@@ -52,7 +52,7 @@ def write_dataset(root: Path, images: list[np.ndarray], headings_deg: list[float
 
 def camera_yaml(camera: CameraModel) -> str:
     """The camera as ROS camera_info YAML (the library's writer)."""
-    from viscompass.synthetic.panorama_dataset import camera_info_yaml
+    from viscompass.synthetic.panorama.dataset import camera_info_yaml
 
     return camera_info_yaml(camera)
 
@@ -60,7 +60,7 @@ def camera_yaml(camera: CameraModel) -> str:
 @pytest.fixture(scope="session")
 def small_map_dataset(tmp_path_factory: pytest.TempPathFactory, panorama: np.ndarray, small_camera: CameraModel) -> Path:
     """A 16-view dataset folder (320x240) rendered from the shipped panorama, with camera.yaml."""
-    from viscompass.synthetic.panorama import render_view
+    from viscompass.synthetic.panorama.views import render_view
 
     headings = [22.5 * i for i in range(16)]
     images = [render_view(panorama, small_camera, math.radians(h)) for h in headings]

@@ -12,7 +12,7 @@ import pytest
 from tests.conftest import write_dataset
 from viscompass.absolute.mapfile import load_map
 from viscompass.cli import main
-from viscompass.synthetic.panorama import render_view
+from viscompass.synthetic.panorama.views import render_view
 
 BETWEEN = [22.5 * i + 11.25 for i in range(0, 16, 3)]
 

@@ -26,8 +26,8 @@ from viscompass.absolute.calibration import ConfidenceCalibration
 from viscompass.camera import CameraModel
 from viscompass.cli import main
 from viscompass.errors import InvalidImageError, ViscompassError
-from viscompass.io.images import to_gray
-from viscompass.synthetic.panorama import render_view
+from viscompass.images import to_gray
+from viscompass.synthetic.panorama.views import render_view
 
 # --------------------------------------------------------------------------- helpers
 
@@ -693,7 +693,7 @@ def test_map_build_some_images_bad_writes_map_and_exits_2(capsys, tmp_path, smal
 
 def test_write_failure_midway_leaves_no_temp_and_keeps_old_map(capsys, tmp_path, orb_map, small_map_dataset, monkeypatch):
     """A write that fails after the temporary file was opened (disk full at fsync)."""
-    import viscompass.io.atomic as atomic
+    import viscompass.atomic as atomic
 
     target = tmp_path / "m.vcmap"
     shutil.copyfile(orb_map, target)
@@ -710,7 +710,7 @@ def test_write_failure_midway_leaves_no_temp_and_keeps_old_map(capsys, tmp_path,
 
 
 def test_cli_write_failure_is_a_user_error(capsys, tmp_path, orb_map, small_map_dataset, monkeypatch):
-    import viscompass.io.atomic as atomic
+    import viscompass.atomic as atomic
 
     target = tmp_path / "m.vcmap"
     shutil.copyfile(orb_map, target)

@@ -5,7 +5,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from viscompass.heading_sources import MapHeadingSource
+from viscompass.ros.heading_sources import MapHeadingSource
 
 
 class StubCompass:

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import ViscompassError
-from .io.images import to_gray
+from .images import to_gray
 
 NORM_HAMMING = "hamming"
 NORM_L2 = "l2"

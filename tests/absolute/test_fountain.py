@@ -11,8 +11,8 @@ from viscompass.absolute.feature_map import MapView, build_feature_map
 from viscompass.absolute.landmarks import with_landmarks
 from viscompass.camera import CameraModel
 from viscompass.features import create_detector
+from viscompass.images import read_image
 from viscompass.io.dataset import load_dataset
-from viscompass.io.images import read_image
 
 
 def test_landmarks_remove_the_parallax_and_bearing_answers_admit_it():

@@ -16,7 +16,7 @@ from viscompass.camera import CameraModel
 from viscompass.cli import main
 from viscompass.features import create_detector
 from viscompass.geometry import angle_diff
-from viscompass.synthetic.hall import FIVE_MAP_POSITIONS, HallScene, random_game_conditions
+from viscompass.synthetic.hall.scene import FIVE_MAP_POSITIONS, HallScene, random_game_conditions
 
 
 @pytest.fixture(scope="module")
@@ -133,7 +133,7 @@ def test_cli_predict_adds_position_columns_and_map_info_shows_landmarks(hall, fi
 def test_the_node_feeds_a_localisation_estimate_to_the_pose_solution(hall, five_position_map):
     """ros-node --prior-topic: the newest PoseWithCovarianceStamped becomes the compass's prior."""
     from tests.ros.test_node import image_message_of, prior_msg
-    from viscompass.heading_sources import MapHeadingSource
+    from viscompass.ros.heading_sources import MapHeadingSource
     from viscompass.ros.node import CompassNode
     from viscompass.ros.params import NodeParams
 

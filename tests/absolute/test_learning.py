@@ -11,7 +11,7 @@ from viscompass.absolute.compass import CompassSettings
 from viscompass.absolute.learning import LearningCompass, LearningSettings
 from viscompass.camera import CameraModel
 from viscompass.evaluation.walk import hall_map
-from viscompass.synthetic.hall import HallScene
+from viscompass.synthetic.hall.scene import HallScene
 
 DEG = math.pi / 180
 

@@ -10,7 +10,7 @@ import pytest
 
 from viscompass.absolute.mapfile import load_map
 from viscompass.cli import main
-from viscompass.synthetic.panorama import random_jitter, render_view
+from viscompass.synthetic.panorama.views import random_jitter, render_view
 
 
 @pytest.fixture(scope="module")

@@ -10,8 +10,8 @@ import pytest
 from viscompass.absolute.compass import AbsoluteCompass, CompassSettings
 from viscompass.camera import CameraModel
 from viscompass.evaluation.walk import compass_fixes, evaluate_walk, hall_map, wrapped_error_deg
-from viscompass.synthetic.hall import FIVE_MAP_POSITIONS, HallScene
-from viscompass.synthetic.hall_walk import WalkSpec, plan_walk, render_walk
+from viscompass.synthetic.hall.scene import FIVE_MAP_POSITIONS, HallScene
+from viscompass.synthetic.hall.walk import WalkSpec, plan_walk, render_walk
 
 
 def test_walk_truth_and_gyro():

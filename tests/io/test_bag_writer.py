@@ -7,7 +7,7 @@ from rosbags.rosbag2 import Writer
 from rosbags.typesys import Stores, get_typestore
 
 from viscompass.errors import BagError
-from viscompass.io.bag_writer import new_bag
+from viscompass.ros.bag_writer import new_bag
 
 
 def test_a_write_failing_among_the_last_queued_ones_leaves_no_bag(tmp_path: Path, monkeypatch) -> None:

@@ -15,9 +15,9 @@ from tests.bag_helpers import T0, Frame, headings_deg, rendered_frames, write_ba
 from tests.test_cli_bad_input import assert_user_error, assert_warned, run
 from viscompass.absolute.mapfile import load_map
 from viscompass.camera import CameraModel
-from viscompass.io import bag_writer, bags
-from viscompass.io.rosmsg import yaw_from_quaternion
+from viscompass.ros import bag_writer, bags
 from viscompass.ros.pose import UNKNOWN_VARIANCE
+from viscompass.ros.rosmsg import yaw_from_quaternion
 
 TOPIC = "/camera/image_raw"
 HEADINGS = headings_deg(16)
@@ -344,7 +344,7 @@ def test_run_takes_a_localisation_estimate_as_the_position_prior(capsys, panoram
 def test_leaving_a_prefetched_loop_early_does_not_wait_for_the_reader() -> None:
     import time
 
-    from viscompass.io.bags import prefetch
+    from viscompass.ros.bags import prefetch
 
     start = time.perf_counter()
     for item in prefetch(iter(range(3)), depth=2):  # the reader is done, its last put waits on a full queue
@@ -360,7 +360,7 @@ def test_run_goes_past_a_malformed_message_of_another_topic(capsys, panorama, ca
     from rosbags.typesys import Stores, get_typestore
 
     from viscompass.cli import main
-    from viscompass.io.rosmsg import image_fields
+    from viscompass.ros.rosmsg import image_fields
 
     store = get_typestore(Stores.ROS1_NOETIC)
     T = store.types

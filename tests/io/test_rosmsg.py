@@ -11,7 +11,7 @@ import pytest
 
 from viscompass.camera import CameraModel
 from viscompass.errors import InvalidImageError
-from viscompass.io.rosmsg import (
+from viscompass.ros.rosmsg import (
     camera_from_info_msg,
     image_fields,
     image_from_msg,
@@ -105,7 +105,7 @@ def test_quaternion_round_trip(yaw: float) -> None:
 def test_yaw_of_a_quaternion_does_not_depend_on_its_norm():
     import math
 
-    from viscompass.io.rosmsg import quaternion_from_yaw, yaw_from_quaternion
+    from viscompass.ros.rosmsg import quaternion_from_yaw, yaw_from_quaternion
 
     for yaw in (0.3, 1.5707963, -2.5, 3.0):
         q = quaternion_from_yaw(yaw)

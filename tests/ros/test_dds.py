@@ -26,7 +26,7 @@ from viscompass.ros.dds import DdsTransport
 from viscompass.ros.dds_camera import CameraDriver, CompassListener, image_message, loopback_config
 from viscompass.ros.params import NodeParams
 from viscompass.ros.pose import UNKNOWN_VARIANCE
-from viscompass.synthetic.panorama import render_view
+from viscompass.synthetic.panorama.views import render_view
 
 RATE = 8.0
 STARTUP_S = 60.0
@@ -175,7 +175,7 @@ def test_headings_over_dds(node, panorama, small_camera) -> None:
 
 def test_fused_heading_over_dds_with_the_imu(node, panorama, small_camera) -> None:
     """The node fuses its fixes with an IMU topic and publishes the fused pose and the flip probability."""
-    from viscompass.io.rosmsg import ns_to_stamp
+    from viscompass.ros.rosmsg import ns_to_stamp
 
     view = render_view(panorama, small_camera, math.radians(150.0))
     deadline = time.monotonic() + 15
@@ -239,7 +239,7 @@ def test_rate_limit_and_stale_frames_under_a_30hz_camera(node, panorama, small_c
 def test_a_localisation_estimate_on_the_prior_topic_reaches_the_compass(node, panorama, small_camera) -> None:
     """The map here has one position (no landmarks), so the prior changes no answer: the node's
     count of frames estimated with a prior (checked at shutdown) shows it arrived."""
-    from viscompass.io.rosmsg import ns_to_stamp
+    from viscompass.ros.rosmsg import ns_to_stamp
 
     view = render_view(panorama, small_camera, math.radians(60.0))
     covariance = [0.0] * 36

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from viscompass.errors import ViscompassError
-from viscompass.heading_sources import HeadingReading
-from viscompass.io.rosmsg import image_fields, yaw_from_quaternion
+from viscompass.ros.heading_sources import HeadingReading
 from viscompass.ros.node import CompassNode, Recorder
 from viscompass.ros.params import NodeParams, load_params
 from viscompass.ros.pose import UNKNOWN_VARIANCE, flipped, pose_covariance
+from viscompass.ros.rosmsg import image_fields, yaw_from_quaternion
 
 
 class Clock:
@@ -192,7 +192,7 @@ def test_parameters_file_in_ros2_layout(tmp_path) -> None:
 
 
 def test_recorder_captures_with_tf_or_given_heading(panorama, small_camera) -> None:
-    from viscompass.synthetic.panorama import render_view
+    from viscompass.synthetic.panorama.views import render_view
 
     rec = Recorder(NodeParams(), small_camera)
     assert not rec.capture()  # no image yet

@@ -13,10 +13,9 @@ from rosbags.highlevel import AnyReader
 from tests.bag_helpers import Frame, write_bag
 from tests.relative.conftest import nadir_view
 from tests.test_cli_bad_input import run
-from viscompass import heading_sources
 from viscompass.data import DEFAULT_AERIAL, data_path
-from viscompass.io import bag_writer
-from viscompass.io.rosmsg import yaw_from_quaternion
+from viscompass.ros import bag_writer, heading_sources
+from viscompass.ros.rosmsg import yaw_from_quaternion
 
 YAWS = [3.0 * k for k in range(12)]
 

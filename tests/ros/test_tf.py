@@ -5,7 +5,7 @@ import threading
 
 import pytest
 
-from viscompass.io.rosmsg import quaternion_from_yaw
+from viscompass.ros.rosmsg import quaternion_from_yaw
 from viscompass.ros.tf import TfBuffer
 
 

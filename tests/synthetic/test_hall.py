@@ -12,7 +12,7 @@ from viscompass.camera import CameraModel, CameraMount
 from viscompass.cli import main
 from viscompass.features import create_detector
 from viscompass.io.dataset import load_dataset
-from viscompass.synthetic.hall import (
+from viscompass.synthetic.hall.scene import (
     SURFACES,
     GameConditions,
     HallConfig,

@@ -3,7 +3,7 @@ import math
 import numpy as np
 
 from viscompass.camera import CameraModel
-from viscompass.synthetic.panorama import ViewJitter, render_view
+from viscompass.synthetic.panorama.views import ViewJitter, render_view
 
 
 def _stripes(width=720, height=360):
@@ -39,7 +39,7 @@ def test_jitter_changes_pixels_deterministically():
 
 
 def test_camera_info_yaml_round_trips_distortion_models(tmp_path):
-    from viscompass.synthetic.panorama_dataset import camera_info_yaml
+    from viscompass.synthetic.panorama.dataset import camera_info_yaml
 
     for model, coefficients in (
         ("plumb_bob", (0.1, -0.02, 0.001, 0.0, 0.003)),

@@ -11,10 +11,16 @@ import pytest
 from viscompass.camera import CameraModel
 from viscompass.data import DEFAULT_AERIAL, data_path
 from viscompass.errors import ViscompassError
-from viscompass.synthetic.uav import UavSequenceSpec, exposure_samples, plan_uav_flight, render_uav_sequence, start_uav_sequence
-from viscompass.synthetic.uav_camera import UavPose, footprint, ground_to_image, photo_to_image
-from viscompass.synthetic.uav_scene import draw_vehicles, make_clouds, make_vehicles
-from viscompass.synthetic.uav_sensor import LIGHTS, expose
+from viscompass.synthetic.uav.camera import UavPose, footprint, ground_to_image, photo_to_image
+from viscompass.synthetic.uav.flight import (
+    UavSequenceSpec,
+    exposure_samples,
+    plan_uav_flight,
+    render_uav_sequence,
+    start_uav_sequence,
+)
+from viscompass.synthetic.uav.scene import draw_vehicles, make_clouds, make_vehicles
+from viscompass.synthetic.uav.sensor import LIGHTS, expose
 
 GSD = 0.10  # the shipped CC0 NEON orthophoto, metres per pixel
 

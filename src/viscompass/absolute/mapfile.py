@@ -24,9 +24,9 @@ from typing import Any
 
 import numpy as np
 
+from ..atomic import write_bytes_atomic
 from ..camera import CameraModel
 from ..errors import MapFormatError, MapMismatchError, ViscompassError
-from ..io.atomic import write_bytes_atomic
 from .feature_map import FeatureMap, LandmarkTable, MapImage
 
 FORMAT_NAME = "viscompass-map"

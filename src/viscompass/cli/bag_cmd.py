@@ -13,17 +13,17 @@ from typing import Any
 
 from ..absolute.feature_map import MapView, build_feature_map
 from ..absolute.mapfile import save_map
+from ..atomic import atomic_writer
 from ..camera import CameraModel, CameraMount
 from ..errors import BagError, ViscompassError
 from ..fusion.online import OnlineFusion
 from ..geometry import angle_diff
-from ..heading_sources import HeadingReading, HeadingSource, MapHeadingSource, relative_source
-from ..io import bag_headings, bag_writer, bags
-from ..io.atomic import atomic_writer
 from ..io.predictions import heading_cell
-from ..io.rosmsg import PositionPrior, position_prior_from_msg
 from ..relative.tracker import METHODS
+from ..ros import bag_headings, bag_writer, bags
+from ..ros.heading_sources import HeadingReading, HeadingSource, MapHeadingSource, relative_source
 from ..ros.pose import PoseFields, fused_pose_fields, pose_fields
+from ..ros.rosmsg import PositionPrior, position_prior_from_msg
 from .common import CliContext, add_camera_options, camera_from_args, mount_from_args, positive_float
 from .map_cmd import add_detector_options, add_keep_duplicates, compacted, detector_from_args
 from .predict_cmd import add_compass_options, compass_from_args, parse_position

@@ -6,13 +6,13 @@ import argparse
 import json
 from pathlib import Path
 
+from ..atomic import write_bytes_atomic
 from ..camera import CameraModel
 from ..data import DEFAULT_PANORAMA, data_path
 from ..errors import ViscompassError
 from ..evaluation.benchmark import bench_detector, format_table, render_set, results_dict
 from ..features import DETECTOR_NAMES
-from ..io.atomic import write_bytes_atomic
-from ..io.images import read_image
+from ..images import read_image
 from ..matching import MATCHER_METHODS
 from .common import CliContext
 

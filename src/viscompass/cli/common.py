@@ -14,8 +14,8 @@ from tqdm import tqdm
 
 from ..camera import CameraModel, CameraMount
 from ..errors import ViscompassError
+from ..images import read_image
 from ..io.dataset import Dataset
-from ..io.images import read_image
 
 T = TypeVar("T")
 

@@ -13,11 +13,11 @@ from .. import data
 from ..camera import CameraModel, CameraMount
 from ..data import DEFAULT_PANORAMA, data_path
 from ..errors import ViscompassError
-from ..io.images import read_image
-from ..synthetic.hall import FIVE_MAP_POSITIONS, TEST_HEADINGS, field_grid, render_hall_dataset
-from ..synthetic.panorama_dataset import render_panorama_dataset
-from ..synthetic.uav import LIGHT_NAMES, SCENARIOS, UavSequenceSpec, plan_uav_flight
-from ..synthetic.uav_dataset import write_uav_sequence
+from ..images import read_image
+from ..synthetic.hall.scene import FIVE_MAP_POSITIONS, TEST_HEADINGS, field_grid, render_hall_dataset
+from ..synthetic.panorama.dataset import render_panorama_dataset
+from ..synthetic.uav.dataset import write_uav_sequence
+from ..synthetic.uav.flight import LIGHT_NAMES, SCENARIOS, UavSequenceSpec, plan_uav_flight
 from .common import CliContext
 
 

@@ -12,9 +12,9 @@ import json
 import math
 from pathlib import Path
 
+from ..atomic import write_bytes_atomic
 from ..camera import CameraModel, CameraMount
 from ..errors import ViscompassError
-from ..io.atomic import write_bytes_atomic
 from ..io.dataset import load_dataset
 from .common import CliContext
 from .dataset_cmd import parse_grid, parse_size
@@ -39,7 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def cmd_demo(args: argparse.Namespace, ctx: CliContext) -> int:
     require_eval_extras()
     from ..evaluation.protocol import EvalOptions, evaluate, summary_table
-    from ..synthetic.hall import render_hall_dataset
+    from ..synthetic.hall.scene import render_hall_dataset
 
     grid = parse_grid(args.grid)
     if args.headings < 2:

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import cv2
 
+from ..atomic import write_bytes_atomic
 from ..errors import ViscompassError
-from ..io.atomic import write_bytes_atomic
 from ..io.dataset import CAMERA_NAME, INDEX_NAME, DatasetEntry, load_dataset, write_index
 from ..io.predictions import heading_cell
 from ..io.sources import FrameSource

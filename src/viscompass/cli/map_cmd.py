@@ -12,8 +12,8 @@ from ..absolute.mapfile import load_map, save_map
 from ..camera import CameraModel
 from ..errors import ViscompassError
 from ..features import DEFAULT_MAX_FEATURES, DETECTOR_NAMES, FeatureDetector, create_detector, detector_from_spec
+from ..images import read_mask
 from ..io.dataset import load_dataset, map_views
-from ..io.images import read_mask
 from .common import CliContext, add_camera_options, camera_from_args, first_image_size, parse_key_values, with_mount_option
 
 

@@ -12,12 +12,12 @@ import cv2
 
 from ..absolute.compass import ESTIMATORS, AbsoluteCompass, CompassSettings, Prediction
 from ..absolute.mapfile import load_map
+from ..atomic import write_bytes_atomic
 from ..camera import CameraModel
 from ..errors import ViscompassError
 from ..features import DETECTOR_NAMES
-from ..io.atomic import write_bytes_atomic
+from ..images import read_image, read_mask
 from ..io.dataset import INDEX_NAME, load_dataset
-from ..io.images import read_image, read_mask
 from ..io.predictions import PredictionRow, format_rows, save_rows
 from ..matching import DEFAULT_RATIO, MATCHER_METHODS
 from .common import CliContext, add_camera_options, camera_from_args, with_mount_option

@@ -19,8 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from ..absolute.mapfile import save_map
+from ..atomic import atomic_writer
 from ..errors import ViscompassError
-from ..io.atomic import atomic_writer
 from ..ros.node import CompassNode, Recorder
 from ..ros.params import NODE_NAME, NodeParams, load_params, with_overrides
 from .bag_cmd import heading_source_from_args

@@ -9,8 +9,8 @@ import sys
 import time
 from pathlib import Path
 
+from ..atomic import write_bytes_atomic
 from ..errors import ViscompassError
-from ..io.atomic import write_bytes_atomic
 from ..io.sequences import BadFrame, FrameSequence, to_sequence_gray
 from ..io.yaw_csv import YawRow, format_track, read_yaw_csv, save_track
 from ..relative.debug_video import CODECS, DebugVideo, draw_overlay

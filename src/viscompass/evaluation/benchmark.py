@@ -25,7 +25,7 @@ from ..absolute.feature_map import FeatureMap, MapView, build_feature_map
 from ..camera import CameraModel
 from ..features import create_detector
 from ..geometry import angle_diff
-from ..synthetic.panorama import random_jitter, render_view
+from ..synthetic.panorama.views import random_jitter, render_view
 
 
 @dataclass(frozen=True)

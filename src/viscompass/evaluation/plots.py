@@ -24,7 +24,7 @@ def _pyplot():  # type: ignore[no-untyped-def]
 
 
 def _save(fig, path: Path) -> Path:  # type: ignore[no-untyped-def]
-    from ..io.atomic import atomic_writer
+    from ..atomic import atomic_writer
 
     with atomic_writer(path, "wb") as handle:
         fig.savefig(handle, format="png", dpi=110, bbox_inches="tight")

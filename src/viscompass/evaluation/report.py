@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ..io.atomic import write_bytes_atomic
+from ..atomic import write_bytes_atomic
 from ..io.predictions import save_rows
 from . import plots
 from .metrics import operating_points

@@ -25,8 +25,8 @@ from ..absolute.mapfile import save_map
 from ..camera import CameraModel
 from ..errors import ViscompassError
 from ..features import create_detector
+from ..images import read_image
 from ..io.dataset import Dataset, map_views
-from ..io.images import read_image
 from ..io.predictions import PredictionRow
 from .metrics import Scores, heading_errors_deg, score
 

@@ -27,7 +27,7 @@ from ..absolute.compass import AbsoluteCompass, CompassSettings
 from ..fusion.heading_filter import FilterSettings, HeadingBelief
 from ..fusion.streams import Fix, RateSample, run_fusion
 from ..geometry import angle_diff
-from ..synthetic.hall_walk import Walk
+from ..synthetic.hall.walk import Walk
 
 F64 = NDArray[np.float64]
 
@@ -209,7 +209,7 @@ def calibrated_hall_map(fmap, scene, camera, views: int = 240, seed: int = 99, w
     from dataclasses import replace as _replace
 
     from ..absolute.calibration import fit_calibration
-    from ..synthetic.hall_game import random_game_conditions
+    from ..synthetic.hall.game import random_game_conditions
 
     rng = np.random.default_rng(seed)
     compass = AbsoluteCompass(fmap, CompassSettings(calibrated=False), camera=camera)

@@ -116,7 +116,7 @@ def write_index(root: str | Path, entries: list[DatasetEntry]) -> None:
     """Write ``index.csv`` atomically for ``entries`` (used by recording tools), keeping every
     entry's other columns (``extra``; empty where an entry has none). Headings are written in
     ``[0, 360)``."""
-    from .atomic import atomic_writer
+    from ..atomic import atomic_writer
 
     root = Path(root)
     has_xy = any(e.x is not None for e in entries)
@@ -150,7 +150,7 @@ def _number(value: float | None) -> str:
 def map_views(dataset: Dataset) -> list[MapView]:
     """The dataset's images as map views (heading in radians, position when given), read lazily."""
     from ..absolute.feature_map import MapView
-    from .images import read_image
+    from ..images import read_image
 
     return [
         MapView(e.file, math.radians(e.heading_deg or 0.0), (lambda p=e.path: read_image(p)), e.x, e.y) for e in dataset.entries

@@ -15,10 +15,10 @@ import io
 import math
 from pathlib import Path
 
+from ..atomic import atomic_writer
 from ..errors import DatasetError
 from ..fusion.heading_filter import HeadingBelief
 from ..fusion.streams import Fix, RateSample, YawSample
-from .atomic import atomic_writer
 from .csv_rows import read_csv_rows
 
 FUSED_COLUMNS = ("t", "heading_deg", "heading_std_deg", "flip_probability", "yaw_variance_rad2", "gyro_bias_deg_s")

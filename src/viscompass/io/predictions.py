@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
-from .atomic import atomic_writer
+from ..atomic import atomic_writer
 
 COLUMNS = ("file", "heading_deg", "confidence", "matches")
 DETAIL_COLUMNS = ("heading_std_deg", "p_opponent_half", "estimator")

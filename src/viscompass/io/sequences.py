@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import InvalidImageError, SourceError, ViscompassError
-from .images import read_image, to_uint8
+from ..images import read_image, to_uint8
 
 FRAME_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm", ".pnm")
 DEFAULT_FOLDER_FPS = 30.0

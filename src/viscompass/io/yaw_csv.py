@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from ..atomic import atomic_writer
 from ..errors import DatasetError
-from .atomic import atomic_writer
 from .csv_rows import read_csv_rows
 
 COLUMNS = ("frame", "t", "yaw_deg", "confidence")

@@ -24,11 +24,11 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from ..io.rosmsg import ns_to_stamp
 from . import messages as m
 from .node import CompassNode, NodeOutput, Recorder
 from .params import NodeParams
 from .pose import PoseFields
+from .rosmsg import ns_to_stamp
 
 SENSOR_DATA_QOS = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(5), Policy.Durability.Volatile)
 DEFAULT_QOS = Qos(

@@ -38,10 +38,10 @@ from ..errors import ViscompassError
 from ..features import create_detector
 from ..fusion.heading_filter import HeadingBelief
 from ..fusion.online import OnlineFusion
-from ..heading_sources import HeadingReading, HeadingSource
-from ..io.rosmsg import PositionPrior, camera_from_info_msg, image_from_msg, position_prior_from_msg, stamp_to_ns
+from .heading_sources import HeadingReading, HeadingSource
 from .params import NodeParams
 from .pose import PoseFields, flipped, fused_pose_fields, pose_fields
+from .rosmsg import PositionPrior, camera_from_info_msg, image_from_msg, position_prior_from_msg, stamp_to_ns
 from .tf import TfBuffer
 
 
@@ -178,7 +178,7 @@ class CompassNode:
 
     def position_prior(self, msg: Any) -> None:
         """A ``geometry_msgs/PoseWithCovarianceStamped`` from a localisation filter: kept as the
-        position prior (:func:`viscompass.io.rosmsg.position_prior_from_msg`)."""
+        position prior (:func:`viscompass.ros.rosmsg.position_prior_from_msg`)."""
         try:
             prior = position_prior_from_msg(msg)
         except ViscompassError as exc:

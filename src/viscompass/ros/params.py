@@ -15,7 +15,7 @@ from typing import Any
 import yaml
 
 from ..errors import ViscompassError
-from ..io.bag_writer import FLIP_TOPIC, FUSED_POSE_TOPIC
+from .bag_writer import FLIP_TOPIC, FUSED_POSE_TOPIC
 
 NODE_NAME = "visual_compass"
 

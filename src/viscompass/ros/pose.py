@@ -15,8 +15,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..geometry import wrap_2pi
-from ..heading_sources import HeadingReading
-from ..io.rosmsg import quaternion_from_yaw, yaw_from_quaternion
+from .heading_sources import HeadingReading
+from .rosmsg import quaternion_from_yaw, yaw_from_quaternion
 
 #: Variance (m^2 or rad^2) of a variable that is not measured.
 UNKNOWN_VARIANCE = 1.0e6

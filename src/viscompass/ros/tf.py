@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ViscompassError
-from ..io.rosmsg import stamp_to_ns, yaw_from_quaternion
+from .rosmsg import stamp_to_ns, yaw_from_quaternion
 
 
 @dataclass

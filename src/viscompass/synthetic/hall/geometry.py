@@ -1,4 +1,4 @@
-"""Geometry of the synthetic RoboCup hall (:mod:`viscompass.synthetic.hall`): sizes, goals, grid.
+"""Geometry of the synthetic RoboCup hall (:mod:`viscompass.synthetic.hall.scene`): sizes, goals, grid.
 
 Field frame: origin at the field centre, +x towards the opponent goal, +y left, z up, metres.
 """

@@ -9,7 +9,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
-from ..errors import ViscompassError
+from .errors import ViscompassError
 
 
 @contextlib.contextmanager

@@ -1,4 +1,4 @@
-"""Vectorised ray casting helpers for :mod:`viscompass.synthetic.hall`.
+"""Vectorised ray casting helpers for :mod:`viscompass.synthetic.hall.scene`.
 
 Rays are float32 arrays of shape (N, 3) in the field frame (x, y, z up, metres). A *hit
 buffer* keeps, per ray, the distance of the nearest surface found so far, the texture it
@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from ..camera import CameraModel
+from ...camera import CameraModel
 
 F32 = np.float32
 Index = NDArray[np.intp] | slice

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from . import hall_textures as tx
-from .hall_geometry import HallConfig
-from .hall_raycast import F32, motion_blur
+from . import textures as tx
+from .geometry import HallConfig
+from .raycast import F32, motion_blur
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from ..camera import CameraModel, rotation_zyx
+from ...camera import CameraModel, rotation_zyx
 
 
 @dataclass(frozen=True)

@@ -24,13 +24,13 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from ..camera import CameraModel
-from ..errors import ViscompassError
-from . import uav_motion
-from .uav_camera import UavPose, footprint, footprint_radius, ground_to_image, image_corners, photo_to_image
-from .uav_motion import Trajectory
-from .uav_scene import CloudShadows, Vehicle, draw_vehicles, make_clouds, make_vehicles
-from .uav_sensor import LIGHTS, LightLevel, expose
+from ...camera import CameraModel
+from ...errors import ViscompassError
+from . import motion as uav_motion
+from .camera import UavPose, footprint, footprint_radius, ground_to_image, image_corners, photo_to_image
+from .motion import Trajectory
+from .scene import CloudShadows, Vehicle, draw_vehicles, make_clouds, make_vehicles
+from .sensor import LIGHTS, LightLevel, expose
 
 #: Scenario name -> (rotating UAV, dynamic scene).
 SCENARIOS: dict[str, tuple[bool, bool]] = {

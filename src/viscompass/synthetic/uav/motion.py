@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .uav_camera import UavPose
+from .camera import UavPose
 
 F64 = NDArray[np.float64]
 

@@ -4,7 +4,7 @@ Field frame: origin at the field centre, +x towards the opponent goal, +y left, 
 headings counter-clockwise from +x (radians here, degrees in files). The field (carpet, lines,
 two identical goals) is point-symmetric and carries no heading information, as in the seed
 paper; the advertising boards, walls and ceiling, textured with crops of real CC0 photographs
-(:mod:`~viscompass.synthetic.hall_textures`), do.
+(:mod:`~viscompass.synthetic.hall.textures`), do.
 
 Each pixel's ray comes from :meth:`CameraModel.rays` (mount and lens distortion included),
 is turned by the robot's heading and cast from ``(x, y, camera_height)``. The nearest of the
@@ -23,14 +23,14 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from ..camera import CameraModel, rotation_zyx
-from ..io.atomic import write_bytes_atomic
-from ..io.dataset import CAMERA_NAME, DatasetEntry, write_index
-from . import hall_textures as tx
-from .hall_game import GameConditions, Person, apply_game_conditions, random_game_conditions
-from .hall_geometry import HallConfig, Net, along_side, field_grid, goal_geometry
-from .hall_raycast import F32, CameraRays, HitBuffer, Index, Rays, axis_plane_hit, box_hit, safe, sample
-from .panorama_dataset import camera_info_yaml
+from ...atomic import write_bytes_atomic
+from ...camera import CameraModel, rotation_zyx
+from ...io.dataset import CAMERA_NAME, DatasetEntry, write_index
+from ..panorama.dataset import camera_info_yaml
+from . import textures as tx
+from .game import GameConditions, Person, apply_game_conditions, random_game_conditions
+from .geometry import HallConfig, Net, along_side, field_grid, goal_geometry
+from .raycast import F32, CameraRays, HitBuffer, Index, Rays, axis_plane_hit, box_hit, safe, sample
 
 #: The parallax issue's recording plan: the centre and the four points halfway to the corners.
 FIVE_MAP_POSITIONS = [(0.0, 0.0), (2.25, 1.5), (2.25, -1.5), (-2.25, 1.5), (-2.25, -1.5)]

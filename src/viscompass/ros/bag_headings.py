@@ -11,10 +11,10 @@ import numpy as np
 
 from ..errors import BagError, ViscompassError
 from ..geometry import wrap_2pi
-from ..ros.tf import TfBuffer
+from ..io.csv_rows import read_csv_rows
 from .bags import require_topic
-from .csv_rows import read_csv_rows
 from .rosmsg import stamp_to_ns, yaw_from_quaternion
+from .tf import TfBuffer
 
 TF_TYPE = "tf2_msgs/msg/TFMessage"
 #: Message types with an orientation, and how to reach it.

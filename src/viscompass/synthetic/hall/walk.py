@@ -17,9 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..camera import CameraModel
-from .hall import HallScene
-from .hall_game import random_game_conditions
+from ...camera import CameraModel
+from .game import random_game_conditions
+from .scene import HallScene
 
 F64 = NDArray[np.float64]
 

@@ -4,7 +4,7 @@ The walls, the ceiling, the advertising boards and the people's clothes are crop
 photographs (``viscompass/data/hall/SOURCES.md``); :func:`build_shipped_textures` recreates
 the shipped files from the project's panoramas::
 
-    python -m viscompass.synthetic.hall_textures /work/shared/data/panoramas src/viscompass/data/hall
+    python -m viscompass.synthetic.hall.textures /work/shared/data/panoramas src/viscompass/data/hall
 
 The carpet, the field lines, the grey floor, the goal net and the people's silhouettes are
 procedural (numpy + OpenCV drawing).
@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from ..data import data_path
+from ...data import data_path
 
 #: Walls by the direction they face from the field: +x, +y, -x, -y.
 WALL_NAMES = ("east", "north", "west", "south")
@@ -281,7 +281,7 @@ def main(argv: list[str] | None = None) -> int:
     """Command-line entry: ``SRC_DIR OUT_DIR``; prints the board-panel provenance lines."""
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 2:
-        print("usage: python -m viscompass.synthetic.hall_textures PANORAMA_DIR OUT_DIR", file=sys.stderr)
+        print("usage: python -m viscompass.synthetic.hall.textures PANORAMA_DIR OUT_DIR", file=sys.stderr)
         return 2
     for line in build_shipped_textures(Path(args[0]), Path(args[1])):
         print(line)

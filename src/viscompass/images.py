@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import InvalidImageError, ViscompassError
+from .errors import InvalidImageError, ViscompassError
 
 #: Smallest image side that can hold a feature (ORB's patch is 31 px; AKAZE/SIFT need less).
 MIN_IMAGE_SIDE = 16

@@ -15,10 +15,10 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from .absolute.compass import AbsoluteCompass
-from .camera import CameraModel
-from .io.sequences import to_sequence_gray
-from .relative.tracker import RelativeTracker, TrackerSettings
+from ..absolute.compass import AbsoluteCompass
+from ..camera import CameraModel
+from ..io.sequences import to_sequence_gray
+from ..relative.tracker import RelativeTracker, TrackerSettings
 
 
 @dataclass(frozen=True)

@@ -17,10 +17,10 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from ..camera import CameraModel
-from ..io.atomic import write_bytes_atomic
-from ..io.dataset import CAMERA_NAME, DatasetEntry, write_index
-from .panorama import random_jitter, render_view
+from ...atomic import write_bytes_atomic
+from ...camera import CameraModel
+from ...io.dataset import CAMERA_NAME, DatasetEntry, write_index
+from .views import random_jitter, render_view
 
 
 def camera_info_yaml(camera: CameraModel) -> str:

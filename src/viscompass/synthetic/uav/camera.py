@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..camera import CameraModel, rotation_zyx
+from ...camera import CameraModel, rotation_zyx
 
 F64 = NDArray[np.float64]
 

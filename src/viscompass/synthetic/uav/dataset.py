@@ -27,9 +27,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import ViscompassError
-from ..io.atomic import atomic_writer, write_bytes_atomic
-from .uav import UavFrame, UavSequenceSpec, start_uav_sequence
+from ...atomic import atomic_writer, write_bytes_atomic
+from ...errors import ViscompassError
+from .flight import UavFrame, UavSequenceSpec, start_uav_sequence
 
 TRUTH_NAME = "truth.csv"
 META_NAME = "sequence.json"
