@@ -6,7 +6,7 @@ from viscompass.matching import DescriptorIndex, Neighbours, consistent_ratio_te
 
 def test_ratio_test_exact():
     d = np.array([[10.0, 20.0], [16.0, 20.0], [15.9, 20.0], [5.0, np.inf], [np.inf, np.inf]])
-    np.testing.assert_array_equal(ratio_test(d, 0.8), [True, False, True, True, False])
+    np.testing.assert_array_equal(ratio_test(d, ratio=0.8), [True, False, True, True, False])
 
 
 def test_consistent_ratio_test_compares_with_the_nearest_other_direction():
@@ -18,9 +18,9 @@ def test_consistent_ratio_test_compares_with_the_nearest_other_direction():
     # row 0: runner-up is a copy (same direction), the nearest other direction is at 20 -> pass
     # row 1: another direction at 11 -> ambiguous -> reject
     # row 2: copy, then nothing -> pass; row 3: all copies -> falls back on the 3rd (12) -> reject
-    np.testing.assert_array_equal(consistent_ratio_test(nb, bearings, 0.8), [True, False, True, False])
+    np.testing.assert_array_equal(consistent_ratio_test(nb, bearings, ratio=0.8), [True, False, True, False])
     # plain Lowe (first two columns) rejects all four
-    assert not ratio_test(nb.distances[:, :2], 0.8).any()
+    assert not ratio_test(nb.distances[:, :2], ratio=0.8).any()
 
 
 def _binary(n, seed):

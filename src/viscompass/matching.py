@@ -38,7 +38,7 @@ class Neighbours:
     distances: NDArray[np.float32]
 
 
-def ratio_test(distances: NDArray[np.floating], ratio: float = DEFAULT_RATIO) -> NDArray[np.bool_]:
+def ratio_test(distances: NDArray[np.floating], *, ratio: float = DEFAULT_RATIO) -> NDArray[np.bool_]:
     """Lowe's test ``d1 < ratio * d2`` on an (N, 2) distance array (Lowe 2004, section 7.1).
 
     A query whose second neighbour is missing (``inf``) passes when its first exists.
@@ -50,6 +50,7 @@ def ratio_test(distances: NDArray[np.floating], ratio: float = DEFAULT_RATIO) ->
 def consistent_ratio_test(
     neighbours: Neighbours,
     map_bearings: NDArray[np.floating],
+    *,
     ratio: float = DEFAULT_RATIO,
     same_direction: float = np.radians(2.0),
 ) -> NDArray[np.bool_]:
@@ -143,7 +144,7 @@ class DescriptorIndex:
         index.add(self.descriptors)
         return index
 
-    def knn(self, query: NDArray, k: int = 2) -> Neighbours:
+    def knn(self, query: NDArray, *, k: int = 2) -> Neighbours:
         """The ``k`` nearest map descriptors of each row of ``query``."""
         n = 0 if query is None else int(query.shape[0])
         if n == 0 or self._index is None:

@@ -32,14 +32,14 @@ def test_seed_confidence_eq1():
 
 @pytest.mark.parametrize("estimator", [seed_estimate, vote_estimate])
 def test_fewer_than_two_matches_give_no_answer(estimator):
-    args = (1.0,) if estimator is seed_estimate else ()
+    kwargs = {"scale": 1.0} if estimator is seed_estimate else {}
     for votes in ([], [0.3]):
-        est = estimator(np.array(votes), *args)
+        est = estimator(np.array(votes), **kwargs)
         assert est.heading is None and est.confidence == 0.0 and est.p_opponent_half == 0.5
 
 
 def test_seed_opposite_pair_has_no_direction():
-    assert seed_estimate(np.array([0.0, math.pi]), 1.0).heading is None
+    assert seed_estimate(np.array([0.0, math.pi]), scale=1.0).heading is None
 
 
 def test_tukey_weights_exact():

@@ -27,7 +27,7 @@ _MAX_DISTANCE = {"orb": 40.0, "akaze": 70.0, "sift": 160.0}
 
 
 def duplicate_mask(
-    fmap: FeatureMap, bearing_tolerance: float = math.radians(1.0), max_distance: float | None = None
+    fmap: FeatureMap, *, bearing_tolerance: float = math.radians(1.0), max_distance: float | None = None
 ) -> np.ndarray:
     """Boolean mask over map features: ``True`` for copies that another copy makes redundant."""
     distance_limit = _MAX_DISTANCE.get(fmap.detector_name, 40.0) if max_distance is None else max_distance
@@ -66,9 +66,9 @@ def duplicate_mask(
     return redundant
 
 
-def compact_map(fmap: FeatureMap, bearing_tolerance: float = math.radians(1.0)) -> FeatureMap:
+def compact_map(fmap: FeatureMap, *, bearing_tolerance: float = math.radians(1.0)) -> FeatureMap:
     """A copy of the map without redundant copies of landmarks (see the module docstring)."""
-    keep = ~duplicate_mask(fmap, bearing_tolerance)
+    keep = ~duplicate_mask(fmap, bearing_tolerance=bearing_tolerance)
     return replace(
         fmap,
         descriptors=fmap.descriptors[keep],

@@ -204,24 +204,24 @@ class AbsoluteCompass:
         t1 = time.perf_counter()
         if self.settings.estimator == "seed":  # the paper's: k = 2 and Lowe's test
             neighbours = self.index.knn(feats.descriptors, k=2)
-            good = ratio_test(neighbours.distances, self.settings.ratio)
+            good = ratio_test(neighbours.distances, ratio=self.settings.ratio)
         else:
             neighbours = self.index.knn(feats.descriptors, k=3)
-            good = consistent_ratio_test(neighbours, self._map_bearings, self.settings.ratio)
+            good = consistent_ratio_test(neighbours, self._map_bearings, ratio=self.settings.ratio)
         query = np.flatnonzero(good)
         matched = neighbours.indices[query, 0]  # rows of the searched (possibly masked) map
         map_bearings = self._map_bearings[matched]
         t2 = time.perf_counter()
         if self.settings.estimator == "seed":
             votes = map_bearings
-            estimate = seed_estimate(map_bearings, self._seed_scale)
+            estimate = seed_estimate(map_bearings, scale=self._seed_scale)
         else:
             votes = wrap_2pi(map_bearings - bearing[query])
             weights = None if self._map_weights is None else self._map_weights[matched]
             estimate = vote_estimate(
                 votes,
-                self.settings.inlier_window,
-                self.settings.evidence_scale,
+                window=self.settings.inlier_window,
+                evidence_scale=self.settings.evidence_scale,
                 weights=weights,
                 slopes=np.tan(detections.elevations[query]),
             )
@@ -264,12 +264,12 @@ class AbsoluteCompass:
         assert self._landmarks is not None and self._recording is not None
         rows = self._map_rows[matched]
         area = self._recording.area()
-        answer = solve_pose(self._landmarks, rows, bearings, prior, area)
+        answer = solve_pose(self._landmarks, rows, bearings, prior=prior, area=area)
         if answer is None and prior is None and estimate.heading is not None:
             # no filter's estimate: the recording position the agreeing votes come from
             coarse = self._recording.coarse(matched, votes, estimate.heading, DEFAULT_MAX_WINDOW)
             if coarse is not None:
-                answer = solve_pose(self._landmarks, rows, bearings, coarse, area)
+                answer = solve_pose(self._landmarks, rows, bearings, prior=coarse, area=area)
         if answer is not None and pose_beats_votes(answer, estimate):
             pose = answer.pose
             p_side = field_side_probability(pose.heading, pose.heading_std, answer.confidence, votes)

@@ -73,7 +73,7 @@ def seed_confidence(resultant_length: float, n: int, scale: float) -> float:
     return float(resultant_length * (1.0 - math.exp(-n / scale)))
 
 
-def seed_estimate(map_bearings: ArrayLike, scale: float) -> HeadingEstimate:
+def seed_estimate(map_bearings: ArrayLike, *, scale: float) -> HeadingEstimate:
     """The seed paper's estimator (section 3.2): circular mean of matched map bearings.
 
     ``scale`` is the ``s`` of eq. 1; the compass passes the map's mean feature count per image.
@@ -125,6 +125,7 @@ def _kernel_spectrum(window: float) -> NDArray[np.complex128]:
 def robust_mode(
     votes: NDArray[np.float64],
     window: float,
+    *,
     iterations: int = 20,
     start: float | None = None,
     prior: NDArray[np.float64] | None = None,
@@ -198,6 +199,7 @@ _CENTRES = (np.arange(_N_BINS) + 0.5) * _HIST_BIN
 
 def vote_estimate(
     votes: ArrayLike,
+    *,
     window: float = DEFAULT_INLIER_WINDOW,
     evidence_scale: float = DEFAULT_EVIDENCE_SCALE,
     std_floor: float = DEFAULT_STD_FLOOR,

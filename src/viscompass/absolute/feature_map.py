@@ -235,6 +235,7 @@ def build_feature_map(
     views: Sequence[MapView],
     detector: FeatureDetector,
     camera: CameraModel,
+    *,
     mask: NDArray[np.uint8] | None = None,
     source: str = "",
     on_progress: Callable[[str], object] | None = None,

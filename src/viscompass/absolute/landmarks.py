@@ -55,7 +55,7 @@ class _UnionFind:
 
 
 def associate(
-    fmap: FeatureMap, ratio: float = 0.8, height_tolerance: float = 0.25, min_range: float = 0.3
+    fmap: FeatureMap, *, ratio: float = 0.8, height_tolerance: float = 0.25, min_range: float = 0.3
 ) -> list[tuple[int, int]]:
     """Pairs of feature rows that are the same physical point seen from two positions."""
     positions = _positions(fmap)
@@ -69,7 +69,7 @@ def associate(
                 continue
             ab = DescriptorIndex(fmap.descriptors[b], norm, "auto").knn(fmap.descriptors[a], k=2)
             ba = DescriptorIndex(fmap.descriptors[a], norm, "auto").knn(fmap.descriptors[b], k=1)
-            good = ratio_test(ab.distances, ratio)
+            good = ratio_test(ab.distances, ratio=ratio)
             ia = np.flatnonzero(good)
             ib = ab.indices[ia, 0]
             mutual = ba.indices[ib, 0] == ia

@@ -47,7 +47,7 @@ class Landmark:
 
 
 def triangulate(
-    origins: ArrayLike, bearings: ArrayLike, sigma: float = math.radians(0.5), min_angle: float = math.radians(3.0)
+    origins: ArrayLike, bearings: ArrayLike, *, sigma: float = math.radians(0.5), min_angle: float = math.radians(3.0)
 ) -> Landmark:
     """Least-squares intersection of rays ``origin_i + t (cos b_i, sin b_i)``, ``t > 0``.
 
@@ -188,6 +188,7 @@ def refine_pose(
     bearings: ArrayLike,
     start: tuple[float, float, float],
     sigmas: ArrayLike,
+    *,
     prior: tuple[float, float, float] | None = None,
     iterations: int = 15,
 ) -> tuple[tuple[float, float, float], NDArray[np.float64]]:
@@ -235,6 +236,7 @@ def ransac_pose(
     landmarks: ArrayLike,
     bearings: ArrayLike,
     sigmas: ArrayLike,
+    *,
     threshold: float = math.radians(2.0),
     prior: tuple[float, float, float] | None = None,
     iterations: int = 200,
@@ -283,7 +285,7 @@ def ransac_pose(
         if inliers.sum() < minimal:
             return None
         try:
-            pose, cov = refine_pose(lm[inliers], b[inliers], pose, sig[inliers], prior)
+            pose, cov = refine_pose(lm[inliers], b[inliers], pose, sig[inliers], prior=prior)
         except DegenerateGeometry:
             return None
     return Pose(pose[0], pose[1], pose[2], cov, inliers)

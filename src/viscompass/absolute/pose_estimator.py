@@ -49,6 +49,7 @@ def solve_pose(
     table: LandmarkTable,
     map_rows: NDArray[np.intp],
     bearings: NDArray[np.float64],
+    *,
     prior: tuple[float, float, float] | None = None,
     area: tuple[tuple[float, float], tuple[float, float]] | None = None,
 ) -> PoseAnswer | None:
@@ -74,13 +75,13 @@ def solve_pose(
     minimal = 2 if prior is not None else 3
     if b.size < minimal + 1:  # a minimal set alone verifies nothing
         return None
-    pose = ransac_pose(xy, b, np.full(b.size, BEARING_SIGMA), INLIER_THRESHOLD, prior)
+    pose = ransac_pose(xy, b, np.full(b.size, BEARING_SIGMA), threshold=INLIER_THRESHOLD, prior=prior)
     if pose is None or int(pose.inliers.sum()) < minimal + 1 or not inside(pose.x, pose.y):
         return None
     inl = pose.inliers
     sigmas = _bearing_sigmas(xy[inl], table.cov[lm_ids[inl]], pose.x, pose.y)
     try:
-        (x, y, h), cov = refine_pose(xy[inl], b[inl], (pose.x, pose.y, pose.heading), sigmas, prior)
+        (x, y, h), cov = refine_pose(xy[inl], b[inl], (pose.x, pose.y, pose.heading), sigmas, prior=prior)
     except DegenerateGeometry:
         return None
     res = np.abs(predicted_bearings(xy, x, y, h) - b)

@@ -46,7 +46,14 @@ def cmd_bench(args: argparse.Namespace, ctx: CliContext) -> int:
         bar = ctx.progress(range(args.frames), desc=f"bench {name}", total=args.frames)
         results.append(
             bench_detector(
-                name, views, frames, camera, args.features, args.matcher, args.repeats, on_step=lambda bar=bar: next(bar, None)
+                name,
+                views,
+                frames,
+                camera,
+                features=args.features,
+                matcher=args.matcher,
+                repeats=args.repeats,
+                on_step=lambda bar=bar: next(bar, None),
             )
         )
     print(format_table(results))

@@ -115,7 +115,13 @@ def cmd_render_panorama(args: argparse.Namespace, ctx: CliContext) -> int:
     total = args.headings + args.test
     bar = ctx.progress(range(total), desc="render", total=total)
     map_dir, test_dir = render_panorama_dataset(
-        panorama, args.output, camera, args.headings, args.test, args.seed, on_image=lambda: next(bar, None)
+        panorama,
+        args.output,
+        camera,
+        map_headings=args.headings,
+        test_views=args.test,
+        seed=args.seed,
+        on_image=lambda: next(bar, None),
     )
     ctx.info(f"wrote {map_dir} ({args.headings} views) and {test_dir} ({args.test} views)")
     return 0
@@ -136,9 +142,9 @@ def cmd_render_hall(args: argparse.Namespace, ctx: CliContext) -> int:
     map_dir, test_dir = render_hall_dataset(
         args.output,
         camera,
-        grid,
-        args.headings,
-        args.seed,
+        grid=grid,
+        headings=args.headings,
+        seed=args.seed,
         map_position=map_positions,
         on_image=lambda: next(bar, None),
         test_headings=args.test_headings,

@@ -89,7 +89,7 @@ def cmd_fuse(args: argparse.Namespace, ctx: CliContext) -> int:
                 f"--rate {args.rate} over {max(stamps) - min(stamps):g} s is more than 10 million rows; lower it"
             )
         times = output_grid(min(stamps), max(stamps), args.rate)
-    beliefs = run_fusion(fixes, relative, gyro, args.falls, times, settings)
+    beliefs = run_fusion(fixes, relative, gyro, args.falls, output_times=times, settings=settings)
     if args.output is None:
         sys.stdout.write(format_fused(beliefs))
     else:

@@ -97,6 +97,7 @@ def bench_detector(
     views: list[MapView],
     frames: list[tuple[NDArray[np.uint8], float]],
     camera: CameraModel,
+    *,
     features: int = 1000,
     matcher: str = "auto",
     repeats: int = 3,

@@ -125,7 +125,7 @@ def evaluate_walk(walk: Walk, predictions: list[tuple[float, object]], settings:
     scores = {}
     beliefs: list[HeadingBelief] = []
     for label, falls in (("signalled", [walk.fall_t] if walk.fall_t is not None else []), ("unsignalled", [])):
-        result = run_fusion(fixes, (), gyro, falls, list(times), settings)
+        result = run_fusion(fixes, (), gyro, falls, output_times=list(times), settings=settings)
         heading = np.array([b.heading for b in result])
         flip = np.array([b.flip_probability for b in result])
         errors = wrapped_error_deg(heading, truth)

@@ -233,7 +233,9 @@ class HeadingFilter:
             kappa = min(1.0, (t - self._last_fix_t) / s.correlation_time + self._turned / s.correlation_turn)
         sigma = max(std if std is not None and std > 0 else s.min_fix_std, s.min_fix_std, self._empirical_std())
         self._note_residual(heading)
-        likelihood = fix_likelihood(self.headings, heading, sigma, confidence, s.flip_share, s.max_confidence, kappa)
+        likelihood = fix_likelihood(
+            self.headings, heading, sigma, confidence, flip_share=s.flip_share, max_confidence=s.max_confidence, kappa=kappa
+        )
         self.p *= likelihood[None, :]
         self._normalise()
         self._last_fix_t = t

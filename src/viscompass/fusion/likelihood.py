@@ -44,6 +44,7 @@ def fix_likelihood(
     z: float,
     sigma: float,
     confidence: float,
+    *,
     flip_share: float = 0.5,
     max_confidence: float = 0.9,
     kappa: float = 1.0,

@@ -49,6 +49,7 @@ def run_fusion(
     relative: Sequence[YawSample] = (),
     gyro: Sequence[RateSample] = (),
     falls: Iterable[float] = (),
+    *,
     output_times: Sequence[float] | None = None,
     settings: FilterSettings = FilterSettings(),
     relative_std: float | None = None,

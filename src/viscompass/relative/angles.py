@@ -44,7 +44,7 @@ def segment_vectors(segments: NDArray) -> FloatArray:
     return s[:, 2:4] - s[:, 0:2]
 
 
-def pair_indices(n: int, max_pairs: int | None = None, seed: int = 0) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+def pair_indices(n: int, *, max_pairs: int | None = None, seed: int = 0) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
     """Index pairs ``i < j`` of ``n`` points; a reproducible random subset when there are more than ``max_pairs``."""
     i, j = np.triu_indices(n, k=1)
     if max_pairs is not None and i.size > max_pairs:
@@ -54,7 +54,7 @@ def pair_indices(n: int, max_pairs: int | None = None, seed: int = 0) -> tuple[N
 
 
 def pair_angles(
-    keyframe_points: NDArray, current_points: NDArray, min_length: float = 0.0, max_pairs: int | None = None
+    keyframe_points: NDArray, current_points: NDArray, *, min_length: float = 0.0, max_pairs: int | None = None
 ) -> tuple[FloatArray, FloatArray, NDArray[np.intp], NDArray[np.intp]]:
     """Included angles of the vectors joining pairs of matched points (section 3.4).
 
@@ -65,7 +65,7 @@ def pair_angles(
     """
     k = np.asarray(keyframe_points, dtype=np.float64).reshape(-1, 2)
     c = np.asarray(current_points, dtype=np.float64).reshape(-1, 2)
-    i, j = pair_indices(k.shape[0], max_pairs)
+    i, j = pair_indices(k.shape[0], max_pairs=max_pairs)
     vk, vc = k[j] - k[i], c[j] - c[i]
     lk, lc = np.hypot(vk[:, 0], vk[:, 1]), np.hypot(vc[:, 0], vc[:, 1])
     keep = (lk >= max(min_length, 1e-9)) & (lc >= max(min_length, 1e-9))

@@ -52,7 +52,7 @@ def line_yaw(increments: NDArray, weights: NDArray, min_lines: int = 2) -> YawMe
 
 
 def point_yaw(
-    keyframe_points: NDArray, current_points: NDArray, min_length: float, min_points: int = 3, max_pairs: int = 4000
+    keyframe_points: NDArray, current_points: NDArray, min_length: float, *, min_points: int = 3, max_pairs: int = 4000
 ) -> PointYaw | None:
     """Yaw from the included angles of point-pair vectors, with unreliable points marginalised.
 

@@ -50,7 +50,7 @@ def weighted_median(values: NDArray, weights: NDArray) -> float:
 
 
 def robust_mean(
-    values: NDArray, weights: NDArray | None = None, k: float = 3.0, floor: float = 1e-4, min_count: int = 2
+    values: NDArray, weights: NDArray | None = None, *, k: float = 3.0, floor: float = 1e-4, min_count: int = 2
 ) -> RobustMean | None:
     """Median/MAD inlier selection, then the weighted mean of the inliers.
 

@@ -343,6 +343,7 @@ def _board_strip(panels: list[NDArray[np.uint8]]) -> NDArray[np.uint8]:
 def render_hall_dataset(
     out: Path,
     camera: CameraModel,
+    *,
     grid: tuple[int, int] = (10, 7),
     headings: int = 16,
     seed: int = 0,

@@ -53,6 +53,7 @@ def render_panorama_dataset(
     panorama: NDArray[np.uint8],
     out: str | Path,
     camera: CameraModel,
+    *,
     map_headings: int = 16,
     test_views: int = 24,
     seed: int = 0,

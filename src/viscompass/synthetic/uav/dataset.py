@@ -45,6 +45,7 @@ def write_uav_sequence(
     photo_bgr: NDArray[np.uint8],
     spec: UavSequenceSpec,
     gsd_m: float,
+    *,
     video: bool = False,
     image_format: str = "png",
     photo_name: str = "",
