@@ -2,7 +2,9 @@
 
 The functional core (:func:`ratio_test`, :func:`consistent_ratio_test`) works on plain arrays;
 :class:`DescriptorIndex` wraps the nearest-neighbour search over a fixed set of map descriptors.
-Empty inputs give typed empty results, never an exception.
+Empty inputs give typed empty results, never an exception. The seed compass matches this way
+(Baumann et al., section 3.2: kNN matching with Lowe's nearest/second-nearest comparison
+instead of a global distance threshold).
 
 References
 ----------
@@ -39,9 +41,26 @@ class Neighbours:
 
 
 def ratio_test(distances: NDArray[np.floating], *, ratio: float = DEFAULT_RATIO) -> NDArray[np.bool_]:
-    """Lowe's test ``d1 < ratio * d2`` on an (N, 2) distance array (Lowe 2004, section 7.1).
+    """Lowe's test ``d1 < ratio * d2`` (Lowe 2004, section 7.1; Baumann et al., section 3.2).
 
-    A query whose second neighbour is missing (``inf``) passes when its first exists.
+    Parameters
+    ----------
+    distances : ndarray of float
+        Nearest and second-nearest neighbour distances, reshaped to (N, 2) (Hamming bit counts
+        or L2 distances; ``inf`` where a neighbour is missing).
+    ratio : float, optional
+        The ratio threshold (0.8 by default, Lowe's value).
+
+    Returns
+    -------
+    ndarray of bool
+        Shape (N,): the queries that pass. A query whose second neighbour is missing passes
+        when its first exists.
+
+    Examples
+    --------
+    >>> ratio_test(np.array([[10.0, 20.0], [18.0, 20.0], [5.0, np.inf]])).tolist()
+    [True, False, True]
     """
     d = np.asarray(distances, dtype=np.float64).reshape(-1, 2)
     return np.isfinite(d[:, 0]) & (d[:, 0] < ratio * d[:, 1])
@@ -62,6 +81,34 @@ def consistent_ratio_test(
     from the best one's by at least ``same_direction`` (rad); when all k point the same way,
     the k-th distance is used (the test then is at least as strict as Lowe's with that
     neighbour). Give k >= 3 neighbours for the test to see past one duplicate.
+
+    Parameters
+    ----------
+    neighbours : Neighbours
+        The k nearest map descriptors of N queries (indices and distances of shape (N, k)).
+    map_bearings : ndarray of float
+        World bearing (rad) of every map descriptor, shape (M,), indexed by
+        ``neighbours.indices``.
+    ratio : float, optional
+        The ratio threshold.
+    same_direction : float, optional
+        Bearings closer than this (rad) count as one direction (copies of one landmark).
+
+    Returns
+    -------
+    ndarray of bool
+        Shape (N,): the queries that pass.
+
+    Examples
+    --------
+    The runner-up (11) is a copy of the best match (bearing 10.5 vs 10 deg), so the reference
+    is the next direction (20): ``10 < 0.8 * 20`` passes, where Lowe's test would reject.
+
+    >>> nb = Neighbours(np.array([[0, 1, 2]]), np.array([[10.0, 11.0, 20.0]], np.float32))
+    >>> consistent_ratio_test(nb, np.radians([10.0, 10.5, 200.0])).tolist()
+    [True]
+    >>> ratio_test(nb.distances[:, :2]).tolist()
+    [False]
     """
     idx = neighbours.indices
     dist = neighbours.distances.astype(np.float64)
@@ -98,6 +145,28 @@ class DescriptorIndex:
     faiss runs single-threaded here: on a small robot computer a second thread mostly adds
     latency jitter. OpenMP keeps that setting per calling thread, so it is made in every thread
     that searches (a ROS node's worker thread, not only the main thread).
+
+    Parameters
+    ----------
+    descriptors : ndarray
+        Map descriptors, shape (M, D): uint8 for ``norm="hamming"`` (D bytes), float32 for
+        ``norm="l2"``.
+    norm : str
+        ``"hamming"`` or ``"l2"``.
+    method : str, optional
+        One of ``auto``, ``approx``, ``exact``, ``opencv``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``method`` or ``norm``.
+
+    Examples
+    --------
+    >>> index = DescriptorIndex(np.array([[0.0, 0.0], [3.0, 4.0]], np.float32), "l2", method="exact")
+    >>> nb = index.knn(np.array([[0.0, 0.0]], np.float32), k=2)
+    >>> nb.indices.tolist(), nb.distances.tolist()
+    ([[0, 1]], [[0.0, 5.0]])
     """
 
     APPROX_MIN_SIZE = 2000
@@ -145,7 +214,27 @@ class DescriptorIndex:
         return index
 
     def knn(self, query: NDArray, *, k: int = 2) -> Neighbours:
-        """The ``k`` nearest map descriptors of each row of ``query``."""
+        """The ``k`` nearest map descriptors of each row of ``query``.
+
+        Parameters
+        ----------
+        query : ndarray
+            Query descriptors, shape (N, D), same dtype family and D as the map.
+        k : int, optional
+            Number of neighbours.
+
+        Returns
+        -------
+        Neighbours
+            Indices (N, k) int64 (-1 where missing) and distances (N, k) float32 (Hamming bit
+            counts or L2, not squared; ``inf`` where missing). An empty query or map gives
+            those placeholders, not an exception.
+
+        Raises
+        ------
+        ValueError
+            When ``query`` is not 2-D with the map's number of columns.
+        """
         n = 0 if query is None else int(query.shape[0])
         if n == 0 or self._index is None:
             return Neighbours(np.full((n, k), -1, np.int64), np.full((n, k), np.inf, np.float32))

@@ -2,16 +2,19 @@
 
 Two estimators work on per-match angles (radians):
 
-* :func:`seed_estimate`, exactly the seed paper's (section 3.2): the circular mean of the
+* :func:`seed_estimate`, exactly Baumann et al.'s (section 3.2): the circular mean of the
   matched features' *map* bearings, confidence = mean resultant length x ``1 - exp(-n/s)``
-  (eq. 1). Its answer is bounded by the camera's field of view: a match at the image edge
+  (eq. (1)). Its answer is bounded by the camera's field of view: a match at the image edge
   votes for the bearing of the feature, not for the robot's heading.
 * :func:`vote_estimate`, the default: each match votes for ``map bearing - bearing of the
-  feature in the current image``, the correction of section 5.1 (eqs. 2-4), so all votes of a
+  feature in the current image``, the correction of their section 5.1 (eqs. (2)-(4)), so all votes of a
   correct view agree. The votes are combined by a robust circular mode: a kernel-density peak
   on the circle, refined by a Tukey-biweight M-estimate of the mean direction. The confidence
   combines the evidence (effective inlier count) with the peak's dominance over the strongest
   competing direction: two equal peaks (a symmetric field's two goals) give ~0, not a guess.
+
+Angles are in radians, counter-clockwise (REP 103); headings are in ``[0, 2*pi)`` from the
+field's +x axis.
 """
 
 from __future__ import annotations
@@ -67,17 +70,73 @@ class HeadingEstimate:
 
 
 def seed_confidence(resultant_length: float, n: int, scale: float) -> float:
-    """Seed paper eq. 1: ``R * (1 - exp(-n / s))``."""
+    """The seed compass's confidence ``R * (1 - exp(-n / s))``.
+
+    Baumann et al., section 3.2, eq. (1): the normalised resultant length scaled down when
+    few features were matched.
+
+    Parameters
+    ----------
+    resultant_length : float
+        Mean resultant length ``R`` of the matched bearings, in ``[0, 1]``.
+    n : int
+        Number of matches.
+    scale : float
+        The feature-count scale ``s`` (> 0).
+
+    Returns
+    -------
+    float
+        Confidence in ``[0, 1]``.
+
+    Raises
+    ------
+    ValueError
+        When ``scale`` is not positive.
+
+    Examples
+    --------
+    >>> round(seed_confidence(1.0, 3, 3.0), 6)  # 1 - exp(-1)
+    0.632121
+    """
     if scale <= 0:
         raise ValueError("the confidence scale s must be positive")
     return float(resultant_length * (1.0 - math.exp(-n / scale)))
 
 
 def seed_estimate(map_bearings: ArrayLike, *, scale: float) -> HeadingEstimate:
-    """The seed paper's estimator (section 3.2): circular mean of matched map bearings.
+    """The seed compass's estimator: circular mean of the matched map bearings.
 
-    ``scale`` is the ``s`` of eq. 1; the compass passes the map's mean feature count per image.
-    Fewer than 2 matches give no answer.
+    Baumann et al., section 3.2: the matched features' directions are summed as unit vectors,
+    the resultant's direction is the heading and its normalised length, scaled by eq. (1),
+    the confidence.
+
+    Parameters
+    ----------
+    map_bearings : array_like of float
+        World bearings (rad, CCW from the field's +x axis) of the matched map features,
+        flattened to shape (N,).
+    scale : float
+        The ``s`` of eq. (1) (> 0); the compass passes the map's mean feature count per image.
+
+    Returns
+    -------
+    HeadingEstimate
+        Heading in ``[0, 2*pi)``; no answer (``heading is None``) for fewer than 2 matches or
+        a zero resultant.
+
+    Raises
+    ------
+    ValueError
+        When ``scale`` is not positive.
+
+    Examples
+    --------
+    >>> e = seed_estimate(np.radians([80.0, 100.0]), scale=2.0)
+    >>> round(math.degrees(e.heading), 9), round(e.confidence, 4)
+    (90.0, 0.6225)
+    >>> seed_estimate(np.array([0.0, math.pi]), scale=2.0).heading is None
+    True
     """
     b = np.asarray(map_bearings, dtype=np.float64).ravel()
     n = int(b.size)
@@ -100,7 +159,25 @@ def seed_estimate(map_bearings: ArrayLike, *, scale: float) -> HeadingEstimate:
 
 
 def tukey_weights(residuals: NDArray[np.floating], window: float) -> NDArray[np.float64]:
-    """Tukey biweight ``(1 - (r/c)^2)^2`` for ``|r| < c``, else 0."""
+    """Tukey biweight ``(1 - (r/c)^2)^2`` for ``|r| < c``, else 0.
+
+    Parameters
+    ----------
+    residuals : ndarray of float
+        Angular residuals ``r`` (rad), any shape.
+    window : float
+        Kernel half-width ``c`` (rad, > 0).
+
+    Returns
+    -------
+    ndarray of float64
+        Weights in ``[0, 1]``, same shape as ``residuals``.
+
+    Examples
+    --------
+    >>> tukey_weights(np.array([0.0, 0.5, 1.0]), 1.0).tolist()
+    [1.0, 0.5625, 0.0]
+    """
     u = np.asarray(residuals, dtype=np.float64) / window
     return np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
 
@@ -108,8 +185,26 @@ def tukey_weights(residuals: NDArray[np.floating], window: float) -> NDArray[np.
 def vote_density(votes: NDArray[np.float64], window: float, weights: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
     """Kernel density of votes on the circle: a histogram convolved with the Tukey kernel.
 
-    Returns one value per ``0.5`` degree bin (bin ``i`` centred at ``(i + 0.5) * 0.5`` deg);
-    each value approximates ``sum_i w_i * tukey(theta - v_i)``.
+    Parameters
+    ----------
+    votes : ndarray of float64
+        Heading votes (rad), shape (N,); wrapped into ``[0, 2*pi)``.
+    window : float
+        Tukey kernel half-width (rad).
+    weights : ndarray of float64, optional
+        Per-vote weights, shape (N,) (default: all 1).
+
+    Returns
+    -------
+    ndarray of float64
+        Shape (720,): one value per 0.5 degree bin (bin ``i`` centred at ``(i + 0.5) * 0.5``
+        deg), each approximating ``sum_i w_i * tukey(theta - v_i)``.
+
+    Examples
+    --------
+    >>> d = vote_density(np.radians([10.0]), math.radians(5.0))
+    >>> d.shape, int(np.argmax(d)), round(float(d.max()), 6)
+    ((720,), 20, 1.0)
     """
     idx = np.floor(wrap_2pi(votes) / _HIST_BIN).astype(np.int64) % _N_BINS
     hist = np.bincount(idx, weights=weights, minlength=_N_BINS).astype(np.float64)
@@ -144,8 +239,35 @@ def robust_mode(
     scatter, so a roll is only fitted where the votes show one. This keeps votes weighted
     towards high features unbiased.
 
-    Returns the mode in ``[0, 2*pi)`` (the heading at the horizon), the final weight of each
-    vote (prior x Tukey) and the residuals of the model.
+    Parameters
+    ----------
+    votes : ndarray of float64
+        Heading votes (rad), shape (N,).
+    window : float
+        Tukey kernel half-width (rad).
+    iterations : int, optional
+        Maximum number of re-weighting steps.
+    start : float, optional
+        Initial direction (rad).
+    prior : ndarray of float64, optional
+        Non-negative per-vote weights, shape (N,).
+    slopes : ndarray of float64, optional
+        ``tan`` of each feature's elevation, shape (N,).
+
+    Returns
+    -------
+    mode : float
+        The mode in ``[0, 2*pi)`` rad (the heading at the horizon).
+    weights : ndarray of float64
+        Final weight of each vote (prior x Tukey), shape (N,).
+    residuals : ndarray of float64
+        Residuals of the model (rad), shape (N,).
+
+    Examples
+    --------
+    >>> mode, w, r = robust_mode(np.radians([10.0, 11.0, 12.0, 90.0]), math.radians(5.0))
+    >>> round(math.degrees(mode), 6), w.round(4).tolist()
+    (11.0, [0.9216, 1.0, 0.9216, 0.0])
     """
     if start is None:
         start = _peak(vote_density(votes, window, prior))
@@ -235,6 +357,48 @@ def vote_estimate(
     ``heading_std = hypot(spread_w / sqrt(m), std_floor, spread_w / 2)``: the statistical part,
     an error floor, and a systematic part that grows with the spread (parallax biases the mean
     of a view's votes by a fraction of their spread; it does not average away).
+
+    Parameters
+    ----------
+    votes : array_like of float
+        Per-match heading votes ``map bearing - image bearing`` (rad), flattened to (N,)
+        (Baumann et al., section 5.1, the feature-offset correction).
+    window : float, optional
+        Narrowest Tukey half-width (rad).
+    evidence_scale : float, optional
+        The ``s`` of the evidence factor (effective inliers).
+    std_floor : float, optional
+        Error floor of ``heading_std`` (rad).
+    max_window : float, optional
+        Widest kernel half-width (rad), also the coarse kernel.
+    rival_distance : float, optional
+        Minimum distance (rad) of a rival direction from the answer.
+    weights : array_like of float, optional
+        Finite, non-negative per-vote prior weights, shape (N,).
+    slopes : array_like of float, optional
+        Finite ``tan`` of each feature's elevation, shape (N,).
+
+    Returns
+    -------
+    HeadingEstimate
+        Heading in ``[0, 2*pi)``; no answer for fewer than 2 votes or when no two votes agree
+        within the kernel.
+
+    Raises
+    ------
+    ValueError
+        When ``weights`` or ``slopes`` are not finite, not one per vote, or ``weights`` is negative.
+
+    Examples
+    --------
+    >>> e = vote_estimate(np.radians([30.0, 30.5, 29.5, 30.2, 29.8, 31.0, 29.0, 30.0, 200.0]))
+    >>> round(math.degrees(e.heading), 6), round(e.confidence, 3)
+    (30.0, 0.591)
+
+    Two equally supported opposite directions (a symmetric field) give no confidence:
+
+    >>> vote_estimate(np.radians([0.0] * 4 + [180.0] * 4)).confidence
+    0.0
     """
     v = wrap_2pi(np.asarray(votes, dtype=np.float64).ravel())
     n = int(v.size)
@@ -281,11 +445,34 @@ def vote_estimate(
 def field_side_probability(heading: float, heading_std: float, confidence: float, votes: ArrayLike) -> float:
     """Probability that the robot faces the opponent half (heading within 90 deg of 0).
 
-    The binary question of the seed paper (section 3.3), answered from the same estimate as a
-    mixture: with probability ``confidence`` the heading is right and wrapped-normal with
-    ``heading_std``, so the half follows from its mass inside ``(-90, 90)`` degrees; otherwise
-    the answer falls back to the (Laplace-smoothed) share of votes in the opponent half, which
-    is 0.5 when the votes split evenly, as on a symmetric field.
+    The binary worker's question (Baumann et al., section 3.3: which field side, ``{0, pi}``),
+    answered from the same estimate as a mixture: with probability ``confidence`` the heading
+    is right and wrapped-normal with ``heading_std``, so the half follows from its mass inside
+    ``(-90, 90)`` degrees; otherwise the answer falls back to the (Laplace-smoothed) share of
+    votes in the opponent half, which is 0.5 when the votes split evenly, as on a symmetric field.
+
+    Parameters
+    ----------
+    heading : float
+        Estimated heading (rad, CCW from the field's +x axis, which points at the opponent goal).
+    heading_std : float
+        Its standard deviation (rad).
+    confidence : float
+        Confidence of the estimate, clipped to ``[0, 1]``.
+    votes : array_like of float
+        The votes (rad) behind the estimate, flattened to (N,).
+
+    Returns
+    -------
+    float
+        Probability in ``[0, 1]``.
+
+    Examples
+    --------
+    >>> field_side_probability(0.0, math.radians(1.0), 1.0, [0.0])
+    1.0
+    >>> field_side_probability(0.0, math.radians(1.0), 0.0, [0.0, math.pi])
+    0.5
     """
     v = np.asarray(votes, dtype=np.float64).ravel()
     inside = float(np.sum(np.abs(angle_diff(v, 0.0)) < 0.5 * math.pi))
