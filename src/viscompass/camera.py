@@ -44,7 +44,23 @@ class CameraMount:
 
 
 def rotation_zyx(yaw: float, pitch: float, roll: float) -> NDArray[np.float64]:
-    """Rotation matrix ``Rz(yaw) @ Ry(pitch) @ Rx(roll)`` (intrinsic Z-Y'-X'')."""
+    """Rotation matrix ``Rz(yaw) @ Ry(pitch) @ Rx(roll)`` (intrinsic Z-Y'-X'').
+
+    Parameters
+    ----------
+    yaw, pitch, roll : float
+        Angles in radians, right-handed about z, y and x (REP 103).
+
+    Returns
+    -------
+    ndarray of float64
+        Shape (3, 3), a proper rotation.
+
+    Examples
+    --------
+    >>> (rotation_zyx(math.pi / 2, 0.0, 0.0).round(12) + 0.0).tolist()  # x axis -> y axis
+    [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    """
     cy, sy = math.cos(yaw), math.sin(yaw)
     cp, sp = math.cos(pitch), math.sin(pitch)
     cr, sr = math.cos(roll), math.sin(roll)
@@ -102,7 +118,33 @@ class CameraModel:
         hfov_deg: float,
         mount: CameraMount | None = None,
     ) -> CameraModel:
-        """Ideal pinhole with square pixels and the principal point at the image centre."""
+        """Ideal pinhole with square pixels and the principal point at the image centre.
+
+        Parameters
+        ----------
+        width, height : int
+            Image size in pixels.
+        hfov_deg : float
+            Horizontal field of view in degrees, in ``[1, 179)``.
+        mount : CameraMount, optional
+            Camera rotation in the base frame (default: level, looking along +x).
+
+        Returns
+        -------
+        CameraModel
+            ``fx = fy = (width / 2) / tan(hfov / 2)`` pixels, ``cx = (width - 1) / 2``,
+            ``cy = (height - 1) / 2``, no distortion.
+
+        Raises
+        ------
+        CameraModelError
+            For a field of view out of range or an image smaller than 2x2.
+
+        Examples
+        --------
+        >>> CameraModel.from_fov(640, 480, 90.0).camera_matrix.round(9).tolist()
+        [[320.0, 0.0, 319.5], [0.0, 320.0, 239.5], [0.0, 0.0, 1.0]]
+        """
         if not 1.0 <= hfov_deg < 179.0:
             raise CameraModelError(f"horizontal field of view {hfov_deg} deg is out of range; give 1 to 179 degrees")
         fx = (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
@@ -222,7 +264,7 @@ class CameraModel:
 
     @property
     def hfov_deg(self) -> float:
-        """Horizontal field of view of the undistorted pinhole (degrees)."""
+        """Horizontal field of view of the undistorted pinhole (degrees), outer pixel edges included."""
         k = self.camera_matrix
         left = math.atan2(k[0, 2] + 0.5, k[0, 0])
         right = math.atan2(self.width - 0.5 - k[0, 2], k[0, 0])
@@ -244,7 +286,26 @@ class CameraModel:
     def scaled_to(self, width: int, height: int) -> CameraModel:
         """This calibration for images of another resolution with the same aspect ratio.
 
-        Raises :class:`CameraModelError` when the aspect ratio differs (a crop, not a scaling).
+        Parameters
+        ----------
+        width, height : int
+            The new image size in pixels.
+
+        Returns
+        -------
+        CameraModel
+            Focal lengths scaled, principal point scaled about the pixel-centre convention
+            (``c' = (c + 0.5) s - 0.5``); ``self`` when the size is unchanged.
+
+        Raises
+        ------
+        CameraModelError
+            When the aspect ratio differs by more than 1% (a crop, not a scaling).
+
+        Examples
+        --------
+        >>> CameraModel.from_fov(640, 480, 90.0).scaled_to(320, 240).camera_matrix.round(9).tolist()
+        [[160.0, 0.0, 159.5], [0.0, 160.0, 119.5], [0.0, 0.0, 1.0]]
         """
         if (width, height) == (self.width, self.height):
             return self
@@ -272,14 +333,37 @@ class CameraModel:
 
     # ----------------------------------------------------------------- projections
     def optical_to_base(self) -> NDArray[np.float64]:
-        """Rotation taking optical-frame vectors (x right, y down, z forward) to the base frame."""
+        """Rotation taking optical-frame vectors (x right, y down, z forward) to the base frame.
+
+        Returns
+        -------
+        ndarray of float64
+            Shape (3, 3): ``mount.rotation() @ optical_to_body``; apply as ``R @ v``.
+        """
         return self.mount.rotation() @ _OPTICAL_TO_BODY
 
     def normalized_points(self, points: NDArray[np.floating]) -> NDArray[np.float64]:
-        """Undistorted normalised image coordinates ``(x/z, y/z)`` of pixels, shape (N, 2).
+        """Undistorted normalised image coordinates ``(x/z, y/z)`` of pixels.
 
         The camera matrix (skew included) is inverted first and the distortion model is undone
-        on the normalised coordinates, as the model is defined; OpenCV's own functions ignore skew.
+        on the normalised coordinates (iteratively, to 1e-12), as the model is defined;
+        OpenCV's own functions ignore skew.
+
+        Parameters
+        ----------
+        points : ndarray of float
+            Pixel coordinates ``(u, v)`` (x right, y down), reshaped to (N, 2).
+
+        Returns
+        -------
+        ndarray of float64
+            Shape (N, 2), dimensionless coordinates in the optical frame.
+
+        Examples
+        --------
+        >>> cam = CameraModel.from_fov(640, 480, 90.0)
+        >>> cam.normalized_points(np.array([[639.5, 239.5], [319.5, 239.5]])).round(9).tolist()
+        [[1.0, 0.0], [0.0, 0.0]]
         """
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
         if pts.shape[0] == 0:
@@ -300,21 +384,79 @@ class CameraModel:
         return und.reshape(-1, 2).astype(np.float64)
 
     def rays(self, points: NDArray[np.floating]) -> NDArray[np.float64]:
-        """Unit rays of pixels in the robot base frame, shape (N, 3)."""
+        """Unit rays of pixels in the robot base frame (x forward, y left, z up; REP 103).
+
+        Parameters
+        ----------
+        points : ndarray of float
+            Pixel coordinates ``(u, v)``, reshaped to (N, 2).
+
+        Returns
+        -------
+        ndarray of float64
+            Shape (N, 3), unit vectors.
+
+        Examples
+        --------
+        >>> CameraModel.from_fov(640, 480, 90.0).rays(np.array([[319.5, 239.5]])).round(9).tolist()
+        [[1.0, 0.0, 0.0]]
+        """
         xy = self.normalized_points(points)
         optical = np.column_stack([xy, np.ones(len(xy))])
         optical /= np.linalg.norm(optical, axis=1, keepdims=True)
         return optical @ self.optical_to_base().T
 
     def bearings(self, points: NDArray[np.floating]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Bearing (CCW from base +x, in ``[-pi, pi)``) and elevation (rad) of each pixel."""
+        """Bearing and elevation of each pixel's ray in the robot base frame.
+
+        The angle offset of a feature from its position in the image and the camera
+        calibration and mount (Baumann et al., section 3.1); with the robot's heading added it
+        is the feature's world bearing.
+
+        Parameters
+        ----------
+        points : ndarray of float
+            Pixel coordinates ``(u, v)``, reshaped to (N, 2).
+
+        Returns
+        -------
+        bearing : ndarray of float64
+            Shape (N,), radians counter-clockwise from the base +x axis, in ``[-pi, pi]``
+            (left of the optical axis is positive).
+        elevation : ndarray of float64
+            Shape (N,), radians above the horizontal plane.
+
+        Examples
+        --------
+        >>> cam = CameraModel.from_fov(640, 480, 90.0)
+        >>> b, e = cam.bearings(np.array([[639.5, 239.5], [319.5, -80.5]]))
+        >>> np.degrees(b).round(9).tolist(), np.degrees(e).round(9).tolist()
+        ([-45.0, 0.0], [0.0, 45.0])
+        """
         r = self.rays(points)
         bearing = np.arctan2(r[:, 1], r[:, 0])
         elevation = np.arctan2(r[:, 2], np.hypot(r[:, 0], r[:, 1]))
         return bearing, elevation
 
     def project(self, rays_base: NDArray[np.floating]) -> NDArray[np.float64]:
-        """Pixels of base-frame rays (inverse of :meth:`rays`); NaN for rays behind the camera."""
+        """Pixels of base-frame rays (inverse of :meth:`rays`), distortion applied.
+
+        Parameters
+        ----------
+        rays_base : ndarray of float
+            Direction vectors in the base frame (any length), reshaped to (N, 3).
+
+        Returns
+        -------
+        ndarray of float64
+            Shape (N, 2), pixel coordinates ``(u, v)``; NaN for rays not in front of the camera.
+
+        Examples
+        --------
+        >>> cam = CameraModel.from_fov(640, 480, 90.0)
+        >>> cam.project(np.array([[1.0, 0.0, 0.0], [1.0, -1.0, 0.0], [-1.0, 0.0, 0.0]])).round(9).tolist()
+        [[319.5, 239.5], [639.5, 239.5], [nan, nan]]
+        """
         r = np.asarray(rays_base, dtype=np.float64).reshape(-1, 3)
         optical = r @ self.optical_to_base()  # inverse rotation: R^T applied to row vectors
         out = np.full((len(r), 2), np.nan)
