@@ -1,7 +1,7 @@
 """Landmarks of a multi-position map: the same physical point seen from several recording
 positions, associated across images and triangulated into a 2-D point of the field.
 
-Seed paper section 3.1: recording at several field positions "should also reduce the effect
+Baumann et al., section 3.1: recording at several field positions "should also reduce the effect
 of the robot's translation"; section 4.2 traces the worst errors to near landmarks stored only
 as a bearing. Here, for every pair of recording positions, features are matched (mutual nearest
 neighbours passing Lowe's test) and kept when their rays are consistent:
@@ -57,7 +57,28 @@ class _UnionFind:
 def associate(
     fmap: FeatureMap, *, ratio: float = 0.8, height_tolerance: float = 0.25, min_range: float = 0.3
 ) -> list[tuple[int, int]]:
-    """Pairs of feature rows that are the same physical point seen from two positions."""
+    """Pairs of feature rows that are the same physical point seen from two positions.
+
+    For every pair of recording positions: mutual nearest neighbours passing Lowe's test,
+    kept when their world-frame rays intersect in front of both positions, at least
+    ``min_range`` from each, and imply the same height (``range * tan(elevation)``).
+
+    Parameters
+    ----------
+    fmap : FeatureMap
+        The map (world bearings in rad, elevations in rad, positions in metres).
+    ratio : float, optional
+        Lowe's ratio threshold.
+    height_tolerance : float, optional
+        Allowed height difference (metres), plus 5% of the larger height.
+    min_range : float, optional
+        Nearest accepted distance of the point from either position (metres).
+
+    Returns
+    -------
+    list of (int, int)
+        Feature row pairs; empty for a map recorded at one position.
+    """
     positions = _positions(fmap)
     keys = list(positions)
     norm = descriptor_norm(fmap.descriptors)
@@ -102,7 +123,22 @@ def _consistent(
 
 
 def build_landmarks(fmap: FeatureMap, **kwargs: float) -> LandmarkTable:
-    """Associate and triangulate; see the module docstring."""
+    """Associate features across positions, join them into tracks and triangulate each track.
+
+    Parameters
+    ----------
+    fmap : FeatureMap
+        The map; images without a position are left out.
+    **kwargs : float
+        ``ratio``, ``height_tolerance``, ``min_range`` of :func:`associate`.
+
+    Returns
+    -------
+    LandmarkTable
+        Landmark id per feature (-1: bearing only), positions (L, 2) in metres, covariances
+        ``(var_x, cov_xy, var_y)`` in m^2 and rays per landmark; an empty table when nothing
+        is seen from two positions or every track is degenerate.
+    """
     pairs = associate(fmap, **kwargs)
     if not pairs:
         return LandmarkTable.empty(len(fmap))

@@ -20,6 +20,9 @@ observation is a bearing: from position ``P`` with heading ``h`` a landmark is s
 
 Degenerate configurations (coincident or collinear-with-the-robot landmarks, parallel rays)
 raise :class:`DegenerateGeometry` or return ``None`` instead of a confident wrong answer.
+
+Angles are in radians, counter-clockwise (REP 103); headings are in ``[0, 2*pi)`` from the
+field's +x axis; positions are in metres.
 """
 
 from __future__ import annotations
@@ -53,8 +56,35 @@ def triangulate(
 
     Each ray's perpendicular distance is weighted by ``1 / (sigma * range_i)^2`` (a bearing error
     ``sigma`` moves the point sideways by ``range * sigma``), re-weighted once at the first
-    estimate. Raises :class:`DegenerateGeometry` when no two rays cross at ``min_angle`` or more
-    (all parallel or antiparallel: the depth is then unknown) or the intersection lies behind a ray.
+    estimate.
+
+    Parameters
+    ----------
+    origins : array_like of float
+        Ray origins (field frame, metres), reshaped to (N, 2), N >= 2.
+    bearings : array_like of float
+        World bearings of the rays (rad, CCW from the field's +x axis), shape (N,).
+    sigma : float, optional
+        Bearing standard deviation (rad).
+    min_angle : float, optional
+        Smallest crossing angle (rad) of the best pair of rays.
+
+    Returns
+    -------
+    Landmark
+        The point (m), its 2x2 covariance (m^2) and the number of rays.
+
+    Raises
+    ------
+    DegenerateGeometry
+        For fewer than two rays, when no two rays cross at ``min_angle`` or more (all parallel
+        or antiparallel: the depth is then unknown), or when the intersection lies behind a ray.
+
+    Examples
+    --------
+    >>> lm = triangulate([[0.0, 0.0], [2.0, 0.0]], [math.pi / 4, 3 * math.pi / 4])
+    >>> lm.xy.round(9).tolist(), lm.rays
+    ([1.0, 1.0], 2)
     """
     p = np.asarray(origins, dtype=np.float64).reshape(-1, 2)
     b = np.asarray(bearings, dtype=np.float64).ravel()
@@ -101,17 +131,60 @@ class Pose:
 
 
 def predicted_bearings(landmarks: NDArray[np.float64], x: float, y: float, heading: float) -> NDArray[np.float64]:
-    """Robot-frame bearings of landmarks seen from ``(x, y)`` with ``heading``."""
+    """Robot-frame bearings ``atan2(L - P) - h`` of landmarks seen from a pose.
+
+    Parameters
+    ----------
+    landmarks : ndarray of float64
+        Landmark positions (field frame, metres), shape (N, 2).
+    x, y : float
+        Robot position (metres).
+    heading : float
+        Robot heading (rad).
+
+    Returns
+    -------
+    ndarray of float64
+        Shape (N,), bearings in ``[-pi, pi)`` rad, counter-clockwise from the robot's +x axis.
+
+    Examples
+    --------
+    >>> predicted_bearings(np.array([[1.0, 0.0], [0.0, 1.0]]), 0.0, 0.0, math.pi / 2).round(9).tolist()
+    [-1.570796327, 0.0]
+    """
     dx, dy = landmarks[:, 0] - x, landmarks[:, 1] - y
     return np.asarray(angle_diff(np.arctan2(dy, dx), heading))
 
 
 def resect(landmarks: ArrayLike, bearings: ArrayLike, max_condition: float = 1e6) -> tuple[float, float, float]:
-    """Pose ``(x, y, heading)`` from >= 3 bearings to known landmarks (linear, see module doc).
+    """Pose from >= 3 bearings to known landmarks (linear, see the module docstring).
 
-    Raises :class:`DegenerateGeometry` when the null space is not one-dimensional (e.g. all
-    landmarks and the robot on one line, or on one circle) or the solution puts landmarks
-    behind the camera.
+    Parameters
+    ----------
+    landmarks : array_like of float
+        Landmark positions (field frame, metres), reshaped to (N, 2), N >= 3.
+    bearings : array_like of float
+        Robot-frame bearings to them (rad), shape (N,).
+    max_condition : float, optional
+        Largest accepted ratio of the first to the second-smallest singular value.
+
+    Returns
+    -------
+    (float, float, float)
+        ``x``, ``y`` (metres) and heading in ``[0, 2*pi)`` rad.
+
+    Raises
+    ------
+    DegenerateGeometry
+        When the null space is not one-dimensional (e.g. all landmarks and the robot on one
+        line, or on one circle) or the solution puts landmarks behind the camera.
+
+    Examples
+    --------
+    >>> lm = np.array([[3.0, 0.0], [0.0, 3.0], [-3.0, 0.0], [1.0, -2.0]])
+    >>> b = predicted_bearings(lm, 0.5, 0.25, 0.3)
+    >>> [round(v, 9) for v in resect(lm, b)]
+    [0.5, 0.25, 0.3]
     """
     lm = np.asarray(landmarks, dtype=np.float64).reshape(-1, 2)
     b = np.asarray(bearings, dtype=np.float64).ravel()
@@ -148,8 +221,34 @@ def resect_two(landmarks: ArrayLike, bearings: ArrayLike, near: tuple[float, flo
 
     The robot sees the chord ``L1 L2`` under the angle ``b2 - b1``, so it lies on one of the two
     circles through both landmarks with that inscribed angle; the candidate nearest ``near``
-    that reproduces both bearings exactly is returned. Raises :class:`DegenerateGeometry` for
-    coincident landmarks, (anti)parallel bearings, or when no point of the right arc is near.
+    that reproduces both bearings exactly is returned.
+
+    Parameters
+    ----------
+    landmarks : array_like of float
+        Two landmark positions (metres), shape (2, 2).
+    bearings : array_like of float
+        Robot-frame bearings to them (rad), shape (2,).
+    near : (float, float)
+        Position prior ``(x, y)`` (metres).
+
+    Returns
+    -------
+    (float, float, float)
+        ``x``, ``y`` (metres) and heading in ``[0, 2*pi)`` rad.
+
+    Raises
+    ------
+    DegenerateGeometry
+        For coincident landmarks, (anti)parallel bearings, or when no point of the right arc
+        is near.
+
+    Examples
+    --------
+    >>> lm = np.array([[3.0, 0.0], [0.0, 3.0]])
+    >>> b = predicted_bearings(lm, 0.5, 0.25, 0.3)
+    >>> [round(v, 9) for v in resect_two(lm, b, near=(0.5, 0.25))]
+    [0.5, 0.25, 0.3]
     """
     lm = np.asarray(landmarks, dtype=np.float64).reshape(-1, 2)
     b = np.asarray(bearings, dtype=np.float64).ravel()
@@ -194,9 +293,41 @@ def refine_pose(
 ) -> tuple[tuple[float, float, float], NDArray[np.float64]]:
     """Gauss-Newton on angular residuals; returns the pose and its covariance.
 
-    ``sigmas`` are per-bearing standard deviations (rad), e.g. the bearing noise combined with
-    the landmark's position uncertainty seen from the robot; ``prior = (x, y, sigma)`` adds a
-    Gaussian position prior. Raises :class:`DegenerateGeometry` for a singular normal matrix.
+    Parameters
+    ----------
+    landmarks : array_like of float
+        Landmark positions (metres), reshaped to (N, 2).
+    bearings : array_like of float
+        Robot-frame bearings to them (rad), shape (N,).
+    start : (float, float, float)
+        Initial ``(x, y, heading)`` (metres, metres, rad).
+    sigmas : array_like of float
+        Per-bearing standard deviations (rad), shape (N,), e.g. the bearing noise combined
+        with the landmark's position uncertainty seen from the robot.
+    prior : (float, float, float), optional
+        ``(x, y, sigma)`` of a Gaussian position prior (metres).
+    iterations : int, optional
+        Maximum number of Gauss-Newton steps.
+
+    Returns
+    -------
+    pose : (float, float, float)
+        ``x``, ``y`` (metres) and heading in ``[0, 2*pi)`` rad.
+    cov : ndarray of float64
+        Shape (3, 3), covariance of ``(x, y, heading)`` (m^2, m rad, rad^2).
+
+    Raises
+    ------
+    DegenerateGeometry
+        For a singular normal matrix.
+
+    Examples
+    --------
+    >>> lm = np.array([[3.0, 0.0], [0.0, 3.0], [-3.0, 0.0], [1.0, -2.0]])
+    >>> b = predicted_bearings(lm, 0.5, 0.25, 0.3)
+    >>> pose, cov = refine_pose(lm, b, (0.6, 0.2, 0.25), np.full(4, 0.01))
+    >>> [round(v, 9) for v in pose], cov.shape
+    ([0.5, 0.25, 0.3], (3, 3))
     """
     lm = np.asarray(landmarks, dtype=np.float64).reshape(-1, 2)
     b = np.asarray(bearings, dtype=np.float64).ravel()
@@ -242,11 +373,44 @@ def ransac_pose(
     iterations: int = 200,
     rng: np.random.Generator | None = None,
 ) -> Pose | None:
-    """Robust pose from bearings to landmarks; ``None`` when no minimal set explains >= 3
-    bearings (or >= 2 with a prior) within ``threshold``, or the geometry is degenerate.
+    """Robust pose from bearings to landmarks (RANSAC over minimal sets, then refinement).
 
     Stops early once the best inlier ratio makes an all-inlier sample 99.9% likely to have
-    been drawn (adaptive RANSAC), after at most ``iterations`` trials."""
+    been drawn (adaptive RANSAC, Fischler & Bolles 1981), after at most ``iterations`` trials.
+
+    Parameters
+    ----------
+    landmarks : array_like of float
+        Landmark positions (metres), reshaped to (N, 2).
+    bearings : array_like of float
+        Robot-frame bearings to them (rad), shape (N,).
+    sigmas : array_like of float
+        Per-bearing standard deviations (rad), shape (N,).
+    threshold : float, optional
+        Inlier threshold on the angular residual (rad).
+    prior : (float, float, float), optional
+        ``(x, y, sigma)`` position prior (metres); minimal sets are then pairs.
+    iterations : int, optional
+        Maximum number of trials.
+    rng : numpy.random.Generator, optional
+        Sampler (default: seeded with 0, so results are reproducible).
+
+    Returns
+    -------
+    Pose or None
+        The refined pose with its covariance and inlier mask; ``None`` when no minimal set
+        explains >= 3 bearings (>= 2 with a prior) within ``threshold``, or the geometry is
+        degenerate.
+
+    Examples
+    --------
+    >>> lm = np.array([[3.0, 0.0], [0.0, 3.0], [-3.0, 0.0], [1.0, -2.0], [-1.0, -3.0]])
+    >>> b = predicted_bearings(lm, 0.5, 0.25, 0.3)
+    >>> b[3] += 0.5  # one wrong match
+    >>> pose = ransac_pose(lm, b, np.full(5, 0.01))
+    >>> round(pose.x, 6), round(pose.y, 6), round(pose.heading, 6), pose.inliers.tolist()
+    (0.5, 0.25, 0.3, [True, True, True, False, True])
+    """
     lm = np.asarray(landmarks, dtype=np.float64).reshape(-1, 2)
     b = np.asarray(bearings, dtype=np.float64).ravel()
     sig = np.asarray(sigmas, dtype=np.float64).ravel()

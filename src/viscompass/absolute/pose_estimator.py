@@ -40,6 +40,8 @@ VERIFIED_INLIERS = 7
 
 @dataclass(frozen=True)
 class PoseAnswer:
+    """A solved pose, its confidence in ``[0, 1]`` and the number of distinct landmarks matched."""
+
     pose: Pose
     confidence: float
     landmarks_matched: int
@@ -55,8 +57,44 @@ def solve_pose(
 ) -> PoseAnswer | None:
     """Pose from matches (map feature rows and their robot-frame bearings), or ``None``.
 
-    Several image features matched to one landmark count once (the first is kept). ``area``
-    is ``((x_lo, y_lo), (x_hi, y_hi))``, where a pose may lie (default: the landmarks' box).
+    Several image features matched to one landmark count once (the first is kept).
+    ``confidence = (1 - exp(-extra / 3)) * exp(-(heading_std / 3 deg)^2)`` with ``extra`` the
+    inliers beyond a minimal set (3, or 2 with a prior).
+
+    Parameters
+    ----------
+    table : LandmarkTable
+        The map's landmarks (positions in metres, covariances in m^2).
+    map_rows : ndarray of intp
+        Map feature row of each match, shape (N,).
+    bearings : ndarray of float64
+        Robot-frame bearing of each match's image feature (rad, CCW), shape (N,).
+    prior : (float, float, float), optional
+        ``(x, y, sigma)`` position prior (metres).
+    area : ((float, float), (float, float)), optional
+        ``((x_lo, y_lo), (x_hi, y_hi))`` where a pose may lie (metres; default: the
+        landmarks' bounding box).
+
+    Returns
+    -------
+    PoseAnswer or None
+        The pose (heading in ``[0, 2*pi)`` rad) with its covariance scaled by the a-posteriori
+        variance factor, a confidence in ``[0, 1]`` and the number of distinct landmarks
+        matched; ``None`` with too few landmarks (a minimal set plus one), no consistent pose,
+        or a pose outside ``area``.
+
+    Examples
+    --------
+    >>> from .planar import predicted_bearings
+    >>> xy = np.array([[3.0, 0.0], [0.0, 3.0], [-3.0, 0.0], [1.0, -2.0], [-1.0, -3.0]])
+    >>> table = LandmarkTable(
+    ...     np.arange(5, dtype=np.int32), xy, np.tile([1e-4, 0.0, 1e-4], (5, 1)), np.full(5, 2, np.int32)
+    ... )
+    >>> answer = solve_pose(table, np.arange(5), predicted_bearings(xy, 0.5, 0.25, 0.3))
+    >>> round(answer.pose.x, 6), round(answer.pose.y, 6), round(answer.pose.heading, 6)
+    (0.5, 0.25, 0.3)
+    >>> answer.landmarks_matched, round(answer.confidence, 3)
+    (5, 0.483)
     """
     lo, hi = (table.xy.min(axis=0), table.xy.max(axis=0)) if area is None else (np.asarray(area[0]), np.asarray(area[1]))
 
