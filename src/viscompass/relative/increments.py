@@ -44,7 +44,30 @@ class PointYaw:
 
 
 def line_yaw(increments: NDArray, weights: NDArray, min_lines: int = 2) -> YawMeasurement | None:
-    """Robust weighted mean of the line-pair included angles."""
+    """Robust weighted mean of the line-pair included angles.
+
+    The line increments of Liu et al., section 3.4, eqs. (12) and (13) (section 3.1.2 step (3)).
+
+    Parameters
+    ----------
+    increments : ndarray of float
+        Included angle of each matched line pair (rad), shape (N,).
+    weights : ndarray of float
+        Non-negative precision weights, shape (N,).
+    min_lines : int, optional
+        Fewest lines, and fewest inliers, for an answer.
+
+    Returns
+    -------
+    YawMeasurement or None
+        Yaw increment and its standard deviation (rad), source ``"lines"``.
+
+    Examples
+    --------
+    >>> m = line_yaw(np.array([0.010, 0.011, 0.009]), np.ones(3))
+    >>> round(m.yaw, 9), m.count, m.source
+    (0.01, 3, 'lines')
+    """
     result = robust_mean(increments, weights, floor=FLOOR, min_count=min_lines)
     if result is None:
         return None
@@ -57,9 +80,36 @@ def point_yaw(
     """Yaw from the included angles of point-pair vectors, with unreliable points marginalised.
 
     A point whose pairs are mostly outliers of the first robust pass is dropped (it moved on its
-    own or was mistracked) and the mean is taken again over the pairs of the remaining points.
-    The standard deviation is the pair spread over sqrt(number of points): the pairs of N points
-    carry only about N independent constraints.
+    own or was mistracked; Liu et al., section 1: "marginalize unreliable features") and
+    the mean is taken again over the pairs of the remaining points. The standard deviation is
+    the pair spread over sqrt(number of points): the pairs of N points carry only about N
+    independent constraints.
+
+    Parameters
+    ----------
+    keyframe_points, current_points : ndarray of float
+        Matched global keypoints in pixels (x right, y down), reshaped to (N, 2) each.
+    min_length : float
+        Shortest pair vector (pixels) to use.
+    min_points : int, optional
+        Fewest points, and fewest surviving points, for an answer.
+    max_pairs : int, optional
+        Largest number of pairs (a reproducible random subset beyond it).
+
+    Returns
+    -------
+    PointYaw or None
+        Yaw increment and standard deviation (rad), source ``"points"``, and the mask of the
+        points that survived.
+
+    Examples
+    --------
+    >>> k = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0], [10.0, 10.0], [5.0, 3.0]])
+    >>> c = k + [3.0, -2.0]  # pure translation: no yaw
+    >>> c[4] += [4.0, 4.0]  # one point moved on its own
+    >>> p = point_yaw(k, c, min_length=2.0)
+    >>> round(p.measurement.yaw, 9), p.point_inliers.tolist()
+    (0.0, [True, True, True, True, False])
     """
     k = np.asarray(keyframe_points, dtype=np.float64).reshape(-1, 2)
     c = np.asarray(current_points, dtype=np.float64).reshape(-1, 2)
@@ -102,7 +152,32 @@ class FusedYaw:
 
 
 def fuse(points: YawMeasurement | None, lines: YawMeasurement | None, gate: float = 3.0) -> FusedYaw | None:
-    """Application fusion: inverse-variance mean when the two agree within ``gate`` sigmas."""
+    """Application fusion of the point and line increments (Liu et al., section 3.4.1).
+
+    The inverse-variance mean when the two agree within ``gate`` combined sigmas; otherwise
+    the better-supported one (inliers x inlier ratio), marked as a conflict.
+
+    Parameters
+    ----------
+    points, lines : YawMeasurement or None
+        The two measurements (rad); either may be missing.
+    gate : float, optional
+        Agreement threshold in combined standard deviations.
+
+    Returns
+    -------
+    FusedYaw or None
+        ``None`` when both are missing.
+
+    Examples
+    --------
+    >>> p = YawMeasurement(0.010, 0.001, 10, 1.0, "points")
+    >>> f = fuse(p, YawMeasurement(0.012, 0.001, 4, 1.0, "lines"))
+    >>> round(f.yaw, 9), f.source, f.agree
+    (0.011, 'points+lines', True)
+    >>> fuse(p, YawMeasurement(0.05, 0.001, 4, 1.0, "lines")).source
+    'points'
+    """
     present = [m for m in (points, lines) if m is not None]
     if not present:
         return None
@@ -126,12 +201,52 @@ SUPPORT_SCALE = 8.0  # inliers for 1 - 1/e of the full evidence
 
 
 def precision_score(std: float, reference_std: float = REFERENCE_STD) -> float:
-    """``exp(-1/2 (std / reference)^2)``: 1 for a precise increment, 0 for a vague one."""
+    """``exp(-1/2 (std / reference)^2)``: 1 for a precise increment, 0 for a vague one.
+
+    Parameters
+    ----------
+    std : float
+        Standard deviation of the increment (rad).
+    reference_std : float, optional
+        The std (rad) that scores ``exp(-1/2)``.
+
+    Returns
+    -------
+    float
+        Score in ``(0, 1]``.
+
+    Examples
+    --------
+    >>> precision_score(0.0), round(precision_score(REFERENCE_STD), 6)
+    (1.0, 0.606531)
+    """
     return math.exp(-0.5 * (std / reference_std) ** 2)
 
 
 def evidence_confidence(count: float, inlier_ratio: float, std: float) -> float:
-    """A [0, 1] score shared by the methods: evidence (inliers) x agreement (inlier ratio) x precision."""
+    """A [0, 1] score shared by the methods: evidence x agreement x precision.
+
+    ``(1 - exp(-count / 8)) * inlier_ratio * precision_score(std)``.
+
+    Parameters
+    ----------
+    count : float
+        Number of inliers.
+    inlier_ratio : float
+        Share of inliers, in ``[0, 1]``.
+    std : float
+        Standard deviation of the increment (rad).
+
+    Returns
+    -------
+    float
+        Confidence in ``[0, 1]``.
+
+    Examples
+    --------
+    >>> round(evidence_confidence(8, 1.0, 0.0), 6)  # 1 - exp(-1)
+    0.632121
+    """
     return float((1.0 - math.exp(-count / SUPPORT_SCALE)) * inlier_ratio * precision_score(std))
 
 

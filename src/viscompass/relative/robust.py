@@ -43,7 +43,27 @@ class RobustMean:
 
 
 def weighted_median(values: NDArray, weights: NDArray) -> float:
-    """The value where the cumulative weight reaches half the total."""
+    """The value where the cumulative weight reaches half the total.
+
+    Parameters
+    ----------
+    values : ndarray of float
+        Samples, shape (N,), N >= 1.
+    weights : ndarray of float
+        Non-negative weights, shape (N,), positive total.
+
+    Returns
+    -------
+    float
+        The weighted (lower) median.
+
+    Examples
+    --------
+    >>> weighted_median(np.array([1.0, 2.0, 3.0]), np.array([1.0, 1.0, 1.0]))
+    2.0
+    >>> weighted_median(np.array([1.0, 2.0, 3.0]), np.array([1.0, 1.0, 5.0]))
+    3.0
+    """
     order = np.argsort(values)
     cum = np.cumsum(weights[order])
     return float(values[order][np.searchsorted(cum, 0.5 * cum[-1])])
@@ -54,9 +74,36 @@ def robust_mean(
 ) -> RobustMean | None:
     """Median/MAD inlier selection, then the weighted mean of the inliers.
 
-    Samples farther than ``k`` robust sigmas (at least ``floor`` rad) from the weighted median
-    are outliers; two passes, the second around the first pass's mean. ``None`` when fewer than
-    ``min_count`` samples remain.
+    The filtering step of Liu et al., section 3.1.2 step (6) ("filter and fuse"), with a rule
+    the paper leaves open. Samples farther than ``k`` robust sigmas (``1.4826 * MAD``, at least
+    ``floor``) from the weighted median are outliers; two passes, the second around the first
+    pass's mean.
+
+    Parameters
+    ----------
+    values : ndarray of float
+        Samples (rad, small angles, no wrapping), flattened to (N,).
+    weights : ndarray of float, optional
+        Non-negative precision weights, shape (N,) (default: all 1).
+    k : float, optional
+        Inlier threshold in robust sigmas.
+    floor : float, optional
+        Smallest robust sigma and sample spread (rad).
+    min_count : int, optional
+        Fewest samples, and fewest inliers, for an answer.
+
+    Returns
+    -------
+    RobustMean or None
+        Mean (rad), its standard deviation (sample spread over the square root of the
+        effective sample count), the spread and the inlier mask; ``None`` when fewer than
+        ``min_count`` samples remain.
+
+    Examples
+    --------
+    >>> r = robust_mean(np.array([0.010, 0.011, 0.009, 0.010, 0.5]))
+    >>> round(r.value, 9), r.inliers.tolist()
+    (0.01, [True, True, True, True, False])
     """
     v = np.asarray(values, dtype=np.float64).ravel()
     w = np.ones_like(v) if weights is None else np.asarray(weights, dtype=np.float64).ravel()
