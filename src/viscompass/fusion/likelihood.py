@@ -17,6 +17,10 @@ default), so that the fixes of one view count about as much as one fix until the
 time passes. Measured on the walk benchmark: with 0.4 s and no turn term, a robot facing one
 parallax-biased view for 6 s (compass 27 degrees off, low confidence) was pulled into the
 mirrored half, because the mirror component explains a biased fix better than the uniform one.
+
+The mirror component models the symmetric field Baumann et al. describe in section 4.2 (the
+same features found in both goals). Angles are in radians, counter-clockwise (REP 103),
+headings from the field's +x axis.
 """
 
 from __future__ import annotations
@@ -30,7 +34,27 @@ TWO_PI = 2.0 * math.pi
 
 
 def wrapped_normal(delta: NDArray, sigma: float, terms: int = 2) -> NDArray[np.float64]:
-    """Wrapped normal density of angle differences ``delta`` (rad), summed over ``2*terms+1`` windings."""
+    """Wrapped normal density ``WN(delta; 0, sigma^2)``, summed over ``2*terms+1`` windings.
+
+    Parameters
+    ----------
+    delta : ndarray of float
+        Angle differences (rad), any shape; wrapped to ``[-pi, pi)`` first.
+    sigma : float
+        Standard deviation (rad, > 0).
+    terms : int, optional
+        Windings summed on each side.
+
+    Returns
+    -------
+    ndarray of float64
+        Density (per radian), same shape as ``delta``.
+
+    Examples
+    --------
+    >>> wrapped_normal(np.array([0.0, 2 * math.pi]), 1.0).round(6).tolist()  # 1 / sqrt(2 pi)
+    [0.398942, 0.398942]
+    """
     d = np.asarray(delta, dtype=np.float64)
     d = d - TWO_PI * np.floor((d + math.pi) / TWO_PI)
     total = np.zeros_like(d)
@@ -49,7 +73,38 @@ def fix_likelihood(
     max_confidence: float = 0.9,
     kappa: float = 1.0,
 ) -> NDArray[np.float64]:
-    """``p(z | h) ** kappa`` on the heading grid ``headings`` (see the module docstring)."""
+    """``p(z | h) ** kappa`` on the heading grid ``headings`` (see the module docstring).
+
+    Parameters
+    ----------
+    headings : ndarray of float
+        Candidate true headings ``h`` (rad), any shape.
+    z : float
+        The compass fix (rad).
+    sigma : float
+        Its standard deviation (rad, > 0).
+    confidence : float
+        Its confidence ``c``, clipped to ``[0, max_confidence]``.
+    flip_share : float, optional
+        ``rho``: share of wrong fixes that are the mirror image (``h + pi``).
+    max_confidence : float, optional
+        ``c_max``, the cap on the confidence.
+    kappa : float, optional
+        Tempering exponent in ``[0, 1]`` (1: an independent fix; 0: no information).
+
+    Returns
+    -------
+    ndarray of float64
+        Likelihood (per radian, to the power ``kappa``), same shape as ``headings``.
+
+    Examples
+    --------
+    >>> h = np.array([0.0, math.pi / 2, math.pi])
+    >>> fix_likelihood(h, 0.0, 0.1, 0.9).round(4).tolist()  # right, uniform, mirrored
+    [3.5984, 0.008, 0.2074]
+    >>> fix_likelihood(h, 0.0, 0.1, 0.9, kappa=0.0).tolist()
+    [1.0, 1.0, 1.0]
+    """
     c = min(max(confidence, 0.0), max_confidence)
     delta = np.asarray(headings, dtype=np.float64) - z
     p = c * wrapped_normal(delta, sigma) + (1.0 - c) * (
