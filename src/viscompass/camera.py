@@ -6,7 +6,7 @@ Frames (REP 103 / REP 105): the *optical* frame has x right, y down, z forward; 
 Positive pitch tilts the optical axis down (right-hand rule about +y, the left axis).
 
 A bearing is the counter-clockwise angle of a ray's horizontal projection from the base +x axis;
-an elevation is the ray's angle above the horizontal plane. The seed paper (section 3.1) derives
+an elevation is the ray's angle above the horizontal plane. Baumann et al. (section 3.1) derive
 the same angle from the camera calibration and the tf transform of the camera.
 """
 

@@ -344,7 +344,7 @@ def vote_estimate(
     ``confidence = (1 - exp(-(m - m_alt) / s)) * max(0, 1 - m_alt / m)`` where ``m`` is the
     effective inlier count (the Tukey weights summed), ``m_alt`` the kernel density of the
     strongest rival direction at least ``max(2 w, rival_distance)`` away, and
-    ``s = evidence_scale``. The first factor is eq. 1 of the seed paper applied to the inliers
+    ``s = evidence_scale``. The first factor is Baumann et al.'s eq. (1) (section 3.2) applied to the inliers
     the mode has *beyond* its rival; the second is near 1 when one direction dominates and near
     0 when two directions (e.g. both goals) are equally supported. Chance matches from an
     unknown scene pile up a few votes here and there, so their best and second-best peaks are
