@@ -40,6 +40,8 @@ VERIFIED_INLIERS = 7
 
 @dataclass(frozen=True)
 class PoseAnswer:
+    """A solved pose, its confidence in ``[0, 1]`` and the number of distinct landmarks matched."""
+
     pose: Pose
     confidence: float
     landmarks_matched: int
@@ -49,13 +51,50 @@ def solve_pose(
     table: LandmarkTable,
     map_rows: NDArray[np.intp],
     bearings: NDArray[np.float64],
+    *,
     prior: tuple[float, float, float] | None = None,
     area: tuple[tuple[float, float], tuple[float, float]] | None = None,
 ) -> PoseAnswer | None:
     """Pose from matches (map feature rows and their robot-frame bearings), or ``None``.
 
-    Several image features matched to one landmark count once (the first is kept). ``area``
-    is ``((x_lo, y_lo), (x_hi, y_hi))``, where a pose may lie (default: the landmarks' box).
+    Several image features matched to one landmark count once (the first is kept).
+    ``confidence = (1 - exp(-extra / 3)) * exp(-(heading_std / 3 deg)^2)`` with ``extra`` the
+    inliers beyond a minimal set (3, or 2 with a prior).
+
+    Parameters
+    ----------
+    table : LandmarkTable
+        The map's landmarks (positions in metres, covariances in m^2).
+    map_rows : ndarray of intp
+        Map feature row of each match, shape (N,).
+    bearings : ndarray of float64
+        Robot-frame bearing of each match's image feature (rad, CCW), shape (N,).
+    prior : (float, float, float), optional
+        ``(x, y, sigma)`` position prior (metres).
+    area : ((float, float), (float, float)), optional
+        ``((x_lo, y_lo), (x_hi, y_hi))`` where a pose may lie (metres; default: the
+        landmarks' bounding box).
+
+    Returns
+    -------
+    PoseAnswer or None
+        The pose (heading in ``[0, 2*pi)`` rad) with its covariance scaled by the a-posteriori
+        variance factor, a confidence in ``[0, 1]`` and the number of distinct landmarks
+        matched; ``None`` with too few landmarks (a minimal set plus one), no consistent pose,
+        or a pose outside ``area``.
+
+    Examples
+    --------
+    >>> from .planar import predicted_bearings
+    >>> xy = np.array([[3.0, 0.0], [0.0, 3.0], [-3.0, 0.0], [1.0, -2.0], [-1.0, -3.0]])
+    >>> table = LandmarkTable(
+    ...     np.arange(5, dtype=np.int32), xy, np.tile([1e-4, 0.0, 1e-4], (5, 1)), np.full(5, 2, np.int32)
+    ... )
+    >>> answer = solve_pose(table, np.arange(5), predicted_bearings(xy, 0.5, 0.25, 0.3))
+    >>> round(answer.pose.x, 6), round(answer.pose.y, 6), round(answer.pose.heading, 6)
+    (0.5, 0.25, 0.3)
+    >>> answer.landmarks_matched, round(answer.confidence, 3)
+    (5, 0.483)
     """
     lo, hi = (table.xy.min(axis=0), table.xy.max(axis=0)) if area is None else (np.asarray(area[0]), np.asarray(area[1]))
 
@@ -74,13 +113,13 @@ def solve_pose(
     minimal = 2 if prior is not None else 3
     if b.size < minimal + 1:  # a minimal set alone verifies nothing
         return None
-    pose = ransac_pose(xy, b, np.full(b.size, BEARING_SIGMA), INLIER_THRESHOLD, prior)
+    pose = ransac_pose(xy, b, np.full(b.size, BEARING_SIGMA), threshold=INLIER_THRESHOLD, prior=prior)
     if pose is None or int(pose.inliers.sum()) < minimal + 1 or not inside(pose.x, pose.y):
         return None
     inl = pose.inliers
     sigmas = _bearing_sigmas(xy[inl], table.cov[lm_ids[inl]], pose.x, pose.y)
     try:
-        (x, y, h), cov = refine_pose(xy[inl], b[inl], (pose.x, pose.y, pose.heading), sigmas, prior)
+        (x, y, h), cov = refine_pose(xy[inl], b[inl], (pose.x, pose.y, pose.heading), sigmas, prior=prior)
     except DegenerateGeometry:
         return None
     res = np.abs(predicted_bearings(xy, x, y, h) - b)
