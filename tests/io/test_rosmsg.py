@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from viscompass.camera import CameraModel
-from viscompass.errors import InvalidImageError
+from viscompass.errors import CameraModelError, InvalidImageError
 from viscompass.ros.rosmsg import (
     camera_from_info_msg,
     image_fields,
@@ -111,3 +111,15 @@ def test_yaw_of_a_quaternion_does_not_depend_on_its_norm():
         q = quaternion_from_yaw(yaw)
         for scale in (0.5, 1.0, 2.0):
             assert math.isclose(yaw_from_quaternion(*(scale * v for v in q)), yaw, abs_tol=1e-12)
+
+
+def test_camera_info_without_a_camera_matrix_is_a_user_error() -> None:
+    msg = SimpleNamespace(width=320, height=240, d=[0.0] * 5, distortion_model="plumb_bob")
+    with pytest.raises(CameraModelError, match=r"^camera_info message: a CameraInfo message without a camera matrix \(k\)"):
+        camera_from_info_msg(msg, origin="camera_info message")
+
+
+def test_camera_info_with_malformed_fields_is_a_user_error() -> None:
+    msg = SimpleNamespace(width=320, height=240, k=["x"] * 9, d=[0.0] * 5, distortion_model="plumb_bob")
+    with pytest.raises(CameraModelError, match="malformed CameraInfo message"):
+        camera_from_info_msg(msg)

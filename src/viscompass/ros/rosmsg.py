@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..camera import CameraModel, CameraMount
-from ..errors import InvalidImageError, ViscompassError
+from ..errors import CameraModelError, InvalidImageError, ViscompassError
 
 #: The encodings a camera driver usually publishes (others that ``rosbags-image`` knows work too).
 COMMON_ENCODINGS = ("mono8", "mono16", "bgr8", "rgb8", "bgra8", "rgba8", "bayer_rggb8", "yuv422", "yuyv")
@@ -84,7 +84,7 @@ def image_from_msg(msg: Any, name: str = "image message") -> NDArray:
         raise InvalidImageError(f"{name}: cannot convert {encoding!r} to colour ({exc}); publish bgr8, rgb8 or mono8") from None
 
 
-def _compressed(msg: Any, name: str) -> NDArray[np.uint8]:
+def _compressed(msg: Any, name: str) -> NDArray:  # 8 or 16 bit (a 16-bit PNG stays 16 bit)
     data = np.frombuffer(memoryview(msg.data), dtype=np.uint8) if not isinstance(msg.data, np.ndarray) else msg.data
     image = cv2.imdecode(data.reshape(-1).view(np.uint8), cv2.IMREAD_UNCHANGED) if data.size else None
     if image is None:
@@ -148,16 +148,21 @@ def camera_from_info_msg(msg: Any, mount: CameraMount | None = None, origin: str
     k = getattr(msg, "k", None)
     if k is None:
         k = getattr(msg, "K", None)
+    if k is None:
+        raise CameraModelError(f"{origin}: a CameraInfo message without a camera matrix (k); the camera driver must fill it")
     d = getattr(msg, "d", None)
     if d is None:
         d = getattr(msg, "D", [])
-    data = {
-        "image_width": int(msg.width),
-        "image_height": int(msg.height),
-        "camera_matrix": {"data": [float(v) for v in k]},
-        "distortion_model": str(msg.distortion_model or "plumb_bob"),
-        "distortion_coefficients": {"data": [float(v) for v in d]},
-    }
+    try:
+        data = {
+            "image_width": int(msg.width),
+            "image_height": int(msg.height),
+            "camera_matrix": {"data": [float(v) for v in k]},
+            "distortion_model": str(msg.distortion_model or "plumb_bob"),
+            "distortion_coefficients": {"data": [float(v) for v in d]},
+        }
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise CameraModelError(f"{origin}: malformed CameraInfo message ({type(exc).__name__}: {exc})") from None
     return CameraModel.from_camera_info_dict(data, mount=mount, origin=origin)
 
 
