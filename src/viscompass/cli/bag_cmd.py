@@ -429,13 +429,13 @@ def _run_frames(
         if fusion is not None and (conn.id, id(conn.owner)) in imu_conns:
             try:
                 fusion.gyro(log_ns * 1e-9, float(reader.deserialize(raw, conn.msgtype).angular_velocity.z))
-            except Exception as exc:  # a malformed IMU message is skipped, not fatal
+            except Exception as exc:  # noqa: BLE001 - a malformed IMU message is skipped, not fatal
                 warn(f"IMU message at {log_ns * 1e-9:.3f} s cannot be read ({type(exc).__name__}); skipped")
             continue
         if (conn.id, id(conn.owner)) in prior_conns:
             try:
                 latest_prior = position_prior_from_msg(reader.deserialize(raw, conn.msgtype))
-            except Exception as exc:  # a malformed or unusable estimate is skipped, not fatal
+            except Exception as exc:  # noqa: BLE001 - a malformed or unusable estimate is skipped, not fatal
                 warn(f"position prior at {log_ns * 1e-9:.3f} s skipped: {exc}")
             continue
         if frame is None:
