@@ -42,6 +42,7 @@ class RateSample:
 
 
 _ORDER = {"gyro": 0, "fall": 1, "relative": 2, "fix": 3, "output": 4}
+_Item = RateSample | YawSample | Fix | None  # None: a fall or an output time, told apart by the order
 
 
 def run_fusion(
@@ -55,13 +56,13 @@ def run_fusion(
     gap_std: float = math.radians(20.0),
 ) -> list[HeadingBelief]:
     """The belief at each of ``output_times`` (default: at every fix)."""
-    events: list[tuple[float, int, str, object]] = []
-    events += [(g.t, _ORDER["gyro"], "gyro", g) for g in gyro]
-    events += [(float(t), _ORDER["fall"], "fall", None) for t in falls]
-    events += [(r.t, _ORDER["relative"], "relative", r) for r in relative]
-    events += [(f.t, _ORDER["fix"], "fix", f) for f in fixes]
+    events: list[tuple[float, int, _Item]] = []
+    events += [(g.t, _ORDER["gyro"], g) for g in gyro]
+    events += [(float(t), _ORDER["fall"], None) for t in falls]
+    events += [(r.t, _ORDER["relative"], r) for r in relative]
+    events += [(f.t, _ORDER["fix"], f) for f in fixes]
     times = [f.t for f in fixes] if output_times is None else list(output_times)
-    events += [(float(t), _ORDER["output"], "output", None) for t in times]
+    events += [(float(t), _ORDER["output"], None) for t in times]
     if not events:
         return []
     events.sort(key=lambda e: (e[0], e[1]))
@@ -71,14 +72,11 @@ def run_fusion(
     last_good: YawSample | None = None
     gap = False
     beliefs: list[HeadingBelief] = []
-    for t, _, kind, item in events:
-        if kind == "gyro":
-            filt.gyro(t, item.rate)  # type: ignore[union-attr]
-        elif kind == "fall":
-            filt.kidnap(t)
-        elif kind == "relative":
-            sample: YawSample = item  # type: ignore[assignment]
-            if sample.confidence <= 0:
+    for t, order, item in events:
+        if isinstance(item, RateSample):
+            filt.gyro(t, item.rate)
+        elif isinstance(item, YawSample):
+            if item.confidence <= 0:
                 gap = True
                 continue
             if last_good is None or t - last_good.t > settings.relative_timeout:
@@ -87,11 +85,12 @@ def run_fusion(
                 filt.propagate(t)
                 filt.reset_relative(t)
             else:
-                filt.relative(t, sample.yaw - last_good.yaw, gap_std if gap else relative_std)
-            last_good, gap = sample, False
-        elif kind == "fix":
-            f: Fix = item  # type: ignore[assignment]
-            filt.fix(t, f.heading, f.confidence, f.std)
+                filt.relative(t, item.yaw - last_good.yaw, gap_std if gap else relative_std)
+            last_good, gap = item, False
+        elif isinstance(item, Fix):
+            filt.fix(t, item.heading, item.confidence, item.std)
+        elif order == _ORDER["fall"]:
+            filt.kidnap(t)
         else:
             beliefs.append(filt.belief(t))
     return beliefs
