@@ -122,7 +122,7 @@ def run_detector(
         for e, compass in compasses.items():
             p = compass.predict_features(detections, detect_s)
             est = p.estimate
-            answered = est.heading is not None
+            heading = est.heading
             records[e].append(
                 Record(
                     file=entry.file,
@@ -133,9 +133,9 @@ def run_detector(
                     raw_confidence=est.confidence,
                     confidence=est.confidence,
                     matches=est.matches,
-                    heading_std_deg=math.degrees(est.heading_std) if answered else None,
-                    p_side_if_right=field_side_probability(est.heading, est.heading_std, 1.0, p.votes) if answered else 0.5,
-                    p_side_if_wrong=field_side_probability(est.heading, est.heading_std, 0.0, p.votes) if answered else 0.5,
+                    heading_std_deg=math.degrees(est.heading_std) if heading is not None else None,
+                    p_side_if_right=field_side_probability(heading, est.heading_std, 1.0, p.votes) if heading is not None else 0.5,
+                    p_side_if_wrong=field_side_probability(heading, est.heading_std, 0.0, p.votes) if heading is not None else 0.5,
                     detect_s=detect_s,
                     match_s=p.match_s,
                     estimate_s=p.estimate_s,

@@ -76,7 +76,7 @@ def plan_walk(spec: WalkSpec = WalkSpec(), field: tuple[float, float] = (9.0, 6.
     rng = np.random.default_rng(spec.seed)
     dt = 1.0 / spec.gyro_rate
     n = int(round(spec.seconds * spec.gyro_rate)) + 1
-    t = np.arange(n) * dt
+    t = np.arange(n, dtype=np.float64) * dt
     half_x, half_y = field[0] / 2 - spec.margin, field[1] / 2 - spec.margin
     x, y, h = np.zeros(n), np.zeros(n), np.zeros(n)
     rate = np.zeros(n)
@@ -116,7 +116,7 @@ def plan_walk(spec: WalkSpec = WalkSpec(), field: tuple[float, float] = (9.0, 6.
     noise = math.radians(spec.gyro_noise_density) * math.sqrt(spec.gyro_rate)
     gyro = rate + bias + rng.normal(0.0, noise, n)
     frames = np.arange(0.0, spec.seconds + 1e-9, 1.0 / spec.compass_rate)
-    if fall_t is not None:
+    if fall_t is not None and stand_t is not None:  # stand_t is set with fall_t
         frames = frames[(frames < fall_t) | (frames >= stand_t)]
     return Walk(spec, t, x, y, h, gyro, frames, fall_t, stand_t, turn)
 
