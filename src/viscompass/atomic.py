@@ -7,13 +7,13 @@ import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 from .errors import ViscompassError
 
 
 @contextlib.contextmanager
-def atomic_writer(path: str | Path, mode: str = "wb", **kwargs: object) -> Iterator[IO]:
+def atomic_writer(path: str | Path, mode: str = "wb", **kwargs: Any) -> Iterator[IO[Any]]:
     """Open a temporary file beside ``path``; on success rename it over ``path``.
 
     On an exception the temporary file is removed and ``path`` is left untouched; a file
@@ -27,7 +27,7 @@ def atomic_writer(path: str | Path, mode: str = "wb", **kwargs: object) -> Itera
     except OSError as exc:
         raise ViscompassError(f"cannot write {target}: {exc.strerror or exc}; check the folder and permissions") from exc
     try:
-        with os.fdopen(fd, mode, **kwargs) as handle:  # type: ignore[call-overload]
+        with os.fdopen(fd, mode, **kwargs) as handle:
             yield handle
             handle.flush()
             os.fsync(handle.fileno())

@@ -13,7 +13,7 @@ import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TextIO
+from typing import IO
 
 from ..atomic import atomic_writer
 
@@ -53,7 +53,7 @@ def heading_cell(value: float | None, digits: int = 4) -> str:
     return f"{round(value, digits) % 360.0:.{digits}f}"
 
 
-def write_rows(handle: TextIO, rows: list[PredictionRow], details: bool = False) -> None:
+def write_rows(handle: IO[str], rows: list[PredictionRow], details: bool = False) -> None:
     """The CSV; ``x,y,pos_sigma`` (metres) follow when any row has a solved position."""
     pose = any(r.x is not None for r in rows)
     writer = csv.writer(handle, lineterminator="\n")
