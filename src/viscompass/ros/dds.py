@@ -85,7 +85,7 @@ class _Subscriptions:
                 except Exception as exc:  # noqa: BLE001 - never let a message kill the listener
                     self.on_error(exc)
 
-        dds_topic = Topic(self.participant, m.dds_topic(topic), msgtype)
+        dds_topic: Topic[Any] = Topic(self.participant, m.dds_topic(topic), msgtype)
         self.readers.append(DataReader(self.participant, dds_topic, qos=qos, listener=Listener(on_data_available=on_data)))
 
 

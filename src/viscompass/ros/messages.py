@@ -43,14 +43,14 @@ class Image(IdlStruct, typename="sensor_msgs::msg::dds_::Image_"):
     encoding: str = ""
     is_bigendian: uint8 = 0
     step: uint32 = 0
-    data: sequence[uint8] = b""  # type: ignore[assignment]
+    data: sequence[uint8] = b""
 
 
 @dataclass
 class CompressedImage(IdlStruct, typename="sensor_msgs::msg::dds_::CompressedImage_"):
     header: Header = field(default_factory=Header)
     format: str = ""
-    data: sequence[uint8] = b""  # type: ignore[assignment]
+    data: sequence[uint8] = b""
 
 
 @dataclass
