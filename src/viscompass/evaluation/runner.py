@@ -123,6 +123,11 @@ def run_detector(
             p = compass.predict_features(detections, detect_s)
             est = p.estimate
             heading = est.heading
+            if heading is None:
+                p_right = p_wrong = 0.5
+            else:
+                p_right = field_side_probability(heading, est.heading_std, 1.0, p.votes)
+                p_wrong = field_side_probability(heading, est.heading_std, 0.0, p.votes)
             records[e].append(
                 Record(
                     file=entry.file,
@@ -134,8 +139,8 @@ def run_detector(
                     confidence=est.confidence,
                     matches=est.matches,
                     heading_std_deg=math.degrees(est.heading_std) if heading is not None else None,
-                    p_side_if_right=field_side_probability(heading, est.heading_std, 1.0, p.votes) if heading is not None else 0.5,
-                    p_side_if_wrong=field_side_probability(heading, est.heading_std, 0.0, p.votes) if heading is not None else 0.5,
+                    p_side_if_right=p_right,
+                    p_side_if_wrong=p_wrong,
                     detect_s=detect_s,
                     match_s=p.match_s,
                     estimate_s=p.estimate_s,
