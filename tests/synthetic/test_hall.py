@@ -239,3 +239,16 @@ def test_compass_finds_the_heading_near_the_centre(scene):
         prediction = compass.predict(image)
         assert prediction.heading_deg is not None
         assert abs((prediction.heading_deg - truth_deg + 180.0) % 360.0 - 180.0) < 10.0
+
+
+def test_building_the_shipped_textures_names_a_missing_panel_panorama(tmp_path) -> None:
+    from viscompass.synthetic.hall.textures import build_shipped_textures
+
+    src = tmp_path / "panoramas"
+    src.mkdir()
+    rng = np.random.default_rng(0)
+    for name in ("pmndrs-workshop", "pmndrs-lab", "pmndrs-lobby", "blender-interior", "pmndrs-warehouse", "pmndrs-hall"):
+        cv2.imwrite(str(src / f"{name}.png"), rng.integers(0, 256, (400, 800, 3), dtype=np.uint8))
+    with pytest.raises(FileNotFoundError, match=r"blender-city\.png is missing"):
+        build_shipped_textures(src, tmp_path / "out")
+    assert (tmp_path / "out" / "wall_east.jpg").is_file()  # the walls were cut before the panels

@@ -17,6 +17,7 @@ import sys
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import cast
 
 import cv2
 import numpy as np
@@ -81,7 +82,7 @@ def _read(name: str) -> NDArray[np.uint8]:
     image = cv2.imread(str(data_path(name)), cv2.IMREAD_COLOR)
     if image is None:  # pragma: no cover - packaging error
         raise FileNotFoundError(f"viscompass data file {name} is unreadable; reinstall viscompass")
-    return image
+    return cast(NDArray[np.uint8], image)  # IMREAD_COLOR: 8-bit BGR
 
 
 # --------------------------------------------------------------------- shipped files
@@ -99,7 +100,7 @@ def build_shipped_textures(src: Path, out: Path, seed: int = 0) -> list[str]:
     rng = np.random.default_rng(seed)
     cells, lines = [], []
     for file, count in _PANEL_SOURCES:
-        pano = cv2.imread(str(src / file), cv2.IMREAD_COLOR)
+        pano = _read_panorama(src, file)
         taken: list[tuple[int, int, int, int]] = []
         for _ in range(count):
             x0, y0, w, h = _textured_crop(pano, rng, taken)
@@ -113,16 +114,21 @@ def build_shipped_textures(src: Path, out: Path, seed: int = 0) -> list[str]:
 
 
 def _crop(src: Path, file: str, x0: int, y0: int, w: int, h: int) -> NDArray[np.uint8]:
-    pano = cv2.imread(str(src / file), cv2.IMREAD_COLOR)
-    if pano is None:
-        raise FileNotFoundError(f"{src / file} is missing")
+    pano = _read_panorama(src, file)
     wrapped = np.concatenate([pano, pano], axis=1)  # crops may cross the seam
     return wrapped[y0 : y0 + h, x0 : x0 + w].copy()
 
 
+def _read_panorama(src: Path, file: str) -> NDArray[np.uint8]:
+    pano = cv2.imread(str(src / file), cv2.IMREAD_COLOR)
+    if pano is None:
+        raise FileNotFoundError(f"{src / file} is missing")
+    return cast(NDArray[np.uint8], pano)  # IMREAD_COLOR: 8-bit BGR
+
+
 def _resize_to_height(image: NDArray[np.uint8], height: int) -> NDArray[np.uint8]:
     width = round(image.shape[1] * height / image.shape[0])
-    return cv2.resize(image, (width, height), interpolation=cv2.INTER_CUBIC)
+    return cast(NDArray[np.uint8], cv2.resize(image, (width, height), interpolation=cv2.INTER_CUBIC))
 
 
 def _textured_crop(
