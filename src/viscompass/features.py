@@ -125,7 +125,7 @@ def _akaze_factory() -> Callable[..., Any]:
 
 
 def _make_orb(max_features: int, params: dict[str, Any]) -> Any:
-    return cv2.ORB_create(
+    return cv2.ORB.create(
         nfeatures=max_features,
         scaleFactor=float(params.get("scale_factor", 1.2)),
         nlevels=int(params.get("n_levels", 8)),
@@ -139,7 +139,7 @@ def _make_akaze(max_features: int, params: dict[str, Any]) -> Any:
 
 
 def _make_sift(max_features: int, params: dict[str, Any]) -> Any:
-    return cv2.SIFT_create(
+    return cv2.SIFT.create(
         nfeatures=max_features,
         contrastThreshold=float(params.get("contrast_threshold", 0.04)),
         edgeThreshold=float(params.get("edge_threshold", 10.0)),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import cv2
 import numpy as np
@@ -21,7 +22,7 @@ def vote_colour(vote: float) -> tuple[int, int, int]:
 
 def draw_prediction(image: NDArray[np.uint8], prediction: Prediction, window: float = math.radians(5.0)) -> NDArray[np.uint8]:
     """Matched features as circles coloured by their vote (filled = agrees with the answer)."""
-    canvas = image.copy() if image.ndim == 3 else cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    canvas = image.copy() if image.ndim == 3 else cast(NDArray[np.uint8], cv2.cvtColor(image, cv2.COLOR_GRAY2BGR))
     heading = prediction.heading
     for (x, y), vote in zip(prediction.points, prediction.votes):
         agrees = heading is not None and abs(float(angle_diff(vote, heading))) < window

@@ -11,6 +11,7 @@ import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import cv2
 import numpy as np
@@ -100,7 +101,7 @@ class FrameSequence:
             ok, image = self._capture.read()
             if not ok or image is None:
                 break
-            yield Frame(index, index / self.fps, str(index), image)
+            yield Frame(index, index / self.fps, str(index), cast(NDArray[np.uint8], image))  # a video's frames: 8-bit BGR
             index += 1
         if self.count is not None and index < self.count - 1:  # container counts may be one off
             reason = f"the video ends after {index} of the {self.count} frames its container lists; it is truncated or damaged"

@@ -10,6 +10,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Iterator
 from pathlib import Path
+from typing import cast
 
 import cv2
 import numpy as np
@@ -51,19 +52,19 @@ class FrameSource:
                 if not ok:
                     self._running = False
                 else:
-                    self._latest = frame
+                    self._latest = cast(NDArray[np.uint8], frame)
                 self._fresh.notify_all()
 
     def read(self) -> NDArray[np.uint8] | None:
         """The next video frame, or the newest camera frame; ``None`` when the source ends."""
         if not self.newest_only:
             ok, frame = self._cap.read()
-            return frame if ok and frame is not None else None
+            return cast(NDArray[np.uint8], frame) if ok and frame is not None else None
         with self._fresh:
             if not self._fresh.wait_for(lambda: self._latest is not None or not self._running, self._timeout):
                 raise SourceError(f"{self.name} delivers no frames; check the device")
-            frame, self._latest = self._latest, None
-        return frame
+            latest, self._latest = self._latest, None
+        return latest
 
     def frames(self) -> Iterator[NDArray[np.uint8]]:
         while (frame := self.read()) is not None:

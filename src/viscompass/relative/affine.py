@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -44,14 +45,14 @@ class AffineMethod:
 
     def __init__(self, settings: AffineSettings = AffineSettings()) -> None:
         self.settings = settings
-        self.orb = cv2.ORB_create(nfeatures=settings.features)
+        self.orb = cv2.ORB.create(nfeatures=settings.features)
         self.matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
 
     def _features(self, gray: NDArray[np.uint8]) -> AffineKeyframe:
         keypoints, descriptors = self.orb.detectAndCompute(gray, None)
         if descriptors is None or not keypoints:
             return AffineKeyframe(np.empty((0, 2), np.float32), np.empty((0, 32), np.uint8))
-        return AffineKeyframe(np.array([k.pt for k in keypoints], np.float32), descriptors)
+        return AffineKeyframe(np.array([k.pt for k in keypoints], np.float32), cast(NDArray[np.uint8], descriptors))  # ORB: uint8
 
     def keyframe(self, gray: NDArray[np.uint8]) -> AffineKeyframe | None:
         key = self._features(gray)

@@ -6,6 +6,7 @@ import contextlib
 import math
 import os
 from pathlib import Path
+from typing import cast
 
 import cv2
 import numpy as np
@@ -19,7 +20,7 @@ CODECS = {".avi": "MJPG", ".mp4": "mp4v", ".mkv": "MJPG"}
 
 def draw_overlay(image: NDArray[np.uint8], estimate: YawEstimate) -> NDArray[np.uint8]:
     """A BGR copy of ``image`` with the estimate's overlay and a status line."""
-    canvas = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR) if image.ndim == 2 else image.copy()
+    canvas = cast(NDArray[np.uint8], cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)) if image.ndim == 2 else image.copy()
     for x1, y1, x2, y2 in estimate.overlay.segments:
         cv2.line(canvas, (int(round(x1)), int(round(y1))), (int(round(x2)), int(round(y2))), (0, 220, 255), 2, cv2.LINE_AA)
     for x, y in estimate.overlay.points:
@@ -43,7 +44,7 @@ class DebugVideo:
         path.parent.mkdir(parents=True, exist_ok=True)
         self.path = path
         self._tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-        self._writer = cv2.VideoWriter(str(self._tmp), cv2.VideoWriter_fourcc(*codec), fps, size)
+        self._writer = cv2.VideoWriter(str(self._tmp), cv2.VideoWriter.fourcc(*codec), fps, size)
         if not self._writer.isOpened():
             raise ViscompassError(f"cannot write the debug video {path}; try the .avi extension")
 

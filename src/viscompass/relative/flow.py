@@ -11,6 +11,7 @@ mapped back into current-frame pixels.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -54,9 +55,10 @@ def keyframe_image(gray: NDArray[np.uint8], settings: FlowSettings) -> KeyframeI
 def warp_to_keyframe(current: NDArray[np.uint8], prior: Similarity) -> NDArray[np.uint8]:
     """The current frame resampled into the keyframe's pixel grid under the predicted motion."""
     h, w = current.shape[:2]
-    return cv2.warpAffine(
+    warped = cv2.warpAffine(
         current, prior.matrix(), (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE
     )
+    return cast(NDArray[np.uint8], warped)
 
 
 def track(

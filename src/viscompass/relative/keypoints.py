@@ -54,7 +54,7 @@ def detect_strong_keypoints(
 ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """ORB (FAST + Harris score) keypoints; the strongest ``keep_strongest`` fraction, as (N, 2) points and (N,) responses."""
     scale = gray.shape[1] / 640.0
-    orb = cv2.ORB_create(
+    orb = cv2.ORB.create(
         nfeatures=settings.max_keypoints,
         nlevels=1,
         scoreType=cv2.ORB_HARRIS_SCORE,

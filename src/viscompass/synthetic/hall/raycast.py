@@ -8,6 +8,7 @@ belongs to and the texel coordinates to sample there.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -178,4 +179,4 @@ def motion_blur(image: NDArray[np.float32], length: float, angle: float) -> NDAr
     cv2.line(kernel, p0, p1, 1.0, 1, cv2.LINE_AA, shift)
     if kernel.sum() <= 0:  # pragma: no cover - a line always has pixels
         return image
-    return cv2.filter2D(image, -1, kernel / kernel.sum(), borderType=cv2.BORDER_REFLECT)
+    return cast(NDArray[np.float32], cv2.filter2D(image, -1, kernel / kernel.sum(), borderType=cv2.BORDER_REFLECT))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -58,13 +59,13 @@ def render_view(
     map_x = (np.mod(map_x + 0.5, w_pan) - 0.5 + pad).astype(np.float32).reshape(camera.height, camera.width)
     map_y = np.clip(map_y, 0, h_pan - 1).astype(np.float32).reshape(camera.height, camera.width)
     view = cv2.remap(padded, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    return _disturb(view, jitter, rng)
+    return _disturb(cast(NDArray[np.uint8], view), jitter, rng)
 
 
 def _disturb(view: NDArray[np.uint8], jitter: ViewJitter, rng: np.random.Generator | None) -> NDArray[np.uint8]:
     out = view.astype(np.float32)
     if jitter.blur_sigma > 0:
-        out = cv2.GaussianBlur(out, (0, 0), jitter.blur_sigma)
+        out = cast(NDArray[np.float32], cv2.GaussianBlur(out, (0, 0), jitter.blur_sigma))
     out = out * jitter.gain + jitter.offset
     if jitter.noise_sigma > 0:
         rng = rng or np.random.default_rng(0)

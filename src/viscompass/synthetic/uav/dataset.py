@@ -115,7 +115,7 @@ def _write_video(path: Path, frames: Iterator[UavFrame], fps: float, size: tuple
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
     os.close(fd)
-    writer = cv2.VideoWriter(tmp, cv2.CAP_FFMPEG, cv2.VideoWriter_fourcc(*"FFV1"), float(fps), size)
+    writer = cv2.VideoWriter(tmp, cv2.CAP_FFMPEG, cv2.VideoWriter.fourcc(*"FFV1"), float(fps), size)
     try:
         if not writer.isOpened():
             raise ViscompassError(f"cannot write video {path}: OpenCV has no FFMPEG FFV1 encoder here; write frames instead")

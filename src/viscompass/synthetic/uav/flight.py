@@ -19,6 +19,7 @@ import math
 import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
+from typing import cast
 
 import cv2
 import numpy as np
@@ -271,7 +272,8 @@ def _exposed_view(
 
 
 def _warp(ground: NDArray[np.uint8], homography: NDArray[np.float64], size: tuple[int, int]) -> NDArray[np.uint8]:
-    return cv2.warpPerspective(ground, homography, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    warped = cv2.warpPerspective(ground, homography, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return cast(NDArray[np.uint8], warped)
 
 
 def exposure_samples(flight: UavFlight, t: float) -> int:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -185,7 +186,8 @@ class CloudShadows:
         small_to_cells = self.world_to_cells(t) @ np.linalg.inv(ground_to_image) @ small_to_full
         flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
         shade = cv2.warpPerspective(self.shade, small_to_cells, small, flags=flags, borderMode=cv2.BORDER_WRAP)
-        return cv2.resize(shade, (small[0] * step, small[1] * step), interpolation=cv2.INTER_LINEAR)[:h, :w]
+        shade = cv2.resize(shade, (small[0] * step, small[1] * step), interpolation=cv2.INTER_LINEAR)
+        return cast(NDArray[np.float32], shade[:h, :w])
 
 
 def make_clouds(rng: np.random.Generator, cells: int = 256, cell_m: float = 2.0) -> CloudShadows:

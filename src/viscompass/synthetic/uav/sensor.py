@@ -13,6 +13,7 @@ the output is ``gain * (N + shot + read) / q`` with Poisson shot noise (Gaussian
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -68,5 +69,5 @@ def expose(
     variance = cv2.addWeighted(signal, light.gain / ELECTRONS_PER_LEVEL, signal, 0.0, read * read)
     noise = np.empty(signal.shape, np.float32)
     cv2.setRNGSeed(int(seed))
-    cv2.randn(noise.reshape(signal.shape[0], -1), 0.0, 1.0)
-    return cv2.add(signal, cv2.multiply(cv2.sqrt(variance), noise), dtype=cv2.CV_8U)
+    cv2.randn(noise.reshape(signal.shape[0], -1), 0.0, 1.0)  # type: ignore[call-overload]  # cv2 stub: mean/stddev are scalars too
+    return cast(NDArray[np.uint8], cv2.add(signal, cv2.multiply(cv2.sqrt(variance), noise), dtype=cv2.CV_8U))
