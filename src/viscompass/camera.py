@@ -122,7 +122,7 @@ class CameraModel:
         """Read a ROS ``camera_info`` YAML as written by ``camera_calibration``."""
         path = Path(path)
         try:
-            import yaml  # type: ignore[import-untyped]
+            import yaml
         except ImportError as exc:  # pragma: no cover - PyYAML is a dependency
             raise CameraModelError("PyYAML is needed to read camera files: pip install pyyaml") from exc
         try:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import threading
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -107,15 +108,18 @@ class DescriptorIndex:
         if norm not in (NORM_HAMMING, NORM_L2):
             raise ValueError(f"unknown norm {norm!r}")
         self.norm = norm
-        dtype = np.uint8 if norm == NORM_HAMMING else np.float32
-        self.descriptors = np.ascontiguousarray(descriptors, dtype=dtype)
+        self.descriptors: NDArray[np.uint8] | NDArray[np.float32] = (
+            np.ascontiguousarray(descriptors, dtype=np.uint8)
+            if norm == NORM_HAMMING
+            else np.ascontiguousarray(descriptors, dtype=np.float32)
+        )
         self.size = int(self.descriptors.shape[0])
         if method == "auto":
             method = "approx" if self.size >= self.APPROX_MIN_SIZE else "exact"
         self.method = method
         self._index = self._build() if self.size else None
 
-    def _build(self) -> object:
+    def _build(self) -> Any:  # a faiss index (with faiss' Python search(x, k)) or a cv2.BFMatcher
         if self.method == "opencv":
             matcher = cv2.BFMatcher(cv2.NORM_HAMMING if self.norm == NORM_HAMMING else cv2.NORM_L2)
             matcher.add([self.descriptors])
@@ -152,9 +156,9 @@ class DescriptorIndex:
         if q.ndim != 2 or q.shape[1] != self.descriptors.shape[1]:
             raise ValueError(f"query descriptors have shape {q.shape}, the map has {self.descriptors.shape[1]} columns")
         if self.method == "opencv":
-            return self._knn_opencv(q, k)
+            return self._knn_opencv(self._index, q, k)
         _single_threaded_here()
-        distances, indices = self._index.search(q, k)  # type: ignore[attr-defined]
+        distances, indices = self._index.search(q, k)
         indices = indices.astype(np.int64)
         distances = distances.astype(np.float32)
         if self.norm == NORM_L2:
@@ -162,8 +166,9 @@ class DescriptorIndex:
         distances[indices < 0] = np.inf
         return Neighbours(indices, distances)
 
-    def _knn_opencv(self, q: NDArray, k: int) -> Neighbours:
-        rows = self._index.knnMatch(q, k=k)  # type: ignore[attr-defined]
+    @staticmethod
+    def _knn_opencv(matcher: cv2.BFMatcher, q: NDArray, k: int) -> Neighbours:
+        rows = matcher.knnMatch(q, k=k)
         indices = np.full((len(q), k), -1, np.int64)
         distances = np.full((len(q), k), np.inf, np.float32)
         for i, row in enumerate(rows):
@@ -184,7 +189,7 @@ def _single_threaded_here() -> None:
         _THREAD.single = True
 
 
-def _faiss():  # type: ignore[no-untyped-def]
+def _faiss() -> Any:
     """Import faiss once and make it single-threaded (see :class:`DescriptorIndex`)."""
     global _FAISS
     if _FAISS is None:

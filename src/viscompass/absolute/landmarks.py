@@ -114,7 +114,9 @@ def build_landmarks(fmap: FeatureMap, **kwargs: float) -> LandmarkTable:
         members.setdefault(uf.find(row), []).append(row)
     origins = np.array([[np.nan if img.x is None else img.x, np.nan if img.y is None else img.y] for img in fmap.images])
     ids = np.full(len(fmap), -1, np.int32)
-    xy, cov, rays = [], [], []
+    xy: list[NDArray[np.float64]] = []
+    cov: list[list[float]] = []
+    rays: list[int] = []
     for rows in members.values():
         rows_arr = np.array(sorted(rows))
         try:

@@ -14,6 +14,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
+from functools import partial
 
 import cv2
 import numpy as np
@@ -81,7 +82,7 @@ def render_set(
 ) -> tuple[list[MapView], list[tuple[NDArray[np.uint8], float]]]:
     """16 map views at 22.5-degree steps and ``n_frames`` disturbed views at random headings."""
     views = [
-        MapView(f"map_{i:02d}", math.radians(22.5 * i), (lambda h=math.radians(22.5 * i): render_view(panorama, camera, h)))
+        MapView(f"map_{i:02d}", math.radians(22.5 * i), partial(render_view, panorama, camera, math.radians(22.5 * i)))
         for i in range(16)
     ]
     rng = np.random.default_rng(seed)

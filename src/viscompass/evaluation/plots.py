@@ -7,14 +7,20 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .metrics import expected_calibration_error, heading_errors_deg, reliability_bins, roc_curve
 from .runner import Record, Run, correct_mask
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
-def _pyplot():  # type: ignore[no-untyped-def]
+    from .track_metrics import TrackComparison
+
+
+def _pyplot() -> Any:  # matplotlib.pyplot, imported on first use
     import matplotlib
 
     matplotlib.use("Agg")
@@ -23,7 +29,7 @@ def _pyplot():  # type: ignore[no-untyped-def]
     return plt
 
 
-def _save(fig, path: Path) -> Path:  # type: ignore[no-untyped-def]
+def _save(fig: Figure, path: Path) -> Path:
     from ..atomic import atomic_writer
 
     with atomic_writer(path, "wb") as handle:
@@ -194,7 +200,7 @@ def plot_rates(runs: Sequence[Run], path: Path) -> Path:
     return _save(fig, path)
 
 
-def plot_track(comparison, path: Path, title: str = "") -> Path:  # type: ignore[no-untyped-def]
+def plot_track(comparison: TrackComparison, path: Path, title: str = "") -> Path:
     """Yaw (predicted and true) and yaw error over time: a relative track against its ground truth."""
     plt = _pyplot()
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True, gridspec_kw={"height_ratios": [3, 2]})

@@ -19,15 +19,23 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass
+from functools import partial
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..absolute.compass import AbsoluteCompass, CompassSettings
+from ..absolute.compass import AbsoluteCompass, CompassSettings, Prediction
+from ..camera import CameraModel
 from ..fusion.heading_filter import FilterSettings, HeadingBelief
 from ..fusion.streams import Fix, RateSample, run_fusion
 from ..geometry import angle_diff
 from ..synthetic.hall.walk import Walk
+
+if TYPE_CHECKING:  # imported where used: the learning compass and the hall renderer load on demand
+    from ..absolute.feature_map import FeatureMap
+    from ..absolute.learning import LearningCompass
+    from ..synthetic.hall.scene import HallScene
 
 F64 = NDArray[np.float64]
 
@@ -66,16 +74,16 @@ def _score(errors: F64, confident: NDArray[np.bool_], frames: int, recovery: flo
     )
 
 
-def compass_fixes(compass: AbsoluteCompass, frames: Iterable[tuple[float, NDArray[np.uint8]]]) -> list[tuple[float, object]]:
+def compass_fixes(compass: AbsoluteCompass, frames: Iterable[tuple[float, NDArray[np.uint8]]]) -> list[tuple[float, Prediction]]:
     """``(t, Prediction)`` for every frame."""
     return [(t, compass.predict(image)) for t, image in frames]
 
 
-def fixes_from_predictions(predictions: list[tuple[float, object]]) -> list[Fix]:
+def fixes_from_predictions(predictions: list[tuple[float, Prediction]]) -> list[Fix]:
     fixes = []
     for t, p in predictions:
-        if p.heading is not None:  # type: ignore[attr-defined]
-            fixes.append(Fix(t, p.heading, p.confidence, p.estimate.heading_std))  # type: ignore[attr-defined]
+        if p.heading is not None:
+            fixes.append(Fix(t, p.heading, p.confidence, p.estimate.heading_std))
     return fixes
 
 
@@ -117,7 +125,9 @@ class WalkResult:
     gyro_heading: F64
 
 
-def evaluate_walk(walk: Walk, predictions: list[tuple[float, object]], settings: FilterSettings = FilterSettings()) -> WalkResult:
+def evaluate_walk(
+    walk: Walk, predictions: list[tuple[float, Prediction]], settings: FilterSettings = FilterSettings()
+) -> WalkResult:
     times = np.array([t for t, _ in predictions])
     truth = walk.heading_at(times)
     fixes = fixes_from_predictions(predictions)
@@ -132,8 +142,8 @@ def evaluate_walk(walk: Walk, predictions: list[tuple[float, object]], settings:
         scores[label] = _score(errors, flip < 0.05, times.size, recovery_time(walk, fixes, times, errors))
         if label == "signalled":
             beliefs = result
-    compass_heading = np.array([math.nan if p.heading is None else p.heading for _, p in predictions])  # type: ignore[attr-defined]
-    compass_conf = np.array([p.confidence for _, p in predictions])  # type: ignore[attr-defined]
+    compass_heading = np.array([math.nan if p.heading is None else p.heading for _, p in predictions])
+    compass_conf = np.array([p.confidence for _, p in predictions])
     compass_errors = wrapped_error_deg(compass_heading, truth)
     integrated = walk.heading[0] + np.concatenate([[0.0], np.cumsum(walk.gyro[1:] * np.diff(walk.t))])
     gyro_heading = np.interp(times, walk.t, integrated)
@@ -152,7 +162,9 @@ def evaluate_walk(walk: Walk, predictions: list[tuple[float, object]], settings:
     )
 
 
-def hall_map(scene, camera, positions: list[tuple[float, float]], headings: int = 16, detector: str = "orb"):  # type: ignore[no-untyped-def]
+def hall_map(
+    scene: HallScene, camera: CameraModel, positions: list[tuple[float, float]], headings: int = 16, detector: str = "orb"
+) -> FeatureMap:
     """A map of the hall recorded at ``positions`` (``headings`` each), with landmarks when several."""
     from ..absolute.feature_map import MapView, build_feature_map
     from ..absolute.landmarks import finished_map
@@ -162,7 +174,7 @@ def hall_map(scene, camera, positions: list[tuple[float, float]], headings: int 
         MapView(
             f"map_p{p}_{k:02d}",
             2 * math.pi * k / headings,
-            (lambda x=x, y=y, k=k: scene.render(camera, x, y, 2 * math.pi * k / headings)),
+            partial(scene.render, camera, x, y, 2 * math.pi * k / headings),
             x,
             y,
         )
@@ -173,8 +185,11 @@ def hall_map(scene, camera, positions: list[tuple[float, float]], headings: int 
 
 
 def online_learning_walk(
-    walk: Walk, frames: Iterable[tuple[float, NDArray[np.uint8]]], learner, settings: FilterSettings = FilterSettings()
-):  # type: ignore[no-untyped-def]
+    walk: Walk,
+    frames: Iterable[tuple[float, NDArray[np.uint8]]],
+    learner: LearningCompass,
+    settings: FilterSettings = FilterSettings(),
+) -> list[tuple[float, Prediction]]:
     """The compass with a learning map inside the loop: predict, fuse, then learn from the fused heading.
 
     Returns ``(t, Prediction)`` per frame (the learning compass's own answers, to score like the
@@ -202,7 +217,9 @@ def online_learning_walk(
     return out
 
 
-def calibrated_hall_map(fmap, scene, camera, views: int = 240, seed: int = 99, window_deg: float = 45.0):  # type: ignore[no-untyped-def]
+def calibrated_hall_map(
+    fmap: FeatureMap, scene: HallScene, camera: CameraModel, views: int = 240, seed: int = 99, window_deg: float = 45.0
+) -> FeatureMap:
     """``fmap`` with its confidence calibrated on views of the hall at random places and headings
     (game conditions; a set of its own, not the walk's): what ``eval --calibrate`` stores, so the
     filter gets the probability of being within ``window_deg`` that its measurement model assumes."""

@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import math
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -152,6 +153,4 @@ def map_views(dataset: Dataset) -> list[MapView]:
     from ..absolute.feature_map import MapView
     from ..images import read_image
 
-    return [
-        MapView(e.file, math.radians(e.heading_deg or 0.0), (lambda p=e.path: read_image(p)), e.x, e.y) for e in dataset.entries
-    ]
+    return [MapView(e.file, math.radians(e.heading_deg or 0.0), partial(read_image, e.path), e.x, e.y) for e in dataset.entries]

@@ -64,7 +64,10 @@ def read_yaw_csv(path: str | Path, what: str = "yaw file") -> YawSeries:
     """Read a track or ground-truth CSV; :class:`DatasetError` with the line number on any problem."""
     fields, rows = read_csv_rows(Path(path), what, COLUMNS[:3], "the header must start frame,t,yaw_deg")
     has_conf = "confidence" in fields
-    frames, times, yaws, confs = [], [], [], []
+    frames: list[int] = []
+    times: list[float] = []
+    yaws: list[float] = []
+    confs: list[float] = []
     for line, row in rows:
         try:
             frame, t, yaw = int(row["frame"]), float(row["t"]), float(row["yaw_deg"])

@@ -92,8 +92,8 @@ def apply_game_conditions(
     """Light gain, offset and colour cast, motion blur and sensor noise; to uint8."""
     if game is None:
         return np.clip(image + 0.5, 0, 255).astype(np.uint8)
-    out = image * (game.gain * np.asarray(game.colour_cast, F32)) + game.offset
-    out = motion_blur(np.ascontiguousarray(out, dtype=F32), game.blur_length, game.blur_angle)
+    lit = image * (game.gain * np.asarray(game.colour_cast, F32)) + game.offset
+    out = motion_blur(np.ascontiguousarray(lit, dtype=F32), game.blur_length, game.blur_angle)
     if game.noise_sigma > 0:
         rng = rng or np.random.default_rng(0)
         out = out + rng.normal(0.0, game.noise_sigma, out.shape).astype(F32)

@@ -18,6 +18,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import cv2
 import numpy as np
@@ -32,6 +33,8 @@ from .game import GameConditions, Person, apply_game_conditions, random_game_con
 from .geometry import HallConfig, Net, along_side, field_grid, goal_geometry
 from .raycast import F32, CameraRays, HitBuffer, Index, Rays, axis_plane_hit, box_hit, safe, sample
 
+#: A view to render: file name, heading (deg), x, y (m), game conditions (none for map views).
+_ViewPlan = tuple[str, float, float, float, GameConditions | None]
 #: The parallax issue's recording plan: the centre and the four points halfway to the corners.
 FIVE_MAP_POSITIONS = [(0.0, 0.0), (2.25, 1.5), (2.25, -1.5), (-2.25, 1.5), (-2.25, -1.5)]
 #: How :func:`render_hall_dataset` turns the test views.
@@ -80,7 +83,7 @@ class HallScene:
         )
         self._field = self._add(field, _CLAMP)
         for _ in range(1, _FIELD_LEVELS):
-            field = cv2.pyrDown(field)
+            field = cast(NDArray[np.uint8], cv2.pyrDown(field))
             self._add(field, _CLAMP)
         order = list(rng.permutation(len(self._panels)))
         self._boards: dict[str, int] = {}
@@ -366,12 +369,12 @@ def render_hall_dataset(
     rng = np.random.default_rng(seed)
     step = 360.0 / headings
     positions = [map_position] if isinstance(map_position, tuple) else list(map_position)
-    map_views = [
+    map_views: list[_ViewPlan] = [
         (f"map_{k:03d}.png" if len(positions) == 1 else f"map_p{p}_{k:03d}.png", step * k, mx, my, None)
         for p, (mx, my) in enumerate(positions)
         for k in range(headings)
     ]
-    test_views = []
+    test_views: list[_ViewPlan] = []
     for x, y in field_grid(grid, scene.config):
         for k in range(headings):
             jitter = rng.uniform(-5.0, 5.0)
@@ -386,7 +389,7 @@ def _write_views(
     root: Path,
     scene: HallScene,
     camera: CameraModel,
-    views: list[tuple[str, float, float, float, GameConditions | None]],
+    views: list[_ViewPlan],
     rng: np.random.Generator,
     on_image: Callable[[], object] | None,
 ) -> None:
