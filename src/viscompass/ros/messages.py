@@ -10,9 +10,10 @@ faster in Python than the binding's list of integers.
 # no "from __future__ import annotations": cyclonedds resolves these annotations at runtime
 
 from dataclasses import dataclass, field
+from typing import cast
 
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl._machinery import BytesMachine
+from cyclonedds.idl._machinery import BytesMachine, StructMachine
 from cyclonedds.idl.types import array, float32, float64, int32, sequence, uint8, uint32
 
 
@@ -168,12 +169,12 @@ class Empty(IdlStruct, typename="std_msgs::msg::dds_::Empty_"):
     structure_needs_at_least_one_member: uint8 = 0
 
 
-def _octet_block(cls: type, member: str) -> None:
+def _octet_block(cls: type[IdlStruct], member: str) -> None:
     """Encode ``cls.member`` (a ``sequence<uint8>``) from and to ``bytes`` in one copy."""
-    idl = cls.__idl__  # type: ignore[attr-defined]
+    idl = cls.__idl__
     idl.populate()
     for machine in (idl.v1_machine, idl.v2_machine):
-        machine.members_machines[member] = BytesMachine()
+        cast(StructMachine, machine).members_machines[member] = BytesMachine()  # a struct's machines
 
 
 _octet_block(Image, "data")

@@ -13,6 +13,7 @@ import bisect
 import math
 import threading
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -98,9 +99,9 @@ class TfBuffer:
                 edge = self._edges[child] = _Edge(parent, static)
             edge.add(t, q / n, self.history)
 
-    def add_message(self, msg: object, static: bool = False) -> None:
-        """Record every transform of a ``tf2_msgs/TFMessage``."""
-        for tr in msg.transforms:  # type: ignore[attr-defined]
+    def add_message(self, msg: Any, static: bool = False) -> None:
+        """Record every transform of a ``tf2_msgs/TFMessage`` (bag, DDS or rclpy message)."""
+        for tr in msg.transforms:
             r = tr.transform.rotation
             self.add(tr.header.frame_id, tr.child_frame_id, stamp_to_ns(tr.header.stamp) * 1e-9, (r.x, r.y, r.z, r.w), static)
 

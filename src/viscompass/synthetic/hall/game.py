@@ -50,6 +50,7 @@ def random_game_conditions(rng: np.random.Generator, config: HallConfig | None =
     light = rng.uniform(0.0, 2.0 * math.pi)
     strength = rng.uniform(0.0, 0.3)
     normals = (0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi)  # directions the walls face from the field
+    east, north, west, south = (float(1.0 + strength * math.cos(n - light)) for n in normals)
     people = [_background_person(rng, config) for _ in range(int(rng.integers(0, 7)))]
     if rng.random() < 0.25:  # someone at the touch line
         bx, by = config.board_half
@@ -58,8 +59,8 @@ def random_game_conditions(rng: np.random.Generator, config: HallConfig | None =
     return GameConditions(
         gain=float(rng.uniform(0.75, 1.25)),
         offset=float(rng.uniform(-15.0, 15.0)),
-        colour_cast=tuple(float(v) for v in rng.uniform(0.92, 1.08, 3)),  # type: ignore[arg-type]
-        wall_light=tuple(float(1.0 + strength * math.cos(n - light)) for n in normals),  # type: ignore[arg-type]
+        colour_cast=_bgr(rng.uniform(0.92, 1.08, 3)),
+        wall_light=(east, north, west, south),
         blur_length=float(rng.uniform(0.0, 5.0)),
         blur_angle=float(rng.uniform(0.0, math.pi)),
         noise_sigma=float(rng.uniform(0.0, 4.0)),
@@ -82,8 +83,13 @@ def _person(rng: np.random.Generator, x: float, y: float) -> Person:
     shirt, trousers = (int(v) for v in rng.choice(n, 2, replace=False))
     tone = rng.uniform(0.45, 1.1)
     skin = (float(95 * tone + 20), float(130 * tone + 15), float(185 * tone + 10))
-    tint = tuple(float(v) for v in rng.uniform(0.35, 1.15, 3))
-    return Person(x, y, float(rng.uniform(1.55, 1.9)), shirt, trousers, skin, tint)  # type: ignore[arg-type]
+    tint = _bgr(rng.uniform(0.35, 1.15, 3))
+    return Person(x, y, float(rng.uniform(1.55, 1.9)), shirt, trousers, skin, tint)
+
+
+def _bgr(values: NDArray[np.float64]) -> tuple[float, float, float]:
+    b, g, r = (float(v) for v in values)
+    return b, g, r
 
 
 def apply_game_conditions(
