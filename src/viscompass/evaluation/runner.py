@@ -51,7 +51,7 @@ class Record:
     estimate_s: float
     failed: bool = False
     position: tuple[float, float] | None = None  # solved position (multi-position maps)
-    pos_sigma: float | None = None
+    position_sigma: float | None = None
     method: str = "none"
 
     @property
@@ -145,7 +145,7 @@ def run_detector(
                     match_s=p.match_s,
                     estimate_s=p.estimate_s,
                     position=p.position,
-                    pos_sigma=p.position_sigma,
+                    position_sigma=p.position_sigma,
                     method=p.method,
                 )
             )

@@ -33,7 +33,7 @@ class PredictionRow:
     estimator: str = ""
     x: float | None = None
     y: float | None = None
-    pos_sigma: float | None = None
+    position_sigma: float | None = None  # the CSV column pos_sigma
 
     @staticmethod
     def failed(file: str) -> PredictionRow:
@@ -61,7 +61,7 @@ def write_rows(handle: IO[str], rows: list[PredictionRow], details: bool = False
     for r in rows:
         line = [r.file, heading_cell(r.heading_deg), f"{r.confidence:.4f}", str(r.matches)]
         if pose:
-            line += [_cell(r.x, 3), _cell(r.y, 3), _cell(r.pos_sigma, 3)]
+            line += [_cell(r.x, 3), _cell(r.y, 3), _cell(r.position_sigma, 3)]
         if details:
             line += [_cell(r.heading_std_deg, 4), _cell(r.p_opponent_half, 4), r.estimator]
         writer.writerow(line)
@@ -96,7 +96,7 @@ def read_rows(path: str | Path) -> list[PredictionRow]:
                     estimator=rec.get("estimator", "") or "",
                     x=float(rec["x"]) if rec.get("x") else None,
                     y=float(rec["y"]) if rec.get("y") else None,
-                    pos_sigma=float(rec["pos_sigma"]) if rec.get("pos_sigma") else None,
+                    position_sigma=float(rec["pos_sigma"]) if rec.get("pos_sigma") else None,
                 )
             )
         return rows
