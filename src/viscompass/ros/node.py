@@ -38,9 +38,10 @@ from ..errors import ViscompassError
 from ..features import create_detector
 from ..fusion.heading_filter import HeadingBelief
 from ..fusion.online import OnlineFusion
+from .frame_step import frame_step
 from .heading_sources import HeadingReading, HeadingSource
 from .params import NodeParams
-from .pose import PoseFields, flipped, fused_pose_fields, pose_fields
+from .pose import PoseFields
 from .rosmsg import PositionPrior, camera_from_info_msg, image_from_msg, position_prior_from_msg, stamp_to_ns
 from .tf import TfBuffer
 
@@ -202,8 +203,8 @@ class CompassNode:
         with self._imu_lock:
             self._falls += 1
 
-    def _fuse(self, reading: HeadingReading, stamp_ns: int, t: float) -> tuple[HeadingBelief | None, PoseFields | None]:
-        assert self.fusion is not None
+    def _before_fix(self, fusion: OnlineFusion, t: float) -> None:
+        """Feed the buffered IMU samples up to ``t``, a pending second-half turn and a fall."""
         with self._imu_lock:
             samples = []
             while self._imu and self._imu[0][0] <= t:
@@ -211,16 +212,11 @@ class CompassNode:
             fell, self._falls = self._falls > 0, 0
             turn, self._pending_turn = self._pending_turn, 0.0
         for sample in samples:
-            self.fusion.gyro(*sample)
+            fusion.gyro(*sample)
         if turn:
-            self.fusion.rotate(turn)
+            fusion.rotate(turn)
         if fell:
-            self.fusion.fall(t)
-        belief = self.fusion.fix(t, reading.yaw, reading.confidence, reading.yaw_std)
-        self.stats.imu_late = self.fusion.late
-        if belief is None:
-            return None, None
-        return belief, fused_pose_fields(belief, stamp_ns, self.params.output_frame)
+            fusion.fall(t)
 
     def set_second_half(self, flag: bool) -> None:
         flag = bool(flag)
@@ -260,11 +256,26 @@ class CompassNode:
 
     def process(self, frame: Frame) -> NodeOutput | None:
         """Decode and estimate one frame; ``None`` (counted as bad) when it cannot be used."""
+        # the filter runs on header stamps, the IMU's clock: an unstamped frame is not fused
+        fusion_t = frame.stamp_ns * 1e-9 if frame.stamp_ns else None
         try:
             image = image_from_msg(frame.msg)
             t = frame.stamp_ns * 1e-9 if frame.stamp_ns else frame.received  # the camera's clock when it stamps
             prior = self._prior_for(frame.stamp_ns)
-            reading = self.source.read(image, t, self.camera, prior)
+            step = frame_step(
+                self.source,
+                image,
+                t=t,
+                stamp_ns=frame.stamp_ns,
+                frame_id=self.params.output_frame,
+                camera=self.camera,
+                prior=prior,
+                flip=self.second_half,
+                min_confidence=self.params.min_confidence,
+                fusion=self.fusion,
+                fusion_t=fusion_t,
+                before_fix=self._before_fix,
+            )
         except ViscompassError as exc:
             self._report_bad(re.sub(r"[0-9]+", "#", str(exc)), str(exc))
             return None
@@ -273,18 +284,15 @@ class CompassNode:
             return None
         self.stats.processed += 1
         self.stats.prior_used += prior is not None
-        if self.second_half:
-            reading = flipped(reading)
-        pose = pose_fields(reading, frame.stamp_ns, self.params.output_frame)
-        if pose is not None and reading.confidence < self.params.min_confidence:
-            pose = None
-        fused, fused_pose = None, None
         if self.fusion is not None:
-            if frame.stamp_ns:  # the filter runs on header stamps, the IMU's clock
-                fused, fused_pose = self._fuse(reading, frame.stamp_ns, frame.stamp_ns * 1e-9)
-            else:
+            self.stats.imu_late = self.fusion.late
+            if fusion_t is None:
                 self._report_bad("unstamped", "an image without a header stamp cannot be fused with the IMU")
-        return NodeOutput(pose, reading.confidence, reading.p_opponent_half, frame.received, reading, fused, fused_pose)
+        reading = step.reading
+        assert reading is not None  # the frame had an image
+        return NodeOutput(
+            step.pose, reading.confidence, reading.p_opponent_half, frame.received, reading, step.belief, step.fused_pose
+        )
 
     def published(self, output: NodeOutput, taken: float | None = None, processed: float | None = None) -> None:
         """Record that ``output`` went out now (for the latency figures); ``taken`` and
