@@ -13,7 +13,7 @@ import time
 
 import cv2
 
-from viscompass.cli.dataset_cmd import parse_size
+from viscompass.cli.options import parse_size
 from viscompass.images import read_image
 from viscompass.synthetic.uav.flight import LIGHT_NAMES, SCENARIOS, UavSequenceSpec, plan_uav_flight, render_uav_sequence
 

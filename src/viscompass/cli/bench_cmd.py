@@ -6,15 +6,9 @@ import argparse
 import json
 from pathlib import Path
 
-from ..atomic import write_bytes_atomic
-from ..camera import CameraModel
-from ..data import DEFAULT_PANORAMA, data_path
 from ..errors import ViscompassError
-from ..evaluation.benchmark import bench_detector, format_table, render_set, results_dict
-from ..features import DETECTOR_NAMES
-from ..images import read_image
-from ..matching import MATCHER_METHODS
 from .common import CliContext
+from .options import DETECTOR_NAMES, MATCHER_METHODS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -36,6 +30,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 def cmd_bench(args: argparse.Namespace, ctx: CliContext) -> int:
     if args.frames < 1 or args.repeats < 1 or args.features < 1:
         raise ViscompassError("--frames, --repeats and --features must be at least 1")
+    from ..atomic import write_bytes_atomic
+    from ..camera import CameraModel
+    from ..data import DEFAULT_PANORAMA, data_path
+    from ..evaluation.benchmark import bench_detector, format_table, render_set, results_dict
+    from ..images import read_image
+
     panorama_path = args.panorama or data_path(DEFAULT_PANORAMA)
     panorama = read_image(panorama_path)
     camera = CameraModel.from_fov(640, 480, args.hfov)

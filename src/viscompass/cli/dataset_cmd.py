@@ -5,20 +5,14 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import cv2
-import numpy as np
-
-from .. import data
-from ..camera import CameraModel, CameraMount
-from ..data import DEFAULT_PANORAMA, data_path
 from ..errors import ViscompassError
-from ..images import read_image
-from ..synthetic.hall.scene import FIVE_MAP_POSITIONS, TEST_HEADINGS, field_grid, render_hall_dataset
-from ..synthetic.panorama.dataset import render_panorama_dataset
-from ..synthetic.uav.dataset import write_uav_sequence
-from ..synthetic.uav.flight import LIGHT_NAMES, SCENARIOS, UavSequenceSpec, plan_uav_flight
 from .common import CliContext
+from .options import TEST_HEADINGS, UAV_LIGHTS, UAV_SCENARIOS, parse_grid, parse_size
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -67,8 +61,8 @@ def _register_uav(dsub: argparse._SubParsersAction) -> None:
         help="downward-looking UAV sequences (hover/turn, static/dynamic scene, three light levels) from an aerial photo",
     )
     uav.add_argument("output", type=Path, metavar="DIR", help="writes DIR/<scenario>-<light>/ (frames or video, truth.csv)")
-    uav.add_argument("--scenario", choices=(*SCENARIOS, "all"), default="all", help="the paper's scenario (default all)")
-    uav.add_argument("--light", choices=(*LIGHT_NAMES, "all"), default="all", help="light level (default all)")
+    uav.add_argument("--scenario", choices=(*UAV_SCENARIOS, "all"), default="all", help="the paper's scenario (default all)")
+    uav.add_argument("--light", choices=(*UAV_LIGHTS, "all"), default="all", help="light level (default all)")
     uav.add_argument("--seconds", type=float, default=20.0, metavar="S", help="duration (default 20)")
     uav.add_argument("--fps", type=float, default=30.0, metavar="F", help="frame rate (default 30)")
     uav.add_argument("--size", default="640x480", metavar="WxH", help="image size (default 640x480)")
@@ -86,29 +80,14 @@ def _register_uav(dsub: argparse._SubParsersAction) -> None:
     uav.set_defaults(func=cmd_render_uav)
 
 
-def parse_grid(text: str) -> tuple[int, int]:
-    try:
-        nx, ny = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise ViscompassError(f"grid {text!r} is not NXxNY, e.g. 10x7") from None
-    if nx < 1 or ny < 1 or nx * ny > 10_000:
-        raise ViscompassError(f"grid {text} is out of range; give 1x1 to 100x100")
-    return nx, ny
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise ViscompassError(f"size {text!r} is not WIDTHxHEIGHT, e.g. 640x480") from None
-    if not (16 <= w <= 8192 and 16 <= h <= 8192):
-        raise ViscompassError(f"size {text} is out of range; give 16x16 to 8192x8192")
-    return w, h
-
-
 def cmd_render_panorama(args: argparse.Namespace, ctx: CliContext) -> int:
     if args.headings < 2 or args.test < 0:
         raise ViscompassError("give at least 2 map headings and a non-negative number of test views")
+    from ..camera import CameraModel
+    from ..data import DEFAULT_PANORAMA, data_path
+    from ..images import read_image
+    from ..synthetic.panorama.dataset import render_panorama_dataset
+
     panorama = read_image(args.panorama or data_path(DEFAULT_PANORAMA))
     width, height = parse_size(args.size)
     camera = CameraModel.from_fov(width, height, args.hfov)
@@ -128,6 +107,9 @@ def cmd_render_hall(args: argparse.Namespace, ctx: CliContext) -> int:
         raise ViscompassError(f"pitch {args.pitch} deg is out of range; give -89 to 89 degrees")
     grid = parse_grid(args.grid)
     width, height = parse_size(args.size)
+    from ..camera import CameraModel, CameraMount
+    from ..synthetic.hall.scene import FIVE_MAP_POSITIONS, field_grid, render_hall_dataset
+
     camera = CameraModel.from_fov(width, height, args.hfov, CameraMount(pitch=math.radians(args.pitch)))
     positions = len(field_grid(grid))
     map_positions = FIVE_MAP_POSITIONS if args.map_positions == "five" else [(0.0, 0.0)]
@@ -152,6 +134,13 @@ def cmd_render_hall(args: argparse.Namespace, ctx: CliContext) -> int:
 
 def _aerial_photo(args: argparse.Namespace) -> tuple[np.ndarray, float, str]:
     """The ground photo as BGR, its metres per pixel and its name, from the options or the default."""
+    import cv2
+    import numpy as np
+
+    from .. import data
+    from ..data import data_path
+    from ..images import read_image
+
     if args.photo is None:
         path = data_path(data.DEFAULT_AERIAL)
         gsd = args.gsd if args.gsd is not None else data.DEFAULT_AERIAL_GSD
@@ -170,6 +159,9 @@ def _aerial_photo(args: argparse.Namespace) -> tuple[np.ndarray, float, str]:
 
 
 def cmd_render_uav(args: argparse.Namespace, ctx: CliContext) -> int:
+    from ..synthetic.uav.dataset import write_uav_sequence
+    from ..synthetic.uav.flight import LIGHT_NAMES, SCENARIOS, UavSequenceSpec, plan_uav_flight
+
     size = parse_size(args.size)
     scenarios = list(SCENARIOS) if args.scenario == "all" else [args.scenario]
     lights = list(LIGHT_NAMES) if args.light == "all" else [args.light]

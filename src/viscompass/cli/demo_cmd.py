@@ -12,13 +12,10 @@ import json
 import math
 from pathlib import Path
 
-from ..atomic import write_bytes_atomic
-from ..camera import CameraModel, CameraMount
 from ..errors import ViscompassError
-from ..io.dataset import load_dataset
+from .builders import require_eval_extras
 from .common import CliContext
-from .dataset_cmd import parse_grid, parse_size
-from .eval_cmd import require_eval_extras
+from .options import parse_grid, parse_size
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -37,14 +34,17 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_demo(args: argparse.Namespace, ctx: CliContext) -> int:
-    require_eval_extras()
-    from ..evaluation.protocol import EvalOptions, evaluate, summary_table
-    from ..synthetic.hall.scene import render_hall_dataset
-
-    grid = parse_grid(args.grid)
+    grid = parse_grid(args.grid)  # the options first: a typo is reported at once
     if args.headings < 2:
         raise ViscompassError("give at least 2 headings")
     width, height = parse_size(args.size)
+    require_eval_extras()
+    from ..atomic import write_bytes_atomic
+    from ..camera import CameraModel, CameraMount
+    from ..evaluation.protocol import EvalOptions, evaluate, summary_table
+    from ..io.dataset import load_dataset
+    from ..synthetic.hall.scene import render_hall_dataset
+
     camera = CameraModel.from_fov(width, height, args.hfov, CameraMount(pitch=math.radians(args.pitch)))
     data = args.output / "data"
     stamp = {

@@ -5,11 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..absolute.compass import ESTIMATORS
 from ..errors import ViscompassError
-from ..features import DEFAULT_MAX_FEATURES, DETECTOR_NAMES
-from ..io.dataset import load_dataset
-from .common import CliContext, add_camera_options, camera_from_args, first_image_size
+from .builders import camera_from_args, first_image_size, require_eval_extras
+from .common import CliContext
+from .options import DEFAULT_MAX_FEATURES, DETECTOR_NAMES, ESTIMATORS, add_camera_options
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -66,17 +65,10 @@ def eval_options(args: argparse.Namespace):  # type: ignore[no-untyped-def]
     )
 
 
-def require_eval_extras() -> None:
-    try:
-        import matplotlib  # noqa: F401
-        import sklearn  # noqa: F401
-    except ImportError:
-        raise ViscompassError("evaluation needs matplotlib and scikit-learn: pip install 'viscompass[eval]'") from None
-
-
 def cmd_eval(args: argparse.Namespace, ctx: CliContext) -> int:
     require_eval_extras()
     from ..evaluation.protocol import evaluate, summary_table
+    from ..io.dataset import load_dataset
 
     options = eval_options(args)
     map_set = load_dataset(args.map_set)

@@ -8,9 +8,6 @@ import sys
 from pathlib import Path
 
 from ..errors import ViscompassError
-from ..fusion.heading_filter import FilterSettings
-from ..fusion.streams import output_grid, run_fusion
-from ..io.fusion_csv import format_fused, read_fixes, read_gyro, read_relative, save_fused
 from .common import CliContext
 
 
@@ -62,6 +59,10 @@ def cmd_fuse(args: argparse.Namespace, ctx: CliContext) -> int:
             raise ViscompassError(f"--{name.replace('_', '-')} {value} must be a non-negative number")
     if args.rate is not None and not (math.isfinite(args.rate) and args.rate > 0):
         raise ViscompassError(f"--rate {args.rate} must be a positive frequency in Hz")
+    from ..fusion.heading_filter import FilterSettings
+    from ..fusion.streams import output_grid, run_fusion
+    from ..io.fusion_csv import format_fused, read_fixes, read_gyro, read_relative, save_fused
+
     fixes = read_fixes(args.absolute)
     if not fixes:
         raise ViscompassError(f"{args.absolute} has no fix with a heading; nothing to fuse")

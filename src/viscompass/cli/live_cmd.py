@@ -14,16 +14,15 @@ import shutil
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import cv2
-
-from ..atomic import write_bytes_atomic
 from ..errors import ViscompassError
-from ..io.dataset import CAMERA_NAME, INDEX_NAME, DatasetEntry, load_dataset, write_index
-from ..io.predictions import heading_cell
-from ..io.sources import FrameSource
-from .common import CliContext, add_camera_options, positive_int
-from .predict_cmd import add_compass_options, compass_from_args
+from .builders import compass_from_args
+from .common import CliContext
+from .options import add_camera_options, add_compass_options, positive_int
+
+if TYPE_CHECKING:
+    from ..io.sources import FrameSource
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -41,6 +40,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_live(args: argparse.Namespace, ctx: CliContext) -> int:
+    from ..io.sources import FrameSource
+
     with FrameSource(args.source) as source:
         if args.map is not None:
             return _run_compass(args, ctx, source)
@@ -48,6 +49,8 @@ def cmd_live(args: argparse.Namespace, ctx: CliContext) -> int:
 
 
 def _run_compass(args: argparse.Namespace, ctx: CliContext, source: FrameSource) -> int:
+    from ..io.predictions import heading_cell
+
     compass = compass_from_args(args)
     print("frame,t,heading_deg,confidence,p_opponent_half,matches", flush=True)
     frame_no = 0
@@ -85,6 +88,11 @@ def _parse_record_line(line: str) -> tuple[float, float | None, float | None]:
 
 
 def _record(args: argparse.Namespace, ctx: CliContext, source: FrameSource) -> int:
+    import cv2
+
+    from ..atomic import write_bytes_atomic
+    from ..io.dataset import CAMERA_NAME, INDEX_NAME, DatasetEntry, load_dataset, write_index
+
     root: Path = args.record
     root.mkdir(parents=True, exist_ok=True)
     entries: list[DatasetEntry] = list(load_dataset(root).entries) if (root / INDEX_NAME).is_file() else []

@@ -5,16 +5,17 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from ..absolute.feature_map import FeatureMap, build_feature_map
-from ..absolute.landmarks import finished_map
-from ..absolute.mapfile import load_map, save_map
-from ..camera import CameraModel
 from ..errors import ViscompassError
-from ..features import DEFAULT_MAX_FEATURES, DETECTOR_NAMES, FeatureDetector, create_detector, detector_from_spec
-from ..images import read_mask
-from ..io.dataset import load_dataset, map_views
-from .common import CliContext, add_camera_options, camera_from_args, first_image_size, parse_key_values, with_mount_option
+from .builders import camera_from_args, compacted, detector_from_args, first_image_size, with_mount_option
+from .common import CliContext
+from .options import add_camera_options, add_detector_options, add_keep_duplicates
+
+if TYPE_CHECKING:
+    from ..absolute.feature_map import FeatureMap
+    from ..camera import CameraModel
+    from ..features import FeatureDetector
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -51,42 +52,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     merge.set_defaults(func=cmd_merge)
 
 
-def add_detector_options(parser: argparse.ArgumentParser) -> None:
-    """``--detector``, ``--features``, ``--param`` and ``--mask`` of map building."""
-    parser.add_argument("--detector", choices=DETECTOR_NAMES, default="orb", help="feature detector (default orb)")
-    parser.add_argument(
-        "--features", type=int, default=DEFAULT_MAX_FEATURES, metavar="N", help="features per image (default 1000)"
-    )
-    parser.add_argument("--param", action="append", metavar="KEY=VALUE", help="detector parameter, e.g. fast_threshold=10")
-    parser.add_argument("--mask", type=Path, metavar="IMG", help="mask image: features only where it is non-zero")
-
-
-def detector_from_args(args: argparse.Namespace) -> FeatureDetector:
-    params = parse_key_values(args.param)
-    reserved = {"name": "--detector", "max_features": "--features"}
-    for key, option in reserved.items():
-        if key in params:
-            raise ViscompassError(f"--param {key}=... is not a detector parameter; use {option}")
-    return create_detector(args.detector, args.features, **params)
-
-
-def add_keep_duplicates(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--keep-duplicates",
-        action="store_true",
-        help="keep every copy of a landmark seen in overlapping views (default: one copy, faster matching)",
-    )
-
-
-def compacted(fmap: FeatureMap, args: argparse.Namespace) -> FeatureMap:
-    """Compaction (unless --keep-duplicates), then the landmarks of a multi-position map."""
-    return finished_map(fmap, compact=not args.keep_duplicates)
-
-
 def _map_from_dataset(
     args: argparse.Namespace, ctx: CliContext, detector: FeatureDetector, default_camera: CameraModel | None = None
 ) -> tuple[FeatureMap, int]:
     """Build a map of the dataset folder ``args.dataset``; returns it and the skipped count."""
+    from ..absolute.feature_map import build_feature_map
+    from ..images import read_mask
+    from ..io.dataset import load_dataset, map_views
+
     dataset = load_dataset(args.dataset)
     size = first_image_size(dataset) if args.hfov is not None else None
     camera = camera_from_args(args, dataset.camera_file, size) or default_camera
@@ -116,6 +89,8 @@ def _map_from_dataset(
 
 
 def cmd_build(args: argparse.Namespace, ctx: CliContext) -> int:
+    from ..absolute.mapfile import save_map
+
     fmap, skipped = _map_from_dataset(args, ctx, detector_from_args(args))
     fmap = compacted(fmap, args)
     save_map(fmap, args.output)
@@ -127,6 +102,9 @@ def cmd_build(args: argparse.Namespace, ctx: CliContext) -> int:
 
 
 def cmd_append(args: argparse.Namespace, ctx: CliContext) -> int:
+    from ..absolute.mapfile import load_map, save_map
+    from ..features import detector_from_spec
+
     base = load_map(args.map)
     default_camera = with_mount_option(base.cameras[0], args)
     extra, skipped = _map_from_dataset(args, ctx, detector_from_spec(base.detector), default_camera=default_camera)
@@ -144,6 +122,8 @@ def _warn_calibration_dropped(ctx: CliContext, *maps: FeatureMap) -> None:
 
 
 def cmd_info(args: argparse.Namespace, ctx: CliContext) -> int:
+    from ..absolute.mapfile import load_map
+
     fmap = load_map(args.map)
     summary = fmap.summary()
     if args.json:
@@ -180,6 +160,8 @@ def cmd_info(args: argparse.Namespace, ctx: CliContext) -> int:
 
 
 def cmd_merge(args: argparse.Namespace, ctx: CliContext) -> int:
+    from ..absolute.mapfile import load_map, save_map
+
     if len(args.maps) < 2:
         raise ViscompassError("merge needs at least two maps")
     maps = [load_map(path) for path in args.maps]

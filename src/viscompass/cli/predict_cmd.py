@@ -7,20 +7,17 @@ import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import cv2
-
-from ..absolute.compass import ESTIMATORS, AbsoluteCompass, CompassSettings, Prediction
-from ..absolute.mapfile import load_map
-from ..atomic import write_bytes_atomic
-from ..camera import CameraModel
 from ..errors import ViscompassError
-from ..features import DETECTOR_NAMES
-from ..images import read_image, read_mask
-from ..io.dataset import INDEX_NAME, load_dataset
-from ..io.predictions import PredictionRow, format_rows, save_rows
-from ..matching import DEFAULT_RATIO, MATCHER_METHODS
-from .common import CliContext, add_camera_options, camera_from_args, with_mount_option
+from .builders import compass_from_args
+from .common import CliContext
+from .options import add_camera_options, add_compass_options, parse_position
+
+if TYPE_CHECKING:
+    from ..absolute.compass import Prediction
+    from ..camera import CameraModel
+    from ..io.predictions import PredictionRow
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -46,42 +43,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=cmd_predict)
 
 
-def add_compass_options(parser: argparse.ArgumentParser) -> None:
-    """Options of the compass shared by ``predict`` and ``live``."""
-    parser.add_argument("--estimator", choices=ESTIMATORS, default="default", help="default (vote) or seed (the paper's)")
-    parser.add_argument("--detector", choices=DETECTOR_NAMES, help="require a map built with this detector")
-    parser.add_argument("--ratio", type=float, default=DEFAULT_RATIO, help=f"Lowe ratio threshold (default {DEFAULT_RATIO})")
-    parser.add_argument("--features", type=int, metavar="N", help="features per image (default: the map's)")
-    parser.add_argument(
-        "--horizon",
-        type=float,
-        nargs="?",
-        const=0.0,
-        metavar="DEG",
-        help="keep only features at least DEG above the horizon (default when given: 0)",
-    )
-    parser.add_argument("--mask", type=Path, metavar="IMG", help="mask image: features only where it is non-zero")
-    parser.add_argument("--matcher", choices=MATCHER_METHODS, default="auto", help="nearest-neighbour search")
-
-
-def compass_from_args(args: argparse.Namespace, image_size: tuple[int, int] | None = None) -> AbsoluteCompass:
-    fmap = load_map(args.map, detector=args.detector)
-    settings = CompassSettings(
-        estimator=args.estimator,
-        ratio=args.ratio,
-        min_elevation=None if args.horizon is None else math.radians(args.horizon),
-        matcher=args.matcher,
-        max_features=args.features,
-    )
-    if args.hfov is not None and image_size is None and fmap.cameras:
-        image_size = (fmap.cameras[0].width, fmap.cameras[0].height)
-    camera = camera_from_args(args, None, image_size)
-    if camera is None and fmap.cameras:
-        camera = with_mount_option(fmap.cameras[0], args)  # --mount alone changes the map camera's mount
-    mask = read_mask(args.mask) if args.mask else None
-    return AbsoluteCompass(fmap, settings, camera=camera, mask=mask)
-
-
 @dataclass(frozen=True)
 class _Input:
     label: str  # the 'file' column
@@ -93,6 +54,8 @@ def collect_inputs(items: list[str]) -> list[_Input]:
     """Image files as given; dataset folders expanded in their index.csv order (their rows'
     ``file`` prefixed by the folder when several inputs are given, so that labels stay unique).
     A missing image file is kept: it is reported as a bad item when read."""
+    from ..io.dataset import INDEX_NAME, load_dataset
+
     out: list[_Input] = []
     for item in items:
         path = Path(item)
@@ -107,19 +70,9 @@ def collect_inputs(items: list[str]) -> list[_Input]:
     return out
 
 
-def parse_position(text: str) -> tuple[float, float, float]:
-    try:
-        values = [float(v) for v in text.split(",")]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not X,Y[,SIGMA] in metres") from None
-    if len(values) == 2:
-        values.append(1.0)
-    if len(values) != 3 or not all(math.isfinite(v) for v in values) or values[2] <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} is not X,Y[,SIGMA] with SIGMA > 0")
-    return values[0], values[1], values[2]
-
-
 def to_row(label: str, prediction: Prediction) -> PredictionRow:
+    from ..io.predictions import PredictionRow
+
     est = prediction.estimate
     position = prediction.position
     return PredictionRow(
@@ -137,6 +90,13 @@ def to_row(label: str, prediction: Prediction) -> PredictionRow:
 
 
 def cmd_predict(args: argparse.Namespace, ctx: CliContext) -> int:
+    import cv2
+
+    from ..atomic import write_bytes_atomic
+    from ..camera import CameraModel
+    from ..images import read_image
+    from ..io.predictions import PredictionRow, format_rows, save_rows
+
     inputs = collect_inputs(args.inputs)
     compass = compass_from_args(args)
     explicit_camera = args.camera is not None or args.hfov is not None

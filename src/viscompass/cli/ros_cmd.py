@@ -16,17 +16,15 @@ import sys
 import threading
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from ..absolute.mapfile import save_map
-from ..atomic import atomic_writer
 from ..errors import ViscompassError
-from ..ros.node import CompassNode, Recorder
-from ..ros.params import NODE_NAME, NodeParams, load_params, with_overrides
-from .bag_cmd import heading_source_from_args
-from .common import CliContext, add_camera_options, camera_from_args, mount_from_args
-from .map_cmd import add_keep_duplicates, compacted
-from .predict_cmd import add_compass_options
+from .builders import camera_from_args, compacted, heading_source_from_args, mount_from_args
+from .common import CliContext
+from .options import NODE_NAME, add_camera_options, add_compass_options, add_keep_duplicates
+
+if TYPE_CHECKING:
+    from ..ros.params import NodeParams
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -82,6 +80,8 @@ def _dds() -> Any:
 
 
 def _params(args: argparse.Namespace) -> NodeParams:
+    from ..ros.params import NodeParams, load_params, with_overrides
+
     params = load_params(args.params_file, args.node_name) if args.params_file else NodeParams()
     overrides: dict[str, Any] = {}
     if args.map is not None:
@@ -115,6 +115,9 @@ def _domain_id(args: argparse.Namespace) -> int:
 
 
 def cmd_ros_node(args: argparse.Namespace, ctx: CliContext) -> int:
+    from ..atomic import atomic_writer
+    from ..ros.node import CompassNode
+
     params = _params(args)
     if args.record is None and not params.relative and not params.map:
         raise ViscompassError("give --map MAP, --relative or --record MAP (or 'map:' in the parameters file)")
@@ -153,6 +156,9 @@ def cmd_ros_node(args: argparse.Namespace, ctx: CliContext) -> int:
 
 
 def _record(args: argparse.Namespace, ctx: CliContext, params: NodeParams, domain: int, stop: threading.Event) -> int:
+    from ..absolute.mapfile import save_map
+    from ..ros.node import Recorder
+
     if args.transport == "rclpy":
         raise ViscompassError("recording mode runs on --transport dds only; drop --transport rclpy")
     camera = camera_from_args(args) if args.hfov is None else None

@@ -9,20 +9,18 @@ import sys
 import time
 from pathlib import Path
 
-from ..atomic import write_bytes_atomic
 from ..errors import ViscompassError
-from ..io.sequences import BadFrame, FrameSequence, to_sequence_gray
-from ..io.yaw_csv import YawRow, format_track, read_yaw_csv, save_track
-from ..relative.debug_video import CODECS, DebugVideo, draw_overlay
-from ..relative.tracker import METHODS, RelativeTracker, TrackerSettings
 from .common import CliContext
+from .options import RELATIVE_METHODS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     track = sub.add_parser("track", help="relative yaw of a downward-looking camera over a video or a folder of frames")
     track.add_argument("input", type=Path, metavar="INPUT", help="video file or folder of frames (sorted by name)")
     track.add_argument("-o", "--output", type=Path, metavar="CSV", help="write frame,t,yaw_deg,confidence here (default: stdout)")
-    track.add_argument("--method", choices=METHODS, default="pl", help="pl: points + lines (the paper's, default); affine; phase")
+    track.add_argument(
+        "--method", choices=RELATIVE_METHODS, default="pl", help="pl: points + lines (the paper's, default); affine; phase"
+    )
     track.add_argument("--fps", type=float, metavar="F", help="frame rate (default: the video's, or 30 for a folder)")
     track.add_argument(
         "--initial-heading",
@@ -42,6 +40,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_track(args: argparse.Namespace, ctx: CliContext) -> int:
+    from ..io.sequences import BadFrame, FrameSequence, to_sequence_gray
+    from ..io.yaw_csv import YawRow, format_track, save_track
+    from ..relative.debug_video import CODECS, DebugVideo, draw_overlay
+    from ..relative.tracker import RelativeTracker, TrackerSettings
+
     if args.initial_heading is not None and not math.isfinite(args.initial_heading):
         raise ViscompassError("--initial-heading must be a finite number of degrees")
     if args.debug_video is not None and args.debug_video.suffix.lower() not in CODECS:
@@ -94,7 +97,9 @@ def cmd_track(args: argparse.Namespace, ctx: CliContext) -> int:
 
 
 def cmd_eval_track(args: argparse.Namespace, ctx: CliContext) -> int:
+    from ..atomic import write_bytes_atomic
     from ..evaluation.track_metrics import compare, metrics_table, track_metrics
+    from ..io.yaw_csv import read_yaw_csv
 
     prediction = read_yaw_csv(args.prediction, "prediction")
     truth = read_yaw_csv(args.truth, "truth")

@@ -246,6 +246,17 @@ def camera_from_bag(reader: Any, topic: str, mount: CameraMount | None = None) -
     raise BagError(f"camera_info topic {topic} has no messages; give --camera YAML or --hfov DEG")
 
 
+def bag_camera(
+    reader: Any, image_topic: str, topic: str | None = None, mount: CameraMount | None = None
+) -> tuple[str, CameraModel] | None:
+    """The camera of ``topic`` (default: the ``camera_info`` topic beside ``image_topic``) and
+    that topic; ``None`` when the bag has no such topic."""
+    topic = topic or camera_info_topic_for(reader, image_topic)
+    if topic is None:
+        return None
+    return topic, camera_from_bag(reader, topic, mount)
+
+
 def prefetch(items: Iterable[T], depth: int = 8) -> Iterator[T]:
     """Iterate ``items`` in a background thread, ``depth`` ahead (reading and decoding a bag
     overlaps with the compass, which releases the GIL in OpenCV and faiss). Exceptions are

@@ -1,0 +1,168 @@
+"""Options shared by the subcommands and argparse types; light to import (no numpy, no cv2).
+
+The ``choices`` that mirror library constants are literals here (so that building the parser
+imports nothing heavy); ``tests/cli/test_options.py`` checks that they equal the library's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from ..errors import ViscompassError
+
+#: :data:`viscompass.features.DETECTOR_NAMES`
+DETECTOR_NAMES = ("orb", "akaze", "sift")
+#: :data:`viscompass.features.DEFAULT_MAX_FEATURES`
+DEFAULT_MAX_FEATURES = 1000
+#: :data:`viscompass.absolute.compass.ESTIMATORS`
+ESTIMATORS = ("default", "seed")
+#: :data:`viscompass.matching.MATCHER_METHODS`
+MATCHER_METHODS = ("auto", "approx", "exact", "opencv")
+#: :data:`viscompass.matching.DEFAULT_RATIO`
+DEFAULT_RATIO = 0.8
+#: :data:`viscompass.relative.tracker.METHODS`
+RELATIVE_METHODS = ("pl", "affine", "phase")
+#: :data:`viscompass.synthetic.hall.scene.TEST_HEADINGS`
+TEST_HEADINGS = ("fixed", "random")
+#: the keys of :data:`viscompass.synthetic.uav.flight.SCENARIOS`
+UAV_SCENARIOS = ("ScSe", "ScDe", "RcSe", "RcDe")
+#: :data:`viscompass.synthetic.uav.flight.LIGHT_NAMES`
+UAV_LIGHTS = ("bright", "medium", "dark")
+#: :data:`viscompass.ros.params.NODE_NAME`
+NODE_NAME = "visual_compass"
+
+
+# ------------------------------------------------------------------ argparse types
+def parse_triple(text: str) -> tuple[float, float, float]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not three numbers YAW,PITCH,ROLL") from None
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r} is not three numbers YAW,PITCH,ROLL")
+    return values  # type: ignore[return-value]
+
+
+def positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """An argparse type: an integer > 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be an integer > 0")
+    return value
+
+
+def parse_position(text: str) -> tuple[float, float, float]:
+    """An argparse type: ``X,Y[,SIGMA]`` in metres (sigma default 1 m)."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not X,Y[,SIGMA] in metres") from None
+    if len(values) == 2:
+        values.append(1.0)
+    if len(values) != 3 or not all(math.isfinite(v) for v in values) or values[2] <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not X,Y[,SIGMA] with SIGMA > 0")
+    return values[0], values[1], values[2]
+
+
+def parse_grid(text: str) -> tuple[int, int]:
+    try:
+        nx, ny = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ViscompassError(f"grid {text!r} is not NXxNY, e.g. 10x7") from None
+    if nx < 1 or ny < 1 or nx * ny > 10_000:
+        raise ViscompassError(f"grid {text} is out of range; give 1x1 to 100x100")
+    return nx, ny
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ViscompassError(f"size {text!r} is not WIDTHxHEIGHT, e.g. 640x480") from None
+    if not (16 <= w <= 8192 and 16 <= h <= 8192):
+        raise ViscompassError(f"size {text} is out of range; give 16x16 to 8192x8192")
+    return w, h
+
+
+# ------------------------------------------------------------------ option groups
+def add_camera_options(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("camera (a ROS camera_info YAML, or a field of view as fallback)")
+    group.add_argument("--camera", metavar="YAML", type=Path, help="ROS camera_info YAML (intrinsics + distortion)")
+    group.add_argument("--hfov", metavar="DEG", type=float, help="horizontal field of view when there is no calibration")
+    group.add_argument(
+        "--mount",
+        metavar="YAW,PITCH,ROLL",
+        type=parse_triple,
+        help="camera mount in the robot base frame, degrees (pitch > 0 looks down); default 0,0,0",
+    )
+
+
+def add_detector_options(parser: argparse.ArgumentParser) -> None:
+    """``--detector``, ``--features``, ``--param`` and ``--mask`` of map building."""
+    parser.add_argument("--detector", choices=DETECTOR_NAMES, default="orb", help="feature detector (default orb)")
+    parser.add_argument(
+        "--features", type=int, default=DEFAULT_MAX_FEATURES, metavar="N", help="features per image (default 1000)"
+    )
+    parser.add_argument("--param", action="append", metavar="KEY=VALUE", help="detector parameter, e.g. fast_threshold=10")
+    parser.add_argument("--mask", type=Path, metavar="IMG", help="mask image: features only where it is non-zero")
+
+
+def add_keep_duplicates(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--keep-duplicates",
+        action="store_true",
+        help="keep every copy of a landmark seen in overlapping views (default: one copy, faster matching)",
+    )
+
+
+def add_compass_options(parser: argparse.ArgumentParser) -> None:
+    """Options of the compass shared by ``predict``, ``live``, ``bag run`` and ``ros-node``."""
+    parser.add_argument("--estimator", choices=ESTIMATORS, default="default", help="default (vote) or seed (the paper's)")
+    parser.add_argument("--detector", choices=DETECTOR_NAMES, help="require a map built with this detector")
+    parser.add_argument("--ratio", type=float, default=DEFAULT_RATIO, help=f"Lowe ratio threshold (default {DEFAULT_RATIO})")
+    parser.add_argument("--features", type=int, metavar="N", help="features per image (default: the map's)")
+    parser.add_argument(
+        "--horizon",
+        type=float,
+        nargs="?",
+        const=0.0,
+        metavar="DEG",
+        help="keep only features at least DEG above the horizon (default when given: 0)",
+    )
+    parser.add_argument("--mask", type=Path, metavar="IMG", help="mask image: features only where it is non-zero")
+    parser.add_argument("--matcher", choices=MATCHER_METHODS, default="auto", help="nearest-neighbour search")
+
+
+def add_source_options(parser: argparse.ArgumentParser) -> None:
+    """``--map MAP`` (absolute compass) or ``--relative`` (relative tracker)."""
+    mode = parser.add_mutually_exclusive_group(required=True)
+    mode.add_argument("--map", type=Path, metavar="MAP", help="feature map: the absolute compass")
+    mode.add_argument("--relative", action="store_true", help="the relative compass (yaw since the first frame)")
+    parser.add_argument(
+        "--relative-method",
+        choices=RELATIVE_METHODS,
+        default="pl",
+        help="method of the relative compass (default pl, the paper's)",
+    )
+
+
+def add_camera_info_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--camera-info-topic", metavar="T", help="CameraInfo topic (default: beside the image topic, else the only one)"
+    )
