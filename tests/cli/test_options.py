@@ -1,0 +1,59 @@
+"""The CLI's literal choices equal the library's constants; building the parser stays light."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from viscompass.cli import options
+
+
+def test_literal_choices_equal_the_library_constants() -> None:
+    from viscompass.absolute.compass import ESTIMATORS
+    from viscompass.features import DEFAULT_MAX_FEATURES, DETECTOR_NAMES
+    from viscompass.matching import DEFAULT_RATIO, MATCHER_METHODS
+    from viscompass.relative.tracker import METHODS
+    from viscompass.ros.params import NODE_NAME
+    from viscompass.synthetic.hall.scene import TEST_HEADINGS
+    from viscompass.synthetic.uav.flight import LIGHT_NAMES, SCENARIOS
+
+    assert tuple(options.DETECTOR_NAMES) == tuple(DETECTOR_NAMES)
+    assert options.DEFAULT_MAX_FEATURES == DEFAULT_MAX_FEATURES
+    assert tuple(options.ESTIMATORS) == tuple(ESTIMATORS)
+    assert tuple(options.MATCHER_METHODS) == tuple(MATCHER_METHODS)
+    assert options.DEFAULT_RATIO == DEFAULT_RATIO
+    assert tuple(options.RELATIVE_METHODS) == tuple(METHODS)
+    assert tuple(options.TEST_HEADINGS) == tuple(TEST_HEADINGS)
+    assert tuple(options.UAV_SCENARIOS) == tuple(SCENARIOS)
+    assert tuple(options.UAV_LIGHTS) == tuple(LIGHT_NAMES)
+    assert options.NODE_NAME == NODE_NAME
+
+
+HEAVY = ("numpy", "cv2", "sklearn", "scipy", "tqdm", "matplotlib", "rosbags", "cyclonedds", "yaml")
+
+PROBE = """
+import json, sys
+import viscompass.cli
+viscompass.cli.build_parser()
+print(json.dumps(sorted(m for m in {heavy!r} if m in sys.modules)))
+"""
+
+
+def test_building_the_parser_imports_no_heavy_module() -> None:
+    result = subprocess.run(
+        [sys.executable, "-c", PROBE.format(heavy=HEAVY)], capture_output=True, text=True, check=True, timeout=60
+    )
+    assert json.loads(result.stdout) == []
+
+
+def test_a_bad_argument_is_reported_without_heavy_imports() -> None:
+    probe = (
+        "import sys, viscompass.cli\n"
+        "try:\n    viscompass.cli.main(['track', '--fps', 'x'])\n"
+        "except SystemExit as e:\n    code = e.code\n"
+        f"print(code, sorted(m for m in {HEAVY!r} if m in sys.modules))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True, timeout=60)
+    assert result.stdout.split(None, 1) == ["2", "[]\n"]
+    assert "argument --fps: invalid float value: 'x'" in result.stderr
