@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .builders import camera_from_args, detector_from_args, heading_source_from_args, mount_from_args
 from .common import CliContext, WarningLimiter
@@ -19,6 +19,9 @@ from .options import (
     parse_position,
     positive_float,
 )
+
+if TYPE_CHECKING:
+    from ..camera import CameraModel
 
 #: How many per-frame warnings a batch prints before it only counts.
 MAX_WARNINGS = 10
@@ -178,12 +181,18 @@ def cmd_map(args: argparse.Namespace, ctx: CliContext) -> int:
     )
     detector = detector_from_args(args)
     explicit = args.camera is not None or args.hfov is not None
+
+    def camera_for_size(size: tuple[int, int]) -> CameraModel:
+        camera = camera_from_args(args, None, size)
+        assert camera is not None  # --camera or --hfov
+        return camera
+
     warn = WarningLimiter(ctx, MAX_WARNINGS)
     result = build_bag_map(
         args.bag,
         detector,
         options=options,
-        camera_for_size=(lambda size: camera_from_args(args, None, size)) if explicit else None,
+        camera_for_size=camera_for_size if explicit else None,
         progress=ctx.progress_fn,
         warn=warn,
         info=ctx.info,

@@ -26,7 +26,7 @@ class CliContext:
 
         return iter(tqdm(items, desc=desc, total=total, unit="img", disable=self.quiet, file=sys.stderr, leave=False))
 
-    def progress_fn(self, items: Iterable[T], desc: str, total: int) -> Iterator[T]:
+    def progress_fn(self, items: Iterable[T], desc: str, total: int | None) -> Iterator[T]:
         """:meth:`progress` with positional arguments, for library callbacks."""
         return self.progress(items, desc, total)
 

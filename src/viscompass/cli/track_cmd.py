@@ -6,7 +6,6 @@ import argparse
 import json
 import math
 import sys
-import time
 from pathlib import Path
 
 from ..errors import ViscompassError
@@ -40,60 +39,29 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_track(args: argparse.Namespace, ctx: CliContext) -> int:
-    from ..io.sequences import BadFrame, FrameSequence, to_sequence_gray
-    from ..io.yaw_csv import YawRow, format_track, save_track
-    from ..relative.debug_video import CODECS, DebugVideo, draw_overlay
-    from ..relative.tracker import RelativeTracker, TrackerSettings
+    from ..io.track_run import track_sequence
+    from ..io.yaw_csv import format_track, save_track
 
-    if args.initial_heading is not None and not math.isfinite(args.initial_heading):
-        raise ViscompassError("--initial-heading must be a finite number of degrees")
-    if args.debug_video is not None and args.debug_video.suffix.lower() not in CODECS:
-        raise ViscompassError(f"debug video {args.debug_video} has an unknown extension; use one of {', '.join(CODECS)}")
     initial = None if args.initial_heading is None else math.radians(args.initial_heading)
-    tracker = RelativeTracker(TrackerSettings(method=args.method, initial_heading=initial))
-    rows: list[YawRow] = []
-    bad: list[str] = []
-    lost = 0
-    video = None
-    started = time.perf_counter()
-    with FrameSequence(args.input, args.fps) as sequence:
-        try:
-            for item in ctx.progress(sequence, desc=f"track ({args.method})", total=sequence.count):
-                if not isinstance(item, BadFrame):
-                    gray = to_sequence_gray(item.image)
-                    problem = tracker.size_problem(gray)
-                    if problem is not None:
-                        item = BadFrame(item.index, item.t, item.name, problem)
-                if isinstance(item, BadFrame):
-                    bad.append(f"{item.name}: {item.reason}")
-                    estimate = tracker.no_frame()
-                else:
-                    estimate = tracker.update(gray)
-                    if args.debug_video is not None:
-                        if video is None:
-                            video = DebugVideo(args.debug_video, sequence.fps, (gray.shape[1], gray.shape[0]))
-                        video.write(draw_overlay(item.image if item.image.ndim == 3 else gray, estimate))
-                lost += estimate.status in ("lost", "reanchored")
-                heading = None if estimate.heading is None else math.degrees(estimate.heading)
-                rows.append(YawRow(item.index, item.t, math.degrees(estimate.yaw), estimate.confidence, heading))
-        except BaseException:
-            if video is not None:
-                video.close(keep=False)
-            raise
-    if video is not None:
-        video.close()
-    elapsed = time.perf_counter() - started
-    if args.output is None:
-        sys.stdout.write(format_track(rows))
-    else:
-        save_track(args.output, rows)
-    ctx.info(
-        f"{len(rows)} frames, {tracker.keyframe_count} keyframes, {lost} without an increment, "
-        f"{len(rows) / max(elapsed, 1e-9):.0f} frames/s" + (f"; wrote {args.output}" if args.output else "")
+    run = track_sequence(
+        args.input,
+        method=args.method,
+        fps=args.fps,
+        initial_heading=initial,
+        debug_video=args.debug_video,
+        progress=ctx.progress_fn,
     )
-    for problem in bad:
+    if args.output is None:
+        sys.stdout.write(format_track(run.rows))
+    else:
+        save_track(args.output, run.rows)
+    ctx.info(
+        f"{len(run.rows)} frames, {run.keyframes} keyframes, {run.lost} without an increment, "
+        f"{len(run.rows) / max(run.elapsed_s, 1e-9):.0f} frames/s" + (f"; wrote {args.output}" if args.output else "")
+    )
+    for problem in run.bad:
         ctx.warn(f"frame {problem}; it was given no increment and confidence 0")
-    return 2 if bad else 0
+    return 2 if run.bad else 0
 
 
 def cmd_eval_track(args: argparse.Namespace, ctx: CliContext) -> int:

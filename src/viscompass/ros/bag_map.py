@@ -120,9 +120,13 @@ def build_bag_map(
         assert camera_for_size is not None
         camera = camera_for_size((kept[0].image.shape[1], kept[0].image.shape[0]))
     x, y = (options.position[0], options.position[1]) if options.position else (None, None)
-    views = [MapView(k.name, k.heading, (lambda img=k.image: img), x, y) for k in kept]
+    views = [MapView(k.name, k.heading, _loader(k.image), x, y) for k in kept]
     fmap = build_feature_map(views, detector, camera, source=str(Path(bag).resolve()))
     return BagMap(finished_map(fmap, compact=options.compact), len(kept), skipped, track.skipped)
+
+
+def _loader(image: Any) -> Callable[[], Any]:
+    return lambda: image
 
 
 def _bag_camera(reader: Any, options: MapOptions, info: Callable[[str], None] | None) -> CameraModel:

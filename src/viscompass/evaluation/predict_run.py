@@ -1,0 +1,139 @@
+"""``viscompass predict``: image files and dataset folders against a map, as prediction rows.
+
+An input that cannot be used gives an empty row; with ``debug_dir`` each prediction's matched
+features are drawn into a PNG (a picture that cannot be written leaves the prediction standing).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..absolute.compass import AbsoluteCompass, Prediction
+from ..atomic import write_bytes_atomic
+from ..camera import CameraModel
+from ..errors import ViscompassError
+from ..images import read_image
+from ..io.dataset import INDEX_NAME, load_dataset
+from ..io.predictions import PredictionRow
+
+
+@dataclass(frozen=True)
+class PredictInput:
+    label: str  # the 'file' column
+    path: Path
+    camera_file: Path | None = None  # the dataset folder's camera.yaml
+
+
+@dataclass
+class PredictRun:
+    rows: list[PredictionRow] = field(default_factory=list)
+    failed: int = 0  # inputs that gave an empty row
+    debug_failed: int = 0  # debug images that could not be written
+
+
+def collect_inputs(items: list[str]) -> list[PredictInput]:
+    """Image files as given; dataset folders expanded in their index.csv order (their rows'
+    ``file`` prefixed by the folder when several inputs are given, so that labels stay unique).
+    A missing image file is kept: it is reported as a bad item when read."""
+    out: list[PredictInput] = []
+    for item in items:
+        path = Path(item)
+        if path.is_dir():
+            if not (path / INDEX_NAME).is_file():
+                raise ViscompassError(f"{path} is a folder without {INDEX_NAME}; give image files or a dataset folder")
+            dataset = load_dataset(path, require_heading=False)
+            prefix = "" if len(items) == 1 else f"{item.rstrip('/')}/"
+            out.extend(PredictInput(prefix + e.file, e.path, dataset.camera_file) for e in dataset.entries)
+        else:
+            out.append(PredictInput(item, path))
+    return out
+
+
+def to_row(label: str, prediction: Prediction) -> PredictionRow:
+    est = prediction.estimate
+    position = prediction.position
+    return PredictionRow(
+        file=label,
+        heading_deg=prediction.heading_deg,
+        confidence=est.confidence,
+        matches=est.matches,
+        heading_std_deg=math.degrees(est.heading_std) if est.heading is not None else None,
+        p_opponent_half=est.p_opponent_half,
+        estimator=est.estimator,
+        x=None if position is None else position[0],
+        y=None if position is None else position[1],
+        pos_sigma=prediction.position_sigma,
+    )
+
+
+def predict_inputs(
+    compass: AbsoluteCompass,
+    inputs: list[PredictInput],
+    *,
+    position: tuple[float, float, float] | None = None,
+    folder_cameras: bool = True,
+    debug_dir: Path | None = None,
+    progress: Callable[[Iterable[Any], str, int], Iterator[Any]] | None = None,
+    warn: Callable[[str], None] | None = None,
+) -> PredictRun:
+    """Predict every input; with ``folder_cameras`` a dataset folder's ``camera.yaml`` is its
+    images' camera (else the compass's)."""
+    warn = warn or (lambda _m: None)
+    cameras: dict[Path, CameraModel] = {}
+    if debug_dir:
+        debug_dir.mkdir(parents=True, exist_ok=True)
+    run = PredictRun()
+    used_names: set[str] = set()
+    for item in inputs if progress is None else progress(inputs, "predict", len(inputs)):
+        try:
+            image = read_image(item.path)
+            camera = None
+            if item.camera_file is not None and folder_cameras:
+                if item.camera_file not in cameras:
+                    cameras[item.camera_file] = CameraModel.from_camera_info(item.camera_file, compass.camera.mount)
+                camera = cameras[item.camera_file]
+            prediction = compass.predict(image, camera, position)
+        except ViscompassError as exc:
+            warn(f"{item.label}: {exc}")
+            run.rows.append(PredictionRow.failed(item.label))
+            run.failed += 1
+            continue
+        run.rows.append(to_row(item.label, prediction))
+        if debug_dir:
+            run.debug_failed += not _debug_image(
+                compass, image, prediction, debug_dir / f"{_unique_name(item.label, used_names)}.png", item.label, warn
+            )
+    return run
+
+
+def _debug_image(
+    compass: AbsoluteCompass, image: Any, prediction: Prediction, path: Path, label: str, warn: Callable[[str], None]
+) -> bool:
+    """Write the prediction's picture; ``False`` (reported) when it cannot be written."""
+    import cv2
+
+    from .debug_images import draw_prediction
+
+    ok, png = cv2.imencode(".png", draw_prediction(image, prediction, compass.settings.inlier_window))
+    try:
+        if not ok:
+            raise ViscompassError("the debug image cannot be encoded")
+        write_bytes_atomic(path, png.tobytes())
+    except ViscompassError as exc:  # the prediction stands; only its picture is missing
+        warn(f"{label}: no debug image ({exc})")
+        return False
+    return True
+
+
+def _unique_name(label: str, used: set[str]) -> str:
+    stem = Path(label).stem
+    name, k = stem, 1
+    while name in used:
+        k += 1
+        name = f"{stem}_{k}"
+    used.add(name)
+    return name
