@@ -14,6 +14,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..fusion.heading_filter import HeadingBelief
 from ..geometry import wrap_2pi
 from .heading_sources import HeadingReading
 from .rosmsg import quaternion_from_yaw, yaw_from_quaternion
@@ -78,7 +79,7 @@ def pose_fields(reading: HeadingReading, stamp_ns: int, frame_id: str) -> PoseFi
     )
 
 
-def fused_pose_fields(belief, stamp_ns: int, frame_id: str) -> PoseFields:  # type: ignore[no-untyped-def]
+def fused_pose_fields(belief: HeadingBelief, stamp_ns: int, frame_id: str) -> PoseFields:
     """The pose fields of a :class:`viscompass.fusion.HeadingBelief`: its heading, and as yaw
     variance the belief's whole second moment (``std^2 + flip_probability * pi^2``)."""
     return PoseFields(

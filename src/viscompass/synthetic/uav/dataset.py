@@ -1,6 +1,6 @@
 """UAV sequences on disk: ``DIR/<scenario>-<light>/`` with frames or a video, truth and metadata.
 
-Layout (``DESIGN.md``, relative sequence)::
+Layout (a relative sequence as in ``docs/conventions.md``)::
 
     RcDe-dark/
       frames/000000.png ...   (or .jpg)   or   sequence.mkv   (FFV1, lossless)
@@ -27,8 +27,10 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from ... import data
 from ...atomic import atomic_writer, write_bytes_atomic
 from ...errors import ViscompassError
+from ...images import read_image
 from .flight import UavFrame, UavSequenceSpec, start_uav_sequence
 
 TRUTH_NAME = "truth.csv"
@@ -38,6 +40,25 @@ FRAMES_DIR = "frames"
 TRUTH_COLUMNS = ("frame", "t", "yaw_deg", "x", "y", "altitude", "roll_deg", "pitch_deg", "world_yaw_deg")
 IMAGE_FORMATS = ("png", "jpg")
 _FRAME_FILE = re.compile(r"^(\d{6})\.(png|jpg)$")
+
+
+def aerial_photo(path: Path | None = None, gsd: float | None = None) -> tuple[NDArray[np.uint8], float, str]:
+    """The nadir ground photo to render from, as BGR, with its metres per pixel and its file name.
+
+    Without ``path``, the shipped orthophoto (``gsd`` defaults to its 0.10 m per pixel); a photo of
+    one's own needs its ``gsd``. Grey and BGRA photos are converted to BGR.
+    """
+    if path is None:
+        path = data.data_path(data.DEFAULT_AERIAL)
+        gsd = gsd if gsd is not None else data.DEFAULT_AERIAL_GSD
+    elif gsd is None:
+        raise ViscompassError(f"give --gsd M_PER_PX, the ground sample distance of {path}")
+    if not (math.isfinite(gsd) and gsd > 0):
+        raise ViscompassError(f"--gsd {gsd} is not positive; give metres per pixel > 0, e.g. 0.16")
+    photo = read_image(path)
+    if photo.ndim == 2 or photo.shape[2] == 4:
+        photo = np.asarray(cv2.cvtColor(photo, cv2.COLOR_GRAY2BGR if photo.ndim == 2 else cv2.COLOR_BGRA2BGR), dtype=np.uint8)
+    return photo, float(gsd), Path(path).name
 
 
 def write_uav_sequence(
