@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from tests.conftest import write_dataset
+from tests.support.datasets import write_dataset
 from viscompass.absolute.mapfile import load_map
 from viscompass.cli import main
 from viscompass.synthetic.panorama.views import render_view
@@ -25,7 +25,7 @@ def built_map(tmp_path_factory, small_map_dataset):
 
 
 @pytest.fixture(scope="module")
-def test_dataset(tmp_path_factory, panorama, small_camera):
+def between_dataset(tmp_path_factory, panorama, small_camera):
     images = [render_view(panorama, small_camera, math.radians(h)) for h in BETWEEN]
     return write_dataset(tmp_path_factory.mktemp("test"), images, BETWEEN)
 
@@ -52,9 +52,9 @@ def test_map_info_text_and_json(built_map, capsys):
     assert info["images"] == 16 and info["detector"]["name"] == "orb"
 
 
-def test_predict_dataset_folder_writes_the_design_csv(built_map, test_dataset, tmp_path):
+def test_predict_dataset_folder_writes_the_design_csv(built_map, between_dataset, tmp_path):
     out = tmp_path / "pred.csv"
-    assert main(["-q", "predict", "--map", str(built_map), str(test_dataset), "-o", str(out)]) == 0
+    assert main(["-q", "predict", "--map", str(built_map), str(between_dataset), "-o", str(out)]) == 0
     rows = read_csv(out)
     assert list(rows[0]) == ["file", "heading_deg", "confidence", "matches"]
     assert [r["file"] for r in rows] == [f"{i:04d}.png" for i in range(len(BETWEEN))]
@@ -63,33 +63,33 @@ def test_predict_dataset_folder_writes_the_design_csv(built_map, test_dataset, t
     assert all(0.0 <= float(r["confidence"]) <= 1.0 and int(r["matches"]) >= 2 for r in rows)
 
 
-def test_predict_images_to_stdout_with_details_and_seed(built_map, test_dataset, capsys):
-    image = str(test_dataset / "0001.png")
+def test_predict_images_to_stdout_with_details_and_seed(built_map, between_dataset, capsys):
+    image = str(between_dataset / "0001.png")
     assert main(["-q", "predict", "--map", str(built_map), image, "--estimator", "seed", "--details"]) == 0
     rows = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
     assert rows[0]["file"] == image and rows[0]["estimator"] == "seed"
     assert 0.0 <= float(rows[0]["p_opponent_half"]) <= 1.0
 
 
-def test_predict_debug_images(built_map, test_dataset, tmp_path):
+def test_predict_debug_images(built_map, between_dataset, tmp_path):
     debug = tmp_path / "debug"
-    assert main(["-q", "predict", "--map", str(built_map), str(test_dataset), "--debug-dir", str(debug)]) == 0
+    assert main(["-q", "predict", "--map", str(built_map), str(between_dataset), "--debug-dir", str(debug)]) == 0
     files = sorted(p.name for p in debug.iterdir())
     assert files == [f"{i:04d}.png" for i in range(len(BETWEEN))]
     drawn = cv2.imread(str(debug / files[0]))
-    original = cv2.imread(str(test_dataset / "0000.png"))
+    original = cv2.imread(str(between_dataset / "0000.png"))
     assert drawn.shape == original.shape and np.mean(drawn != original) > 0.01
 
 
-def test_predict_with_horizon_and_hfov_override(built_map, test_dataset, capsys):
-    assert main(["-q", "predict", "--map", str(built_map), str(test_dataset), "--horizon", "--hfov", "70"]) == 0
+def test_predict_with_horizon_and_hfov_override(built_map, between_dataset, capsys):
+    assert main(["-q", "predict", "--map", str(built_map), str(between_dataset), "--horizon", "--hfov", "70"]) == 0
     rows = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
     assert all(r["heading_deg"] for r in rows)
 
 
-def test_append_and_merge(built_map, test_dataset, small_map_dataset, tmp_path, capsys):
+def test_append_and_merge(built_map, between_dataset, small_map_dataset, tmp_path, capsys):
     appended = tmp_path / "appended.vcmap"
-    assert main(["-q", "map", "append", str(built_map), str(test_dataset), "-o", str(appended)]) == 0
+    assert main(["-q", "map", "append", str(built_map), str(between_dataset), "-o", str(appended)]) == 0
     a = load_map(appended)
     assert len(a.images) == 16 + len(BETWEEN) and a.cameras[0] == load_map(built_map).cameras[0]
     other = tmp_path / "other.vcmap"
@@ -99,7 +99,7 @@ def test_append_and_merge(built_map, test_dataset, small_map_dataset, tmp_path, 
                 "-q",
                 "map",
                 "build",
-                str(test_dataset),
+                str(between_dataset),
                 "-o",
                 str(other),
                 "--features",
@@ -166,7 +166,7 @@ def test_bench_runs_and_reports_all_stages(tmp_path, capsys):
 
 
 def test_predict_uses_the_folder_camera_of_another_robot(built_map, panorama, tmp_path, capsys):
-    from tests.conftest import camera_yaml
+    from tests.support.datasets import camera_yaml
     from viscompass.camera import CameraModel
 
     wide = CameraModel.from_fov(400, 300, 90.0)  # another lens than the map's 70 degrees
@@ -178,8 +178,8 @@ def test_predict_uses_the_folder_camera_of_another_robot(built_map, panorama, tm
     assert np.median(errors) < 1.0  # with the map camera instead: ~6 degrees
 
 
-def test_mount_option_alone_changes_the_map_camera(built_map, test_dataset, capsys):
-    image = str(test_dataset / "0000.png")
+def test_mount_option_alone_changes_the_map_camera(built_map, between_dataset, capsys):
+    image = str(between_dataset / "0000.png")
     assert main(["predict", "--map", str(built_map), image, "-q"]) == 0  # -q after the subcommand
     plain = float(list(csv.DictReader(io.StringIO(capsys.readouterr().out)))[0]["heading_deg"])
     assert main(["-q", "predict", "--map", str(built_map), image, "--mount", "30,0,0"]) == 0

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from tests.test_cli_bad_input import assert_user_error, run
+from tests.support.cli import assert_user_error, run
 
 
 @pytest.fixture

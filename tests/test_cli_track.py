@@ -10,8 +10,8 @@ import cv2
 import numpy as np
 import pytest
 
-from tests.relative.conftest import nadir_view
-from tests.test_cli_bad_input import assert_user_error, assert_warned, run
+from tests.support.cli import assert_user_error, assert_warned, run
+from tests.support.images import nadir_view
 from viscompass.data import DEFAULT_AERIAL, data_path
 
 YAWS = [12.0 * math.sin(k / 6.0) + 0.5 * k for k in range(24)]

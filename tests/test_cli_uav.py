@@ -8,7 +8,7 @@ import json
 import cv2
 import pytest
 
-from tests.test_cli_bad_input import assert_user_error, run
+from tests.support.cli import assert_user_error, run
 from viscompass.cli import main
 from viscompass.data import DEFAULT_AERIAL, data_path
 

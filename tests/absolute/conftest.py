@@ -1,6 +1,6 @@
 import pytest
 
-from tests.helpers_map import make_map
+from tests.support.maps import make_map
 
 
 @pytest.fixture(scope="session")

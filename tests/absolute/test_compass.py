@@ -6,8 +6,8 @@ import cv2
 import numpy as np
 import pytest
 
-from tests.conftest import shared
-from tests.helpers_map import make_map
+from tests.support.datasets import shared
+from tests.support.maps import make_map
 from viscompass.absolute.compaction import compact_map
 from viscompass.absolute.compass import AbsoluteCompass, CompassSettings, pose_beats_votes
 from viscompass.absolute.estimators import HeadingEstimate

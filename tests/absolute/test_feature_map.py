@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from tests.helpers_map import make_map
+from tests.support.maps import make_map
 from viscompass.absolute.compaction import compact_map, duplicate_mask
 from viscompass.errors import MapMismatchError
 from viscompass.geometry import angle_diff

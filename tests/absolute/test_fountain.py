@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from tests.conftest import shared
+from tests.support.datasets import shared
 from viscompass.absolute.compaction import compact_map
 from viscompass.absolute.compass import AbsoluteCompass
 from viscompass.absolute.feature_map import MapView, build_feature_map

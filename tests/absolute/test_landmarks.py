@@ -132,7 +132,7 @@ def test_cli_predict_adds_position_columns_and_map_info_shows_landmarks(hall, fi
 
 def test_the_node_feeds_a_localisation_estimate_to_the_pose_solution(hall, five_position_map):
     """ros-node --prior-topic: the newest PoseWithCovarianceStamped becomes the compass's prior."""
-    from tests.ros.test_node import image_message_of, prior_msg
+    from tests.support.messages import image_message_of, prior_msg
     from viscompass.ros.heading_sources import MapHeadingSource
     from viscompass.ros.node import CompassNode
     from viscompass.ros.params import NodeParams

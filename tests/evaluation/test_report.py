@@ -14,7 +14,7 @@ from viscompass.synthetic.panorama.views import random_jitter, render_view
 
 
 @pytest.fixture(scope="module")
-def test_set_with_positions(tmp_path_factory, panorama, small_camera):
+def positioned_test_set(tmp_path_factory, panorama, small_camera):
     """16 views at 4 'positions' (the panorama has one standpoint; positions only label them)."""
     root = tmp_path_factory.mktemp("evaltest")
     rng = np.random.default_rng(5)
@@ -33,10 +33,10 @@ def test_set_with_positions(tmp_path_factory, panorama, small_camera):
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory, small_map_dataset, test_set_with_positions):
+def report(tmp_path_factory, small_map_dataset, positioned_test_set):
     out = tmp_path_factory.mktemp("report")
     code = main(
-        ["-q", "eval", "--map-set", str(small_map_dataset), "--test-set", str(test_set_with_positions), "-o", str(out),
+        ["-q", "eval", "--map-set", str(small_map_dataset), "--test-set", str(positioned_test_set), "-o", str(out),
          "--detector", "orb", "akaze", "--features", "400", "--calibrate"]
     )  # fmt: skip
     return out, code
@@ -69,16 +69,14 @@ def test_metrics_json_has_the_issue_fields(report):
     assert [p["threshold"] for p in r["operating_points"]] == [0.5, 0.7, 0.8, 0.9, 0.95]
 
 
-def test_predictions_csv_and_calibrated_map(report, test_set_with_positions, capsys):
+def test_predictions_csv_and_calibrated_map(report, positioned_test_set, capsys):
     out, _ = report
     with open(out / "predictions_orb_default.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
     assert len(rows) == 16 and rows[5]["heading_deg"] == "" and rows[5]["confidence"] == "0.0000"
     fmap = load_map(out / "map_orb.vcmap")
     assert set(fmap.calibration) == {"default", "seed"}
-    assert (
-        main(["-q", "predict", "--map", str(out / "map_orb.vcmap"), str(test_set_with_positions / "t00.png"), "--details"]) == 0
-    )
+    assert main(["-q", "predict", "--map", str(out / "map_orb.vcmap"), str(positioned_test_set / "t00.png"), "--details"]) == 0
     row = list(csv.DictReader(capsys.readouterr().out.splitlines()))[0]
     assert 0.0 <= float(row["confidence"]) <= 1.0
 
@@ -92,7 +90,7 @@ def test_eval_bad_options(small_map_dataset, tmp_path, capsys):
     assert code == 2 and "window" in capsys.readouterr().err
 
 
-def test_eval_with_hfov_and_a_test_set_too_small_to_calibrate(small_map_dataset, test_set_with_positions, tmp_path, capsys):
+def test_eval_with_hfov_and_a_test_set_too_small_to_calibrate(small_map_dataset, positioned_test_set, tmp_path, capsys):
     """--hfov sizes the camera from the first map image; --calibrate on one test image warns
     and keeps the raw confidences instead of stopping."""
     import shutil
@@ -101,8 +99,8 @@ def test_eval_with_hfov_and_a_test_set_too_small_to_calibrate(small_map_dataset,
     shutil.copytree(small_map_dataset, maps)
     (maps / "camera.yaml").unlink()
     tests.mkdir()
-    shutil.copyfile(test_set_with_positions / "t00.png", tests / "t00.png")
-    heading = (test_set_with_positions / "index.csv").read_text().splitlines()[1].split(",")[1]
+    shutil.copyfile(positioned_test_set / "t00.png", tests / "t00.png")
+    heading = (positioned_test_set / "index.csv").read_text().splitlines()[1].split(",")[1]
     (tests / "index.csv").write_text(f"file,heading_deg\nt00.png,{heading}\n")
     argv = ["-q", "eval", "--map-set", str(maps), "--test-set", str(tests), "-o", str(tmp_path / "r"), "--hfov", "70"]
     code = main([*argv, "--detector", "orb", "--estimator", "default", "--calibrate"])

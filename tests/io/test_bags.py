@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from tests.bag_helpers import T0, Frame, headings_deg, rendered_frames, write_bag
-from tests.test_cli_bad_input import assert_user_error, assert_warned, run
+from tests.support.bags import T0, Frame, headings_deg, rendered_frames, write_bag
+from tests.support.cli import assert_user_error, assert_warned, run
 from viscompass.absolute.mapfile import load_map
 from viscompass.camera import CameraModel
 from viscompass.ros import bag_writer, bags

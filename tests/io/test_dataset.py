@@ -1,6 +1,6 @@
 import pytest
 
-from tests.conftest import shared
+from tests.support.datasets import shared
 from viscompass.errors import DatasetError
 from viscompass.io.dataset import DatasetEntry, load_dataset, write_index
 

@@ -3,11 +3,10 @@ import math
 import numpy as np
 import pytest
 
+from tests.support.images import nadir_view, rotation_prior
 from viscompass.relative.flow import FlowSettings, keyframe_image, track
 from viscompass.relative.line_matching import match_lines, sample_points, zncc_rows
 from viscompass.relative.lines import LineDetector
-
-from .conftest import nadir_view, rotation_prior
 
 
 def test_zncc_is_invariant_to_brightness_and_contrast():

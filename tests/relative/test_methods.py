@@ -5,9 +5,8 @@ import math
 import numpy as np
 import pytest
 
+from tests.support.images import nadir_view
 from viscompass.relative import Similarity, create_method
-
-from .conftest import nadir_view
 
 
 @pytest.mark.parametrize("method", ["pl", "affine", "phase"])
@@ -27,7 +26,7 @@ def test_known_rotation_of_a_real_photo_is_recovered(aerial, method, yaw):
 def test_large_rotation_with_a_prior(aerial, method):
     m = create_method(method)
     key = m.keyframe(nadir_view(aerial, 0.0))
-    from .conftest import rotation_prior
+    from tests.support.images import rotation_prior
 
     increment = m.estimate(key, nadir_view(aerial, 28.0), rotation_prior(27.0))
     assert increment is not None and math.degrees(increment.yaw) == pytest.approx(28.0, abs=0.1)

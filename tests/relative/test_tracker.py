@@ -3,10 +3,9 @@ import math
 import numpy as np
 import pytest
 
+from tests.support.images import nadir_view
 from viscompass.errors import ViscompassError
 from viscompass.relative import KeyframeRule, RelativeTracker, TrackerSettings
-
-from .conftest import nadir_view
 
 BLACK = np.zeros((480, 640), np.uint8)
 

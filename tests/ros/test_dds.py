@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.helpers_map import make_map
+from tests.support.maps import make_map
 from viscompass.absolute.mapfile import load_map, save_map
 from viscompass.ros import messages as m
 from viscompass.ros.dds import DdsTransport

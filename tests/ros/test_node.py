@@ -10,6 +10,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from tests.support.messages import image_message_of, prior_msg
 from viscompass.errors import ViscompassError
 from viscompass.ros.heading_sources import HeadingReading
 from viscompass.ros.node import CompassNode, Recorder
@@ -39,14 +40,6 @@ class FakeSource:
         self.calls += 1
         self.priors.append(position_prior)
         return HeadingReading(math.radians(float(image.mean())), 0.9, math.radians(2.0), False, 50, 0.8)
-
-
-def image_message_of(image: np.ndarray, stamp: tuple[int, int] = (5, 0), **changes) -> SimpleNamespace:
-    """A ``sensor_msgs/Image``-like message of ``image`` stamped ``(sec, nanosec)``."""
-    f = image_fields(image)
-    fields = dict(height=f.height, width=f.width, encoding=f.encoding, is_bigendian=0, step=f.step, data=f.data.tobytes())
-    fields.update(changes)
-    return SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=stamp[0], nanosec=stamp[1])), **fields)
 
 
 def image_msg(level: int, stamp: tuple[int, int] = (5, 0), **changes) -> SimpleNamespace:
@@ -271,16 +264,6 @@ def test_unstamped_imu_messages_are_refused() -> None:
     node, _, _, warnings = make(imu_topic="imu/data")
     node.imu(imu_msg(0.0, 0.1))
     assert node.stats.bad == 1 and "without a header stamp" in warnings[0] and not node._imu
-
-
-def prior_msg(x: float, y: float, variance: float, stamp: tuple[int, int] = (5, 0)) -> SimpleNamespace:
-    covariance = [0.0] * 36
-    covariance[0] = covariance[7] = variance
-    position = SimpleNamespace(x=x, y=y, z=0.0)
-    return SimpleNamespace(
-        header=SimpleNamespace(stamp=SimpleNamespace(sec=stamp[0], nanosec=stamp[1])),
-        pose=SimpleNamespace(pose=SimpleNamespace(position=position), covariance=covariance),
-    )
 
 
 def _prior_seen(node: CompassNode, source: FakeSource, stamp: tuple[int, int]):

@@ -16,7 +16,7 @@ def test_rclpy_node_publishes_the_heading(panorama, small_camera) -> None:  # pr
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import Image
 
-    from tests.helpers_map import make_map
+    from tests.support.maps import make_map
     from viscompass.absolute.compass import AbsoluteCompass
     from viscompass.ros.heading_sources import MapHeadingSource
     from viscompass.ros.node import CompassNode

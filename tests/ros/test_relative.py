@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from tests.bag_helpers import Frame, write_bag
-from tests.relative.conftest import nadir_view
-from tests.test_cli_bad_input import run
+from tests.support.bags import Frame, write_bag
+from tests.support.cli import run
+from tests.support.images import nadir_view
 from viscompass.data import DEFAULT_AERIAL, data_path
 from viscompass.ros import bag_writer, heading_sources
 from viscompass.ros.rosmsg import yaw_from_quaternion
@@ -83,7 +83,7 @@ def test_bag_run_relative_publishes_the_tracked_yaw(capsys, uav_bag, tmp_path) -
 
 
 def test_node_with_the_relative_source(photo) -> None:
-    from tests.ros.test_node import image_message_of
+    from tests.support.messages import image_message_of
     from viscompass.ros.node import CompassNode
     from viscompass.ros.params import NodeParams
 

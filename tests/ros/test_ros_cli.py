@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from tests.test_cli_bad_input import assert_user_error, run
+from tests.support.cli import assert_user_error, run
 
 
 def test_ros_node_bad_input(capsys, tmp_path, monkeypatch) -> None:
