@@ -1,4 +1,4 @@
-"""``viscompass dataset render-uav``: files written, truth CSV, video, and bad input."""
+"""``viscompass dataset render-uav`` (files written, truth CSV, video, bad input) and ``render-hall``."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ import pytest
 from tests.support.cli import assert_user_error, run
 from viscompass.cli import main
 from viscompass.data import DEFAULT_AERIAL, data_path
+from viscompass.io.dataset import load_dataset
 
 
 @pytest.fixture(scope="module")
@@ -112,3 +113,14 @@ def test_render_uav_unreadable_photo(tmp_path, capsys):
     )
     assert_user_error(code, err, "does not exist")
     assert not (tmp_path / "out").exists()
+
+
+def test_cli_render_hall(tmp_path):
+    out = tmp_path / "cli"
+    args = ["-q", "dataset", "render-hall", str(out), "--grid", "2x2", "--headings", "4", "--size", "96x72", "--pitch", "10"]
+    assert main(args) == 0
+    assert len(load_dataset(out / "map")) == 4 and len(load_dataset(out / "test")) == 16
+    assert main(["-q", "dataset", "render-hall", str(out), "--grid", "two"]) == 2
+    with pytest.raises(SystemExit) as stop:
+        main(["-q", "dataset", "render-hall", str(out), "--test-headings", "sorted"])
+    assert stop.value.code == 2

@@ -9,7 +9,6 @@ import pytest
 from viscompass.absolute import AbsoluteCompass, build_feature_map
 from viscompass.absolute.feature_map import MapView
 from viscompass.camera import CameraModel, CameraMount
-from viscompass.cli import main
 from viscompass.features import create_detector
 from viscompass.io.dataset import load_dataset
 from viscompass.synthetic.hall.scene import (
@@ -212,17 +211,6 @@ def test_random_test_headings_are_uniform_and_reproducible(tmp_path, scene, came
     assert np.histogram(first, bins=4, range=(0, 360))[0].min() >= 4
     with pytest.raises(ValueError, match="test headings"):
         render_hall_dataset(tmp_path / "c", camera, grid=(1, 1), headings=2, scene=scene, test_headings="sorted")
-
-
-def test_cli_render_hall(tmp_path):
-    out = tmp_path / "cli"
-    args = ["-q", "dataset", "render-hall", str(out), "--grid", "2x2", "--headings", "4", "--size", "96x72", "--pitch", "10"]
-    assert main(args) == 0
-    assert len(load_dataset(out / "map")) == 4 and len(load_dataset(out / "test")) == 16
-    assert main(["-q", "dataset", "render-hall", str(out), "--grid", "two"]) == 2
-    with pytest.raises(SystemExit) as stop:
-        main(["-q", "dataset", "render-hall", str(out), "--test-headings", "sorted"])
-    assert stop.value.code == 2
 
 
 def test_compass_finds_the_heading_near_the_centre(scene):

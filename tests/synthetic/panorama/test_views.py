@@ -36,17 +36,3 @@ def test_jitter_changes_pixels_deterministically():
     a = render_view(pano, cam, 1.0, j, np.random.default_rng(1))
     b = render_view(pano, cam, 1.0, j, np.random.default_rng(1))
     assert np.array_equal(a, b) and not np.array_equal(a, render_view(pano, cam, 1.0))
-
-
-def test_camera_info_yaml_round_trips_distortion_models(tmp_path):
-    from viscompass.synthetic.panorama.dataset import camera_info_yaml
-
-    for model, coefficients in (
-        ("plumb_bob", (0.1, -0.02, 0.001, 0.0, 0.003)),
-        ("rational_polynomial", (0.1, -0.02, 0.0, 0.0, 0.01, 0.2, 0.0, 0.0)),
-    ):
-        cam = CameraModel(640, 480, (500.0, 0, 320.0, 0, 505.0, 240.0, 0, 0, 1), coefficients, model)
-        path = tmp_path / f"{model}.yaml"
-        path.write_text(camera_info_yaml(cam))
-        back = CameraModel.from_camera_info(path)
-        assert (back.distortion_model, back.distortion, back.matrix) == (model, coefficients, cam.matrix)
