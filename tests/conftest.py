@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
+from tests.support.cli import build_map_file
 from tests.support.datasets import camera_yaml, write_dataset
 from viscompass.camera import CameraModel
 from viscompass.data import DEFAULT_PANORAMA, data_path
@@ -35,3 +36,9 @@ def small_map_dataset(tmp_path_factory: pytest.TempPathFactory, panorama: np.nda
     headings = [22.5 * i for i in range(16)]
     images = [render_view(panorama, small_camera, math.radians(h)) for h in headings]
     return write_dataset(tmp_path_factory.mktemp("map16"), images, headings, camera_yaml(small_camera))
+
+
+@pytest.fixture(scope="session")
+def orb_map_file(tmp_path_factory: pytest.TempPathFactory, small_map_dataset: Path) -> Path:
+    """The 16-view dataset built into an ORB map file by ``viscompass map build``."""
+    return build_map_file(small_map_dataset, tmp_path_factory.mktemp("maps") / "orb.vcmap", "orb")

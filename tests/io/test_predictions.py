@@ -1,3 +1,5 @@
+from __future__ import annotations
+
 from viscompass.io.predictions import PredictionRow, format_rows, read_rows, save_rows
 
 
@@ -12,3 +14,10 @@ def test_details_round_trip(tmp_path):
     save_rows(tmp_path / "p.csv", rows, details=True)
     assert read_rows(tmp_path / "p.csv") == rows
     assert [p.name for p in tmp_path.iterdir()] == ["p.csv"]
+
+
+def test_heading_never_prints_as_360():
+    from viscompass.io.predictions import PredictionRow, format_rows, heading_cell
+
+    assert heading_cell(359.99999) == "0.0000" and heading_cell(359.5, 0) == "0"
+    assert format_rows([PredictionRow("a", 359.999999, 0.5, 3)]).splitlines()[1] == "a,0.0000,0.5000,3"

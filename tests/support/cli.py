@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import csv
 import os
+import shutil
 from pathlib import Path
 
 import pytest
 
+from tests.support.datasets import camera_yaml
+from viscompass.camera import CameraModel
 from viscompass.cli import main
 
 
@@ -62,3 +65,27 @@ def build_map_file(dataset: Path, out: Path, detector: str) -> Path:
     code = main(["-q", "map", "build", str(dataset), "-o", str(out), "--detector", detector])
     assert code == 0 and out.is_file()
     return out
+
+
+CAMERA = CameraModel.from_fov(320, 240, 70.0)
+
+
+QUERY_HEADINGS = (10.0, 100.0, 200.0)
+
+
+def make_dataset(root: Path, source: Path, index_text: str | None, camera: bool = True, n: int = 3) -> Path:
+    """A dataset folder with ``n`` images copied from ``source`` and the given ``index.csv``."""
+    root.mkdir(parents=True, exist_ok=True)
+    for i in range(n):
+        shutil.copyfile(source / f"{i:04d}.png", root / f"{i:04d}.png")
+    if index_text is not None:
+        (root / "index.csv").write_text(index_text)
+    if camera:
+        (root / "camera.yaml").write_text(camera_yaml(CAMERA))
+    return root
+
+
+GOOD_INDEX = "file,heading_deg\n0000.png,0\n0001.png,22.5\n0002.png,45\n"
+
+
+BETWEEN = [22.5 * i + 11.25 for i in range(0, 16, 3)]

@@ -1,139 +1,35 @@
-"""Bad input at the command line: every user error is one line, exit code 2, no traceback.
+"""``viscompass map build/append/info/merge`` on rendered data, and its bad input: every user
+error is one line, exit code 2, no traceback.
 
-Covers unusable images, ``predict`` batches with a bad member, malformed dataset folders and
-``index.csv``, missing or malformed camera files, damaged, foreign or mismatched map files,
-and atomic writes (a failed build leaves no file, no temporary file and no changed output).
+Covers the folder camera and compaction, info as text and JSON, append and merge, malformed
+dataset folders and ``index.csv``, missing or malformed camera files, damaged, foreign or
+mismatched map files, and atomic writes (a failed build leaves no file, no temporary file and
+no changed output).
 """
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import math
+import json
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pytest
 
 import viscompass.absolute.mapfile as mapfile
-from tests.support.cli import angle_diff_deg, assert_user_error, assert_warned, build_map_file, listing, read_csv, run
+from tests.support.cli import BETWEEN, CAMERA, GOOD_INDEX, assert_user_error, assert_warned, listing, make_dataset, run
 from tests.support.datasets import camera_yaml
 from viscompass.absolute.calibration import ConfidenceCalibration
-from viscompass.camera import CameraModel
-from viscompass.errors import InvalidImageError, ViscompassError
-from viscompass.images import to_gray
-from viscompass.synthetic.panorama.views import render_view
+from viscompass.absolute.mapfile import load_map
+from viscompass.cli import main
 
 # --------------------------------------------------------------------------- fixtures
 
-CAMERA = CameraModel.from_fov(320, 240, 70.0)
-QUERY_HEADINGS = (10.0, 100.0, 200.0)
-
-
-@pytest.fixture(scope="module")
-def work(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return tmp_path_factory.mktemp("bad_input")
-
-
-@pytest.fixture(scope="module")
-def queries(work: Path, panorama: np.ndarray) -> dict[float, Path]:
-    """Good 320x240 query images at headings between the map's views."""
-    folder = work / "queries"
-    folder.mkdir()
-    out = {}
-    for heading in QUERY_HEADINGS:
-        path = folder / f"q{int(heading):03d}.png"
-        cv2.imwrite(str(path), render_view(panorama, CAMERA, math.radians(heading)))
-        out[heading] = path
-    return out
-
-
-@pytest.fixture(scope="module")
-def orb_map(work: Path, small_map_dataset: Path) -> Path:
-    return build_map_file(small_map_dataset, work / "orb.vcmap", "orb")
-
-
-@pytest.fixture(scope="module")
-def akaze_map(work: Path, small_map_dataset: Path) -> Path:
-    return build_map_file(small_map_dataset, work / "akaze.vcmap", "akaze")
-
-
-@pytest.fixture(scope="module")
-def bad_images(work: Path) -> dict[str, Path]:
-    """Image files that cannot be used, by kind."""
-    folder = work / "bad_images"
-    folder.mkdir()
-    rng = np.random.default_rng(0)
-    paths = {
-        "garbage": folder / "garbage.png",
-        "empty": folder / "empty.png",
-        "one_pixel": folder / "one_pixel.png",
-        "black": folder / "black.png",
-        "int32": folder / "int32.tif",
-        "tiny": folder / "tiny.png",
-    }
-    paths["garbage"].write_bytes(rng.integers(0, 256, 4096, dtype=np.uint8).tobytes())
-    paths["empty"].write_bytes(b"")
-    assert cv2.imwrite(str(paths["one_pixel"]), np.full((1, 1, 3), 128, np.uint8))
-    assert cv2.imwrite(str(paths["black"]), np.zeros((240, 320, 3), np.uint8))
-    int32 = rng.integers(0, 1_000_000, (240, 320), dtype=np.int32)
-    assert cv2.imwrite(str(paths["int32"]), int32)
-    check = cv2.imread(str(paths["int32"]), cv2.IMREAD_UNCHANGED)
-    assert check is not None and check.dtype == np.int32  # the file really holds int32 pixels
-    tiny = np.zeros((6, 8, 3), np.uint8)
-    tiny[::2, ::2] = 255  # 8x6: the camera's 4:3 aspect ratio, but below the 16-pixel minimum
-    assert cv2.imwrite(str(paths["tiny"]), tiny)
-    return paths
-
-
-def make_dataset(root: Path, source: Path, index_text: str | None, camera: bool = True, n: int = 3) -> Path:
-    """A dataset folder with ``n`` images copied from ``source`` and the given ``index.csv``."""
-    root.mkdir(parents=True, exist_ok=True)
-    for i in range(n):
-        shutil.copyfile(source / f"{i:04d}.png", root / f"{i:04d}.png")
-    if index_text is not None:
-        (root / "index.csv").write_text(index_text)
-    if camera:
-        (root / "camera.yaml").write_text(camera_yaml(CAMERA))
-    return root
-
-
-GOOD_INDEX = "file,heading_deg\n0000.png,0\n0001.png,22.5\n0002.png,45\n"
 
 # --------------------------------------------------------------------------- images
-
-IMAGE_CASES = {
-    "garbage": ("cannot be decoded",),
-    "empty": ("empty file",),
-    "tiny": ("8x6 pixels", "16x16"),
-    "black": ("blank", "every pixel is 0"),
-    "int32": ("pixel type int32",),
-}
-
-
-@pytest.mark.parametrize("kind", sorted(IMAGE_CASES))
-def test_predict_single_bad_image(kind, capsys, tmp_path, orb_map, bad_images):
-    path = bad_images[kind]
-    out_csv = tmp_path / "out.csv"
-    code, _, err = run(capsys, "predict", str(path), "--map", str(orb_map), "-o", str(out_csv))
-    assert_warned(code, err, path.name, *IMAGE_CASES[kind])
-    rows = read_csv(out_csv)
-    assert len(rows) == 1
-    assert rows[0]["file"] == str(path)
-    assert rows[0]["heading_deg"] == ""
-    assert float(rows[0]["confidence"]) == 0.0
-    assert int(rows[0]["matches"]) == 0
-
-
-def test_predict_one_pixel_image(capsys, tmp_path, orb_map, bad_images):
-    path = bad_images["one_pixel"]
-    out_csv = tmp_path / "out.csv"
-    code, _, err = run(capsys, "predict", str(path), "--map", str(orb_map), "-o", str(out_csv))
-    assert_warned(code, err, path.name, "1x1 pixels", "16x16")
 
 
 def test_map_build_one_pixel_image_reason(capsys, tmp_path, small_map_dataset, bad_images):
@@ -144,137 +40,7 @@ def test_map_build_one_pixel_image_reason(capsys, tmp_path, small_map_dataset, b
     assert_warned(code, err, "dot.png", "1x1 pixels", "16x16")
 
 
-def test_predict_folder_input_without_index_is_an_error(capsys, tmp_path, orb_map):
-    folder = tmp_path / "a_folder.png"
-    folder.mkdir()
-    code, out, err = run(capsys, "predict", str(folder), "--map", str(orb_map))
-    assert_user_error(code, err, "a_folder.png", "is a folder without index.csv")
-    assert out == ""
-
-
-def test_predict_nonexistent_image_is_a_bad_item_of_the_batch(capsys, tmp_path, orb_map, queries):
-    missing = tmp_path / "nope.png"
-    code, out, err = run(capsys, "predict", str(missing), str(queries[10.0]), "--map", str(orb_map))
-    assert_warned(code, err, "nope.png", "does not exist")
-    rows = out.strip().splitlines()
-    assert len(rows) == 3 and rows[1].startswith(str(missing) + ",,") and rows[2].split(",")[1] != ""  # the other answered
-
-
-def test_predict_image_of_other_aspect_ratio(capsys, tmp_path, orb_map, panorama):
-    square = tmp_path / "square.png"
-    cv2.imwrite(str(square), render_view(panorama, CameraModel.from_fov(240, 240, 70.0), 0.0))
-    code, _, err = run(capsys, "predict", str(square), "--map", str(orb_map))
-    assert_warned(code, err, "square.png", "240x240", "does not match the camera calibration")
-
-
-def test_predict_accepts_16_bit_image(capsys, tmp_path, orb_map, panorama):
-    """Control: 16-bit images are supported (converted to 8 bit), so they must not be refused."""
-    path = tmp_path / "deep.png"
-    view = render_view(panorama, CAMERA, math.radians(100.0)).astype(np.uint16) * 257
-    assert cv2.imwrite(str(path), view)
-    code, out, err = run(capsys, "predict", str(path), "--map", str(orb_map))
-    assert code == 0, err
-    row = list(csv.DictReader(out.splitlines()))[0]
-    assert angle_diff_deg(float(row["heading_deg"]), 100.0) < 10.0
-
-
-@pytest.mark.parametrize(
-    "image, phrase",
-    [
-        (np.ones((240, 320), np.int32), "pixel type int32"),
-        (np.eye(240, 320, dtype=np.bool_), "pixel type bool"),
-        (np.ones((240, 320), np.int8), "pixel type int8"),
-        (np.zeros((0, 320), np.uint8), "empty"),
-        (np.zeros((240, 320, 2), np.uint8), "has shape"),
-        (np.zeros((4, 240, 320, 3), np.uint8), "has shape"),
-        (np.full((240, 320), 7, np.uint8), "blank"),
-        (np.full((10, 320), 7, np.uint8), "320x10 pixels"),
-        ([[1, 2], [3, 4]], "not a numpy image array"),
-    ],
-    ids=["int32", "bool", "int8", "zero_rows", "two_channels", "4d", "blank", "thin", "list"],
-)
-def test_to_gray_refuses(image, phrase):
-    with pytest.raises(InvalidImageError) as info:
-        to_gray(image, "frame")
-    message = str(info.value)
-    assert "\n" not in message
-    assert phrase in message
-
-
 # --------------------------------------------------------------------------- predict batch
-
-
-def test_predict_batch_keeps_going_past_a_bad_image(capsys, tmp_path, orb_map, queries, bad_images):
-    first, last = queries[10.0], queries[200.0]
-    bad = bad_images["garbage"]
-    out_csv = tmp_path / "out.csv"
-    code, out, err = run(capsys, "predict", str(first), str(bad), str(last), "--map", str(orb_map), "-o", str(out_csv))
-    assert_warned(code, err, bad.name, "cannot be decoded")
-    assert "1 of 3 inputs" in err
-    assert out == ""
-    rows = read_csv(out_csv)
-    assert [r["file"] for r in rows] == [str(first), str(bad), str(last)]
-    assert rows[1]["heading_deg"] == ""
-    assert float(rows[1]["confidence"]) == 0.0
-    assert rows[1]["matches"] == "0"
-    for row, truth in ((rows[0], 10.0), (rows[2], 200.0)):
-        assert row["heading_deg"] != ""
-        assert angle_diff_deg(float(row["heading_deg"]), truth) < 10.0
-        assert float(row["confidence"]) > 0.0
-        assert int(row["matches"]) > 0
-
-
-def test_predict_batch_to_stdout_with_several_bad_images(capsys, orb_map, queries, bad_images):
-    inputs = [queries[10.0], bad_images["empty"], queries[100.0], bad_images["black"]]
-    code, out, err = run(capsys, "predict", *map(str, inputs), "--map", str(orb_map))
-    assert_warned(code, err, "empty.png", "empty file")
-    assert_warned(code, err, "black.png", "blank")
-    assert "2 of 4 inputs" in err
-    rows = list(csv.DictReader(out.splitlines()))
-    assert [r["heading_deg"] == "" for r in rows] == [False, True, False, True]
-
-
-def test_predict_subprocess_bad_image_no_traceback(tmp_path, orb_map, queries, bad_images):
-    out_csv = tmp_path / "out.csv"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "viscompass.cli",
-            "-q",
-            "predict",
-            str(queries[10.0]),
-            str(bad_images["int32"]),
-            "--map",
-            str(orb_map),
-            "-o",
-            str(out_csv),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
-    assert proc.returncode == 2, proc.stderr
-    assert "Traceback" not in proc.stderr
-    assert "int32.tif" in proc.stderr and "pixel type int32" in proc.stderr
-    assert len(read_csv(out_csv)) == 2
-
-
-def test_predict_dataset_folder_with_a_bad_image(capsys, tmp_path, orb_map, small_map_dataset, bad_images):
-    root = make_dataset(tmp_path / "ds", small_map_dataset, None, n=2)
-    shutil.copyfile(bad_images["garbage"], root / "bad.png")
-    (root / "index.csv").write_text("file\n0000.png\nbad.png\n0001.png\n")
-    code, out, err = run(capsys, "predict", str(root), "--map", str(orb_map))
-    assert_warned(code, err, "bad.png", "cannot be decoded")
-    rows = list(csv.DictReader(out.splitlines()))
-    assert [r["file"] for r in rows] == ["0000.png", "bad.png", "0001.png"]
-    assert [r["heading_deg"] == "" for r in rows] == [False, True, False]
-
-
-def test_predict_folder_without_index(capsys, tmp_path, orb_map):
-    (tmp_path / "empty_folder").mkdir()
-    code, _, err = run(capsys, "predict", str(tmp_path / "empty_folder"), "--map", str(orb_map))
-    assert_user_error(code, err, "without index.csv")
 
 
 # --------------------------------------------------------------------------- index.csv
@@ -329,13 +95,6 @@ def test_map_build_dataset_is_a_file(capsys, tmp_path, small_map_dataset):
 def test_map_build_dataset_does_not_exist(capsys, tmp_path):
     code, _, err = run(capsys, "map", "build", str(tmp_path / "nowhere"), "-o", str(tmp_path / "m.vcmap"))
     assert_user_error(code, err, "nowhere", "does not exist")
-
-
-def test_predict_malformed_index(capsys, tmp_path, orb_map, small_map_dataset):
-    root = make_dataset(tmp_path / "ds", small_map_dataset, "file,heading_deg\n0000.png,0\n0001.png,abc\n")
-    code, out, err = run(capsys, "predict", str(root), "--map", str(orb_map))
-    assert_user_error(code, err, "line 3", "not a number")
-    assert out == ""
 
 
 def test_map_append_malformed_index(capsys, tmp_path, orb_map, small_map_dataset):
@@ -393,13 +152,6 @@ def test_map_build_camera_option_missing_file(capsys, tmp_path, small_map_datase
     assert_user_error(code, err, "nocam.yaml", "does not exist")
 
 
-def test_predict_camera_option_missing_file(capsys, tmp_path, orb_map, queries):
-    missing = tmp_path / "nocam.yaml"
-    code, out, err = run(capsys, "predict", str(queries[10.0]), "--map", str(orb_map), "--camera", str(missing))
-    assert_user_error(code, err, "nocam.yaml", "does not exist")
-    assert out == ""
-
-
 def test_map_build_camera_option_malformed(capsys, tmp_path, small_map_dataset):
     cam = tmp_path / "cam.yaml"
     cam.write_text("camera_matrix: [unclosed\n")
@@ -412,12 +164,6 @@ def test_map_build_camera_option_malformed(capsys, tmp_path, small_map_dataset):
 
 def test_map_info_nonexistent_map(capsys, tmp_path):
     code, out, err = run(capsys, "map", "info", str(tmp_path / "none.vcmap"))
-    assert_user_error(code, err, "none.vcmap", "does not exist")
-    assert out == ""
-
-
-def test_predict_nonexistent_map(capsys, tmp_path, queries):
-    code, out, err = run(capsys, "predict", str(queries[10.0]), "--map", str(tmp_path / "none.vcmap"))
     assert_user_error(code, err, "none.vcmap", "does not exist")
     assert out == ""
 
@@ -461,18 +207,6 @@ def test_map_info_truncated_header(capsys, tmp_path, orb_map):
     assert_user_error(code, err, "head.vcmap", "truncated")
 
 
-def test_predict_map_with_flipped_byte(capsys, tmp_path, orb_map, queries):
-    data = bytearray(orb_map.read_bytes())
-    data[-200] ^= 0xFF  # inside the array data, past the JSON header
-    (header_len,) = np.frombuffer(bytes(data[:8]), "<u8")
-    assert len(data) - 200 > 8 + int(header_len)
-    path = tmp_path / "flipped.vcmap"
-    path.write_bytes(bytes(data))
-    code, out, err = run(capsys, "predict", str(queries[10.0]), "--map", str(path))
-    assert_user_error(code, err, "flipped.vcmap", "integrity check")
-    assert out == ""
-
-
 def test_map_info_edited_metadata(capsys, tmp_path, orb_map):
     """A same-length edit of the JSON metadata (a heading's digit) fails the integrity check."""
     data = orb_map.read_bytes()
@@ -511,23 +245,6 @@ def test_map_info_subprocess_truncated_no_traceback(tmp_path, orb_map):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("viscompass: error: ") and "truncated" in lines[0]
     assert proc.stdout == ""
-
-
-def test_predict_detector_mismatch(capsys, orb_map, queries):
-    code, out, err = run(capsys, "predict", str(queries[10.0]), "--map", str(orb_map), "--detector", "sift")
-    assert_user_error(code, err, "built with orb, not sift")
-    assert out == ""
-
-
-def test_live_detector_mismatch(capsys, tmp_path, orb_map):
-    video = tmp_path / "clip.avi"
-    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 5, (320, 240))
-    if not writer.isOpened():
-        pytest.skip("OpenCV cannot write MJPG videos here")
-    writer.write(np.full((240, 320, 3), 100, np.uint8))
-    writer.release()
-    code, out, err = run(capsys, "live", "--source", str(video), "--map", str(orb_map), "--detector", "akaze")
-    assert_user_error(code, err, "built with orb, not akaze")
 
 
 def test_map_merge_orb_with_akaze(capsys, tmp_path, orb_map, akaze_map):
@@ -570,19 +287,6 @@ def test_map_info_on_a_folder_says_folder(capsys, tmp_path):
 
 
 # --------------------------------------------------------------------------- live sources
-
-
-def test_live_source_does_not_exist(capsys, tmp_path, orb_map):
-    code, out, err = run(capsys, "live", "--source", str(tmp_path / "none.mp4"), "--map", str(orb_map))
-    assert_user_error(code, err, "none.mp4", "does not exist")
-    assert out == ""
-
-
-def test_live_source_not_a_video(capsys, tmp_path, orb_map):
-    junk = tmp_path / "junk.mp4"
-    junk.write_bytes(np.random.default_rng(1).integers(0, 256, 2048, dtype=np.uint8).tobytes())
-    code, out, err = run(capsys, "live", "--source", str(junk), "--map", str(orb_map))
-    assert_user_error(code, err, "junk.mp4", "cannot open")
 
 
 # --------------------------------------------------------------------------- atomic writes
@@ -635,24 +339,6 @@ def test_map_build_some_images_bad_writes_map_and_exits_2(capsys, tmp_path, smal
     assert listing(out.parent) == ["m.vcmap"]
 
 
-def test_write_failure_midway_leaves_no_temp_and_keeps_old_map(capsys, tmp_path, orb_map, small_map_dataset, monkeypatch):
-    """A write that fails after the temporary file was opened (disk full at fsync)."""
-    import viscompass.atomic as atomic
-
-    target = tmp_path / "m.vcmap"
-    shutil.copyfile(orb_map, target)
-    before = target.read_bytes()
-
-    def disk_full(fd: int) -> None:
-        raise OSError(28, "No space left on device")
-
-    monkeypatch.setattr(atomic.os, "fsync", disk_full)
-    with pytest.raises(ViscompassError, match="cannot write .*m.vcmap: No space left"):
-        mapfile.save_map(mapfile.load_map(orb_map), target)
-    assert target.read_bytes() == before
-    assert listing(tmp_path) == ["m.vcmap"]
-
-
 def test_cli_write_failure_is_a_user_error(capsys, tmp_path, orb_map, small_map_dataset, monkeypatch):
     import viscompass.atomic as atomic
 
@@ -684,27 +370,6 @@ def test_map_build_output_is_a_folder(capsys, tmp_path, small_map_dataset):
     assert ".tmp" not in message
 
 
-def test_predict_output_is_a_folder(capsys, tmp_path, orb_map, queries):
-    out = tmp_path / "out"
-    out.mkdir()
-    try:
-        code, _, err = run(capsys, "predict", str(queries[10.0]), "--map", str(orb_map), "-o", str(out))
-    finally:
-        assert listing(tmp_path) == ["out"]
-    message = assert_user_error(code, err, str(out))
-    assert ".tmp" not in message
-
-
-def test_predict_failed_run_keeps_existing_csv(capsys, tmp_path, queries):
-    """A predict that cannot start (no map) leaves an existing CSV untouched."""
-    out_csv = tmp_path / "out.csv"
-    out_csv.write_text("file,heading_deg,confidence,matches\nold.png,1.0,0.5,10\n")
-    code, _, err = run(capsys, "predict", str(queries[10.0]), "--map", str(tmp_path / "none.vcmap"), "-o", str(out_csv))
-    assert_user_error(code, err, "does not exist")
-    assert out_csv.read_text() == "file,heading_deg,confidence,matches\nold.png,1.0,0.5,10\n"
-    assert listing(tmp_path) == ["out.csv"]
-
-
 # --------------------------------------------------------------------------- review fixes
 def test_map_build_param_that_is_an_option_of_its_own(capsys, tmp_path, small_map_dataset):
     out = tmp_path / "p.vcmap"
@@ -713,28 +378,6 @@ def test_map_build_param_that_is_an_option_of_its_own(capsys, tmp_path, small_ma
     code, _, err = run(capsys, "map", "build", str(small_map_dataset), "-o", str(out), "--param", "n_levels=2.5")
     assert_user_error(code, err, "n_levels", "whole number")
     assert not out.exists()
-
-
-def test_predict_goes_on_when_a_debug_image_cannot_be_written(capsys, tmp_path, orb_map, queries):
-    debug = tmp_path / "dbg"
-    (debug / f"{queries[10.0].stem}.png").mkdir(parents=True)  # a folder where the debug image should go
-    out = tmp_path / "p.csv"
-    code, _, err = run(
-        capsys,
-        "predict",
-        str(queries[10.0]),
-        str(queries[100.0]),
-        "--map",
-        str(orb_map),
-        "-o",
-        str(out),
-        "--debug-dir",
-        str(debug),
-    )
-    assert_warned(code, err, queries[10.0].name, "no debug image")
-    rows = read_csv(out)
-    assert len(rows) == 2 and all(r["heading_deg"] for r in rows)  # both predicted
-    assert (debug / f"{queries[100.0].stem}.png").is_file()
 
 
 def test_map_append_says_the_calibration_is_dropped(capsys, tmp_path, orb_map, small_map_dataset):
@@ -767,3 +410,67 @@ def test_a_calibration_that_does_not_invert_at_the_edges_gives_a_usable_map(caps
     assert len(fmap) > 100  # about half the image does not invert with k6 = 5
     code, stdout, err = run(capsys, "predict", str(queries[10.0]), "--map", str(out), "--camera", str(weird))
     assert code == 0 and "RuntimeWarning" not in err and stdout.splitlines()[1].split(",")[1] != ""
+
+
+def test_map_build_uses_the_folder_camera_and_compacts(built_map):
+    fmap = load_map(built_map)
+    assert fmap.detector_name == "orb" and fmap.detector["params"]["max_features"] == 400
+    assert fmap.cameras[0].source == "camera_info" and fmap.cameras[0].width == 320
+    assert fmap.build_options["compacted"] and fmap.build_options["duplicates_removed"] > 0
+    assert len(fmap.images) == 16
+
+
+def test_map_info_text_and_json(built_map, capsys):
+    assert main(["map", "info", str(built_map)]) == 0
+    text = capsys.readouterr().out
+    assert "detector:    orb" in text and "images:      16" in text
+    assert main(["map", "info", str(built_map), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["images"] == 16 and info["detector"]["name"] == "orb"
+
+
+def test_append_and_merge(built_map, between_dataset, small_map_dataset, tmp_path, capsys):
+    appended = tmp_path / "appended.vcmap"
+    assert main(["-q", "map", "append", str(built_map), str(between_dataset), "-o", str(appended)]) == 0
+    a = load_map(appended)
+    assert len(a.images) == 16 + len(BETWEEN) and a.cameras[0] == load_map(built_map).cameras[0]
+    other = tmp_path / "other.vcmap"
+    assert (
+        main(
+            [
+                "-q",
+                "map",
+                "build",
+                str(between_dataset),
+                "-o",
+                str(other),
+                "--features",
+                "400",
+                "--camera",
+                str(small_map_dataset / "camera.yaml"),
+            ]
+        )
+        == 0
+    )
+    merged = tmp_path / "merged.vcmap"
+    assert main(["-q", "map", "merge", str(built_map), str(other), "-o", str(merged), "--keep-duplicates"]) == 0
+    m = load_map(merged)
+    assert len(m) == len(load_map(built_map)) + len(load_map(other))
+    assert len(m.provenance) == 2
+
+
+def test_detector_parameters_out_of_range(small_map_dataset, tmp_path, capsys):
+    code = main(["map", "build", str(small_map_dataset), "-o", str(tmp_path / "m.vcmap"), "--param", "n_levels=0"])
+    assert code == 2 and "n_levels=0 is out of range" in capsys.readouterr().err
+
+
+def test_written_files_get_normal_permissions(built_map):
+    assert built_map.stat().st_mode & 0o777 == 0o666 & ~_umask()
+
+
+def _umask():
+    import os
+
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
