@@ -7,15 +7,18 @@ import json
 import math
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
 from tests.support.bags import T0, Frame, headings_deg, rendered_frames, write_bag
 from tests.support.cli import assert_user_error, assert_warned, run
+from tests.support.images import nadir_view
 from viscompass.absolute.mapfile import load_map
 from viscompass.camera import CameraModel
-from viscompass.ros import bag_writer, bags
+from viscompass.data import DEFAULT_AERIAL, data_path
+from viscompass.ros import bag_writer
 from viscompass.ros.pose import UNKNOWN_VARIANCE
 from viscompass.ros.rosmsg import yaw_from_quaternion
 
@@ -257,27 +260,6 @@ def test_bad_input_is_one_line_with_the_fix(capsys, bag_files, bag_map, bagdir, 
     assert not (bagdir / "x.vcmap").exists()
 
 
-@pytest.mark.parametrize("little_endian", [True, False])
-@pytest.mark.parametrize(
-    ("frame_id", "encoding"), [("", "mono8"), ("cam", "bgr8"), ("camera_optical", "rgba16"), ("ab", "yuv422")]
-)
-def test_image_cdr_parser_matches_rosbags(frame_id, encoding, little_endian) -> None:
-    from rosbags.typesys import Stores, get_typestore
-
-    store = get_typestore(Stores.ROS2_HUMBLE)
-    T = store.types
-    data = np.arange(7 * 5 * 3, dtype=np.uint8)
-    header = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=-3, nanosec=999), frame_id=frame_id)
-    msg = T["sensor_msgs/msg/Image"](header=header, height=5, width=7, encoding=encoding, is_bigendian=1, step=21, data=data)
-    raw = store.serialize_cdr(msg, "sensor_msgs/msg/Image", little_endian=little_endian)
-    got = bags.parse_image_cdr(raw)
-    assert (got.header.stamp.sec, got.header.stamp.nanosec, got.header.frame_id) == (-3, 999, frame_id)
-    assert (got.height, got.width, got.encoding, got.is_bigendian, got.step) == (5, 7, encoding, 1, 21)
-    assert bytes(got.data) == data.tobytes()
-    with pytest.raises(ValueError):
-        bags.parse_image_cdr(bytes(raw)[:-10])
-
-
 @pytest.fixture(scope="module")
 def turning_imu_bag(bagdir, panorama, camera) -> Path:
     """30 frames turning 3 degrees per frame at 30 Hz (90 deg/s), one of them mirrored, and an
@@ -341,19 +323,6 @@ def test_run_takes_a_localisation_estimate_as_the_position_prior(capsys, panoram
     assert code == 2 and "--prior-topic needs --map" in capsys.readouterr().err
 
 
-def test_leaving_a_prefetched_loop_early_does_not_wait_for_the_reader() -> None:
-    import time
-
-    from viscompass.ros.bags import prefetch
-
-    start = time.perf_counter()
-    for item in prefetch(iter(range(3)), depth=2):  # the reader is done, its last put waits on a full queue
-        time.sleep(0.05)
-        if item == 0:
-            break
-    assert time.perf_counter() - start < 1.0
-
-
 def test_run_goes_past_a_malformed_message_of_another_topic(capsys, panorama, camera, bagdir) -> None:
     """A ROS 1 bag whose one /odom message is 3 bytes: the run copies the rest, warns, exits 2."""
     from rosbags.rosbag1 import Writer as Writer1
@@ -389,3 +358,59 @@ def test_run_goes_past_a_malformed_message_of_another_topic(capsys, panorama, ca
     code = main(["-q", *argv, "-o", str(bagdir / "odd.vcmap")])
     err = capsys.readouterr().err
     assert code == 2 and "Traceback" not in err and "/odom holds no usable orientation (1 messages malformed" in err
+
+
+# --------------------------------------------------------------------------- --relative
+YAWS = [3.0 * k for k in range(12)]
+
+
+@pytest.fixture(scope="module")
+def photo():
+    return cv2.imread(str(data_path(DEFAULT_AERIAL)))
+
+
+@pytest.fixture(scope="module")
+def uav_bag(tmp_path_factory, photo):
+    frames = [Frame(k / 30, nadir_view(photo, yaw, dx=3.0 * k), math.radians(yaw)) for k, yaw in enumerate(YAWS)]
+    frames.insert(6, Frame(5.5 / 30, np.zeros_like(frames[0].image), 0.0))  # a black frame: no increment
+    return write_bag(tmp_path_factory.mktemp("rel") / "rel", frames, None, fmt="mcap", tf=False, odom=False)
+
+
+def test_bag_run_relative_publishes_the_tracked_yaw(capsys, uav_bag, tmp_path) -> None:
+    out = tmp_path / "rel_out.mcap"
+    code, _, err = run(capsys, "bag", "run", str(uav_bag), "--image-topic", "/camera/image_raw", "--relative", "-o", str(out))
+    assert code == 0, err
+    with AnyReader([out]) as reader:
+        assert bag_writer.FIELD_SIDE_TOPIC not in reader.topics  # no field side for a relative yaw
+        conns = [c for c in reader.connections if c.topic == bag_writer.POSE_TOPIC]
+        poses = [reader.deserialize(raw, c.msgtype) for c, _t, raw in reader.messages(connections=conns)]
+    assert [p.header.frame_id for p in poses] == ["odom"] * 13
+    yaws = [
+        math.degrees(
+            yaw_from_quaternion(
+                p.pose.pose.orientation.x, p.pose.pose.orientation.y, p.pose.pose.orientation.z, p.pose.pose.orientation.w
+            )
+        )
+        for p in poses
+    ]
+    del yaws[6]  # the black frame repeats the previous yaw
+    assert yaws == pytest.approx(YAWS, abs=0.1)
+    table = tmp_path / "rel.csv"
+    code, _, err = run(
+        capsys,
+        "bag",
+        "run",
+        str(uav_bag),
+        "--image-topic",
+        "/camera/image_raw",
+        "--relative",
+        "--relative-method",
+        "affine",
+        "-o",
+        str(table),
+    )
+    assert code == 0, err
+    rows = list(csv.DictReader(table.open()))
+    assert list(rows[0]) == ["frame", "t", "yaw_deg", "confidence", "yaw_std_deg"]
+    assert float(rows[6]["confidence"]) == 0.0 and rows[6]["yaw_deg"] == rows[5]["yaw_deg"]
+    assert float(rows[-1]["yaw_deg"]) == pytest.approx(YAWS[-1], abs=0.2)

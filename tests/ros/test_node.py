@@ -1,5 +1,5 @@
 """The node's logic without transport: newest frame only, stale frames, rate limit, flip,
-bad frames, covariance, parameters, recording."""
+bad frames, covariance, parameters, recording, fusion, position priors, the relative source."""
 
 from __future__ import annotations
 
@@ -7,11 +7,15 @@ import math
 import threading
 from types import SimpleNamespace
 
+import cv2
 import numpy as np
 import pytest
 
+from tests.support.images import nadir_view
 from tests.support.messages import image_message_of, prior_msg
+from viscompass.data import DEFAULT_AERIAL, data_path
 from viscompass.errors import ViscompassError
+from viscompass.ros import heading_sources
 from viscompass.ros.heading_sources import HeadingReading
 from viscompass.ros.node import CompassNode, Recorder
 from viscompass.ros.params import NodeParams, load_params
@@ -315,3 +319,25 @@ def test_a_failing_publish_is_counted_and_the_worker_goes_on() -> None:
         stop.clear()
     assert calls["n"] == 2 and node.stats.published == 1 and node.stats.publish_failed == 1
     assert any("publishing failed" in w for w in warnings)
+
+
+@pytest.fixture(scope="module")
+def photo():
+    return cv2.imread(str(data_path(DEFAULT_AERIAL)))
+
+
+def test_node_with_the_relative_source(photo) -> None:
+    from tests.support.messages import image_message_of
+    from viscompass.ros.node import CompassNode
+    from viscompass.ros.params import NodeParams
+
+    def message(image, k):
+        return image_message_of(image, (100 + k, 0))
+
+    node = CompassNode(heading_sources.relative_source(), NodeParams(relative=True, second_half=True))
+    outputs = []
+    for k in range(3):
+        node.offer(message(nadir_view(photo, 5.0 * k), k))
+        outputs.append(node.process(node.take(0.0)))
+    assert [o.pose.frame_id for o in outputs] == ["odom"] * 3 and all(o.p_opponent_half is None for o in outputs)
+    assert math.degrees(outputs[2].reading.yaw) == pytest.approx(10.0, abs=0.05)  # not flipped: no field frame
