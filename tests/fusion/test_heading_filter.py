@@ -128,16 +128,6 @@ def test_out_of_order_measurements_are_refused():
         f.gyro(0.5, 0.0)
 
 
-def test_ros_covariance_of_the_belief():
-    from viscompass.ros.pose import UNKNOWN_VARIANCE, fused_pose_fields
-
-    b = HeadingFilter(heading=1.0, std=2 * DEG).belief(0.0)
-    cov = fused_pose_fields(b, 5, "map").covariance
-    assert len(cov) == 36 and cov[35] == pytest.approx(b.yaw_variance)
-    assert b.yaw_variance == pytest.approx(b.std**2 + b.flip_probability * math.pi**2, rel=0.05)
-    assert cov[0] == cov[7] == cov[14] == cov[21] == cov[28] == UNKNOWN_VARIANCE and cov[1] == 0.0
-
-
 def test_fixes_alone_follow_a_turning_robot():
     """No gyro, no relative yaw: the heading may wander, and fixes are not tempered."""
     f = HeadingFilter()

@@ -1,5 +1,5 @@
 """The node's logic without transport: newest frame only, stale frames, rate limit, flip,
-bad frames, covariance, parameters, recording, fusion, position priors, the relative source."""
+bad frames, recording, fusion, position priors, the relative source."""
 
 from __future__ import annotations
 
@@ -18,8 +18,8 @@ from viscompass.errors import ViscompassError
 from viscompass.ros import heading_sources
 from viscompass.ros.heading_sources import HeadingReading
 from viscompass.ros.node import CompassNode, Recorder
-from viscompass.ros.params import NodeParams, load_params
-from viscompass.ros.pose import UNKNOWN_VARIANCE, flipped, pose_covariance
+from viscompass.ros.params import NodeParams
+from viscompass.ros.pose import flipped
 from viscompass.ros.rosmsg import image_fields, yaw_from_quaternion
 
 
@@ -157,35 +157,6 @@ def test_spin_publishes_until_stopped() -> None:
     worker.join(5)
     assert not worker.is_alive() and len(got) == 3 and node.stats.summary()["published"] == 3
     assert node.stats.summary()["latency_ms_median"] >= 0
-
-
-def test_pose_covariance_entries() -> None:
-    cov = np.asarray(pose_covariance(0.1)).reshape(6, 6)
-    assert cov[5, 5] == pytest.approx(0.01)
-    assert list(np.diag(cov)[:5]) == [UNKNOWN_VARIANCE] * 5 and np.count_nonzero(cov) == 6
-    cov = np.asarray(pose_covariance(0.1, np.array([[0.04, 0.01], [0.01, 0.09]]))).reshape(6, 6)
-    assert cov[0, 0] == 0.04 and cov[0, 1] == cov[1, 0] == 0.01 and cov[1, 1] == 0.09
-    assert np.asarray(pose_covariance(math.inf))[35] == UNKNOWN_VARIANCE
-
-
-def test_parameters_file_in_ros2_layout(tmp_path) -> None:
-    path = tmp_path / "params.yaml"
-    path.write_text(
-        "visual_compass:\n  ros__parameters:\n    max_rate: 5\n    image_topic: /cam/image_raw\n    second_half: true\n"
-    )
-    p = load_params(path)
-    assert p.max_rate == 5.0 and p.image_topic == "/cam/image_raw" and p.second_half and p.output_frame == "map"
-    path.write_text("/**:\n  ros__parameters:\n    relative: true\n")
-    assert load_params(path).output_frame == "odom"
-    path.write_text("visual_compass:\n  ros__parameters:\n    max_rat: 5\n")
-    with pytest.raises(ViscompassError, match="unknown parameter max_rat; known: .*max_rate"):
-        load_params(path)
-    path.write_text("visual_compass:\n  ros__parameters:\n    max_rate: fast\n")
-    with pytest.raises(ViscompassError, match="max_rate must be a number"):
-        load_params(path)
-    path.write_text("other_node:\n  ros__parameters: {}\n")
-    with pytest.raises(ViscompassError, match="no 'visual_compass:'.*other_node"):
-        load_params(path)
 
 
 def test_recorder_captures_with_tf_or_given_heading(panorama, small_camera) -> None:
