@@ -1,5 +1,5 @@
 """The node's logic without transport: newest frame only, stale frames, rate limit, flip,
-bad frames, covariance, parameters, recording."""
+bad frames, recording, fusion, position priors, the relative source."""
 
 from __future__ import annotations
 
@@ -7,14 +7,19 @@ import math
 import threading
 from types import SimpleNamespace
 
+import cv2
 import numpy as np
 import pytest
 
+from tests.support.images import nadir_view
+from tests.support.messages import image_message_of, prior_msg
+from viscompass.data import DEFAULT_AERIAL, data_path
 from viscompass.errors import ViscompassError
+from viscompass.ros import heading_sources
 from viscompass.ros.heading_sources import HeadingReading
 from viscompass.ros.node import CompassNode, Recorder
-from viscompass.ros.params import NodeParams, load_params
-from viscompass.ros.pose import UNKNOWN_VARIANCE, flipped, pose_covariance
+from viscompass.ros.params import NodeParams
+from viscompass.ros.pose import flipped
 from viscompass.ros.rosmsg import image_fields, yaw_from_quaternion
 
 
@@ -39,14 +44,6 @@ class FakeSource:
         self.calls += 1
         self.priors.append(position_prior)
         return HeadingReading(math.radians(float(image.mean())), 0.9, math.radians(2.0), False, 50, 0.8)
-
-
-def image_message_of(image: np.ndarray, stamp: tuple[int, int] = (5, 0), **changes) -> SimpleNamespace:
-    """A ``sensor_msgs/Image``-like message of ``image`` stamped ``(sec, nanosec)``."""
-    f = image_fields(image)
-    fields = dict(height=f.height, width=f.width, encoding=f.encoding, is_bigendian=0, step=f.step, data=f.data.tobytes())
-    fields.update(changes)
-    return SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=stamp[0], nanosec=stamp[1])), **fields)
 
 
 def image_msg(level: int, stamp: tuple[int, int] = (5, 0), **changes) -> SimpleNamespace:
@@ -162,35 +159,6 @@ def test_spin_publishes_until_stopped() -> None:
     assert node.stats.summary()["latency_ms_median"] >= 0
 
 
-def test_pose_covariance_entries() -> None:
-    cov = np.asarray(pose_covariance(0.1)).reshape(6, 6)
-    assert cov[5, 5] == pytest.approx(0.01)
-    assert list(np.diag(cov)[:5]) == [UNKNOWN_VARIANCE] * 5 and np.count_nonzero(cov) == 6
-    cov = np.asarray(pose_covariance(0.1, np.array([[0.04, 0.01], [0.01, 0.09]]))).reshape(6, 6)
-    assert cov[0, 0] == 0.04 and cov[0, 1] == cov[1, 0] == 0.01 and cov[1, 1] == 0.09
-    assert np.asarray(pose_covariance(math.inf))[35] == UNKNOWN_VARIANCE
-
-
-def test_parameters_file_in_ros2_layout(tmp_path) -> None:
-    path = tmp_path / "params.yaml"
-    path.write_text(
-        "visual_compass:\n  ros__parameters:\n    max_rate: 5\n    image_topic: /cam/image_raw\n    second_half: true\n"
-    )
-    p = load_params(path)
-    assert p.max_rate == 5.0 and p.image_topic == "/cam/image_raw" and p.second_half and p.output_frame == "map"
-    path.write_text("/**:\n  ros__parameters:\n    relative: true\n")
-    assert load_params(path).output_frame == "odom"
-    path.write_text("visual_compass:\n  ros__parameters:\n    max_rat: 5\n")
-    with pytest.raises(ViscompassError, match="unknown parameter max_rat; known: .*max_rate"):
-        load_params(path)
-    path.write_text("visual_compass:\n  ros__parameters:\n    max_rate: fast\n")
-    with pytest.raises(ViscompassError, match="max_rate must be a number"):
-        load_params(path)
-    path.write_text("other_node:\n  ros__parameters: {}\n")
-    with pytest.raises(ViscompassError, match="no 'visual_compass:'.*other_node"):
-        load_params(path)
-
-
 def test_recorder_captures_with_tf_or_given_heading(panorama, small_camera) -> None:
     from viscompass.synthetic.panorama.views import render_view
 
@@ -273,16 +241,6 @@ def test_unstamped_imu_messages_are_refused() -> None:
     assert node.stats.bad == 1 and "without a header stamp" in warnings[0] and not node._imu
 
 
-def prior_msg(x: float, y: float, variance: float, stamp: tuple[int, int] = (5, 0)) -> SimpleNamespace:
-    covariance = [0.0] * 36
-    covariance[0] = covariance[7] = variance
-    position = SimpleNamespace(x=x, y=y, z=0.0)
-    return SimpleNamespace(
-        header=SimpleNamespace(stamp=SimpleNamespace(sec=stamp[0], nanosec=stamp[1])),
-        pose=SimpleNamespace(pose=SimpleNamespace(position=position), covariance=covariance),
-    )
-
-
 def _prior_seen(node: CompassNode, source: FakeSource, stamp: tuple[int, int]):
     node.offer(image_msg(40, stamp))
     node.process(node.take(0.0))
@@ -332,3 +290,25 @@ def test_a_failing_publish_is_counted_and_the_worker_goes_on() -> None:
         stop.clear()
     assert calls["n"] == 2 and node.stats.published == 1 and node.stats.publish_failed == 1
     assert any("publishing failed" in w for w in warnings)
+
+
+@pytest.fixture(scope="module")
+def photo():
+    return cv2.imread(str(data_path(DEFAULT_AERIAL)))
+
+
+def test_node_with_the_relative_source(photo) -> None:
+    from tests.support.messages import image_message_of
+    from viscompass.ros.node import CompassNode
+    from viscompass.ros.params import NodeParams
+
+    def message(image, k):
+        return image_message_of(image, (100 + k, 0))
+
+    node = CompassNode(heading_sources.relative_source(), NodeParams(relative=True, second_half=True))
+    outputs = []
+    for k in range(3):
+        node.offer(message(nadir_view(photo, 5.0 * k), k))
+        outputs.append(node.process(node.take(0.0)))
+    assert [o.pose.frame_id for o in outputs] == ["odom"] * 3 and all(o.p_opponent_half is None for o in outputs)
+    assert math.degrees(outputs[2].reading.yaw) == pytest.approx(10.0, abs=0.05)  # not flipped: no field frame
