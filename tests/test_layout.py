@@ -1,5 +1,5 @@
 """The tests mirror the package: ``tests/<package>/test_<module>.py`` tests ``viscompass.<package>.<module>``,
-``tests/cli/test_<command module>.py`` a command module of ``viscompass.cli`` (``test_main.py``: the parser
+``tests/cli/test_<module>.py`` a module of ``viscompass.cli`` (``test_main.py``: the parser
 and error handling of ``cli/__init__.py``), shared helpers live in ``tests/support``, and no test module
 imports another test module nor names a fixture ``test_*``.
 
@@ -62,8 +62,6 @@ def mirrored_module(test_file: Path) -> str | None:
     if rel.parts[0] == "cli":
         if len(rel.parts) != 2:
             return None
-        if name != "main" and not name.endswith("_cmd"):
-            return None
         target = "cli" if name == "main" else f"cli/{name}"
     else:
         target = (rel.parent / name).as_posix()
@@ -87,7 +85,7 @@ def test_every_test_file_mirrors_a_module() -> None:
             problems.append(f"tests/{rel}: tests/support holds helpers, not tests")
         elif rel.startswith("cli/"):
             problems.append(
-                f"tests/{rel} mirrors no command module: name it after a src/viscompass/cli/*_cmd.py module "
+                f"tests/{rel} mirrors no CLI module: name it after a src/viscompass/cli/*.py module "
                 "(tests/cli/test_main.py for cli/__init__.py)"
             )
         else:
@@ -154,7 +152,8 @@ def test_the_layout_checks_can_fail() -> None:
     assert mirrored_module(TESTS / "test_cli.py") is None
     assert mirrored_module(TESTS / "cli" / "test_map_cmd.py") == "cli/map_cmd"
     assert mirrored_module(TESTS / "cli" / "test_bad_input.py") is None
-    assert mirrored_module(TESTS / "cli" / "test_common.py") is None  # a CLI test is a command's
+    assert mirrored_module(TESTS / "cli" / "test_options.py") == "cli/options"
+    assert mirrored_module(TESTS / "cli" / "test_parsing.py") is None  # there is no cli/parsing.py
     source = "from tests.ros.test_node import image_message_of\nfrom .test_x import y\nimport tests.support.bags\n"
     assert [n for n in _imported_modules(ast.parse(source), "tests.absolute") if "test_" in n] == [
         "tests.ros.test_node",
