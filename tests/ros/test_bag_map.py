@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from tests.bag_helpers import Frame, headings_deg, rendered_frames, write_bag
+from tests.support.bags import Frame, headings_deg, rendered_frames, write_bag
 from viscompass.camera import CameraModel
 from viscompass.errors import BagError, ViscompassError
 from viscompass.features import create_detector

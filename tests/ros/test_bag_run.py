@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.bag_helpers import T0, Frame, headings_deg, rendered_frames, write_bag
+from tests.support.bags import T0, Frame, headings_deg, rendered_frames, write_bag
 from viscompass.absolute.compass import AbsoluteCompass
 from viscompass.camera import CameraModel
 from viscompass.errors import BagError, ViscompassError
