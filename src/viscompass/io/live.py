@@ -1,0 +1,158 @@
+"""``viscompass live``: the absolute compass over a live source, and recording a dataset folder from one.
+
+:func:`live_predictions` yields one :class:`LiveRow` per frame (:func:`format_live_row` is the
+printed CSV line); :func:`record_dataset` saves the current frame of the source at every heading
+line read, rewriting ``index.csv`` atomically after every saved frame so that nothing is lost on a crash.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import time
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..absolute.compass import AbsoluteCompass, Prediction
+from ..errors import ViscompassError
+from .dataset import CAMERA_NAME, INDEX_NAME, DatasetEntry, load_dataset, write_index
+from .predictions import heading_cell
+from .sources import FrameSource
+
+#: The header of the CSV lines of :func:`format_live_row`.
+LIVE_HEADER = "frame,t,heading_deg,confidence,p_opponent_half,matches"
+
+#: The words that end a recording.
+QUIT_WORDS = ("q", "quit", "exit")
+
+
+@dataclass(frozen=True)
+class LiveRow:
+    """One frame of a live run: its number, its time (s) and the prediction (``None``: it failed)."""
+
+    frame: int
+    t: float
+    prediction: Prediction | None
+
+
+def format_live_row(row: LiveRow) -> str:
+    """The CSV line of ``row`` (no newline); a failed frame has no heading, confidence 0."""
+    p = row.prediction
+    if p is None:
+        return f"{row.frame},{row.t:.3f},,0.000,0.500,0"
+    heading = heading_cell(p.heading_deg, 2)
+    return f"{row.frame},{row.t:.3f},{heading},{p.confidence:.3f},{p.estimate.p_opponent_half:.3f},{p.estimate.matches}"
+
+
+def live_predictions(
+    compass: AbsoluteCompass,
+    source: FrameSource,
+    *,
+    max_frames: int | None = None,
+    warn: Callable[[str], None] | None = None,
+) -> Iterator[LiveRow]:
+    """Predict every frame of ``source`` as it comes (at most ``max_frames``); a frame the
+    compass refuses is reported through ``warn`` and yields a row without prediction.
+
+    A video's time is its frame clock; a camera's is the wall clock (frames are dropped).
+    """
+    frame_no = 0
+    start = time.monotonic()
+    for frame in source.frames():
+        t = time.monotonic() - start if source.newest_only or not source.fps else frame_no / source.fps
+        try:
+            prediction: Prediction | None = compass.predict(frame)
+        except ViscompassError as exc:
+            if warn is not None:
+                warn(f"frame {frame_no}: {exc}")
+            prediction = None
+        yield LiveRow(frame_no, t, prediction)
+        frame_no += 1
+        if max_frames is not None and frame_no >= max_frames:
+            break
+
+
+def parse_record_line(line: str) -> tuple[float, float | None, float | None]:
+    """``HEADING_DEG [X Y]`` (spaces or commas) as (heading in [0, 360), x, y); ``ValueError`` else."""
+    parts = line.replace(",", " ").split()
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise ValueError(f"{line.strip()!r} is not 'HEADING_DEG [X Y]'") from None
+    if len(values) == 1 and math.isfinite(values[0]):
+        return values[0] % 360.0, None, None
+    if len(values) == 3 and all(math.isfinite(v) for v in values):
+        return values[0] % 360.0, values[1], values[2]
+    raise ValueError(f"{line.strip()!r} is not 'HEADING_DEG [X Y]'")
+
+
+@dataclass
+class Recording:
+    """What :func:`record_dataset` did: the frames saved now and the folder's frames in all."""
+
+    root: Path
+    saved: int = 0
+    total: int = 0
+
+
+def record_dataset(
+    source: FrameSource,
+    root: Path,
+    lines: Iterable[str],
+    *,
+    camera_file: Path | None = None,
+    max_frames: int | None = None,
+    on_saved: Callable[[str, float], None] | None = None,
+    warn: Callable[[str], None] | None = None,
+) -> Recording:
+    """Add frames of ``source`` to the dataset folder ``root`` (created, or extended when it has an
+    ``index.csv``): each line of ``lines`` is a heading (:func:`parse_record_line`) at which the
+    source's current frame is saved, ``q`` ends. ``camera_file`` is copied to ``root/camera.yaml``;
+    ``on_saved(file, heading_deg)`` follows every saved frame; at most ``max_frames`` are saved."""
+    import cv2
+
+    from ..atomic import write_bytes_atomic
+
+    warn = warn or (lambda _m: None)
+    root.mkdir(parents=True, exist_ok=True)
+    entries: list[DatasetEntry] = list(load_dataset(root).entries) if (root / INDEX_NAME).is_file() else []
+    if camera_file is not None:
+        if not camera_file.is_file():
+            raise ViscompassError(f"camera file {camera_file} does not exist; check the path")
+        shutil.copyfile(camera_file, root / CAMERA_NAME)
+    taken = {e.file for e in entries}
+    counter = len(entries)
+    run = Recording(root)
+    for line in lines:
+        if line.strip().lower() in QUIT_WORDS:
+            break
+        if not line.strip():
+            continue
+        try:
+            heading, x, y = parse_record_line(line)
+        except ValueError as exc:
+            warn(str(exc))
+            continue
+        frame = source.read()
+        if frame is None:
+            warn("the source has no more frames")
+            break
+        while f"{counter:04d}.png" in taken:
+            counter += 1
+        name = f"{counter:04d}.png"
+        ok, png = cv2.imencode(".png", frame)
+        if not ok:
+            warn(f"could not encode frame {counter}; not saved")
+            continue
+        write_bytes_atomic(root / name, png.tobytes())
+        taken.add(name)
+        run.saved += 1
+        entries.append(DatasetEntry(name, root / name, heading, x, y))
+        write_index(root, entries)
+        if on_saved is not None:
+            on_saved(name, heading)
+        if max_frames is not None and run.saved >= max_frames:
+            break
+    run.total = len(entries)
+    return run
