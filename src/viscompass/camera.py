@@ -475,6 +475,29 @@ class CameraModel:
         return out
 
 
+def camera_from_options(
+    camera_file: str | Path | None = None,
+    hfov_deg: float | None = None,
+    mount: CameraMount | None = None,
+    *,
+    fallback_yaml: str | Path | None = None,
+    image_size: tuple[int, int] | None = None,
+) -> CameraModel | None:
+    """The camera of a ``camera_info`` YAML (``camera_file``) first, then of a field of view
+    (``hfov_deg``, which needs ``image_size``), then of ``fallback_yaml`` (e.g. a dataset's own
+    ``camera.yaml``), with ``mount``; ``None`` when nothing describes a camera."""
+    mount = mount or CameraMount()
+    if camera_file is not None:
+        return CameraModel.from_camera_info(camera_file, mount)
+    if hfov_deg is not None:
+        if image_size is None:
+            raise CameraModelError("--hfov needs the image size; give images or use --camera")
+        return CameraModel.from_fov(image_size[0], image_size[1], hfov_deg, mount)
+    if fallback_yaml is not None:
+        return CameraModel.from_camera_info(fallback_yaml, mount)
+    return None
+
+
 def _matrix_values(entry: Any, expected: int | None, key: str, origin: str) -> list[float]:
     """Values of a ROS YAML matrix entry (``{rows, cols, data}``) or of a plain list."""
     values = entry.get("data") if isinstance(entry, dict) else entry

@@ -65,15 +65,9 @@ def with_mount_option(camera: CameraModel, args: argparse.Namespace) -> CameraMo
 
 def first_image_size(dataset: Dataset) -> tuple[int, int]:
     """(width, height) of the first readable image of a dataset (for ``--hfov``)."""
-    from ..images import read_image
+    from ..io.dataset import first_image_size as size_of
 
-    for entry in dataset.entries:
-        try:
-            image = read_image(entry.path)
-        except ViscompassError:
-            continue
-        return image.shape[1], image.shape[0]
-    raise ViscompassError(f"no image in {dataset.root} can be read; check index.csv")
+    return size_of(dataset)
 
 
 def camera_from_args(
@@ -85,18 +79,9 @@ def camera_from_args(
     ``--hfov`` needs the image size (see :func:`first_image_size`). Returns ``None`` when
     nothing describes a camera.
     """
-    from ..camera import CameraModel, CameraMount
+    from ..camera import camera_from_options
 
-    mount = mount_from_args(args) or CameraMount()
-    if args.camera is not None:
-        return CameraModel.from_camera_info(args.camera, mount)
-    if args.hfov is not None:
-        if image_size is None:
-            raise ViscompassError("--hfov needs the image size; give images or use --camera")
-        return CameraModel.from_fov(image_size[0], image_size[1], args.hfov, mount)
-    if fallback_yaml is not None:
-        return CameraModel.from_camera_info(fallback_yaml, mount)
-    return None
+    return camera_from_options(args.camera, args.hfov, mount_from_args(args), fallback_yaml=fallback_yaml, image_size=image_size)
 
 
 def detector_from_args(args: argparse.Namespace) -> FeatureDetector:

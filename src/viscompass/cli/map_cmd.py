@@ -5,17 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-from ..errors import ViscompassError
-from .builders import camera_from_args, compacted, detector_from_args, first_image_size, with_mount_option
+from .builders import detector_from_args, mount_from_args
 from .common import CliContext
 from .options import add_camera_options, add_detector_options, add_keep_duplicates
-
-if TYPE_CHECKING:
-    from ..absolute.feature_map import FeatureMap
-    from ..camera import CameraModel
-    from ..features import FeatureDetector
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -52,48 +45,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     merge.set_defaults(func=cmd_merge)
 
 
-def _map_from_dataset(
-    args: argparse.Namespace, ctx: CliContext, detector: FeatureDetector, default_camera: CameraModel | None = None
-) -> tuple[FeatureMap, int]:
-    """Build a map of the dataset folder ``args.dataset``; returns it and the skipped count."""
-    from ..absolute.feature_map import build_feature_map
-    from ..images import read_mask
-    from ..io.dataset import load_dataset, map_views
-
-    dataset = load_dataset(args.dataset)
-    size = first_image_size(dataset) if args.hfov is not None else None
-    camera = camera_from_args(args, dataset.camera_file, size) or default_camera
-    if camera is None:
-        raise ViscompassError(
-            f"no camera model for {args.dataset}: add {args.dataset}/camera.yaml, or pass --camera YAML or --hfov DEG"
-        )
-    mask = read_mask(args.mask) if args.mask else None
-    views = map_views(dataset)
-    skipped: list[str] = []
-
-    def skip(file: str, reason: str) -> None:
-        skipped.append(file)
-        ctx.warn(f"skipping {file}: {reason}")
-
-    bar = ctx.progress(range(len(views)), desc="map images", total=len(views))
-    fmap = build_feature_map(
-        views,
-        detector,
-        camera,
-        mask=mask,
-        source=str(Path(args.dataset).resolve()),
-        on_progress=lambda _f: next(bar, None),
-        on_skip=skip,
-    )
-    return fmap, len(skipped)
-
-
 def cmd_build(args: argparse.Namespace, ctx: CliContext) -> int:
-    from ..absolute.mapfile import save_map
+    from ..io.map_build import build_map
 
-    fmap, skipped = _map_from_dataset(args, ctx, detector_from_args(args))
-    fmap = compacted(fmap, args)
-    save_map(fmap, args.output)
+    result = build_map(
+        args.dataset,
+        args.output,
+        detector_from_args(args),
+        camera_file=args.camera,
+        hfov_deg=args.hfov,
+        mount=mount_from_args(args),
+        mask=args.mask,
+        compact=not args.keep_duplicates,
+        progress=ctx.progress_fn,
+        warn=ctx.warn,
+    )
+    fmap, skipped = result.fmap, len(result.skipped)
     ctx.info(
         f"wrote {args.output}: {len(fmap)} {fmap.detector_name} features from {len(fmap.images)} images"
         + (f" ({skipped} skipped)" if skipped else "")
@@ -102,23 +69,23 @@ def cmd_build(args: argparse.Namespace, ctx: CliContext) -> int:
 
 
 def cmd_append(args: argparse.Namespace, ctx: CliContext) -> int:
-    from ..absolute.mapfile import load_map, save_map
-    from ..features import detector_from_spec
+    from ..io.map_build import append_map
 
-    base = load_map(args.map)
-    default_camera = with_mount_option(base.cameras[0], args)
-    extra, skipped = _map_from_dataset(args, ctx, detector_from_spec(base.detector), default_camera=default_camera)
-    merged = compacted(base.merged(extra), args)
-    _warn_calibration_dropped(ctx, base)
-    out = args.output or args.map
-    save_map(merged, out)
-    ctx.info(f"wrote {out}: {len(merged)} features from {len(merged.images)} images (+{len(extra.images)})")
-    return 2 if skipped else 0
-
-
-def _warn_calibration_dropped(ctx: CliContext, *maps: FeatureMap) -> None:
-    if any(fmap.calibration for fmap in maps):
-        ctx.warn("the confidence calibration does not describe the new map and is dropped; rerun eval --calibrate")
+    result = append_map(
+        args.map,
+        args.dataset,
+        output=args.output,
+        camera_file=args.camera,
+        hfov_deg=args.hfov,
+        mount=mount_from_args(args),
+        mask=args.mask,
+        compact=not args.keep_duplicates,
+        progress=ctx.progress_fn,
+        warn=ctx.warn,
+    )
+    merged = result.fmap
+    ctx.info(f"wrote {result.output}: {len(merged)} features from {len(merged.images)} images (+{result.added_images})")
+    return 2 if result.skipped else 0
 
 
 def cmd_info(args: argparse.Namespace, ctx: CliContext) -> int:
@@ -160,16 +127,8 @@ def cmd_info(args: argparse.Namespace, ctx: CliContext) -> int:
 
 
 def cmd_merge(args: argparse.Namespace, ctx: CliContext) -> int:
-    from ..absolute.mapfile import load_map, save_map
+    from ..io.map_build import merge_maps
 
-    if len(args.maps) < 2:
-        raise ViscompassError("merge needs at least two maps")
-    maps = [load_map(path) for path in args.maps]
-    _warn_calibration_dropped(ctx, *maps)
-    merged = maps[0]
-    for fmap in maps[1:]:
-        merged = merged.merged(fmap)
-    merged = compacted(merged, args)
-    save_map(merged, args.output)
+    merged = merge_maps(args.maps, args.output, compact=not args.keep_duplicates, warn=ctx.warn).fmap
     ctx.info(f"wrote {args.output}: {len(merged)} features from {len(merged.images)} images")
     return 0

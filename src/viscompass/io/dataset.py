@@ -154,3 +154,17 @@ def map_views(dataset: Dataset) -> list[MapView]:
     from ..images import read_image
 
     return [MapView(e.file, math.radians(e.heading_deg or 0.0), partial(read_image, e.path), e.x, e.y) for e in dataset.entries]
+
+
+def first_image_size(dataset: Dataset) -> tuple[int, int]:
+    """(width, height) of the first readable image of ``dataset`` (e.g. for a field of view)."""
+    from ..errors import ViscompassError
+    from ..images import read_image
+
+    for entry in dataset.entries:
+        try:
+            image = read_image(entry.path)
+        except ViscompassError:
+            continue
+        return image.shape[1], image.shape[0]
+    raise ViscompassError(f"no image in {dataset.root} can be read; check index.csv")
