@@ -8,8 +8,6 @@ confidence, writes the report and prints the table. Needs no data of the user's.
 from __future__ import annotations
 
 import argparse
-import json
-import math
 from pathlib import Path
 
 from ..errors import ViscompassError
@@ -39,35 +37,22 @@ def cmd_demo(args: argparse.Namespace, ctx: CliContext) -> int:
         raise ViscompassError("give at least 2 headings")
     width, height = parse_size(args.size)
     require_eval_extras()
-    from ..atomic import write_bytes_atomic
-    from ..camera import CameraModel, CameraMount
-    from ..evaluation.protocol import EvalOptions, evaluate, summary_table
-    from ..io.dataset import load_dataset
-    from ..synthetic.hall.scene import render_hall_dataset
+    from ..evaluation.demo import run_demo
+    from ..evaluation.report import summary_table
 
-    camera = CameraModel.from_fov(width, height, args.hfov, CameraMount(pitch=math.radians(args.pitch)))
-    data = args.output / "data"
-    stamp = {
-        "grid": list(grid),
-        "headings": args.headings,
-        "size": [width, height],
-        "hfov": args.hfov,
-        "pitch": args.pitch,
-        "seed": args.seed,
-    }
-    stamp_path = data / "demo.json"
-    if stamp_path.is_file() and json.loads(stamp_path.read_text()) == stamp:
-        ctx.info(f"reusing the rendered hall in {data}")
-    else:
-        total = args.headings * (1 + grid[0] * grid[1])
-        bar = ctx.progress(range(total), desc="render hall", total=total)
-        render_hall_dataset(data, camera, grid=grid, headings=args.headings, seed=args.seed, on_image=lambda: next(bar, None))
-        write_bytes_atomic(stamp_path, json.dumps(stamp).encode())
-    options = EvalOptions(detectors=tuple(dict.fromkeys(args.detector)), calibrate=True)
-    report = args.output / "report"
-    runs, _ = evaluate(
-        load_dataset(data / "map"), load_dataset(data / "test"), camera, camera, report, options, ctx.progress_fn, ctx.warn
+    demo = run_demo(
+        args.output,
+        grid=grid,
+        headings=args.headings,
+        size=(width, height),
+        hfov_deg=args.hfov,
+        pitch_deg=args.pitch,
+        detectors=args.detector,
+        seed=args.seed,
+        progress=ctx.progress_fn,
+        warn=ctx.warn,
+        info=ctx.info,
     )
-    print(summary_table(runs))
-    ctx.info(f"report: {report / 'report.html'}")
+    print(summary_table(demo.runs))
+    ctx.info(f"report: {demo.report / 'report.html'}")
     return 0
