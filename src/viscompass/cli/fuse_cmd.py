@@ -7,7 +7,6 @@ import math
 import sys
 from pathlib import Path
 
-from ..errors import ViscompassError
 from .common import CliContext
 
 
@@ -53,50 +52,27 @@ def _times(text: str) -> list[float]:
 
 
 def cmd_fuse(args: argparse.Namespace, ctx: CliContext) -> int:
-    for name in ("gyro_noise", "gyro_bias_walk", "relative_drift", "relative_scale", "kidnap_rate"):
-        value = getattr(args, name)
-        if not (math.isfinite(value) and value >= 0):
-            raise ViscompassError(f"--{name.replace('_', '-')} {value} must be a non-negative number")
-    if args.rate is not None and not (math.isfinite(args.rate) and args.rate > 0):
-        raise ViscompassError(f"--rate {args.rate} must be a positive frequency in Hz")
-    from ..fusion.heading_filter import FilterSettings
-    from ..fusion.streams import output_grid, run_fusion
-    from ..io.fusion_csv import format_fused, read_fixes, read_gyro, read_relative, save_fused
+    from ..io.fusion_csv import format_fused, save_fused
+    from ..io.fusion_run import fuse_files
 
-    fixes = read_fixes(args.absolute)
-    if not fixes:
-        raise ViscompassError(f"{args.absolute} has no fix with a heading; nothing to fuse")
-    relative = read_relative(args.relative) if args.relative else []
-    gyro = read_gyro(args.gyro) if args.gyro else []
-    first, last = fixes[0].t, fixes[-1].t
-    for name, stream in (("relative", relative), ("gyro", gyro)):
-        if stream and (stream[-1].t < first or stream[0].t > last):
-            raise ViscompassError(
-                f"the {name} times ({stream[0].t:g}..{stream[-1].t:g} s) do not overlap the fixes' ({first:g}..{last:g} s); "
-                "give all files on one clock"
-            )
-    settings = FilterSettings(
-        gyro_noise_density=math.radians(args.gyro_noise),
-        bias_walk=math.radians(args.gyro_bias_walk),
-        relative_drift=math.radians(args.relative_drift),
-        relative_scale_error=args.relative_scale,
-        kidnap_rate=args.kidnap_rate / 60.0,
+    run = fuse_files(
+        args.absolute,
+        relative=args.relative,
+        gyro=args.gyro,
+        falls=args.falls,
+        rate=args.rate,
+        gyro_noise=args.gyro_noise,
+        gyro_bias_walk=args.gyro_bias_walk,
+        relative_drift=args.relative_drift,
+        relative_scale=args.relative_scale,
+        kidnap_rate=args.kidnap_rate,
     )
-    times = None
-    if args.rate is not None:
-        stamps = [f.t for f in fixes] + [r.t for r in relative] + [g.t for g in gyro]
-        if (max(stamps) - min(stamps)) * args.rate > 10_000_000:
-            raise ViscompassError(
-                f"--rate {args.rate} over {max(stamps) - min(stamps):g} s is more than 10 million rows; lower it"
-            )
-        times = output_grid(min(stamps), max(stamps), args.rate)
-    beliefs = run_fusion(fixes, relative, gyro, args.falls, output_times=times, settings=settings)
     if args.output is None:
-        sys.stdout.write(format_fused(beliefs))
+        sys.stdout.write(format_fused(run.beliefs))
     else:
-        save_fused(args.output, beliefs)
+        save_fused(args.output, run.beliefs)
         ctx.info(
-            f"fused {len(fixes)} fixes, {len(relative)} relative and {len(gyro)} gyro samples; "
-            f"wrote {len(beliefs)} rows to {args.output}"
+            f"fused {run.fixes} fixes, {run.relative} relative and {run.gyro} gyro samples; "
+            f"wrote {len(run.beliefs)} rows to {args.output}"
         )
     return 0
