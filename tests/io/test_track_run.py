@@ -1,0 +1,66 @@
+"""``viscompass.io.track_run``: the relative compass over a folder of frames, without the CLI."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from tests.relative.conftest import nadir_view
+from viscompass.data import DEFAULT_AERIAL, data_path
+from viscompass.errors import ViscompassError
+from viscompass.io.track_run import track_sequence
+
+YAWS = [8.0 * math.sin(k / 4.0) for k in range(10)]
+
+
+@pytest.fixture(scope="module")
+def frames(tmp_path_factory):
+    photo = cv2.imread(str(data_path(DEFAULT_AERIAL)))
+    root = tmp_path_factory.mktemp("frames")
+    for k, yaw in enumerate(YAWS):
+        cv2.imwrite(str(root / f"{k:05d}.png"), nadir_view(photo, yaw, dx=2.0 * k, size=(320, 240)))
+    return root
+
+
+def test_track_sequence_follows_the_yaw_and_adds_the_heading(frames):
+    seen: list[tuple[str, int | None]] = []
+
+    def progress(items, desc, total):
+        seen.append((desc, total))
+        return iter(items)
+
+    run = track_sequence(frames, fps=10.0, initial_heading=math.radians(350.0), progress=progress)
+    assert seen == [("track (pl)", len(YAWS))]
+    assert [r.frame for r in run.rows] == list(range(len(YAWS)))
+    assert run.rows[1].t == pytest.approx(0.1)
+    assert max(abs(r.yaw_deg - y) for r, y in zip(run.rows, YAWS)) < 0.3
+    assert run.rows[4].heading_deg == pytest.approx((350.0 + run.rows[4].yaw_deg) % 360.0, abs=1e-6)
+    assert run.bad == [] and run.lost == 0 and run.keyframes >= 1 and run.elapsed_s > 0
+
+
+def test_bad_frames_are_listed_and_get_no_increment(frames, tmp_path):
+    for src in sorted(frames.iterdir())[:5]:
+        (tmp_path / src.name).write_bytes(src.read_bytes())
+    (tmp_path / "00002.png").write_bytes(b"broken")
+    cv2.imwrite(str(tmp_path / "00004.png"), np.zeros((50, 60, 3), np.uint8))
+    run = track_sequence(tmp_path, method="phase")
+    assert len(run.rows) == 5 and len(run.bad) == 2
+    assert run.bad[0].startswith("00002.png: ") and run.bad[1].startswith("00004.png: ")
+    assert run.rows[2].confidence == 0.0 and run.rows[2].yaw_deg == run.rows[1].yaw_deg
+    assert run.rows[0].heading_deg is None
+
+
+def test_the_debug_video_has_every_frame(frames, tmp_path):
+    video = tmp_path / "debug.avi"
+    track_sequence(frames, debug_video=video)
+    assert int(cv2.VideoCapture(str(video)).get(cv2.CAP_PROP_FRAME_COUNT)) == len(YAWS)
+
+
+def test_bad_options_are_refused_before_reading(tmp_path):
+    with pytest.raises(ViscompassError, match="--initial-heading must be a finite"):
+        track_sequence(tmp_path / "missing", initial_heading=math.inf)
+    with pytest.raises(ViscompassError, match="unknown extension"):
+        track_sequence(tmp_path / "missing", debug_video=tmp_path / "v.gif")
