@@ -135,35 +135,25 @@ def cmd_render_hall(args: argparse.Namespace, ctx: CliContext) -> int:
 
 
 def cmd_render_uav(args: argparse.Namespace, ctx: CliContext) -> int:
-    from ..synthetic.uav.dataset import aerial_photo, write_uav_sequence
-    from ..synthetic.uav.flight import LIGHT_NAMES, SCENARIOS, UavSequenceSpec, plan_uav_flight
+    from ..synthetic.uav.dataset import render_uav_sequences
 
     size = parse_size(args.size)
-    scenarios = list(SCENARIOS) if args.scenario == "all" else [args.scenario]
-    lights = list(LIGHT_NAMES) if args.light == "all" else [args.light]
-    specs = [
-        UavSequenceSpec(
-            scenario, light, args.seconds, args.fps, size, args.hfov, args.altitude, args.seed, motion_blur=not args.no_blur
-        )
-        for scenario in scenarios
-        for light in lights
-    ]
-    photo, gsd, photo_name = aerial_photo(args.photo, args.gsd)
-    for spec in specs:  # every footprint fits before anything is written
-        plan_uav_flight((photo.shape[1], photo.shape[0]), spec, gsd)
-    total = sum(spec.frame_count for spec in specs)
-    bar = ctx.progress(range(total), desc="render", total=total)
-    fmt = "jpg" if args.jpg else "png"
-    for spec in specs:
-        write_uav_sequence(
-            args.output,
-            photo,
-            spec,
-            gsd,
-            video=args.video,
-            image_format=fmt,
-            photo_name=photo_name,
-            on_frame=lambda _: next(bar, None),
-        )
+    specs = render_uav_sequences(
+        args.output,
+        scenarios=None if args.scenario == "all" else [args.scenario],
+        lights=None if args.light == "all" else [args.light],
+        seconds=args.seconds,
+        fps=args.fps,
+        size=size,
+        hfov_deg=args.hfov,
+        altitude=args.altitude,
+        seed=args.seed,
+        motion_blur=not args.no_blur,
+        photo=args.photo,
+        gsd=args.gsd,
+        video=args.video,
+        image_format="jpg" if args.jpg else "png",
+        progress=ctx.progress_fn,
+    )
     ctx.info(f"wrote {len(specs)} sequence(s) of {specs[0].frame_count} frames to {args.output}")
     return 0

@@ -36,3 +36,23 @@ def test_a_grey_photo_becomes_three_channels(tmp_path):
     photo, _, _ = aerial_photo(path, 0.1)
     assert photo.shape == (40, 60, 3) and photo.dtype == np.uint8
     assert all(np.array_equal(photo[:, :, c], grey) for c in range(3))
+
+
+def test_render_uav_sequences_checks_every_footprint_first(tmp_path):
+    from viscompass.synthetic.uav.dataset import render_uav_sequences
+
+    with pytest.raises(ViscompassError):
+        render_uav_sequences(tmp_path / "big", scenarios=["RcDe"], lights=["dark"], seconds=0.2, fps=5, altitude=1e5)
+    assert not (tmp_path / "big").exists()
+    seen: list[tuple[str, int]] = []
+
+    def progress(items, desc, total):
+        seen.append((desc, total))
+        return iter(items)
+
+    specs = render_uav_sequences(
+        tmp_path / "out", scenarios=["RcDe"], lights=["dark", "bright"], seconds=0.4, fps=5, size=(64, 48), progress=progress
+    )
+    assert [(s.scenario, s.light) for s in specs] == [("RcDe", "dark"), ("RcDe", "bright")]
+    assert seen == [("render", 2 * specs[0].frame_count)]
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["RcDe-bright", "RcDe-dark"]

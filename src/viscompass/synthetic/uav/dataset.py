@@ -19,9 +19,10 @@ import math
 import os
 import re
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -171,3 +172,50 @@ def _write_truth(path: Path, frames: list[UavFrame]) -> None:
                     f"{math.degrees(p.yaw):.6f}",
                 ]
             )
+
+
+def render_uav_sequences(
+    out_dir: str | Path,
+    *,
+    scenarios: Sequence[str] | None = None,
+    lights: Sequence[str] | None = None,
+    seconds: float = 20.0,
+    fps: float = 30.0,
+    size: tuple[int, int] = (640, 480),
+    hfov_deg: float = 50.0,
+    altitude: float | None = None,
+    seed: int = 0,
+    motion_blur: bool = True,
+    photo: Path | None = None,
+    gsd: float | None = None,
+    video: bool = False,
+    image_format: str = "png",
+    progress: Callable[[Iterable[Any], str, int], Iterator[Any]] | None = None,
+) -> list[UavSequenceSpec]:
+    """Render every pair of ``scenarios`` and ``lights`` (default: all) from ``photo`` (see
+    :func:`aerial_photo`) into ``out_dir``; every flight's footprint is checked against the
+    photo before anything is written. Returns the specs, in the order written."""
+    from .flight import LIGHT_NAMES, SCENARIOS, plan_uav_flight
+
+    specs = [
+        UavSequenceSpec(scenario, light, seconds, fps, size, hfov_deg, altitude, seed, motion_blur=motion_blur)
+        for scenario in (SCENARIOS if scenarios is None else scenarios)
+        for light in (LIGHT_NAMES if lights is None else lights)
+    ]
+    photo_bgr, gsd_m, photo_name = aerial_photo(photo, gsd)
+    for spec in specs:  # every footprint fits before anything is written
+        plan_uav_flight((photo_bgr.shape[1], photo_bgr.shape[0]), spec, gsd_m)
+    total = sum(spec.frame_count for spec in specs)
+    bar = iter(range(total)) if progress is None else progress(range(total), "render", total)
+    for spec in specs:
+        write_uav_sequence(
+            out_dir,
+            photo_bgr,
+            spec,
+            gsd_m,
+            video=video,
+            image_format=image_format,
+            photo_name=photo_name,
+            on_frame=lambda _: next(bar, None),
+        )
+    return specs
