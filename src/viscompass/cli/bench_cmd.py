@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
-from functools import partial
 from pathlib import Path
 
-from ..errors import ViscompassError
 from .common import CliContext
 from .options import DETECTOR_NAMES, MATCHER_METHODS
 
@@ -29,43 +27,22 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_bench(args: argparse.Namespace, ctx: CliContext) -> int:
-    if args.frames < 1 or args.repeats < 1 or args.features < 1:
-        raise ViscompassError("--frames, --repeats and --features must be at least 1")
     from ..atomic import write_bytes_atomic
-    from ..camera import CameraModel
-    from ..data import DEFAULT_PANORAMA, data_path
-    from ..evaluation.benchmark import bench_detector, format_table, render_set, results_dict
-    from ..images import read_image
+    from ..evaluation.benchmark import format_table, results_dict, run_bench
 
-    panorama_path = args.panorama or data_path(DEFAULT_PANORAMA)
-    panorama = read_image(panorama_path)
-    camera = CameraModel.from_fov(640, 480, args.hfov)
-    ctx.info(f"rendering 16 map views and {args.frames} query views from {panorama_path}")
-    views, frames = render_set(panorama, camera, args.frames, args.seed)
-    results = []
-    for name in args.detectors:
-        bar = ctx.progress(range(args.frames), desc=f"bench {name}", total=args.frames)
-        results.append(
-            bench_detector(
-                name,
-                views,
-                frames,
-                camera,
-                features=args.features,
-                matcher=args.matcher,
-                repeats=args.repeats,
-                on_step=partial(next, bar, None),
-            )
-        )
+    results, setup = run_bench(
+        args.panorama,
+        detectors=args.detectors,
+        features=args.features,
+        frames=args.frames,
+        repeats=args.repeats,
+        hfov_deg=args.hfov,
+        matcher=args.matcher,
+        seed=args.seed,
+        progress=ctx.progress_fn,
+        info=ctx.info,
+    )
     print(format_table(results))
     if args.output:
-        setup = {
-            "panorama": str(panorama_path),
-            "frames": args.frames,
-            "features": args.features,
-            "hfov_deg": args.hfov,
-            "size": [640, 480],
-            "map_images": 16,
-        }
         write_bytes_atomic(args.output, json.dumps(results_dict(results, setup), indent=2).encode())
     return 0

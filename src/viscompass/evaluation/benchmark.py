@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass
 from functools import partial
+from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -24,7 +26,7 @@ from ..absolute.compaction import compact_map
 from ..absolute.compass import AbsoluteCompass, CompassSettings
 from ..absolute.feature_map import FeatureMap, MapView, build_feature_map
 from ..camera import CameraModel
-from ..features import create_detector
+from ..features import DETECTOR_NAMES, create_detector
 from ..geometry import angle_diff
 from ..synthetic.panorama.views import random_jitter, render_view
 
@@ -173,3 +175,62 @@ def format_table(results: Sequence[DetectorBench]) -> str:
 
 def results_dict(results: Sequence[DetectorBench], setup: dict) -> dict:
     return {"setup": setup, "results": [asdict(r) for r in results]}
+
+
+#: The size of the benchmark's views (the seed's camera).
+BENCH_SIZE = (640, 480)
+#: Map views rendered per benchmark (see :func:`render_set`).
+BENCH_MAP_IMAGES = 16
+
+
+def run_bench(
+    panorama_path: Path | None = None,
+    *,
+    detectors: Sequence[str] = DETECTOR_NAMES,
+    features: int = 1000,
+    frames: int = 30,
+    repeats: int = 3,
+    hfov_deg: float = 70.0,
+    matcher: str = "auto",
+    seed: int = 7,
+    progress: Callable[[Iterable[Any], str, int], Iterator[Any]] | None = None,
+    info: Callable[[str], object] | None = None,
+) -> tuple[list[DetectorBench], dict[str, Any]]:
+    """Bench every detector on views of ``panorama_path`` (default: the shipped courtyard);
+    returns the results and the setup (for :func:`results_dict`)."""
+    from ..data import DEFAULT_PANORAMA, data_path
+    from ..errors import ViscompassError
+    from ..images import read_image
+
+    if frames < 1 or repeats < 1 or features < 1:
+        raise ViscompassError("--frames, --repeats and --features must be at least 1")
+    panorama_path = panorama_path or data_path(DEFAULT_PANORAMA)
+    panorama = read_image(panorama_path)
+    camera = CameraModel.from_fov(BENCH_SIZE[0], BENCH_SIZE[1], hfov_deg)
+    if info is not None:
+        info(f"rendering {BENCH_MAP_IMAGES} map views and {frames} query views from {panorama_path}")
+    views, queries = render_set(panorama, camera, frames, seed)
+    results = []
+    for name in detectors:
+        bar = iter(range(frames)) if progress is None else progress(range(frames), f"bench {name}", frames)
+        results.append(
+            bench_detector(
+                name,
+                views,
+                queries,
+                camera,
+                features=features,
+                matcher=matcher,
+                repeats=repeats,
+                on_step=partial(next, bar, None),
+            )
+        )
+    setup = {
+        "panorama": str(panorama_path),
+        "frames": frames,
+        "features": features,
+        "hfov_deg": hfov_deg,
+        "size": list(BENCH_SIZE),
+        "map_images": BENCH_MAP_IMAGES,
+    }
+    return results, setup
