@@ -150,7 +150,7 @@ def test_the_node_feeds_a_localisation_estimate_to_the_pose_solution(hall, five_
     out = node.process(node.take(0.0))
     assert node.stats.prior_used == 1 and out.reading.method == "pose"
     assert math.dist(out.reading.position, (2.0, 1.0)) < 0.3
-    assert abs(math.degrees(float(angle_diff(out.reading.yaw, math.radians(80.0))))) < 2.0
+    assert abs(math.degrees(float(angle_diff(out.reading.angle, math.radians(80.0))))) < 2.0
 
 
 def test_landmarks_remove_the_parallax_and_bearing_answers_admit_it():

@@ -49,7 +49,7 @@ def test_reading_and_pose_with_the_stamp_frame_prior_and_camera() -> None:
     camera = object()
     step = frame_step(source, IMAGE, t=3.0, stamp_ns=7, frame_id="map", camera=camera, prior=(1.0, 2.0, 0.5))  # type: ignore[arg-type]
     assert source.calls == [(3.0, camera, (1.0, 2.0, 0.5))]
-    assert step.reading is not None and step.reading.yaw == pytest.approx(0.5)
+    assert step.reading is not None and step.reading.angle == pytest.approx(0.5)
     assert step.pose is not None and step.pose.stamp_ns == 7 and step.pose.frame_id == "map"
     assert step.pose.yaw == pytest.approx(0.5)
     assert step.confidence == pytest.approx(0.9) and step.p_opponent_half == pytest.approx(0.2)
@@ -58,7 +58,7 @@ def test_reading_and_pose_with_the_stamp_frame_prior_and_camera() -> None:
 
 def test_flip_turns_the_reading_by_half_a_turn() -> None:
     step = frame_step(Source(), IMAGE, t=0.0, stamp_ns=1, frame_id="map", flip=True)
-    assert step.reading is not None and step.reading.yaw == pytest.approx(0.5 + math.pi)
+    assert step.reading is not None and step.reading.angle == pytest.approx(0.5 + math.pi)
     assert step.pose is not None and step.pose.yaw % (2 * math.pi) == pytest.approx(0.5 + math.pi)
 
 

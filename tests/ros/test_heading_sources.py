@@ -33,7 +33,7 @@ def test_a_frame_prior_wins_over_the_sources_fixed_one():
     source.read(image, 0.0)
     reading = source.read(image, 0.1, None, (1.0, 2.0, 0.2))
     assert compass.priors == [(0.0, 0.0, 3.0), (1.0, 2.0, 0.2)]
-    assert reading.position == (1.0, 2.0) and reading.method == "pose" and math.isclose(reading.yaw, 1.0)
+    assert reading.position == (1.0, 2.0) and reading.method == "pose" and math.isclose(reading.angle, 1.0)
 
 
 YAWS = [3.0 * k for k in range(12)]
@@ -48,7 +48,7 @@ def test_adapter_reads_the_real_tracker(photo) -> None:
     source = heading_sources.relative_source("pl")
     readings = [source.read(nadir_view(photo, yaw), k / 30) for k, yaw in enumerate(YAWS[:4])]
     assert all(r.relative and r.p_opponent_half is None for r in readings)
-    assert [math.degrees(r.yaw) for r in readings] == pytest.approx(YAWS[:4], abs=0.05)
-    assert readings[0].method == "keyframe" and readings[1].confidence > 0.5 and 0 < readings[1].yaw_std < 0.01
+    assert [math.degrees(r.angle) for r in readings] == pytest.approx(YAWS[:4], abs=0.05)
+    assert readings[0].method == "keyframe" and readings[1].confidence > 0.5 and 0 < readings[1].angle_std < 0.01
     black = source.read(np.zeros((480, 640, 3), np.uint8), 0.2)
-    assert black.confidence == 0.0 and black.yaw == readings[-1].yaw  # no increment, no jump
+    assert black.confidence == 0.0 and black.angle == readings[-1].angle  # no increment, no jump

@@ -63,7 +63,7 @@ def test_newest_frame_only_and_the_replaced_are_counted() -> None:
         node.offer(image_msg(level))
     frame = node.take(0.0)
     out = node.process(frame)
-    assert math.degrees(out.reading.yaw) == pytest.approx(30 + 1 / 1024)
+    assert math.degrees(out.reading.angle) == pytest.approx(30 + 1 / 1024)
     assert node.stats.received == 3 and node.stats.dropped == 2
     assert node.take(0.0) is None
 
@@ -110,9 +110,9 @@ def test_second_half_flips_heading_side_and_position() -> None:
     node.set_second_half(True)
     node.offer(image_msg(30))
     second = node.process(node.take(0.0))
-    assert math.degrees(second.reading.yaw) == pytest.approx(math.degrees(first.reading.yaw) + 180.0)
+    assert math.degrees(second.reading.angle) == pytest.approx(math.degrees(first.reading.angle) + 180.0)
     assert second.p_opponent_half == pytest.approx(1 - first.p_opponent_half)
-    assert yaw_from_quaternion(*second.pose.quaternion) == pytest.approx(math.remainder(second.reading.yaw, 2 * math.pi))
+    assert yaw_from_quaternion(*second.pose.quaternion) == pytest.approx(math.remainder(second.reading.angle, 2 * math.pi))
     reading = HeadingReading(0.5, 0.9, 0.1, False, position=(1.0, -2.0), p_opponent_half=0.7)
     assert flipped(reading).position == (-1.0, 2.0)
     rel = HeadingReading(0.5, 0.9, 0.1, True)
@@ -311,4 +311,4 @@ def test_node_with_the_relative_source(photo) -> None:
         node.offer(message(nadir_view(photo, 5.0 * k), k))
         outputs.append(node.process(node.take(0.0)))
     assert [o.pose.frame_id for o in outputs] == ["odom"] * 3 and all(o.p_opponent_half is None for o in outputs)
-    assert math.degrees(outputs[2].reading.yaw) == pytest.approx(10.0, abs=0.05)  # not flipped: no field frame
+    assert math.degrees(outputs[2].reading.angle) == pytest.approx(10.0, abs=0.05)  # not flipped: no field frame

@@ -44,18 +44,18 @@ class CsvSink:
             )
 
     def _add(self, frame: BagFrame, reading: HeadingReading | None) -> None:
-        if reading is None or reading.yaw is None:
+        if reading is None or reading.angle is None:
             self.rows.append(
                 f"{frame.index},{frame.t:.9f},,0.000," if self.relative else f"{frame.index},{frame.t:.9f},,0.000,0,,0.500,,"
             )
             return
-        std = f"{math.degrees(reading.yaw_std):.3f}" if math.isfinite(reading.yaw_std) else ""  # a std, not an angle to wrap
+        std = f"{math.degrees(reading.angle_std):.3f}" if math.isfinite(reading.angle_std) else ""  # a std, not an angle to wrap
         if self.relative:
-            self.rows.append(f"{frame.index},{frame.t:.9f},{math.degrees(reading.yaw):.4f},{reading.confidence:.3f},{std}")
+            self.rows.append(f"{frame.index},{frame.t:.9f},{math.degrees(reading.angle):.4f},{reading.confidence:.3f},{std}")
             return
         x, y = (f"{reading.position[0]:.4f}", f"{reading.position[1]:.4f}") if reading.position else ("", "")
         self.rows.append(
-            f"{frame.index},{frame.t:.9f},{heading_cell(math.degrees(reading.yaw))},{reading.confidence:.3f},"
+            f"{frame.index},{frame.t:.9f},{heading_cell(math.degrees(reading.angle))},{reading.confidence:.3f},"
             f"{reading.matches},{std},{(0.5 if reading.p_opponent_half is None else reading.p_opponent_half):.3f},{x},{y}"
         )
 

@@ -77,6 +77,6 @@ def frame_step(
     if reading is None:
         belief = fusion.fix(fusion_t, None, 0.0, None)
     else:
-        belief = fusion.fix(fusion_t, reading.yaw, reading.confidence, reading.yaw_std)
+        belief = fusion.fix(fusion_t, reading.angle, reading.confidence, reading.angle_std)
     fused_pose = None if belief is None else fused_pose_fields(belief, stamp_ns, frame_id)
     return FrameStep(reading, pose, belief, fused_pose)

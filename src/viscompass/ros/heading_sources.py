@@ -25,18 +25,19 @@ from ..relative.tracker import RelativeTracker, TrackerSettings
 class HeadingReading:
     """The answer for one frame.
 
-    yaw : rad. Absolute: heading in ``[0, 2*pi)`` from the field's +x axis. Relative: unwrapped
-        yaw since the first frame. ``None`` when there is no answer.
+    angle : rad. From an absolute source the heading, in ``[0, 2*pi)`` from the field's +x axis;
+        from a relative source the yaw, unwrapped, 0 at the first frame (``docs/conventions.md``).
+        ``None`` when there is no answer.
     confidence : in ``[0, 1]``.
-    yaw_std : standard deviation of ``yaw`` (rad); ``inf`` without an answer.
+    angle_std : standard deviation of ``angle`` (rad); ``inf`` without an answer.
     relative : ``True`` for a relative source (a filter fuses it as a differential measurement).
     p_opponent_half : P(facing the opponent half); ``None`` for a relative source.
     position, position_cov : field position (m) and its 2x2 covariance when a pose was solved.
     """
 
-    yaw: float | None
+    angle: float | None
     confidence: float
-    yaw_std: float
+    angle_std: float
     relative: bool
     matches: int = 0
     p_opponent_half: float | None = None
@@ -83,9 +84,9 @@ class MapHeadingSource:
         p = self.compass.predict(image, camera, position_prior or self.position_prior)
         est = p.estimate
         return HeadingReading(
-            yaw=est.heading,
+            angle=est.heading,
             confidence=float(est.confidence),
-            yaw_std=float(est.heading_std) if est.heading is not None else math.inf,
+            angle_std=float(est.heading_std) if est.heading is not None else math.inf,
             relative=False,
             matches=int(est.matches),
             p_opponent_half=float(est.p_opponent_half),
@@ -116,9 +117,9 @@ class RelativeHeadingSource:
     ) -> HeadingReading:
         est = self.tracker.update(to_sequence_gray(image))
         return HeadingReading(
-            yaw=float(est.yaw),
+            angle=float(est.yaw),
             confidence=float(est.confidence),
-            yaw_std=float(est.yaw_std),
+            angle_std=float(est.yaw_std),
             relative=True,
             method=est.status,  # ok, keyframe, lost or reanchored
         )

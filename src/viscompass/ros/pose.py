@@ -57,16 +57,16 @@ def flipped(reading: HeadingReading) -> HeadingReading:
     Heading + pi, position negated, field side swapped; covariances are unchanged by a
     rotation of 180 degrees. A relative reading is returned as it is (it has no field frame).
     """
-    if reading.relative or reading.yaw is None:
+    if reading.relative or reading.angle is None:
         return reading
     position = None if reading.position is None else (-reading.position[0], -reading.position[1])
     p_side = None if reading.p_opponent_half is None else 1.0 - reading.p_opponent_half
-    return replace(reading, yaw=float(wrap_2pi(reading.yaw + math.pi)), position=position, p_opponent_half=p_side)
+    return replace(reading, angle=float(wrap_2pi(reading.angle + math.pi)), position=position, p_opponent_half=p_side)
 
 
 def pose_fields(reading: HeadingReading, stamp_ns: int, frame_id: str) -> PoseFields | None:
     """The pose message fields of a reading; ``None`` when it has no answer."""
-    if reading.yaw is None:
+    if reading.angle is None:
         return None
     x, y = reading.position if reading.position is not None else (0.0, 0.0)
     return PoseFields(
@@ -74,8 +74,8 @@ def pose_fields(reading: HeadingReading, stamp_ns: int, frame_id: str) -> PoseFi
         frame_id=frame_id,
         x=float(x),
         y=float(y),
-        quaternion=quaternion_from_yaw(reading.yaw),
-        covariance=pose_covariance(reading.yaw_std, reading.position_cov),
+        quaternion=quaternion_from_yaw(reading.angle),
+        covariance=pose_covariance(reading.angle_std, reading.position_cov),
     )
 
 
