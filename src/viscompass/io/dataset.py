@@ -1,4 +1,4 @@
-"""Absolute dataset folders (``DESIGN.md`` section 2).
+"""Absolute dataset folders (``docs/conventions.md``, "Files").
 
 A folder holds ``index.csv`` with a header containing ``file`` and ``heading_deg`` (degrees,
 counter-clockwise from the field's +x axis), optional ``x,y`` (metres, field frame) and any

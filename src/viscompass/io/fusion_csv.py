@@ -1,4 +1,4 @@
-"""CSV layouts of ``viscompass fuse`` (degrees, as ``DESIGN.md`` section 2 asks; t in seconds).
+"""CSV layouts of ``viscompass fuse`` (degrees, as ``docs/conventions.md`` asks; t in seconds).
 
 * absolute fixes: ``t,heading_deg,confidence`` (+ optional ``heading_std_deg``; ``live`` writes
   this; rows with an empty heading are skipped),

@@ -1,4 +1,4 @@
-"""The predictions CSV of ``DESIGN.md`` section 2: ``file,heading_deg,confidence,matches``.
+"""The predictions CSV (``docs/conventions.md``): ``file,heading_deg,confidence,matches``.
 
 One row per input image; ``heading_deg`` in ``[0, 360)`` (empty when there is no answer),
 ``confidence`` in ``[0, 1]``. When a pose was solved for any row (a multi-position map),

@@ -1,4 +1,4 @@
-"""Relative sequences (``DESIGN.md`` section 2): a video file or a folder of frames sorted by name.
+"""Relative sequences (``docs/conventions.md``): a video file or a folder of frames sorted by name.
 
 Frames are yielded with their index and time ``t`` in seconds (index / fps). A frame that cannot
 be read (a corrupt file in a folder) is yielded as a :class:`BadFrame`, so a run keeps going and

@@ -1,4 +1,4 @@
-"""Relative yaw CSVs (``DESIGN.md`` section 2): ``frame,t,yaw_deg,confidence``.
+"""Relative yaw CSVs (``docs/conventions.md``): ``frame,t,yaw_deg,confidence``.
 
 ``yaw_deg`` is unwrapped and 0 at the first frame; ground-truth files share the first three
 columns. ``track --initial-heading`` adds ``heading_deg`` in ``[0, 360)``. Reading checks the

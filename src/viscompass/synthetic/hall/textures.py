@@ -4,7 +4,9 @@ The walls, the ceiling, the advertising boards and the people's clothes are crop
 photographs (``viscompass/data/hall/SOURCES.md``); :func:`build_shipped_textures` recreates
 the shipped files from the project's panoramas::
 
-    python -m viscompass.synthetic.hall.textures /work/shared/data/panoramas src/viscompass/data/hall
+    python -m viscompass.synthetic.hall.textures PANORAMA_DIR src/viscompass/data/hall
+
+(``PANORAMA_DIR`` holds the source panoramas named in ``viscompass/data/hall/SOURCES.md``.)
 
 The carpet, the field lines, the grey floor, the goal net and the people's silhouettes are
 procedural (numpy + OpenCV drawing).

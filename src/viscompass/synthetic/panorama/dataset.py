@@ -2,7 +2,7 @@
 
 The map set holds views at evenly spaced headings from the panorama's standpoint (undisturbed,
 as a careful recording before a game); the test set holds views at random headings with the
-disturbances of a game (tilt, light, blur, noise). Both follow ``DESIGN.md`` section 2, with a
+disturbances of a game (tilt, light, blur, noise). Both follow ``docs/conventions.md``, with a
 ``camera.yaml`` in ROS ``camera_info`` layout, so ``map build`` and ``predict`` read them as
 they are.
 """

@@ -1,6 +1,6 @@
 """Pinhole views rendered from a 360-degree equirectangular photograph.
 
-Equirectangular layout (``shared/data/SOURCES.md``): column x maps to azimuth ``360 x / W``
+Equirectangular layout: column x maps to azimuth ``360 x / W``
 degrees, increasing to the right (clockwise seen from above); row y maps to elevation
 ``90 - 180 y / H``. World bearings here are counter-clockwise, so the world bearing of column x
 is ``-360 x / W`` (modulo 360): bearing 0 is the panorama's left edge.

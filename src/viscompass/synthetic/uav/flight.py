@@ -7,7 +7,7 @@ cloud shadows, ``RcSe`` rotating UAV, ``RcDe`` rotating UAV in the dynamic scene
 (:mod:`.uav_camera`); the flight comes from :mod:`.uav_motion`, the moving scene from
 :mod:`.uav_scene`, exposure and noise from :mod:`.uav_sensor`.
 
-Ground truth follows ``DESIGN.md``: yaw of the vehicle, counter-clockwise seen from above,
+Ground truth follows ``docs/conventions.md``: yaw of the vehicle, counter-clockwise seen from above,
 unwrapped, 0 at the first frame; image top = vehicle forward. The two scenarios of one flight
 kind (``ScSe``/``ScDe``, ``RcSe``/``RcDe``) fly the same trajectory for a given seed, and the
 three light levels of a scenario share flight and scene, so results compare like for like.
