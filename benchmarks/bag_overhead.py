@@ -31,8 +31,11 @@ sys.path.insert(0, str(REPO))
 
 from benchmarks.common import courtyard  # noqa: E402
 from tests.support.bags import Frame, write_bag  # noqa: E402  (the tests' bag writer: real rosbags bags)
-from viscompass.absolute.compass import AbsoluteCompass  # noqa: E402
-from viscompass.absolute.mapfile import load_map, save_map  # noqa: E402
+from viscompass.absolute import (  # noqa: E402
+    AbsoluteCompass,  # noqa: E402
+    load_map,
+    save_map,
+)
 from viscompass.cli import main  # noqa: E402
 
 

@@ -8,12 +8,11 @@ import math
 import cv2
 import numpy as np
 
-from viscompass.absolute.compaction import compact_map
-from viscompass.absolute.feature_map import FeatureMap, MapView, build_feature_map
+from viscompass.absolute import FeatureMap, MapView, build_feature_map, compact_map
 from viscompass.camera import CameraModel
 from viscompass.data import DEFAULT_PANORAMA, data_path
 from viscompass.features import create_detector
-from viscompass.synthetic.panorama.views import random_jitter, render_view
+from viscompass.synthetic.panorama import random_jitter, render_view
 
 
 def courtyard(frames: int, seed: int = 7) -> tuple[CameraModel, FeatureMap, list[np.ndarray], np.ndarray]:

@@ -25,17 +25,15 @@ from pathlib import Path
 
 import numpy as np
 
-from viscompass.absolute.compaction import compact_map
-from viscompass.absolute.compass import AbsoluteCompass, CompassSettings
-from viscompass.absolute.feature_map import FeatureMap, MapView, build_feature_map
+from viscompass.absolute import AbsoluteCompass, CompassSettings, FeatureMap, MapView, build_feature_map, compact_map
 from viscompass.camera import CameraModel, CameraMount
 from viscompass.errors import ViscompassError
-from viscompass.evaluation.metrics import roc_auc
+from viscompass.evaluation import roc_auc
 from viscompass.features import create_detector
 from viscompass.geometry import angle_diff
 from viscompass.images import read_image
-from viscompass.io.dataset import load_dataset
-from viscompass.synthetic.panorama.views import random_jitter, render_view
+from viscompass.io import load_dataset
+from viscompass.synthetic.panorama import random_jitter, render_view
 
 SETTINGS: dict[str, dict] = {
     "all votes alike": {"elevation_prior": None},

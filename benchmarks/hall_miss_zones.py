@@ -30,16 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
-from viscompass.absolute.compass import AbsoluteCompass, CompassSettings
-from viscompass.absolute.feature_map import MapView, build_feature_map
-from viscompass.absolute.landmarks import finished_map
+from viscompass.absolute import AbsoluteCompass, CompassSettings, MapView, build_feature_map, finished_map
 from viscompass.camera import CameraModel
 from viscompass.features import create_detector
 from viscompass.geometry import angle_diff
 from viscompass.images import read_image
-from viscompass.io.dataset import DatasetEntry, load_dataset, map_views
-from viscompass.synthetic.hall.geometry import HallConfig
-from viscompass.synthetic.hall.scene import HallScene
+from viscompass.io import DatasetEntry, load_dataset, map_views
+from viscompass.synthetic.hall import HallConfig, HallScene
 
 ZONES = ("goal mouth", "lines", "inside")
 

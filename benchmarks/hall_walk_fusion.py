@@ -25,12 +25,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from viscompass.absolute.compass import AbsoluteCompass, CompassSettings
-from viscompass.absolute.learning import LearningCompass
+from viscompass.absolute import AbsoluteCompass, CompassSettings, LearningCompass
 from viscompass.camera import CameraModel
 from viscompass.evaluation.walk import calibrated_hall_map, compass_fixes, evaluate_walk, hall_map, online_learning_walk
+from viscompass.synthetic.hall import WalkSpec, plan_walk, render_walk
 from viscompass.synthetic.hall.scene import FIVE_MAP_POSITIONS, HallScene
-from viscompass.synthetic.hall.walk import WalkSpec, plan_walk, render_walk
 
 
 def plot(result, walk, path: Path) -> None:  # type: ignore[no-untyped-def]

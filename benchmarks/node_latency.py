@@ -29,10 +29,9 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from benchmarks.common import courtyard  # noqa: E402
-from viscompass.absolute.compass import AbsoluteCompass  # noqa: E402
-from viscompass.absolute.mapfile import save_map  # noqa: E402
+from viscompass.absolute import AbsoluteCompass, save_map  # noqa: E402
+from viscompass.ros import NodeParams  # noqa: E402
 from viscompass.ros.dds_camera import CameraDriver, CompassListener, loopback_config  # noqa: E402
-from viscompass.ros.params import NodeParams  # noqa: E402
 
 
 def _ms(values: list[float]) -> dict[str, float]:

@@ -13,14 +13,12 @@ import sys
 import tempfile
 from pathlib import Path
 
-from viscompass.absolute import AbsoluteCompass, build_feature_map, load_map, save_map
-from viscompass.absolute.compaction import compact_map
-from viscompass.absolute.feature_map import MapView
+from viscompass.absolute import AbsoluteCompass, MapView, build_feature_map, compact_map, load_map, save_map
 from viscompass.camera import CameraModel
 from viscompass.data import DEFAULT_PANORAMA, data_path
 from viscompass.features import create_detector
 from viscompass.images import read_image
-from viscompass.synthetic.panorama.views import random_jitter, render_view
+from viscompass.synthetic.panorama import random_jitter, render_view
 
 
 def main(out_dir: Path, size: tuple[int, int] = (640, 480), queries: int = 5) -> list[tuple[float, float | None, float]]:

@@ -31,7 +31,7 @@ def small_camera() -> CameraModel:
 @pytest.fixture(scope="session")
 def small_map_dataset(tmp_path_factory: pytest.TempPathFactory, panorama: np.ndarray, small_camera: CameraModel) -> Path:
     """A 16-view dataset folder (320x240) rendered from the shipped panorama, with camera.yaml."""
-    from viscompass.synthetic.panorama.views import render_view
+    from viscompass.synthetic.panorama import render_view
 
     headings = [22.5 * i for i in range(16)]
     images = [render_view(panorama, small_camera, math.radians(h)) for h in headings]

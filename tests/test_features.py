@@ -5,7 +5,7 @@ import pytest
 
 from viscompass.errors import InvalidImageError, ViscompassError
 from viscompass.features import DETECTOR_NAMES, create_detector, detector_from_spec
-from viscompass.synthetic.panorama.views import render_view
+from viscompass.synthetic.panorama import render_view
 
 
 @pytest.fixture(scope="module")

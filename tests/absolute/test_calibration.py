@@ -1,11 +1,11 @@
 import numpy as np
 import pytest
 
+from viscompass.absolute import AbsoluteCompass, CompassSettings
 from viscompass.absolute.calibration import ConfidenceCalibration, cross_validated_confidence, fit_calibration
-from viscompass.absolute.compass import AbsoluteCompass, CompassSettings
 from viscompass.absolute.mapfile import map_from_bytes, map_to_bytes
 from viscompass.errors import MapFormatError
-from viscompass.synthetic.panorama.views import render_view
+from viscompass.synthetic.panorama import render_view
 
 
 def test_isotonic_fit_is_monotone_and_probability_like():

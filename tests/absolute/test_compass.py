@@ -8,15 +8,14 @@ import pytest
 
 from tests.support.datasets import shared
 from tests.support.maps import make_map
-from viscompass.absolute.compaction import compact_map
+from viscompass.absolute import HeadingEstimate, compact_map
 from viscompass.absolute.compass import AbsoluteCompass, CompassSettings, pose_beats_votes
-from viscompass.absolute.estimators import HeadingEstimate
 from viscompass.absolute.planar import Pose
 from viscompass.absolute.pose_estimator import VERIFIED_INLIERS, PoseAnswer
 from viscompass.camera import CameraModel, CameraMount
 from viscompass.errors import ViscompassError
 from viscompass.geometry import angle_diff
-from viscompass.synthetic.panorama.views import ViewJitter, random_jitter, render_view
+from viscompass.synthetic.panorama import ViewJitter, random_jitter, render_view
 
 BETWEEN = [22.5 * i + 11.25 for i in range(16)]  # halfway between the map views
 

@@ -9,9 +9,7 @@ import numpy as np
 import pytest
 
 from tests.support.datasets import shared
-from viscompass.absolute.compaction import compact_map
-from viscompass.absolute.compass import AbsoluteCompass, CompassSettings
-from viscompass.absolute.feature_map import MapView, build_feature_map
+from viscompass.absolute import AbsoluteCompass, CompassSettings, MapView, build_feature_map, compact_map
 from viscompass.absolute.landmarks import with_landmarks
 from viscompass.absolute.mapfile import map_from_bytes, map_to_bytes, save_map
 from viscompass.camera import CameraModel
@@ -19,7 +17,7 @@ from viscompass.cli import main
 from viscompass.features import create_detector
 from viscompass.geometry import angle_diff
 from viscompass.images import read_image
-from viscompass.io.dataset import load_dataset
+from viscompass.io import load_dataset
 from viscompass.synthetic.hall.scene import FIVE_MAP_POSITIONS, HallScene, random_game_conditions
 
 
@@ -137,9 +135,7 @@ def test_cli_predict_adds_position_columns_and_map_info_shows_landmarks(hall, fi
 def test_the_node_feeds_a_localisation_estimate_to_the_pose_solution(hall, five_position_map):
     """ros-node --prior-topic: the newest PoseWithCovarianceStamped becomes the compass's prior."""
     from tests.support.messages import image_message_of, prior_msg
-    from viscompass.ros.heading_sources import MapHeadingSource
-    from viscompass.ros.node import CompassNode
-    from viscompass.ros.params import NodeParams
+    from viscompass.ros import CompassNode, MapHeadingSource, NodeParams
 
     scene, camera = hall
     image = scene.render(camera, 2.0, 1.0, math.radians(80.0))

@@ -7,11 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from viscompass.absolute.compass import CompassSettings
-from viscompass.absolute.learning import LearningCompass, LearningSettings
+from viscompass.absolute import CompassSettings, LearningCompass, LearningSettings
 from viscompass.camera import CameraModel
 from viscompass.evaluation.walk import hall_map
-from viscompass.synthetic.hall.scene import HallScene
+from viscompass.synthetic.hall import HallScene
 
 DEG = math.pi / 180
 

@@ -12,7 +12,7 @@ import pytest
 from tests.support.cli import BETWEEN, CAMERA, QUERY_HEADINGS, build_map_file
 from tests.support.datasets import write_dataset
 from viscompass.cli import main
-from viscompass.synthetic.panorama.views import render_view
+from viscompass.synthetic.panorama import render_view
 
 
 @pytest.fixture(scope="session")

@@ -15,7 +15,7 @@ from rosbags.highlevel import AnyReader
 from tests.support.bags import T0, Frame, headings_deg, rendered_frames, write_bag
 from tests.support.cli import assert_user_error, assert_warned, run
 from tests.support.images import nadir_view
-from viscompass.absolute.mapfile import load_map
+from viscompass.absolute import load_map
 from viscompass.camera import CameraModel
 from viscompass.data import DEFAULT_AERIAL, data_path
 from viscompass.ros import bag_writer

@@ -11,7 +11,7 @@ import pytest
 from tests.support.cli import assert_user_error, run
 from viscompass.cli import main
 from viscompass.data import DEFAULT_AERIAL, data_path
-from viscompass.io.dataset import load_dataset
+from viscompass.io import load_dataset
 
 
 @pytest.fixture(scope="module")

@@ -8,9 +8,9 @@ import re
 import numpy as np
 import pytest
 
-from viscompass.absolute.mapfile import load_map
+from viscompass.absolute import load_map
 from viscompass.cli import main
-from viscompass.synthetic.panorama.views import random_jitter, render_view
+from viscompass.synthetic.panorama import random_jitter, render_view
 
 
 @pytest.fixture(scope="module")

@@ -22,8 +22,7 @@ import pytest
 import viscompass.absolute.mapfile as mapfile
 from tests.support.cli import BETWEEN, CAMERA, GOOD_INDEX, assert_user_error, assert_warned, listing, make_dataset, run
 from tests.support.datasets import camera_yaml
-from viscompass.absolute.calibration import ConfidenceCalibration
-from viscompass.absolute.mapfile import load_map
+from viscompass.absolute import ConfidenceCalibration, load_map
 from viscompass.cli import main
 
 # --------------------------------------------------------------------------- fixtures

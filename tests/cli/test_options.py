@@ -13,7 +13,7 @@ def test_literal_choices_equal_the_library_constants() -> None:
     from viscompass.absolute.compass import ESTIMATORS
     from viscompass.features import DEFAULT_MAX_FEATURES, DETECTOR_NAMES
     from viscompass.matching import DEFAULT_RATIO, MATCHER_METHODS
-    from viscompass.relative.tracker import METHODS
+    from viscompass.relative import METHODS
     from viscompass.ros.params import NODE_NAME
     from viscompass.synthetic.hall.scene import TEST_HEADINGS
     from viscompass.synthetic.uav.flight import LIGHT_NAMES, SCENARIOS

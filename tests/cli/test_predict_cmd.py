@@ -28,7 +28,7 @@ from tests.support.cli import (
 from tests.support.datasets import camera_yaml, write_dataset
 from viscompass.camera import CameraModel
 from viscompass.cli import main
-from viscompass.synthetic.panorama.views import render_view
+from viscompass.synthetic.panorama import render_view
 
 
 def test_predict_dataset_folder_writes_the_design_csv(built_map, between_dataset, tmp_path):

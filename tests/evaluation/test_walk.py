@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from viscompass.absolute.compass import AbsoluteCompass, CompassSettings
+from viscompass.absolute import AbsoluteCompass, CompassSettings
 from viscompass.camera import CameraModel
 from viscompass.evaluation.walk import compass_fixes, evaluate_walk, hall_map, wrapped_error_deg
+from viscompass.synthetic.hall import WalkSpec, plan_walk, render_walk
 from viscompass.synthetic.hall.scene import FIVE_MAP_POSITIONS, HallScene
-from viscompass.synthetic.hall.walk import WalkSpec, plan_walk, render_walk
 
 
 def test_walk_truth_and_gyro():

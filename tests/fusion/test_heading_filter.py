@@ -161,7 +161,7 @@ def test_rotate_turns_the_belief_for_the_second_half():
 
 
 def test_non_finite_inputs_are_refused_not_silently_resetting_the_belief():
-    from viscompass.fusion.online import OnlineFusion
+    from viscompass.fusion import OnlineFusion
 
     f = HeadingFilter(heading=30 * DEG, std=2 * DEG)
     for bad in ({"heading": math.nan, "confidence": 0.8}, {"heading": 0.5, "confidence": math.nan}):

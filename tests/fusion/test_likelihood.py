@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from viscompass.fusion.likelihood import fix_likelihood, wrapped_normal
+from viscompass.fusion import fix_likelihood, wrapped_normal
 
 GRID = np.arange(3600) * (2 * math.pi / 3600)
 

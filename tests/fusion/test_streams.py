@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from viscompass.fusion.streams import Fix, RateSample, YawSample, output_grid, run_fusion
+from viscompass.fusion import Fix, RateSample, YawSample, output_grid, run_fusion
 
 DEG = math.pi / 180
 

@@ -2,7 +2,7 @@ import pytest
 
 from tests.support.datasets import shared
 from viscompass.errors import DatasetError
-from viscompass.io.dataset import DatasetEntry, load_dataset, write_index
+from viscompass.io import DatasetEntry, load_dataset, write_index
 
 
 def test_reads_the_shared_fountain_layout_with_any_column_order():

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from viscompass.io.fusion_csv import read_relative
+from viscompass.io import read_relative
 
 
 def test_wrapped_odometry_yaw_is_unwrapped_across_gaps(tmp_path):

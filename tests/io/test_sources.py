@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from viscompass.errors import SourceError
-from viscompass.io.sources import FrameSource
+from viscompass.io import FrameSource
 
 
 @pytest.fixture(scope="module")

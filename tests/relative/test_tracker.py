@@ -81,7 +81,7 @@ def test_rendered_turning_flight_is_tracked_by_pl(scenario, light):
 
     from viscompass.data import DEFAULT_AERIAL, DEFAULT_AERIAL_GSD, data_path
     from viscompass.io.sequences import to_sequence_gray
-    from viscompass.synthetic.uav.flight import UavSequenceSpec, render_uav_sequence
+    from viscompass.synthetic.uav import UavSequenceSpec, render_uav_sequence
 
     photo = cv2.imread(str(data_path(DEFAULT_AERIAL)))
     tracker = RelativeTracker(TrackerSettings(method="pl"))

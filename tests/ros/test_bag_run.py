@@ -10,15 +10,13 @@ from pathlib import Path
 import pytest
 
 from tests.support.bags import T0, Frame, headings_deg, rendered_frames, write_bag
-from viscompass.absolute.compass import AbsoluteCompass
+from viscompass.absolute import AbsoluteCompass
 from viscompass.camera import CameraModel
 from viscompass.errors import BagError, ViscompassError
 from viscompass.features import create_detector
 from viscompass.geometry import angle_diff
-from viscompass.ros import bags
-from viscompass.ros.bag_map import MapOptions, build_bag_map
+from viscompass.ros import MapHeadingSource, MapOptions, bags, build_bag_map, relative_source
 from viscompass.ros.bag_run import RunOptions, check_run, output_kind, run_bag
-from viscompass.ros.heading_sources import MapHeadingSource, relative_source
 
 TOPIC = "/camera/image_raw"
 HEADINGS = headings_deg(8, step=45.0)

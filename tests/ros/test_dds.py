@@ -20,13 +20,13 @@ from pathlib import Path
 import pytest
 
 from tests.support.maps import make_map
-from viscompass.absolute.mapfile import load_map, save_map
+from viscompass.absolute import load_map, save_map
+from viscompass.ros import NodeParams
 from viscompass.ros import messages as m
 from viscompass.ros.dds import DdsTransport
 from viscompass.ros.dds_camera import CameraDriver, CompassListener, image_message, loopback_config
-from viscompass.ros.params import NodeParams
 from viscompass.ros.pose import UNKNOWN_VARIANCE
-from viscompass.synthetic.panorama.views import render_view
+from viscompass.synthetic.panorama import render_view
 
 RATE = 8.0
 STARTUP_S = 60.0

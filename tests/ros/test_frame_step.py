@@ -8,9 +8,8 @@ import numpy as np
 import pytest
 
 from viscompass.errors import ViscompassError
-from viscompass.fusion.online import OnlineFusion
-from viscompass.ros.frame_step import frame_step
-from viscompass.ros.heading_sources import HeadingReading
+from viscompass.fusion import OnlineFusion
+from viscompass.ros import HeadingReading, frame_step
 
 IMAGE = np.zeros((8, 8), np.uint8)
 

@@ -12,8 +12,7 @@ import pytest
 
 from tests.support.images import nadir_view
 from viscompass.data import DEFAULT_AERIAL, data_path
-from viscompass.ros import heading_sources
-from viscompass.ros.heading_sources import MapHeadingSource
+from viscompass.ros import MapHeadingSource, heading_sources
 
 
 class StubCompass:

@@ -15,10 +15,7 @@ from tests.support.images import nadir_view
 from tests.support.messages import image_message_of, prior_msg
 from viscompass.data import DEFAULT_AERIAL, data_path
 from viscompass.errors import ViscompassError
-from viscompass.ros import heading_sources
-from viscompass.ros.heading_sources import HeadingReading
-from viscompass.ros.node import CompassNode, Recorder
-from viscompass.ros.params import NodeParams
+from viscompass.ros import CompassNode, HeadingReading, NodeParams, Recorder, heading_sources
 from viscompass.ros.pose import flipped
 from viscompass.ros.rosmsg import image_fields, yaw_from_quaternion
 
@@ -160,7 +157,7 @@ def test_spin_publishes_until_stopped() -> None:
 
 
 def test_recorder_captures_with_tf_or_given_heading(panorama, small_camera) -> None:
-    from viscompass.synthetic.panorama.views import render_view
+    from viscompass.synthetic.panorama import render_view
 
     rec = Recorder(NodeParams(), small_camera)
     assert not rec.capture()  # no image yet
@@ -299,8 +296,7 @@ def photo():
 
 def test_node_with_the_relative_source(photo) -> None:
     from tests.support.messages import image_message_of
-    from viscompass.ros.node import CompassNode
-    from viscompass.ros.params import NodeParams
+    from viscompass.ros import CompassNode, NodeParams
 
     def message(image, k):
         return image_message_of(image, (100 + k, 0))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from viscompass.errors import ViscompassError
-from viscompass.ros.params import load_params
+from viscompass.ros import load_params
 
 
 def test_parameters_file_in_ros2_layout(tmp_path) -> None:

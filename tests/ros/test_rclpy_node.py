@@ -17,13 +17,11 @@ def test_rclpy_node_publishes_the_heading(panorama, small_camera) -> None:  # pr
     from sensor_msgs.msg import Image
 
     from tests.support.maps import make_map
-    from viscompass.absolute.compass import AbsoluteCompass
-    from viscompass.ros.heading_sources import MapHeadingSource
-    from viscompass.ros.node import CompassNode
-    from viscompass.ros.params import NodeParams
+    from viscompass.absolute import AbsoluteCompass
+    from viscompass.ros import CompassNode, MapHeadingSource, NodeParams
     from viscompass.ros.rclpy_node import run_rclpy_node
     from viscompass.ros.rosmsg import image_fields, yaw_from_quaternion
-    from viscompass.synthetic.panorama.views import render_view
+    from viscompass.synthetic.panorama import render_view
 
     fmap = make_map(panorama, small_camera, [22.5 * i for i in range(16)])
     params = NodeParams(image_topic="/vc_rclpy_test/image_raw", pose_topic="/vc_rclpy_test/pose")

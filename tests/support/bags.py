@@ -186,6 +186,6 @@ def headings_deg(n: int, start: float = 0.0, step: float = 22.5) -> list[float]:
 
 
 def rendered_frames(panorama, camera, headings: list[float], dt: float = 1 / 30, **kw) -> list[Frame]:
-    from viscompass.synthetic.panorama.views import render_view
+    from viscompass.synthetic.panorama import render_view
 
     return [Frame(i * dt, render_view(panorama, camera, math.radians(h)), math.radians(h), **kw) for i, h in enumerate(headings)]

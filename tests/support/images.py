@@ -23,7 +23,7 @@ def nadir_view(
 
 def rotation_prior(yaw_deg: float, size=(640, 480)):
     """The exact keyframe -> current similarity of :func:`nadir_view` without translation."""
-    from viscompass.relative.similarity import Similarity
+    from viscompass.relative import Similarity
 
     th = math.radians(yaw_deg)
     c, s = math.cos(th), math.sin(th)

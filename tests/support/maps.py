@@ -2,9 +2,9 @@
 
 import math
 
-from viscompass.absolute.feature_map import MapView, build_feature_map
+from viscompass.absolute import MapView, build_feature_map
 from viscompass.features import create_detector
-from viscompass.synthetic.panorama.views import render_view
+from viscompass.synthetic.panorama import render_view
 
 
 def make_map(panorama, camera, headings_deg, detector="orb", features=400, xy=(None, None), **params):

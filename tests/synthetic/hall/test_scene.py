@@ -6,11 +6,10 @@ import cv2
 import numpy as np
 import pytest
 
-from viscompass.absolute import AbsoluteCompass, build_feature_map
-from viscompass.absolute.feature_map import MapView
+from viscompass.absolute import AbsoluteCompass, MapView, build_feature_map
 from viscompass.camera import CameraModel, CameraMount
 from viscompass.features import create_detector
-from viscompass.io.dataset import load_dataset
+from viscompass.io import load_dataset
 from viscompass.synthetic.hall.scene import (
     SURFACES,
     GameConditions,

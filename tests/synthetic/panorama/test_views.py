@@ -3,7 +3,7 @@ import math
 import numpy as np
 
 from viscompass.camera import CameraModel
-from viscompass.synthetic.panorama.views import ViewJitter, render_view
+from viscompass.synthetic.panorama import ViewJitter, render_view
 
 
 def _stripes(width=720, height=360):
