@@ -7,7 +7,7 @@ import json
 import pytest
 
 from viscompass.errors import ViscompassError
-from viscompass.evaluation.demo import run_demo
+from viscompass.evaluation import run_demo
 
 
 def test_run_demo_renders_evaluates_and_then_reuses_the_hall(tmp_path):

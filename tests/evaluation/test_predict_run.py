@@ -9,10 +9,10 @@ import pytest
 
 from tests.conftest import write_dataset
 from tests.helpers_map import make_map
-from viscompass.absolute.compass import AbsoluteCompass
+from viscompass.absolute import AbsoluteCompass
 from viscompass.errors import ViscompassError
 from viscompass.evaluation.predict_run import PredictInput, collect_inputs, predict_inputs
-from viscompass.synthetic.panorama.views import render_view
+from viscompass.synthetic.panorama import render_view
 
 HEADINGS = [40.0, 160.0, 280.0]
 

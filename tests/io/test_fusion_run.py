@@ -7,7 +7,7 @@ import math
 import pytest
 
 from viscompass.errors import ViscompassError
-from viscompass.io.fusion_run import fuse_files
+from viscompass.io import fuse_files
 
 
 @pytest.fixture

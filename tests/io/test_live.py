@@ -9,11 +9,11 @@ import pytest
 
 from tests.conftest import camera_yaml
 from tests.helpers_map import make_map
-from viscompass.absolute.compass import AbsoluteCompass
+from viscompass.absolute import AbsoluteCompass
 from viscompass.errors import ViscompassError
-from viscompass.io.dataset import load_dataset
+from viscompass.io import load_dataset
 from viscompass.io.live import LIVE_HEADER, LiveRow, format_live_row, live_predictions, parse_record_line, record_dataset
-from viscompass.synthetic.panorama.views import render_view
+from viscompass.synthetic.panorama import render_view
 
 
 class FakeSource:

@@ -8,13 +8,12 @@ import math
 import pytest
 
 from tests.conftest import write_dataset
-from viscompass.absolute.calibration import ConfidenceCalibration
-from viscompass.absolute.mapfile import load_map, save_map
+from viscompass.absolute import ConfidenceCalibration, load_map, save_map
 from viscompass.camera import CameraMount
 from viscompass.errors import ViscompassError
 from viscompass.features import create_detector
 from viscompass.io.map_build import CALIBRATION_DROPPED, append_map, build_map, dataset_map, merge_maps
-from viscompass.synthetic.panorama.views import render_view
+from viscompass.synthetic.panorama import render_view
 
 
 @pytest.fixture(scope="module")

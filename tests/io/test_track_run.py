@@ -11,7 +11,7 @@ import pytest
 from tests.relative.conftest import nadir_view
 from viscompass.data import DEFAULT_AERIAL, data_path
 from viscompass.errors import ViscompassError
-from viscompass.io.track_run import track_sequence
+from viscompass.io import track_sequence
 
 YAWS = [8.0 * math.sin(k / 4.0) for k in range(10)]
 

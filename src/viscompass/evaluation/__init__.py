@@ -2,17 +2,23 @@
 
 :func:`evaluate` runs the absolute compass's evaluation (Baumann et al., section 4) over a map set
 and a test set and writes the report; :func:`track_metrics` scores a relative track against
-ground truth; :func:`bench_detector` measures a detector's frame rate against the seed's loop.
+ground truth; :func:`bench_detector` measures a detector's frame rate against the seed's loop;
+:func:`predict_inputs` predicts images and dataset folders; :func:`run_demo` renders the hall and
+evaluates on it.
 """
 
-from .benchmark import bench_detector
+from .benchmark import bench_detector, run_bench
+from .demo import DemoRun, run_demo
 from .metrics import Scores, expected_calibration_error, heading_errors_deg, roc_auc, score
+from .predict_run import PredictRun, predict_inputs
 from .protocol import EvalOptions, evaluate
 from .report import summary_table
 from .track_metrics import TrackMetrics, compare, track_metrics
 
 __all__ = [
+    "DemoRun",
     "EvalOptions",
+    "PredictRun",
     "Scores",
     "TrackMetrics",
     "bench_detector",
@@ -20,7 +26,10 @@ __all__ = [
     "evaluate",
     "expected_calibration_error",
     "heading_errors_deg",
+    "predict_inputs",
     "roc_auc",
+    "run_bench",
+    "run_demo",
     "score",
     "summary_table",
     "track_metrics",
