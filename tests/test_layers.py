@@ -91,6 +91,20 @@ def test_layers_import_one_way() -> None:
     assert violations() == []
 
 
+def test_the_library_imports_its_own_modules_at_the_top() -> None:
+    """Only the CLI defers imports (to start fast); the library's dependencies are visible at the top."""
+    hidden = []
+    for path in sorted((SRC / "viscompass").rglob("*.py")):
+        if _unit(_module_name(path)) == "cli":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                for sub in ast.walk(node):
+                    if isinstance(sub, ast.ImportFrom) and (sub.level or (sub.module or "").startswith("viscompass")):
+                        hidden.append(f"{path.relative_to(SRC)}:{sub.lineno} in {node.name}()")
+    assert hidden == []
+
+
 def test_every_unit_has_a_layer() -> None:
     units = {_unit(_module_name(p)) for p in (SRC / "viscompass").rglob("*.py")}
     for unit in units:

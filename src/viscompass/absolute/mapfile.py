@@ -27,6 +27,8 @@ import numpy as np
 from ..atomic import write_bytes_atomic
 from ..camera import CameraModel
 from ..errors import MapFormatError, MapMismatchError, ViscompassError
+from ..features import descriptor_width, detector_from_spec
+from .calibration import ConfidenceCalibration
 from .feature_map import FeatureMap, LandmarkTable, MapImage
 
 FORMAT_NAME = "viscompass-map"
@@ -162,7 +164,6 @@ def map_from_bytes(data: bytes, origin: str = "map", detector: str | None = None
 def _assemble(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> FeatureMap:
     """Build the map from parsed content, checking types, shapes and values; raises
     ``ValueError``/``TypeError``/``ViscompassError`` on anything inconsistent."""
-    from ..features import descriptor_width, detector_from_spec
 
     if not isinstance(meta, dict):
         raise TypeError("metadata must be a mapping")
@@ -251,7 +252,6 @@ def _list_of_dicts(value: Any, name: str) -> list[dict[str, Any]]:
 
 def _calibrations(data: Any) -> dict[str, dict[str, Any]]:
     """Validated calibration entries (each must build a ConfidenceCalibration)."""
-    from .calibration import ConfidenceCalibration
 
     if not isinstance(data, dict):
         raise ValueError("calibration must be a mapping")

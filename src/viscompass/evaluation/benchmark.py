@@ -26,8 +26,11 @@ from ..absolute.compaction import compact_map
 from ..absolute.compass import AbsoluteCompass, CompassSettings
 from ..absolute.feature_map import FeatureMap, MapView, build_feature_map
 from ..camera import CameraModel
+from ..data import DEFAULT_PANORAMA, data_path
+from ..errors import ViscompassError
 from ..features import DETECTOR_NAMES, create_detector
 from ..geometry import angle_diff
+from ..images import read_image
 from ..synthetic.panorama.views import random_jitter, render_view
 
 
@@ -198,9 +201,6 @@ def run_bench(
 ) -> tuple[list[DetectorBench], dict[str, Any]]:
     """Bench every detector on views of ``panorama_path`` (default: the shipped courtyard);
     returns the results and the setup (for :func:`results_dict`)."""
-    from ..data import DEFAULT_PANORAMA, data_path
-    from ..errors import ViscompassError
-    from ..images import read_image
 
     if frames < 1 or repeats < 1 or features < 1:
         raise ViscompassError("--frames, --repeats and --features must be at least 1")

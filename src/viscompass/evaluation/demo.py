@@ -15,7 +15,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..atomic import write_bytes_atomic
+from ..camera import CameraModel, CameraMount
 from ..errors import ViscompassError
+from ..io.dataset import load_dataset
+from ..synthetic.hall.scene import render_hall_dataset
+from .protocol import EvalOptions, evaluate
 from .runner import Run
 
 STAMP_NAME = "demo.json"
@@ -45,11 +50,6 @@ def run_demo(
     info: Callable[[str], object] | None = None,
 ) -> DemoRun:
     """Render (or reuse) the hall in ``output/data``, evaluate ``detectors`` and write ``output/report``."""
-    from ..atomic import write_bytes_atomic
-    from ..camera import CameraModel, CameraMount
-    from ..io.dataset import load_dataset
-    from ..synthetic.hall.scene import render_hall_dataset
-    from .protocol import EvalOptions, evaluate
 
     if headings < 2:
         raise ViscompassError("give at least 2 headings")

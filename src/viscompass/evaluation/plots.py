@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..atomic import atomic_writer
 from .metrics import expected_calibration_error, heading_errors_deg, reliability_bins, roc_curve
 from .runner import Record, Run, correct_mask
 
@@ -30,7 +31,6 @@ def _pyplot() -> Any:  # matplotlib.pyplot, imported on first use
 
 
 def _save(fig: Figure, path: Path) -> Path:
-    from ..atomic import atomic_writer
 
     with atomic_writer(path, "wb") as handle:
         fig.savefig(handle, format="png", dpi=110, bbox_inches="tight")

@@ -19,6 +19,7 @@ from ..errors import ViscompassError
 from ..images import read_image
 from ..io.dataset import INDEX_NAME, load_dataset
 from ..io.predictions import PredictionRow
+from .debug_images import draw_prediction
 
 
 @dataclass(frozen=True)
@@ -115,8 +116,6 @@ def _debug_image(
 ) -> bool:
     """Write the prediction's picture; ``False`` (reported) when it cannot be written."""
     import cv2
-
-    from .debug_images import draw_prediction
 
     ok, png = cv2.imencode(".png", draw_prediction(image, prediction, compass.settings.inlier_window))
     try:

@@ -25,11 +25,17 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from ..absolute.calibration import fit_calibration
 from ..absolute.compass import AbsoluteCompass, CompassSettings, Prediction
+from ..absolute.feature_map import MapView, build_feature_map
+from ..absolute.landmarks import finished_map
 from ..camera import CameraModel
+from ..features import create_detector
 from ..fusion.heading_filter import FilterSettings, HeadingBelief
+from ..fusion.online import OnlineFusion
 from ..fusion.streams import Fix, RateSample, run_fusion
 from ..geometry import angle_diff
+from ..synthetic.hall.game import random_game_conditions
 from ..synthetic.hall.walk import Walk
 
 if TYPE_CHECKING:  # imported where used: the learning compass and the hall renderer load on demand
@@ -166,9 +172,6 @@ def hall_map(
     scene: HallScene, camera: CameraModel, positions: list[tuple[float, float]], headings: int = 16, detector: str = "orb"
 ) -> FeatureMap:
     """A map of the hall recorded at ``positions`` (``headings`` each), with landmarks when several."""
-    from ..absolute.feature_map import MapView, build_feature_map
-    from ..absolute.landmarks import finished_map
-    from ..features import create_detector
 
     views = [
         MapView(
@@ -195,7 +198,6 @@ def online_learning_walk(
     Returns ``(t, Prediction)`` per frame (the learning compass's own answers, to score like the
     compass alone).
     """
-    from ..fusion.online import OnlineFusion
 
     fusion = OnlineFusion(settings)
     gyro = gyro_samples(walk)
@@ -224,9 +226,6 @@ def calibrated_hall_map(
     (game conditions; a set of its own, not the walk's): what ``eval --calibrate`` stores, so the
     filter gets the probability of being within ``window_deg`` that its measurement model assumes."""
     from dataclasses import replace as _replace
-
-    from ..absolute.calibration import fit_calibration
-    from ..synthetic.hall.game import random_game_conditions
 
     rng = np.random.default_rng(seed)
     compass = AbsoluteCompass(fmap, CompassSettings(calibrated=False), camera=camera)

@@ -14,7 +14,10 @@ from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..errors import DatasetError
+from ..absolute.feature_map import MapView
+from ..atomic import atomic_writer
+from ..errors import DatasetError, ViscompassError
+from ..images import read_image
 
 if TYPE_CHECKING:
     from ..absolute.feature_map import MapView
@@ -117,7 +120,6 @@ def write_index(root: str | Path, entries: list[DatasetEntry]) -> None:
     """Write ``index.csv`` atomically for ``entries`` (used by recording tools), keeping every
     entry's other columns (``extra``; empty where an entry has none). Headings are written in
     ``[0, 360)``."""
-    from ..atomic import atomic_writer
 
     root = Path(root)
     has_xy = any(e.x is not None for e in entries)
@@ -150,16 +152,12 @@ def _number(value: float | None) -> str:
 
 def map_views(dataset: Dataset) -> list[MapView]:
     """The dataset's images as map views (heading in radians, position when given), read lazily."""
-    from ..absolute.feature_map import MapView
-    from ..images import read_image
 
     return [MapView(e.file, math.radians(e.heading_deg or 0.0), partial(read_image, e.path), e.x, e.y) for e in dataset.entries]
 
 
 def first_image_size(dataset: Dataset) -> tuple[int, int]:
     """(width, height) of the first readable image of ``dataset`` (e.g. for a field of view)."""
-    from ..errors import ViscompassError
-    from ..images import read_image
 
     for entry in dataset.entries:
         try:

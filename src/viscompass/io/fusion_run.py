@@ -14,6 +14,7 @@ from pathlib import Path
 
 from ..errors import ViscompassError
 from ..fusion.heading_filter import FilterSettings, HeadingBelief
+from ..fusion.streams import output_grid, run_fusion
 from .fusion_csv import read_fixes, read_gyro, read_relative
 
 #: At most this many output rows on a ``rate`` grid.
@@ -59,7 +60,6 @@ def fuse_files(
             raise ViscompassError(f"--{name.replace('_', '-')} {value} must be a non-negative number")
     if rate is not None and not (math.isfinite(rate) and rate > 0):
         raise ViscompassError(f"--rate {rate} must be a positive frequency in Hz")
-    from ..fusion.streams import output_grid, run_fusion
 
     fixes = read_fixes(absolute)
     if not fixes:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..absolute.compass import AbsoluteCompass, Prediction
+from ..atomic import write_bytes_atomic
 from ..errors import ViscompassError
 from .dataset import CAMERA_NAME, INDEX_NAME, DatasetEntry, load_dataset, write_index
 from .predictions import heading_cell
@@ -111,8 +112,6 @@ def record_dataset(
     source's current frame is saved, ``q`` ends. ``camera_file`` is copied to ``root/camera.yaml``;
     ``on_saved(file, heading_deg)`` follows every saved frame; at most ``max_frames`` are saved."""
     import cv2
-
-    from ..atomic import write_bytes_atomic
 
     warn = warn or (lambda _m: None)
     root.mkdir(parents=True, exist_ok=True)

@@ -14,10 +14,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..absolute.feature_map import FeatureMap
+from ..absolute.feature_map import FeatureMap, build_feature_map
+from ..absolute.landmarks import finished_map
+from ..absolute.mapfile import load_map, save_map
 from ..camera import CameraModel, CameraMount, camera_from_options
 from ..errors import ViscompassError
-from ..features import FeatureDetector
+from ..features import FeatureDetector, detector_from_spec
+from ..images import read_mask
 from .dataset import first_image_size, load_dataset, map_views
 
 Progress = Callable[[Iterable[Any], str, int], Iterator[Any]]
@@ -52,8 +55,6 @@ def dataset_map(
     The camera is ``camera_file``, else ``hfov_deg`` (at the first image's size), else the
     folder's ``camera.yaml``, else ``default_camera``; ``mount`` applies to the first three.
     """
-    from ..absolute.feature_map import build_feature_map
-    from ..images import read_mask
 
     dataset = load_dataset(dataset_dir)
     size = first_image_size(dataset) if hfov_deg is not None else None
@@ -99,8 +100,6 @@ def build_map(
     warn: Callable[[str], None] | None = None,
 ) -> MapBuild:
     """Build the map of ``dataset_dir`` with ``detector`` (camera as in :func:`dataset_map`) and write it to ``output``."""
-    from ..absolute.landmarks import finished_map
-    from ..absolute.mapfile import save_map
 
     fmap, skipped = dataset_map(
         dataset_dir, detector, camera_file=camera_file, hfov_deg=hfov_deg, mount=mount, mask=mask, progress=progress, warn=warn
@@ -125,9 +124,6 @@ def append_map(
 ) -> MapBuild:
     """Add the images of ``dataset_dir`` to the map ``map_path`` (with its detector; its first
     camera, with ``mount``, unless another is described) and write it to ``output`` (default: ``map_path``)."""
-    from ..absolute.landmarks import finished_map
-    from ..absolute.mapfile import load_map, save_map
-    from ..features import detector_from_spec
 
     base = load_map(map_path)
     default_camera = base.cameras[0] if mount is None else base.cameras[0].with_mount(mount)
@@ -153,8 +149,6 @@ def merge_maps(
     map_paths: Sequence[Path], output: Path, *, compact: bool = True, warn: Callable[[str], None] | None = None
 ) -> MapBuild:
     """Merge the maps ``map_paths`` (two or more, one detector) and write the result to ``output``."""
-    from ..absolute.landmarks import finished_map
-    from ..absolute.mapfile import load_map, save_map
 
     if len(map_paths) < 2:
         raise ViscompassError("merge needs at least two maps")

@@ -34,7 +34,10 @@ from numpy.typing import NDArray
 
 from ..errors import ViscompassError
 from ..geometry import wrap_2pi
+from .affine import AffineMethod
 from .method import Increment, Overlay, YawMethod
+from .phase import PhaseMethod
+from .point_line import PointLineMethod
 from .similarity import Similarity
 
 METHODS = ("pl", "affine", "phase")
@@ -81,18 +84,9 @@ class YawEstimate:
 
 def create_method(name: str) -> YawMethod:
     """The yaw-increment method called ``name``."""
-    if name == "pl":
-        from .point_line import PointLineMethod
-
-        return PointLineMethod()
-    if name == "affine":
-        from .affine import AffineMethod
-
-        return AffineMethod()
-    if name == "phase":
-        from .phase import PhaseMethod
-
-        return PhaseMethod()
+    methods: dict[str, type[YawMethod]] = {"pl": PointLineMethod, "affine": AffineMethod, "phase": PhaseMethod}
+    if name in methods:
+        return methods[name]()
     raise ViscompassError(f"unknown tracking method {name!r}; choose one of {', '.join(METHODS)}")
 
 

@@ -16,7 +16,7 @@ from ..camera import CameraModel
 from . import messages as m
 from .dds import DEFAULT_QOS, SENSOR_DATA_QOS, DdsTransport
 from .params import NodeParams
-from .rosmsg import image_fields, ns_to_stamp
+from .rosmsg import image_fields, ns_to_stamp, stamp_to_ns, yaw_from_quaternion
 
 
 def loopback_config(path: str | Path) -> Path:
@@ -118,7 +118,6 @@ class CompassListener:
             self._cond.notify_all()
 
     def _on_pose(self, msg: m.PoseWithCovarianceStamped, _received: float, into: list | None = None) -> None:
-        from .rosmsg import stamp_to_ns, yaw_from_quaternion
 
         q = msg.pose.pose.orientation
         yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)

@@ -10,6 +10,7 @@ import threading
 from dataclasses import fields
 from typing import Any
 
+from ..errors import ViscompassError
 from .node import CompassNode, NodeOutput
 from .params import NodeParams, with_overrides
 
@@ -26,8 +27,6 @@ def run_rclpy_node(
         from sensor_msgs.msg import CameraInfo, CompressedImage, Image
         from std_msgs.msg import Bool, Float32
     except ImportError as exc:
-        from ..errors import ViscompassError
-
         raise ViscompassError(f"--transport rclpy needs a sourced ROS 2 installation ({exc}); use --transport dds") from None
 
     owns_context = not rclpy.ok()  # an application that already runs rclpy keeps its context

@@ -32,7 +32,7 @@ from ... import data
 from ...atomic import atomic_writer, write_bytes_atomic
 from ...errors import ViscompassError
 from ...images import read_image
-from .flight import UavFrame, UavSequenceSpec, start_uav_sequence
+from .flight import LIGHT_NAMES, SCENARIOS, UavFrame, UavSequenceSpec, plan_uav_flight, start_uav_sequence
 
 TRUTH_NAME = "truth.csv"
 META_NAME = "sequence.json"
@@ -195,7 +195,6 @@ def render_uav_sequences(
     """Render every pair of ``scenarios`` and ``lights`` (default: all) from ``photo`` (see
     :func:`aerial_photo`) into ``out_dir``; every flight's footprint is checked against the
     photo before anything is written. Returns the specs, in the order written."""
-    from .flight import LIGHT_NAMES, SCENARIOS, plan_uav_flight
 
     specs = [
         UavSequenceSpec(scenario, light, seconds, fps, size, hfov_deg, altitude, seed, motion_blur=motion_blur)
