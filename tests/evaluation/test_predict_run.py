@@ -7,8 +7,8 @@ import math
 import cv2
 import pytest
 
-from tests.conftest import write_dataset
-from tests.helpers_map import make_map
+from tests.support.datasets import write_dataset
+from tests.support.maps import make_map
 from viscompass.absolute import AbsoluteCompass
 from viscompass.errors import ViscompassError
 from viscompass.evaluation.predict_run import PredictInput, collect_inputs, predict_inputs

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from tests.conftest import camera_yaml
-from tests.helpers_map import make_map
+from tests.support.datasets import camera_yaml
+from tests.support.maps import make_map
 from viscompass.absolute import AbsoluteCompass
 from viscompass.errors import ViscompassError
 from viscompass.io import load_dataset

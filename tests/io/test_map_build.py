@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from tests.conftest import write_dataset
+from tests.support.datasets import write_dataset
 from viscompass.absolute import ConfidenceCalibration, load_map, save_map
 from viscompass.camera import CameraMount
 from viscompass.errors import ViscompassError

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from tests.relative.conftest import nadir_view
+from tests.support.images import nadir_view
 from viscompass.data import DEFAULT_AERIAL, data_path
 from viscompass.errors import ViscompassError
 from viscompass.io import track_sequence
