@@ -17,7 +17,6 @@ if TYPE_CHECKING:
     from ..absolute.feature_map import FeatureMap
     from ..camera import CameraModel, CameraMount
     from ..features import FeatureDetector
-    from ..io.dataset import Dataset
     from ..ros.heading_sources import HeadingSource
 
 
@@ -63,20 +62,13 @@ def with_mount_option(camera: CameraModel, args: argparse.Namespace) -> CameraMo
     return camera if mount is None else camera.with_mount(mount)
 
 
-def first_image_size(dataset: Dataset) -> tuple[int, int]:
-    """(width, height) of the first readable image of a dataset (for ``--hfov``)."""
-    from ..io.dataset import first_image_size as size_of
-
-    return size_of(dataset)
-
-
 def camera_from_args(
     args: argparse.Namespace, fallback_yaml: Path | None = None, image_size: tuple[int, int] | None = None
 ) -> CameraModel | None:
     """The camera the options describe: ``--camera`` first, then ``--hfov``, then ``fallback_yaml``
     (a dataset's own ``camera.yaml``).
 
-    ``--hfov`` needs the image size (see :func:`first_image_size`). Returns ``None`` when
+    ``--hfov`` needs the image size (see :func:`viscompass.io.dataset.first_image_size`). Returns ``None`` when
     nothing describes a camera.
     """
     from ..camera import camera_from_options

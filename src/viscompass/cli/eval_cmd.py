@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import ViscompassError
-from .builders import camera_from_args, first_image_size, require_eval_extras
+from .builders import mount_from_args, require_eval_extras
 from .common import CliContext
 from .options import DEFAULT_MAX_FEATURES, DETECTOR_NAMES, ESTIMATORS, add_camera_options
 
@@ -71,23 +71,19 @@ def eval_options(args: argparse.Namespace) -> EvalOptions:
 
 def cmd_eval(args: argparse.Namespace, ctx: CliContext) -> int:
     require_eval_extras()
-    from ..evaluation.protocol import evaluate, summary_table
-    from ..io.dataset import load_dataset
+    from ..evaluation.protocol import evaluate_folders, summary_table
 
-    options = eval_options(args)
-    map_set = load_dataset(args.map_set)
-    test_set = load_dataset(args.test_set)
-    map_camera = camera_from_args(args, map_set.camera_file, first_image_size(map_set) if args.hfov is not None else None)
-    if map_camera is None:
-        raise ViscompassError(f"no camera model: add {args.map_set}/camera.yaml, or pass --camera YAML")
-    test_camera = map_camera if (args.camera or args.hfov) else (camera_from_args(args, test_set.camera_file) or map_camera)
-    warnings: list[str] = []
-
-    def warn(message: str) -> None:
-        warnings.append(message)
-        ctx.warn(message)
-
-    runs, files = evaluate(map_set, test_set, map_camera, test_camera, args.output, options, ctx.progress_fn, warn)
-    print(summary_table(runs))
-    ctx.info(f"wrote {args.output / 'report.html'} and {len(files) - 1} more files")
-    return 2 if warnings else 0
+    result = evaluate_folders(
+        args.map_set,
+        args.test_set,
+        args.output,
+        options=eval_options(args),
+        camera=args.camera,
+        hfov_deg=args.hfov,
+        mount=mount_from_args(args),
+        progress=ctx.progress_fn,
+        warn=ctx.warn,
+    )
+    print(summary_table(result.runs))
+    ctx.info(f"wrote {args.output / 'report.html'} and {len(result.files) - 1} more files")
+    return 2 if result.warnings else 0

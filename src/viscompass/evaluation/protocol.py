@@ -8,8 +8,9 @@ from pathlib import Path
 from typing import Any
 
 from ..absolute.mapfile import save_map
-from ..camera import CameraModel
-from ..io.dataset import Dataset
+from ..camera import CameraModel, CameraMount, camera_from_options
+from ..errors import ViscompassError
+from ..io.dataset import Dataset, first_image_size, load_dataset
 from .report import summary_table, write_report
 from .runner import Run, build_map, calibrate_run, run_detector, save_calibrated_map, score_run, timing_ms
 
@@ -79,4 +80,56 @@ def evaluate(
     return runs, files
 
 
-__all__ = ["EvalOptions", "evaluate", "summary_table"]
+@dataclass
+class EvalRun:
+    """The evaluated runs, the files written by name (the report, its data and the maps) and the number of warnings."""
+
+    runs: list[Run]
+    files: dict[str, Path]
+    warnings: int
+
+
+def evaluate_folders(
+    map_dir: Path,
+    test_dir: Path,
+    out: Path,
+    *,
+    options: EvalOptions | None = None,
+    camera: Path | None = None,
+    hfov_deg: float | None = None,
+    mount: CameraMount | None = None,
+    progress: Callable[[Iterable, str, int], Iterable] | None = None,
+    warn: Callable[[str], object] | None = None,
+) -> EvalRun:
+    """:func:`evaluate` over two dataset folders, with their cameras chosen as ``viscompass eval`` does.
+
+    The map camera is ``camera`` (a ``camera_info`` YAML), else ``hfov_deg`` (sized to the map set's
+    first image), else the map set's own ``camera.yaml``, with ``mount``. The test camera is the map
+    camera when ``camera`` or ``hfov_deg`` is given, else the test set's own ``camera.yaml``, else
+    the map camera.
+    """
+    options = options or EvalOptions()
+    progress = progress or (lambda items, _desc, _total: items)
+    count = 0
+
+    def counted(message: str) -> None:
+        nonlocal count
+        count += 1
+        if warn is not None:
+            warn(message)
+
+    map_set = load_dataset(map_dir)
+    test_set = load_dataset(test_dir)
+    image_size = first_image_size(map_set) if hfov_deg is not None else None
+    map_camera = camera_from_options(camera, hfov_deg, mount, fallback_yaml=map_set.camera_file, image_size=image_size)
+    if map_camera is None:
+        raise ViscompassError(f"no camera model: add {map_dir}/camera.yaml, or pass --camera YAML")
+    if camera or hfov_deg:
+        test_camera = map_camera
+    else:
+        test_camera = camera_from_options(None, None, mount, fallback_yaml=test_set.camera_file) or map_camera
+    runs, files = evaluate(map_set, test_set, map_camera, test_camera, out, options, progress, counted)
+    return EvalRun(runs, files, count)
+
+
+__all__ = ["EvalOptions", "EvalRun", "evaluate", "evaluate_folders", "summary_table"]
