@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from viscompass.errors import ViscompassError
-from viscompass.ros import load_params
+from viscompass.ros import NodeParams, load_params
 
 
 def test_parameters_file_in_ros2_layout(tmp_path) -> None:
@@ -26,3 +26,38 @@ def test_parameters_file_in_ros2_layout(tmp_path) -> None:
     path.write_text("other_node:\n  ros__parameters: {}\n")
     with pytest.raises(ViscompassError, match="no 'visual_compass:'.*other_node"):
         load_params(path)
+
+
+def test_node_params_put_the_options_over_the_file(tmp_path) -> None:
+    from viscompass.ros import node_params
+
+    path = tmp_path / "params.yaml"
+    path.write_text("visual_compass:\n  ros__parameters:\n    relative: true\n    max_rate: 5\n    imu_topic: /imu\n")
+    p = node_params(path)
+    assert p.relative and p.max_rate == 5.0 and p.imu_topic == "/imu"
+    p = node_params(path, map="m.vcmap", max_rate=2, prior_topic="/amcl_pose", estimator="seed", second_half=True)
+    assert (p.map, p.relative, p.max_rate, p.position_prior_topic, p.estimator, p.second_half) == (
+        "m.vcmap",
+        False,
+        2.0,
+        "/amcl_pose",
+        "seed",
+        True,
+    )
+    assert p.imu_topic == "/imu" and p.fusing  # the file's value stays where no option is given
+    assert node_params(fuse=True, relative=True) == NodeParams(relative=True, fuse=True)
+    with pytest.raises(ViscompassError, match="command line: parameter estimator must be a string"):
+        node_params(estimator=3)  # type: ignore[arg-type]
+    with pytest.raises(ViscompassError, match="max_rate must be >= 0"):
+        node_params(max_rate=-1.0)
+
+
+def test_domain_id_from_the_value_or_the_environment() -> None:
+    from viscompass.ros import domain_id
+
+    assert domain_id(5, {}) == 5 and domain_id(None, {}) == 0 and domain_id(None, {"ROS_DOMAIN_ID": "42"}) == 42
+    assert domain_id(3, {"ROS_DOMAIN_ID": "42"}) == 3
+    with pytest.raises(ViscompassError, match="ROS_DOMAIN_ID 'abc' is not a number"):
+        domain_id(None, {"ROS_DOMAIN_ID": "abc"})
+    with pytest.raises(ViscompassError, match="domain id 233 is out of range"):
+        domain_id(233)

@@ -14,7 +14,6 @@ from ..errors import ViscompassError
 
 if TYPE_CHECKING:
     from ..absolute.compass import AbsoluteCompass
-    from ..absolute.feature_map import FeatureMap
     from ..camera import CameraModel, CameraMount
     from ..features import FeatureDetector
     from ..ros.heading_sources import HeadingSource
@@ -86,13 +85,6 @@ def detector_from_args(args: argparse.Namespace) -> FeatureDetector:
         if key in params:
             raise ViscompassError(f"--param {key}=... is not a detector parameter; use {option}")
     return create_detector(args.detector, args.features, **params)
-
-
-def compacted(fmap: FeatureMap, args: argparse.Namespace) -> FeatureMap:
-    """Compaction (unless --keep-duplicates), then the landmarks of a multi-position map."""
-    from ..absolute.landmarks import finished_map
-
-    return finished_map(fmap, compact=not args.keep_duplicates)
 
 
 def compass_from_args(args: argparse.Namespace, image_size: tuple[int, int] | None = None) -> AbsoluteCompass:

@@ -9,17 +9,15 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import math
-import os
 import signal
 import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..errors import ViscompassError
-from .builders import camera_from_args, compacted, heading_source_from_args, mount_from_args
+from .builders import camera_from_args, heading_source_from_args, mount_from_args
 from .common import CliContext
 from .options import NODE_NAME, add_camera_options, add_compass_options, add_keep_duplicates
 
@@ -80,51 +78,34 @@ def _dds() -> Any:
 
 
 def _params(args: argparse.Namespace) -> NodeParams:
-    from ..ros.params import NodeParams, load_params, with_overrides
+    from ..ros.params import node_params
 
-    params = load_params(args.params_file, args.node_name) if args.params_file else NodeParams()
-    overrides: dict[str, Any] = {}
-    if args.map is not None:
-        overrides.update(map=str(args.map), relative=False)
-    if args.relative:
-        overrides["relative"] = True
-    if args.rate is not None:
-        overrides["max_rate"] = float(args.rate)
-    if args.second_half:
-        overrides["second_half"] = True
-    if args.fuse:
-        overrides["fuse"] = True
-    if args.imu_topic:
-        overrides["imu_topic"] = args.imu_topic
-    if args.prior_topic:
-        overrides["position_prior_topic"] = args.prior_topic
-    if args.estimator != "default":
-        overrides["estimator"] = args.estimator
-    return with_overrides(params, overrides, "command line").validate()
-
-
-def _domain_id(args: argparse.Namespace) -> int:
-    value = args.domain_id if args.domain_id is not None else os.environ.get("ROS_DOMAIN_ID", "0")
-    try:
-        domain = int(value)
-    except ValueError:
-        raise ViscompassError(f"ROS_DOMAIN_ID {value!r} is not a number; set 0..232") from None
-    if not 0 <= domain <= 232:
-        raise ViscompassError(f"ROS domain id {domain} is out of range; use 0..232")
-    return domain
+    return node_params(
+        args.params_file,
+        args.node_name,
+        map=args.map,
+        relative=args.relative,
+        max_rate=args.rate,
+        second_half=args.second_half,
+        fuse=args.fuse,
+        imu_topic=args.imu_topic,
+        prior_topic=args.prior_topic,
+        estimator=args.estimator,
+    )
 
 
 def cmd_ros_node(args: argparse.Namespace, ctx: CliContext) -> int:
     from ..atomic import atomic_writer
     from ..ros.heading_sources import MapHeadingSource
     from ..ros.node import CompassNode
+    from ..ros.params import domain_id
 
     params = _params(args)
     if args.record is None and not params.relative and not params.map:
         raise ViscompassError("give --map MAP, --relative or --record MAP (or 'map:' in the parameters file)")
     if args.transport == "rclpy" and params.fusing:
         raise ViscompassError("the fused heading (--fuse, --imu-topic) is published by --transport dds only; drop one of them")
-    domain = _domain_id(args)
+    domain = domain_id(args.domain_id)
     stop = threading.Event()
     if args.record is not None:
         return _record(args, ctx, params, domain, stop)
@@ -157,40 +138,33 @@ def cmd_ros_node(args: argparse.Namespace, ctx: CliContext) -> int:
 
 
 def _record(args: argparse.Namespace, ctx: CliContext, params: NodeParams, domain: int, stop: threading.Event) -> int:
-    from ..absolute.mapfile import save_map
     from ..ros.node import Recorder
+    from ..ros.record import record_map
 
     if args.transport == "rclpy":
         raise ViscompassError("recording mode runs on --transport dds only; drop --transport rclpy")
-    camera = camera_from_args(args) if args.hfov is None else None
-    recorder = Recorder(params, camera, warn=ctx.warn, hfov_deg=args.hfov, mount=mount_from_args(args))
-    ctx.info(
-        f"recording {args.record}: Enter (or {params.capture_topic}) captures with the tf heading "
-        f"{params.heading_frame} -> {params.base_frame}; HEADING_DEG Enter (or {params.capture_heading_topic}, rad) "
-        "at a given heading; q (or Ctrl-C) saves and quits"
+
+    def transport(
+        recorder: Recorder, params: NodeParams, domain: int, stop: threading.Event, warn: Callable[[str], None]
+    ) -> None:
+        dds = _dds()
+        with _stop_on_signals(stop):
+            dds.run_recorder(recorder, params, domain, stop, warn)
+
+    result = record_map(
+        args.record,
+        params,
+        domain,
+        camera=camera_from_args(args) if args.hfov is None else None,
+        hfov_deg=args.hfov,
+        mount=mount_from_args(args),
+        keep_duplicates=args.keep_duplicates,
+        keys=sys.stdin,
+        stop=stop,
+        transport=transport,
+        warn=ctx.warn,
+        info=ctx.info,
     )
-
-    def keys() -> None:
-        for line in sys.stdin:
-            text = line.strip().lower()
-            if text in ("q", "quit", "exit"):
-                break
-            try:
-                heading = None if text in ("", "c") else math.radians(float(text))
-            except ValueError:
-                ctx.warn(f"{line.strip()!r} is not a heading in degrees; press Enter for the tf heading, q to quit")
-                continue
-            if recorder.capture(heading):
-                ctx.info(f"captured {recorder.captured[-1][0]} at {math.degrees(recorder.captured[-1][1]):.1f} deg")
-        else:
-            return  # stdin closed (e.g. under a launcher): keep running on topic triggers
-        stop.set()
-
-    threading.Thread(target=keys, name="record-keys", daemon=True).start()
-    dds = _dds()
-    with _stop_on_signals(stop):
-        dds.run_recorder(recorder, params, domain, stop, ctx.warn)
-    fmap = compacted(recorder.build(), args)
-    save_map(fmap, args.record)
-    ctx.info(f"wrote {args.record}: {len(fmap)} {fmap.detector_name} features from {len(fmap.images)} frames")
+    fmap = result.fmap
+    ctx.info(f"wrote {args.record}: {result.features} {fmap.detector_name} features from {result.frames} frames")
     return 0

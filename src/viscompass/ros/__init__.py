@@ -7,8 +7,9 @@
   compass over every frame, into a bag, CSV or TUM file) and :func:`build_bag_map` (a map from a
   bag's frames and recorded headings).
 - **The node**: :class:`CompassNode` (dropping, rate, second half, fusion; no transport),
-  :class:`Recorder` and :class:`NodeParams`; the DDS transport (``viscompass.ros.dds``, needs
-  cyclonedds) and a thin rclpy layer (``viscompass.ros.rclpy_node``) call into it.
+  :class:`Recorder` (:func:`record_map`: recording mode, keys and triggers to a saved map) and
+  :class:`NodeParams` (:func:`node_params`: a parameters file with options on top); the DDS
+  transport (``viscompass.ros.dds``, needs cyclonedds) and a thin rclpy layer (``viscompass.ros.rclpy_node``) call into it.
 
 Importing this package imports no middleware; ``dds`` and ``rclpy_node`` do.
 """
@@ -19,8 +20,9 @@ from .bags import open_bag
 from .frame_step import FrameStep, frame_step
 from .heading_sources import HeadingReading, HeadingSource, MapHeadingSource, RelativeHeadingSource, relative_source
 from .node import CompassNode, NodeOutput, Recorder
-from .params import NodeParams, load_params
+from .params import NodeParams, domain_id, load_params, node_params
 from .pose import PoseFields, pose_fields
+from .record import RecordRun, record_map
 
 __all__ = [
     "BagMap",
@@ -33,15 +35,19 @@ __all__ = [
     "NodeOutput",
     "NodeParams",
     "PoseFields",
+    "RecordRun",
     "Recorder",
     "RelativeHeadingSource",
     "RunOptions",
     "RunStats",
     "build_bag_map",
+    "domain_id",
     "frame_step",
     "load_params",
+    "node_params",
     "open_bag",
     "pose_fields",
+    "record_map",
     "relative_source",
     "run_bag",
 ]

@@ -8,6 +8,8 @@ refused with the list of known parameters.
 from __future__ import annotations
 
 import math
+import os
+from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
@@ -126,3 +128,56 @@ def load_params(path: str | Path, node_name: str = NODE_NAME, base: NodeParams |
             f"{path}: no '{node_name}:' (or '/**:') entry with 'ros__parameters:'; top-level keys are {', '.join(map(str, data))}"
         )
     return with_overrides(base or NodeParams(), values, str(path)).validate()
+
+
+def node_params(
+    params_file: str | Path | None = None,
+    node_name: str = NODE_NAME,
+    *,
+    map: str | Path | None = None,
+    relative: bool = False,
+    max_rate: float | None = None,
+    second_half: bool = False,
+    fuse: bool = False,
+    imu_topic: str | None = None,
+    prior_topic: str | None = None,
+    estimator: str = "default",
+) -> NodeParams:
+    """The parameters of ``params_file`` (defaults without one) with the given options on top,
+    validated; options left at their defaults keep the file's values.
+
+    ``map`` also turns ``relative`` off, ``prior_topic`` sets ``position_prior_topic``; the
+    options are refused as the command line's when of the wrong type.
+    """
+    params = load_params(params_file, node_name) if params_file else NodeParams()
+    overrides: dict[str, Any] = {}
+    if map is not None:
+        overrides.update(map=str(map), relative=False)
+    if relative:
+        overrides["relative"] = True
+    if max_rate is not None:
+        overrides["max_rate"] = float(max_rate)
+    if second_half:
+        overrides["second_half"] = True
+    if fuse:
+        overrides["fuse"] = True
+    if imu_topic:
+        overrides["imu_topic"] = imu_topic
+    if prior_topic:
+        overrides["position_prior_topic"] = prior_topic
+    if estimator != "default":
+        overrides["estimator"] = estimator
+    return with_overrides(params, overrides, "command line").validate()
+
+
+def domain_id(value: int | str | None = None, environ: Mapping[str, str] = os.environ) -> int:
+    """The ROS domain id: ``value``, else ``$ROS_DOMAIN_ID``, else 0; refused outside 0..232."""
+    if value is None:
+        value = environ.get("ROS_DOMAIN_ID", "0")
+    try:
+        domain = int(value)
+    except ValueError:
+        raise ViscompassError(f"ROS_DOMAIN_ID {value!r} is not a number; set 0..232") from None
+    if not 0 <= domain <= 232:
+        raise ViscompassError(f"ROS domain id {domain} is out of range; use 0..232")
+    return domain

@@ -1,0 +1,113 @@
+"""Recording mode of the node: frames captured on key presses and topic triggers, saved as a map.
+
+:func:`record_map` runs a :class:`~viscompass.ros.node.Recorder` on a transport (by default the
+DDS one, ``viscompass.ros.dds.run_recorder``) until ``stop`` is set, with a thread reading key
+lines (``Enter``: capture with the tf heading, ``HEADING_DEG``: capture at that heading, ``q``:
+save and quit); then it builds the map of the captured frames, compacts it (unless
+``keep_duplicates``) and saves it.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..absolute.feature_map import FeatureMap
+from ..camera import CameraModel, CameraMount
+from .node import Recorder
+from .params import NodeParams
+
+#: ``transport(recorder, params, domain_id, stop, warn)``: feeds the recorder until ``stop`` is set.
+RecorderTransport = Callable[[Recorder, NodeParams, int, threading.Event, Callable[[str], None]], None]
+
+QUIT_KEYS = ("q", "quit", "exit")
+
+
+@dataclass
+class RecordRun:
+    """The saved map and where it went."""
+
+    fmap: FeatureMap
+    output: Path
+
+    @property
+    def features(self) -> int:
+        return len(self.fmap)
+
+    @property
+    def frames(self) -> int:
+        return len(self.fmap.images)
+
+
+def dds_recorder_transport(
+    recorder: Recorder, params: NodeParams, domain_id: int, stop: threading.Event, warn: Callable[[str], None]
+) -> None:
+    """The DDS transport of recording mode (needs ``cyclonedds``)."""
+    from . import dds
+
+    dds.run_recorder(recorder, params, domain_id, stop, warn)
+
+
+def record_map(
+    output: Path,
+    params: NodeParams,
+    domain_id: int = 0,
+    *,
+    camera: CameraModel | None = None,
+    hfov_deg: float | None = None,
+    mount: CameraMount | None = None,
+    keep_duplicates: bool = False,
+    keys: Iterable[str] | None = None,
+    stop: threading.Event | None = None,
+    transport: RecorderTransport = dds_recorder_transport,
+    warn: Callable[[str], None] | None = None,
+    info: Callable[[str], object] | None = None,
+) -> RecordRun:
+    """Record frames until ``stop`` (or a quit key), then build, finish and save the map to ``output``.
+
+    ``camera`` (replaced by ``camera_info`` messages) and ``hfov_deg`` (sized to the first captured
+    frame) are the recorder's cameras, ``mount`` its mount. ``keys``: lines of a keyboard (e.g.
+    ``sys.stdin``), read in a daemon thread; when they end without a quit key, recording goes on
+    on topic triggers. Refused (``ViscompassError``) without a captured frame or a camera.
+    """
+    from ..absolute.landmarks import finished_map
+    from ..absolute.mapfile import save_map
+
+    warn = warn or (lambda _m: None)
+    say = info or (lambda _m: None)
+    stop = stop or threading.Event()
+    recorder = Recorder(params, camera, warn=warn, hfov_deg=hfov_deg, mount=mount)
+    if keys is not None:
+        say(
+            f"recording {output}: Enter (or {params.capture_topic}) captures with the tf heading "
+            f"{params.heading_frame} -> {params.base_frame}; HEADING_DEG Enter (or {params.capture_heading_topic}, rad) "
+            "at a given heading; q (or Ctrl-C) saves and quits"
+        )
+
+        def read_keys() -> None:
+            for line in keys:
+                text = line.strip().lower()
+                if text in QUIT_KEYS:
+                    break
+                try:
+                    heading = None if text in ("", "c") else math.radians(float(text))
+                except ValueError:
+                    warn(f"{line.strip()!r} is not a heading in degrees; press Enter for the tf heading, q to quit")
+                    continue
+                if recorder.capture(heading):
+                    say(f"captured {recorder.captured[-1][0]} at {math.degrees(recorder.captured[-1][1]):.1f} deg")
+            else:
+                return  # the keys ended (e.g. stdin closed under a launcher): keep running on topic triggers
+            stop.set()
+
+        threading.Thread(target=read_keys, name="record-keys", daemon=True).start()
+    transport(recorder, params, domain_id, stop, warn)
+    fmap = finished_map(recorder.build(), compact=not keep_duplicates)
+    save_map(fmap, output)
+    return RecordRun(fmap, Path(output))
+
+
+__all__ = ["RecordRun", "RecorderTransport", "dds_recorder_transport", "record_map"]

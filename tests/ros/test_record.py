@@ -1,0 +1,66 @@
+"""``viscompass.ros.record``: recording mode on a fake transport (no DDS), keys and triggers to a saved map."""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import pytest
+
+from tests.support.messages import image_message_of
+from viscompass.absolute import load_map
+from viscompass.errors import ViscompassError
+from viscompass.ros import NodeParams, record_map
+from viscompass.synthetic.panorama import render_view
+
+
+def test_keys_capture_at_given_headings_until_q(tmp_path, panorama, small_camera) -> None:
+    view = render_view(panorama, small_camera, 0.0)
+    offered = threading.Event()
+    seen: list[int] = []
+
+    def keys():
+        assert offered.wait(10)
+        yield from ("90\n", "oops\n", "180\n", "q\n", "270\n")
+
+    def transport(recorder, params, domain, stop, warn) -> None:
+        seen.append(domain)
+        recorder.offer(image_message_of(view, (10, 0)))
+        offered.set()
+        assert stop.wait(10)  # set by the q key
+
+    warnings: list[str] = []
+    infos: list[str] = []
+    out = tmp_path / "rec.vcmap"
+    result = record_map(
+        out, NodeParams(), 7, camera=small_camera, keys=keys(), transport=transport, warn=warnings.append, info=infos.append
+    )
+    assert seen == [7] and result.output == out and result.frames == 2 and result.features == len(result.fmap) > 0
+    assert warnings == ["'oops' is not a heading in degrees; press Enter for the tf heading, q to quit"]
+    assert infos[0].startswith(f"recording {out}: Enter (or /visual_compass/capture)")
+    assert infos[1:] == ["captured capture_0000 at 90.0 deg", "captured capture_0001 at 180.0 deg"]
+    saved = load_map(out)
+    assert [round(math.degrees(image.heading)) for image in saved.images] == [90, 180]
+    assert saved.build_options["compacted"]
+
+
+def test_topic_triggers_when_the_keys_end(tmp_path, panorama, small_camera) -> None:
+    view = render_view(panorama, small_camera, 0.0)
+
+    def transport(recorder, params, domain, stop, warn) -> None:
+        assert not stop.wait(0.2)  # the keys ended without q: still recording
+        recorder.offer(image_message_of(view, (10, 0)))
+        assert recorder.capture(math.radians(45.0))
+        stop.set()
+
+    result = record_map(tmp_path / "r.vcmap", NodeParams(), hfov_deg=70.0, keep_duplicates=True, keys=[], transport=transport)
+    assert result.frames == 1 and not result.fmap.build_options.get("compacted")
+    assert result.fmap.cameras[0].width == small_camera.width and result.fmap.cameras[0].hfov_deg == pytest.approx(70.0)
+
+
+def test_nothing_captured_writes_nothing(tmp_path) -> None:
+    stop = threading.Event()
+    stop.set()
+    with pytest.raises(ViscompassError, match="no frame was captured"):
+        record_map(tmp_path / "r.vcmap", NodeParams(), stop=stop, transport=lambda *_a: None)
+    assert not (tmp_path / "r.vcmap").exists()
