@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 from ..errors import ViscompassError
@@ -79,26 +78,19 @@ def _register_uav(dsub: argparse._SubParsersAction) -> None:
 def cmd_render_panorama(args: argparse.Namespace, ctx: CliContext) -> int:
     if args.headings < 2 or args.test < 0:
         raise ViscompassError("give at least 2 map headings and a non-negative number of test views")
-    from ..camera import CameraModel
-    from ..data import DEFAULT_PANORAMA, data_path
-    from ..images import read_image
-    from ..synthetic.panorama.dataset import render_panorama_dataset
+    from ..synthetic.panorama.dataset import render_panorama_sets
 
-    panorama = read_image(args.panorama or data_path(DEFAULT_PANORAMA))
-    width, height = parse_size(args.size)
-    camera = CameraModel.from_fov(width, height, args.hfov)
-    total = args.headings + args.test
-    bar = ctx.progress(range(total), desc="render", total=total)
-    map_dir, test_dir = render_panorama_dataset(
-        panorama,
+    sets = render_panorama_sets(
         args.output,
-        camera,
+        panorama=args.panorama,
         map_headings=args.headings,
         test_views=args.test,
+        size=parse_size(args.size),
+        hfov_deg=args.hfov,
         seed=args.seed,
-        on_image=lambda: next(bar, None),
+        progress=ctx.progress_fn,
     )
-    ctx.info(f"wrote {map_dir} ({args.headings} views) and {test_dir} ({args.test} views)")
+    ctx.info(f"wrote {sets.map_dir} ({sets.map_views} views) and {sets.test_dir} ({sets.test_views} views)")
     return 0
 
 
@@ -108,28 +100,24 @@ def cmd_render_hall(args: argparse.Namespace, ctx: CliContext) -> int:
     if not -89.0 <= args.pitch <= 89.0:
         raise ViscompassError(f"pitch {args.pitch} deg is out of range; give -89 to 89 degrees")
     grid = parse_grid(args.grid)
-    width, height = parse_size(args.size)
-    from ..camera import CameraModel, CameraMount
-    from ..synthetic.hall.scene import FIVE_MAP_POSITIONS, field_grid, render_hall_dataset
+    size = parse_size(args.size)
+    from ..synthetic.hall.scene import render_hall_sets
 
-    camera = CameraModel.from_fov(width, height, args.hfov, CameraMount(pitch=math.radians(args.pitch)))
-    positions = len(field_grid(grid))
-    map_positions = FIVE_MAP_POSITIONS if args.map_positions == "five" else [(0.0, 0.0)]
-    total = args.headings * (len(map_positions) + positions)
-    bar = ctx.progress(range(total), desc="render", total=total)
-    map_dir, test_dir = render_hall_dataset(
+    sets = render_hall_sets(
         args.output,
-        camera,
         grid=grid,
         headings=args.headings,
+        size=size,
+        hfov_deg=args.hfov,
+        pitch_deg=args.pitch,
         seed=args.seed,
-        map_position=map_positions,
-        on_image=lambda: next(bar, None),
+        map_positions=args.map_positions,
         test_headings=args.test_headings,
+        progress=ctx.progress_fn,
     )
     ctx.info(
-        f"wrote {map_dir} ({args.headings} views at {len(map_positions)} position(s)) and {test_dir} "
-        f"({positions * args.headings} views at {positions} positions, {args.test_headings} headings)"
+        f"wrote {sets.map_dir} ({sets.headings} views at {sets.map_positions} position(s)) and {sets.test_dir} "
+        f"({sets.test_views} views at {sets.test_positions} positions, {args.test_headings} headings)"
     )
     return 0
 

@@ -8,9 +8,11 @@ import pytest
 
 from viscompass.absolute import AbsoluteCompass, MapView, build_feature_map
 from viscompass.camera import CameraModel, CameraMount
+from viscompass.errors import ViscompassError
 from viscompass.features import create_detector
 from viscompass.io import load_dataset
 from viscompass.synthetic.hall.scene import (
+    FIVE_MAP_POSITIONS,
     SURFACES,
     GameConditions,
     HallConfig,
@@ -239,3 +241,33 @@ def test_building_the_shipped_textures_names_a_missing_panel_panorama(tmp_path) 
     with pytest.raises(FileNotFoundError, match=r"blender-city\.png is missing"):
         build_shipped_textures(src, tmp_path / "out")
     assert (tmp_path / "out" / "wall_east.jpg").is_file()  # the walls were cut before the panels
+
+
+def test_render_hall_sets_counts_views_and_reports_progress(tmp_path):
+    from viscompass.synthetic.hall import render_hall_sets
+
+    calls: list[tuple[str, int]] = []
+
+    def progress(items, desc, total):
+        calls.append((desc, total))
+        return iter(items)
+
+    sets = render_hall_sets(
+        tmp_path / "hall", grid=(1, 1), headings=2, size=(80, 60), pitch_deg=10.0, map_positions="five", progress=progress
+    )
+    assert (sets.map_dir, sets.test_dir) == (tmp_path / "hall" / "map", tmp_path / "hall" / "test")
+    assert (sets.map_views, sets.test_views, sets.map_positions, sets.test_positions) == (10, 2, 5, 1)
+    assert calls == [("render", 12)]
+    maps, tests = load_dataset(sets.map_dir), load_dataset(sets.test_dir)
+    assert len(maps) == 10 and {(e.x, e.y) for e in maps.entries} == set(FIVE_MAP_POSITIONS) and len(tests) == 2
+    camera = CameraModel.from_camera_info(sets.map_dir / "camera.yaml")
+    assert (camera.width, camera.height) == (80, 60)
+    for bad, match in (
+        (dict(headings=1), "at least 2 headings"),
+        (dict(pitch_deg=90.0), "pitch 90.0 deg is out of range"),
+        (dict(map_positions="four"), "map positions 'four'"),
+        (dict(test_headings="sorted"), "test headings 'sorted'"),
+    ):
+        with pytest.raises(ViscompassError, match=match):
+            render_hall_sets(tmp_path / "bad", **bad)
+    assert not (tmp_path / "bad").exists()

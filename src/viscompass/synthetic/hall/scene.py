@@ -15,17 +15,18 @@ Goal nets are translucent layers blended over what lies behind them.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import cast
+from typing import Any, cast
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
 from ...atomic import write_bytes_atomic
-from ...camera import CameraModel, rotation_zyx
+from ...camera import CameraModel, CameraMount, rotation_zyx
+from ...errors import ViscompassError
 from ...io.dataset import CAMERA_NAME, DatasetEntry, write_index
 from ..panorama.dataset import camera_info_yaml
 from . import textures as tx
@@ -39,18 +40,23 @@ _ViewPlan = tuple[str, float, float, float, GameConditions | None]
 FIVE_MAP_POSITIONS = [(0.0, 0.0), (2.25, 1.5), (2.25, -1.5), (-2.25, 1.5), (-2.25, -1.5)]
 #: How :func:`render_hall_dataset` turns the test views.
 TEST_HEADINGS = ("fixed", "random")
+#: The map recording plans of :func:`render_hall_sets`: the centre (the seed paper's) or five positions.
+MAP_POSITIONS = {"centre": [(0.0, 0.0)], "five": FIVE_MAP_POSITIONS}
 
 __all__ = [
     "FIVE_MAP_POSITIONS",
+    "MAP_POSITIONS",
     "SURFACES",
     "TEST_HEADINGS",
     "GameConditions",
     "HallConfig",
+    "HallSets",
     "HallScene",
     "Person",
     "field_grid",
     "random_game_conditions",
     "render_hall_dataset",
+    "render_hall_sets",
 ]
 
 _WRAP, _CLAMP = cv2.BORDER_WRAP, cv2.BORDER_REPLICATE
@@ -384,6 +390,67 @@ def render_hall_dataset(
     for folder, views in (("map", map_views), ("test", test_views)):
         _write_views(out / folder, scene, camera, views, rng, on_image)
     return out / "map", out / "test"
+
+
+@dataclass(frozen=True)
+class HallSets:
+    """The folders written, the headings per position and the number of map and test positions."""
+
+    map_dir: Path
+    test_dir: Path
+    headings: int
+    map_positions: int
+    test_positions: int
+
+    @property
+    def map_views(self) -> int:
+        return self.headings * self.map_positions
+
+    @property
+    def test_views(self) -> int:
+        return self.headings * self.test_positions
+
+
+def render_hall_sets(
+    out: str | Path,
+    *,
+    grid: tuple[int, int] = (10, 7),
+    headings: int = 16,
+    size: tuple[int, int] = (640, 480),
+    hfov_deg: float = 70.0,
+    pitch_deg: float = 0.0,
+    seed: int = 0,
+    map_positions: str = "centre",
+    test_headings: str = "random",
+    progress: Callable[[Iterable[Any], str, int], Iterator[Any]] | None = None,
+) -> HallSets:
+    """Write ``out/map`` and ``out/test`` (see :func:`render_hall_dataset`) with a pinhole camera of
+    ``size`` and ``hfov_deg`` pitched by ``pitch_deg`` (> 0 looks down); ``map_positions`` names a
+    plan of :data:`MAP_POSITIONS`."""
+    if headings < 2:
+        raise ViscompassError("give at least 2 headings")
+    if not -89.0 <= pitch_deg <= 89.0:
+        raise ViscompassError(f"pitch {pitch_deg} deg is out of range; give -89 to 89 degrees")
+    if map_positions not in MAP_POSITIONS:
+        raise ViscompassError(f"map positions {map_positions!r}: choose one of {', '.join(MAP_POSITIONS)}")
+    if test_headings not in TEST_HEADINGS:
+        raise ViscompassError(f"test headings {test_headings!r}: choose one of {', '.join(TEST_HEADINGS)}")
+    camera = CameraModel.from_fov(size[0], size[1], hfov_deg, CameraMount(pitch=math.radians(pitch_deg)))
+    positions = len(field_grid(grid))
+    plan = MAP_POSITIONS[map_positions]
+    total = headings * (len(plan) + positions)
+    bar = iter(range(total)) if progress is None else iter(progress(range(total), "render", total))
+    map_dir, test_dir = render_hall_dataset(
+        Path(out),
+        camera,
+        grid=grid,
+        headings=headings,
+        seed=seed,
+        map_position=plan,
+        on_image=lambda: next(bar, None),
+        test_headings=test_headings,
+    )
+    return HallSets(map_dir, test_dir, headings, len(plan), positions)
 
 
 def _write_views(

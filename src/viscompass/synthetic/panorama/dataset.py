@@ -10,8 +10,10 @@ they are.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -19,6 +21,9 @@ from numpy.typing import NDArray
 
 from ...atomic import write_bytes_atomic
 from ...camera import CameraModel
+from ...data import DEFAULT_PANORAMA, data_path
+from ...errors import ViscompassError
+from ...images import read_image
 from ...io.dataset import CAMERA_NAME, DatasetEntry, write_index
 from .views import random_jitter, render_view
 
@@ -79,3 +84,39 @@ def render_panorama_dataset(
     _write_set(out / "map", camera, map_items)
     _write_set(out / "test", camera, test_items)
     return out / "map", out / "test"
+
+
+@dataclass(frozen=True)
+class PanoramaSets:
+    """The folders written and the number of views in each."""
+
+    map_dir: Path
+    test_dir: Path
+    map_views: int
+    test_views: int
+
+
+def render_panorama_sets(
+    out: str | Path,
+    *,
+    panorama: Path | None = None,
+    map_headings: int = 16,
+    test_views: int = 24,
+    size: tuple[int, int] = (640, 480),
+    hfov_deg: float = 70.0,
+    seed: int = 0,
+    progress: Callable[[Iterable[Any], str, int], Iterator[Any]] | None = None,
+) -> PanoramaSets:
+    """Read ``panorama`` (an equirectangular photo; default: the shipped CC0 courtyard) and write
+    ``out/map`` and ``out/test`` (see :func:`render_panorama_dataset`) with a pinhole camera of
+    ``size`` and ``hfov_deg``."""
+    if map_headings < 2 or test_views < 0:
+        raise ViscompassError("give at least 2 map headings and a non-negative number of test views")
+    image = read_image(panorama or data_path(DEFAULT_PANORAMA))
+    camera = CameraModel.from_fov(size[0], size[1], hfov_deg)
+    total = map_headings + test_views
+    bar = iter(range(total)) if progress is None else iter(progress(range(total), "render", total))
+    map_dir, test_dir = render_panorama_dataset(
+        image, out, camera, map_headings=map_headings, test_views=test_views, seed=seed, on_image=lambda: next(bar, None)
+    )
+    return PanoramaSets(map_dir, test_dir, map_headings, test_views)
