@@ -78,7 +78,7 @@ def record_map(
 
     warn = warn or (lambda _m: None)
     say = info or (lambda _m: None)
-    stop = stop or threading.Event()
+    stop = stop if stop is not None else threading.Event()
     recorder = Recorder(params, camera, warn=warn, hfov_deg=hfov_deg, mount=mount)
     if keys is not None:
         say(
