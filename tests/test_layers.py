@@ -25,6 +25,8 @@ LAYERS: tuple[frozenset[str], ...] = (
     frozenset({"evaluation"}),
     frozenset({"cli"}),
 )
+#: Modules that import optional middleware (cyclonedds, rclpy): imported where they are used.
+MIDDLEWARE = {"viscompass.ros.dds", "viscompass.ros.dds_camera", "viscompass.ros.messages", "viscompass.ros.rclpy_node"}
 #: Layers whose units import only themselves and the layers below (not each other).
 INDEPENDENT = {2, 4}
 
@@ -92,16 +94,26 @@ def test_layers_import_one_way() -> None:
 
 
 def test_the_library_imports_its_own_modules_at_the_top() -> None:
-    """Only the CLI defers imports (to start fast); the library's dependencies are visible at the top."""
+    """Only the CLI defers imports (to start fast), and the library defers only the modules that need
+    optional middleware; the library's other dependencies are visible at the top."""
     hidden = []
     for path in sorted((SRC / "viscompass").rglob("*.py")):
         if _unit(_module_name(path)) == "cli":
             continue
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
-                for sub in ast.walk(node):
-                    if isinstance(sub, ast.ImportFrom) and (sub.level or (sub.module or "").startswith("viscompass")):
-                        hidden.append(f"{path.relative_to(SRC)}:{sub.lineno} in {node.name}()")
+        found = set(imports_of(path))
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        deferred = {
+            sub.lineno
+            for node in ast.walk(tree)
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef)
+            for sub in ast.walk(node)
+            if isinstance(sub, ast.Import | ast.ImportFrom)
+        }
+        hidden += [
+            f"{path.relative_to(SRC)}:{line} imports {target} inside a function"
+            for line, target in sorted(found)
+            if line in deferred and target not in MIDDLEWARE
+        ]
     assert hidden == []
 
 

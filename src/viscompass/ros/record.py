@@ -16,6 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..absolute.feature_map import FeatureMap
+from ..absolute.landmarks import finished_map
+from ..absolute.mapfile import save_map
 from ..camera import CameraModel, CameraMount
 from .node import Recorder
 from .params import NodeParams
@@ -45,7 +47,7 @@ class RecordRun:
 def dds_recorder_transport(
     recorder: Recorder, params: NodeParams, domain_id: int, stop: threading.Event, warn: Callable[[str], None]
 ) -> None:
-    """The DDS transport of recording mode (needs ``cyclonedds``)."""
+    """The DDS transport of recording mode (needs ``cyclonedds``, imported only here)."""
     from . import dds
 
     dds.run_recorder(recorder, params, domain_id, stop, warn)
@@ -73,9 +75,6 @@ def record_map(
     ``sys.stdin``), read in a daemon thread; when they end without a quit key, recording goes on
     on topic triggers. Refused (``ViscompassError``) without a captured frame or a camera.
     """
-    from ..absolute.landmarks import finished_map
-    from ..absolute.mapfile import save_map
-
     warn = warn or (lambda _m: None)
     say = info or (lambda _m: None)
     stop = stop if stop is not None else threading.Event()
