@@ -11,6 +11,7 @@ import pytest
 MODULES = [
     "viscompass.geometry",
     "viscompass.camera",
+    "viscompass.inputs",
     "viscompass.matching",
     "viscompass.absolute.estimators",
     "viscompass.absolute.planar",

@@ -2,34 +2,98 @@
 
 from __future__ import annotations
 
+import io
+import re
+import warnings
 from pathlib import Path
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from PIL import Image, UnidentifiedImageError
 
 from .errors import InvalidImageError, ViscompassError
+from .inputs import OPENCV_MAX_PIXELS_ENV, check_pixels, max_pixels, read_regular_file, too_many_pixels
 
 #: Smallest image side that can hold a feature (ORB's patch is 31 px; AKAZE/SIFT need less).
 MIN_IMAGE_SIDE = 16
 
+#: Bytes per pixel an image file may hold at most (16-bit RGBA, uncompressed), plus a header.
+_FILE_BYTES_PER_PIXEL = 8
+_FILE_HEADER_BYTES = 1 << 20
+
+
+def header_size(data: bytes | memoryview | NDArray[np.uint8], name: str = "image") -> tuple[int, int] | None:
+    """``(width, height)`` that encoded image bytes declare, from the header alone (Pillow's lazy
+    open, nothing decoded); ``None`` when Pillow does not know the format (OpenCV's cap guards those).
+
+    Raises :class:`InvalidImageError` for a header declaring more pixels than even Pillow's own
+    bomb limit allows while the budget is below that limit.
+    """
+    buffer = io.BytesIO(data if isinstance(data, bytes) else np.asarray(data, dtype=np.uint8).reshape(-1).tobytes())
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            with Image.open(buffer) as im:
+                return int(im.size[0]), int(im.size[1])
+    except Image.DecompressionBombError as exc:  # more than twice Pillow's MAX_IMAGE_PIXELS
+        limit = 2 * (Image.MAX_IMAGE_PIXELS or 0)
+        if max_pixels() >= limit:
+            return None  # a budget above Pillow's: OpenCV's cap decides
+        found = re.search(r"\((\d+) pixels\)", str(exc))
+        declared = f"{int(found.group(1)) / 1e6:.1f} MP" if found else f"more than {limit / 1e6:.1f} MP"
+        raise InvalidImageError(too_many_pixels(declared, name)) from None
+    except (UnidentifiedImageError, OSError, ValueError, SyntaxError, EOFError):
+        return None
+    except Exception:  # noqa: BLE001 - a plugin's parser tripping over hostile bytes: OpenCV decides
+        return None
+
+
+def decode_image(data: bytes | memoryview | NDArray[np.uint8], name: str = "image", flags: int = cv2.IMREAD_UNCHANGED) -> NDArray:
+    """Decode encoded image bytes (PNG, JPEG, ...) with OpenCV after checking the size their
+    header declares against the pixel budget (:func:`viscompass.inputs.max_pixels`).
+
+    Raises :class:`InvalidImageError` naming ``name`` for empty data, a declared size over the
+    budget (before any pixel is decoded), or bytes OpenCV cannot decode.
+    """
+    array = np.frombuffer(data, dtype=np.uint8) if not isinstance(data, np.ndarray) else data.reshape(-1).view(np.uint8)
+    if array.size == 0:
+        raise InvalidImageError(f"{name} is empty (0 bytes)")
+    size = header_size(array, name)
+    if size is not None:
+        check_pixels(size[0], size[1], name)
+    try:
+        image = cv2.imdecode(array, flags)
+    except cv2.error as exc:
+        if "CV_IO_MAX_IMAGE" in str(exc):
+            raise InvalidImageError(
+                too_many_pixels(f"more pixels than OpenCV's cap {OPENCV_MAX_PIXELS_ENV} allows", name)
+                + " (set it before viscompass starts)"
+            ) from None
+        raise InvalidImageError(f"{name} cannot be decoded (OpenCV: {str(exc).strip().splitlines()[-1]})") from None
+    if image is None:
+        raise InvalidImageError(f"{name} cannot be decoded; use PNG, JPEG, TIFF, BMP or another format OpenCV reads")
+    return image
+
+
+def _read_encoded(path: Path, what: str, error: type[ViscompassError]) -> bytes:
+    """The bytes of an image file: a regular file, at most the bytes the pixel budget can hold."""
+    data = read_regular_file(path, what, error, max_bytes=max_pixels() * _FILE_BYTES_PER_PIXEL + _FILE_HEADER_BYTES)
+    if not data:
+        raise error(f"{what} {path} is an empty file")
+    return data
+
 
 def read_image(path: str | Path) -> NDArray[np.uint8]:
-    """Read an image file as 8-bit BGR or grey, raising :class:`InvalidImageError` on failure."""
+    """Read an image file as 8-bit BGR or grey, raising :class:`InvalidImageError` on failure.
+
+    Only regular files are read (a FIFO or a device is refused, not waited on), and a header
+    declaring more pixels than the budget (:func:`viscompass.inputs.max_pixels`) is refused
+    before anything is decoded.
+    """
     path = Path(path)
-    if not path.exists():
-        raise InvalidImageError(f"image {path} does not exist; check the path")
-    if path.is_dir():
-        raise InvalidImageError(f"{path} is a folder, not an image")
-    try:
-        data = np.fromfile(str(path), dtype=np.uint8)
-    except OSError as exc:
-        raise InvalidImageError(f"cannot read image {path}: {exc.strerror or exc}") from exc
-    if data.size == 0:
-        raise InvalidImageError(f"image {path} is an empty file")
-    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
-    if image is None:
-        raise InvalidImageError(f"image {path} cannot be decoded; use PNG, JPEG, TIFF, BMP or another format OpenCV reads")
+    data = _read_encoded(path, "image", InvalidImageError)
+    image = decode_image(data, f"image {path}")
     return to_uint8(image, str(path))
 
 
@@ -77,11 +141,8 @@ def to_gray(image: NDArray, name: str = "image") -> NDArray[np.uint8]:
 def read_mask(path: str | Path, width: int | None = None, height: int | None = None) -> NDArray[np.uint8]:
     """Read a mask image: non-zero pixels keep features. Checks its size when one is given."""
     path = Path(path)
-    if not path.is_file():
-        raise ViscompassError(f"mask image {path} does not exist; check the path")
-    mask = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    if mask is None:
-        raise ViscompassError(f"mask image {path} cannot be decoded; give a PNG with white = keep")
+    data = _read_encoded(path, "mask image", ViscompassError)
+    mask = decode_image(data, f"mask image {path}", cv2.IMREAD_GRAYSCALE)
     if width is not None and height is not None and mask.shape != (height, width):
         raise ViscompassError(
             f"mask {path} is {mask.shape[1]}x{mask.shape[0]} but images are {width}x{height}; "

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import math
+import time
 from types import SimpleNamespace
 
 import cv2
 import numpy as np
 import pytest
 
+from tests.support.images import declared_size_jpeg, declared_size_png
+from viscompass import inputs
 from viscompass.camera import CameraModel
 from viscompass.errors import CameraModelError, InvalidImageError
 from viscompass.ros.rosmsg import (
@@ -123,3 +126,30 @@ def test_camera_info_with_malformed_fields_is_a_user_error() -> None:
     msg = SimpleNamespace(width=320, height=240, k=["x"] * 9, d=[0.0] * 5, distortion_model="plumb_bob")
     with pytest.raises(CameraModelError, match="malformed CameraInfo message"):
         camera_from_info_msg(msg)
+
+
+def test_a_compressed_image_declaring_30000x30000_is_refused_before_decoding() -> None:
+    msg = SimpleNamespace(format="jpeg", data=declared_size_jpeg(30000, 30000))
+    start = time.perf_counter()
+    with pytest.raises(InvalidImageError, match=r"compressed, format 'jpeg'.*declares 900.0 MP, more than the budget"):
+        image_from_msg(msg, "frame 3")
+    assert time.perf_counter() - start < 1.0
+
+
+def test_a_compressed_png_declaring_60000x60000_is_refused_not_a_cv2_error() -> None:
+    msg = SimpleNamespace(format="png", data=np.frombuffer(declared_size_png(60000, 60000), np.uint8))
+    with pytest.raises(InvalidImageError, match="declares 3600.0 MP"):
+        image_from_msg(msg)
+
+
+def test_a_raw_image_over_the_budget_is_refused_before_reshaping(monkeypatch: pytest.MonkeyPatch) -> None:
+    # a declared 40000x40000 bgr8 frame with 12 bytes of data: refused by the budget, nothing allocated
+    huge = SimpleNamespace(height=40000, width=40000, encoding="bgr8", is_bigendian=0, step=120000, data=b"\x00" * 12)
+    with pytest.raises(InvalidImageError, match=r"declares 40000x40000 pixels \(1600.0 MP\)"):
+        image_from_msg(huge, "frame 0")
+    small = _msg(np.zeros((20, 30, 3), np.uint8))
+    monkeypatch.setenv(inputs.MAX_PIXELS_ENV, "500")
+    with pytest.raises(InvalidImageError, match="30x20 pixels"):
+        image_from_msg(small)
+    monkeypatch.setenv(inputs.MAX_PIXELS_ENV, "600")
+    assert image_from_msg(small).shape == (20, 30, 3)

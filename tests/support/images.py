@@ -29,3 +29,27 @@ def rotation_prior(yaw_deg: float, size=(640, 480)):
     c, s = math.cos(th), math.sin(th)
     cx, cy = size[0] / 2, size[1] / 2
     return Similarity(th, 1.0, cx - (c * cx - s * cy), cy - (s * cx + c * cy))
+
+
+def declared_size_jpeg(width: int, height: int) -> bytes:
+    """A small real JPEG (64x64 noise, about 4 KB) whose header declares ``width`` x ``height``:
+    a decompression bomb when decoded (the decoder allocates the declared size)."""
+    import struct
+
+    noise = (np.random.default_rng(0).random((64, 64)) * 255).astype(np.uint8)
+    data = bytearray(cv2.imencode(".jpg", noise)[1].tobytes())
+    sof = data.index(b"\xff\xc0")  # baseline frame header: length (2), precision (1), height, width
+    struct.pack_into(">HH", data, sof + 5, height, width)
+    return bytes(data)
+
+
+def declared_size_png(width: int, height: int) -> bytes:
+    """A small real PNG (64x64 noise) whose IHDR declares ``width`` x ``height`` (CRC fixed)."""
+    import struct
+    import zlib
+
+    noise = (np.random.default_rng(0).random((64, 64)) * 255).astype(np.uint8)
+    data = bytearray(cv2.imencode(".png", noise)[1].tobytes())
+    struct.pack_into(">II", data, 16, width, height)
+    struct.pack_into(">I", data, 29, zlib.crc32(bytes(data[12:29])))
+    return bytes(data)

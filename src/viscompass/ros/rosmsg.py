@@ -18,6 +18,8 @@ from numpy.typing import NDArray
 
 from ..camera import CameraModel, CameraMount
 from ..errors import CameraModelError, InvalidImageError, ViscompassError
+from ..images import decode_image
+from ..inputs import check_pixels
 
 #: The encodings a camera driver usually publishes (others that ``rosbags-image`` knows work too).
 COMMON_ENCODINGS = ("mono8", "mono16", "bgr8", "rgb8", "bgra8", "rgba8", "bayer_rggb8", "yuv422", "yuyv")
@@ -46,7 +48,9 @@ def image_from_msg(msg: Any, name: str = "image message") -> NDArray:
 
     Returns grey (H, W) for single-channel encodings (8/16 bit or float, converted later by the
     compass) and 8-bit BGR otherwise. Raises :class:`InvalidImageError` naming the problem for
-    an unknown encoding, a size that does not fit the data, or undecodable compressed bytes.
+    an unknown encoding, a size that does not fit the data, undecodable compressed bytes, or a
+    size (declared by the fields or the compressed header) over the pixel budget
+    (:func:`viscompass.inputs.max_pixels`), checked before anything is decoded or reshaped.
     """
     if hasattr(msg, "format") and not hasattr(msg, "encoding"):
         return _compressed(msg, name)
@@ -65,6 +69,7 @@ def image_from_msg(msg: Any, name: str = "image message") -> NDArray:
     data = data.reshape(-1).view(np.uint8)
     if width <= 0 or height <= 0:
         raise InvalidImageError(f"{name} is {width}x{height} pixels; the camera driver sent an empty image")
+    check_pixels(width, height, name)
     if step < row_bytes or data.size < step * (height - 1) + row_bytes:
         raise InvalidImageError(
             f"{name} ({width}x{height} {encoding}, step {step}) needs {step * height} bytes but has {data.size}; "
@@ -86,12 +91,7 @@ def image_from_msg(msg: Any, name: str = "image message") -> NDArray:
 
 def _compressed(msg: Any, name: str) -> NDArray:  # 8 or 16 bit (a 16-bit PNG stays 16 bit)
     data = np.frombuffer(memoryview(msg.data), dtype=np.uint8) if not isinstance(msg.data, np.ndarray) else msg.data
-    image = cv2.imdecode(data.reshape(-1).view(np.uint8), cv2.IMREAD_UNCHANGED) if data.size else None
-    if image is None:
-        raise InvalidImageError(
-            f"{name} (compressed, format {str(msg.format)!r}, {data.size} bytes) cannot be decoded; send JPEG or PNG data"
-        )
-    return image
+    return decode_image(data, f"{name} (compressed, format {str(msg.format)!r}, {data.size} bytes)")
 
 
 _CV_CODES = {
