@@ -1,4 +1,5 @@
 import math
+import os
 
 import numpy as np
 import pytest
@@ -95,6 +96,54 @@ def test_malformed_camera_files_are_refused(tmp_path, text, message):
     path.write_text(text)
     with pytest.raises(CameraModelError, match=message):
         CameraModel.from_camera_info(path)
+
+
+_GOOD = "image_width: 640\nimage_height: 480\ncamera_matrix: {data: [500, 0, 320, 0, 500, 240, 0, 0, 1]}\n"
+_LAUGHS = "".join(f"l{i}: &l{i} [{', '.join([f'*l{i - 1}'] * 9) if i else ', '.join(['lol'] * 9)}]\n" for i in range(9))
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (_LAUGHS + _GOOD, r"uses a YAML alias \(\*l0 on line 2\)"),  # 9**9 lols if expanded
+        ("image_width: &w 640\nimage_height: *w\ncamera_matrix: {data: [1, 0, 1, 0, 1, 1, 0, 0, 1]}\n", "YAML alias"),
+        ("x: " + "[" * 50_000 + "]" * 50_000 + "\n" + _GOOD, "nests too deeply"),
+        (_GOOD.replace("640", ".inf"), "cannot convert float infinity"),
+        (_GOOD.replace("640", "9" * 5000), "cannot be read"),
+        (_GOOD.replace("500, 0, 320", ".nan, 0, 320"), "not finite"),
+        (_GOOD.replace("0, 0, 1]", "0, 0, 1.0e+999]"), "not finite"),
+        (_GOOD.replace("640", "99999999999"), "too large"),
+    ],
+    ids=["billion_laughs", "alias", "deep", "inf_width", "long_int", "nan_matrix", "overflow_float", "huge_width"],
+)
+def test_hostile_camera_files_are_refused_with_the_file_name(tmp_path, text, message):
+    path = tmp_path / "cam.yaml"
+    path.write_text(text)
+    with pytest.raises(CameraModelError, match=message) as info:
+        CameraModel.from_camera_info(path)
+    assert str(path) in str(info.value) or "camera size" in str(info.value)
+
+
+def test_a_camera_file_over_a_megabyte_is_refused(tmp_path):
+    path = tmp_path / "cam.yaml"
+    path.write_text(_GOOD + "# " + "x" * (1 << 20) + "\n")
+    with pytest.raises(CameraModelError, match="more than the 1048576"):
+        CameraModel.from_camera_info(path)
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs on this system")
+def test_a_fifo_camera_file_is_refused_without_blocking(tmp_path):
+    os.mkfifo(tmp_path / "cam.yaml")
+    with pytest.raises(CameraModelError, match="is a FIFO"):
+        CameraModel.from_camera_info(tmp_path / "cam.yaml")
+
+
+def test_camera_info_with_an_overflowing_number_is_a_camera_error():
+    data = {"image_width": float("inf"), "image_height": 480, "camera_matrix": [500, 0, 320, 0, 500, 240, 0, 0, 1]}
+    with pytest.raises(CameraModelError, match="malformed camera_info"):
+        CameraModel.from_camera_info_dict(data)
+    with pytest.raises(CameraModelError, match="malformed camera description"):
+        CameraModel.from_dict({"width": float("inf"), "height": 480, "camera_matrix": [1] * 9})
 
 
 def test_missing_camera_file(tmp_path):

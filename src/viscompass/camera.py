@@ -22,6 +22,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import CameraModelError
+from .inputs import load_yaml, read_regular_file
+
+#: The largest camera file read (a ROS camera_info YAML is about 1 KB).
+MAX_CAMERA_FILE_BYTES = 1 << 20
+
+#: The largest image side a camera may declare (OpenCV's own limit on image sides).
+MAX_CAMERA_SIDE = 1 << 20
 
 #: Camera body axes (x fwd, y left, z up) expressed from optical axes (x right, y down, z fwd).
 _OPTICAL_TO_BODY = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
@@ -89,6 +96,8 @@ class CameraModel:
     def __post_init__(self) -> None:
         if self.width < 2 or self.height < 2:
             raise CameraModelError(f"camera size {self.width}x{self.height} is too small; give the real image size")
+        if self.width > MAX_CAMERA_SIDE or self.height > MAX_CAMERA_SIDE:
+            raise CameraModelError(f"camera size {self.width}x{self.height} is too large; give the real image size")
         if len(self.matrix) != 9:
             raise CameraModelError("camera_matrix must have 9 values (3x3, row-major)")
         k = self.camera_matrix
@@ -161,25 +170,29 @@ class CameraModel:
 
     @classmethod
     def from_camera_info(cls, path: str | Path, mount: CameraMount | None = None) -> CameraModel:
-        """Read a ROS ``camera_info`` YAML as written by ``camera_calibration``."""
+        """Read a ROS ``camera_info`` YAML as written by ``camera_calibration``.
+
+        Only a regular file of at most :data:`MAX_CAMERA_FILE_BYTES` is read; YAML aliases are
+        refused (they let a small file expand to gigabytes), and so are nesting too deep to
+        parse and numbers out of range, each as a :class:`CameraModelError` naming the file.
+        """
         path = Path(path)
+        data = read_regular_file(path, "camera file", CameraModelError, max_bytes=MAX_CAMERA_FILE_BYTES)
+        return cls.from_camera_info_yaml(data, mount=mount, origin=f"camera file {path}")
+
+    @classmethod
+    def from_camera_info_yaml(
+        cls, data: bytes | str, mount: CameraMount | None = None, origin: str = "camera_info"
+    ) -> CameraModel:
+        """Parse the text of a ROS ``camera_info`` YAML (see :meth:`from_camera_info`)."""
         try:
-            import yaml
-        except ImportError as exc:  # pragma: no cover - PyYAML is a dependency
-            raise CameraModelError("PyYAML is needed to read camera files: pip install pyyaml") from exc
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise CameraModelError(f"camera file {path} does not exist; check the path") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise CameraModelError(f"cannot read camera file {path}: {exc}") from exc
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            line = getattr(getattr(exc, "problem_mark", None), "line", None)
-            where = f" (line {line + 1})" if line is not None else ""
-            raise CameraModelError(f"camera file {path} is not valid YAML{where}; expected ROS camera_info YAML") from exc
-        return cls.from_camera_info_dict(data, mount=mount, origin=str(path))
+            text = data.decode("utf-8-sig") if isinstance(data, bytes) else data
+        except UnicodeDecodeError as exc:
+            raise CameraModelError(
+                f"{origin} is not UTF-8 text ({exc.reason} at byte {exc.start}); expected ROS camera_info YAML"
+            ) from None
+        mapping = load_yaml(text, origin, CameraModelError, "expected ROS camera_info YAML")
+        return cls.from_camera_info_dict(mapping, mount=mount, origin=origin)
 
     @classmethod
     def from_camera_info_dict(cls, data: Any, mount: CameraMount | None = None, origin: str = "camera_info") -> CameraModel:
@@ -198,8 +211,8 @@ class CameraModel:
             matrix = _matrix_values(data["camera_matrix"], 9, "camera_matrix", origin)
             dist_entry = data.get("distortion_coefficients", {"data": []})
             distortion = _matrix_values(dist_entry, None, "distortion_coefficients", origin)
-        except (TypeError, ValueError) as exc:
-            raise CameraModelError(f"{origin}: malformed camera_info ({exc})") from exc
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise CameraModelError(f"{origin}: malformed camera_info ({exc})") from None
         model = str(data.get("distortion_model", "plumb_bob") or "plumb_bob")
         if model == "plumb_bob" and len(distortion) not in (0, 4, 5, 8):
             raise CameraModelError(f"{origin}: plumb_bob needs 5 distortion coefficients, got {len(distortion)}")
@@ -248,8 +261,8 @@ class CameraModel:
                 name=str(data.get("name", "")),
                 source=str(data.get("source", "camera_info")),
             )
-        except (KeyError, TypeError, ValueError) as exc:
-            raise CameraModelError(f"malformed camera description ({exc})") from exc
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:
+            raise CameraModelError(f"malformed camera description ({exc})") from None
 
     # ----------------------------------------------------------------- derived values
     @property
@@ -507,8 +520,10 @@ def _matrix_values(entry: Any, expected: int | None, key: str, origin: str) -> l
         raise CameraModelError(f"{origin}: {key} must hold a list of numbers under 'data'")
     try:
         numbers = [float(v) for v in values]
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise CameraModelError(f"{origin}: {key} holds a value that is not a number") from None
+    if not all(math.isfinite(v) for v in numbers):
+        raise CameraModelError(f"{origin}: {key} holds a value that is not finite (inf or nan); check the calibration")
     if expected is not None and len(numbers) != expected:
         raise CameraModelError(f"{origin}: {key} must have {expected} values, got {len(numbers)}")
     return numbers

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 from viscompass.errors import ViscompassError
@@ -26,3 +28,14 @@ def test_parameters_file_in_ros2_layout(tmp_path) -> None:
     path.write_text("other_node:\n  ros__parameters: {}\n")
     with pytest.raises(ViscompassError, match="no 'visual_compass:'.*other_node"):
         load_params(path)
+
+
+def test_a_parameters_file_with_aliases_or_a_fifo_is_refused(tmp_path):
+    path = tmp_path / "params.yaml"
+    path.write_text("a: &a [1, 2, 3]\nviscompass:\n  ros__parameters: {x: *a}\n")
+    with pytest.raises(ViscompassError, match=r"uses a YAML alias \(\*a on line 3\)"):
+        load_params(path)
+    if hasattr(os, "mkfifo"):
+        os.mkfifo(tmp_path / "fifo.yaml")
+        with pytest.raises(ViscompassError, match="parameters file .* is a FIFO"):
+            load_params(tmp_path / "fifo.yaml")

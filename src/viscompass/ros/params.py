@@ -12,9 +12,8 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from ..errors import ViscompassError
+from ..inputs import load_yaml, read_regular_file
 from .bag_writer import FLIP_TOPIC, FUSED_POSE_TOPIC
 
 NODE_NAME = "visual_compass"
@@ -103,15 +102,19 @@ def with_overrides(params: NodeParams, values: dict[str, Any], origin: str) -> N
     return replace(params, **{k: _check_type(k, v, known[k], origin) for k, v in values.items()})
 
 
+#: The largest parameters file read.
+MAX_PARAMS_FILE_BYTES = 1 << 20
+
+
 def load_params(path: str | Path, node_name: str = NODE_NAME, base: NodeParams | None = None) -> NodeParams:
     """Parameters of ``node_name`` (or ``/**``) from a ROS 2 parameters YAML file."""
     path = Path(path)
+    raw = read_regular_file(path, "parameters file", ViscompassError, max_bytes=MAX_PARAMS_FILE_BYTES)
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ViscompassError(f"parameters file {path} does not exist; check the path") from None
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise ViscompassError(f"cannot read parameters file {path}: {exc}".splitlines()[0]) from None
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ViscompassError(f"cannot read parameters file {path}: {exc}") from None
+    data = load_yaml(text, f"parameters file {path}")
     if not isinstance(data, dict):
         raise ViscompassError(f"{path}: expected '{node_name}: {{ros__parameters: ...}}' at the top")
     values: dict[str, Any] = {}
