@@ -1,7 +1,11 @@
+import os
+
 import pytest
 
 from tests.support.datasets import shared
-from viscompass.errors import DatasetError
+from viscompass.camera import CameraModel
+from viscompass.errors import CameraModelError, DatasetError, InvalidImageError
+from viscompass.images import read_image
 from viscompass.io import DatasetEntry, load_dataset, write_index
 
 
@@ -39,3 +43,39 @@ def test_write_index_keeps_other_columns_and_writes_headings_in_0_360(tmp_path):
     write_index(tmp_path, entries)
     lines = (tmp_path / "index.csv").read_text().splitlines()
     assert lines == ["file,heading_deg,x,y,light", "a.png,0,1,2,bright", "b.png,0,,,", "c.png,123.4567891,-2,1.5,"]
+
+
+def test_a_file_name_over_the_csv_field_limit_is_refused_with_its_line(tmp_path):
+    (tmp_path / "index.csv").write_text("file,heading_deg\na.png,0\n" + "x" * 200_000 + ".png,1\n")
+    with pytest.raises(DatasetError, match=r"index.csv line 3: field larger than field limit"):
+        load_dataset(tmp_path)
+
+
+def test_a_nul_byte_in_a_file_name_is_refused_with_its_line(tmp_path):
+    (tmp_path / "index.csv").write_text("file,heading_deg\na.png,0\nb\x00.png,1\n")
+    with pytest.raises(DatasetError, match=r"line 3: the file name 'b\\x00.png' contains a NUL byte"):
+        load_dataset(tmp_path)
+
+
+def test_a_symlink_loop_is_a_bad_image_not_a_bad_folder(tmp_path):
+    (tmp_path / "loop.png").symlink_to(tmp_path / "loop2.png")
+    (tmp_path / "loop2.png").symlink_to(tmp_path / "loop.png")
+    (tmp_path / "index.csv").write_text("file,heading_deg\nloop.png,0\n")
+    entry = load_dataset(tmp_path).entries[0]  # the folder loads; reading the image is what fails
+    assert entry.path == tmp_path / "loop.png"
+    with pytest.raises(InvalidImageError, match="symbolic link loop"):
+        read_image(entry.path)
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs on this system")
+def test_a_fifo_index_or_camera_is_refused_without_blocking(tmp_path):
+    os.mkfifo(tmp_path / "index.csv")
+    with pytest.raises(DatasetError, match="index .*index.csv is a FIFO"):
+        load_dataset(tmp_path)
+    (tmp_path / "index.csv").unlink()
+    (tmp_path / "index.csv").write_text("file,heading_deg\na.png,0\n")
+    os.mkfifo(tmp_path / "camera.yaml")
+    camera = load_dataset(tmp_path).camera_file
+    assert camera == tmp_path / "camera.yaml"  # reported when read, not ignored
+    with pytest.raises(CameraModelError, match="is a FIFO"):
+        CameraModel.from_camera_info(camera)

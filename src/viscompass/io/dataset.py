@@ -18,6 +18,7 @@ from ..absolute.feature_map import MapView
 from ..atomic import atomic_writer
 from ..errors import DatasetError, ViscompassError
 from ..images import read_image
+from .csv_rows import parse_csv, read_csv_text
 
 if TYPE_CHECKING:
     from ..absolute.feature_map import MapView
@@ -48,7 +49,7 @@ class Dataset:
     @property
     def camera_file(self) -> Path | None:
         path = self.root / CAMERA_NAME
-        return path if path.is_file() else None
+        return path if path.exists() or path.is_symlink() else None  # a FIFO or a broken link: refused when read
 
     def __len__(self) -> int:
         return len(self.entries)
@@ -80,21 +81,16 @@ def load_dataset(root: str | Path, require_heading: bool = True) -> Dataset:
     if not root.is_dir():
         raise DatasetError(f"{root} is not a folder; give a dataset folder holding {INDEX_NAME}")
     index = root / INDEX_NAME
-    if not index.is_file():
+    if not index.exists() and not index.is_symlink():
         raise DatasetError(f"{root} has no {INDEX_NAME}; create one with the header 'file,heading_deg'")
-    try:
-        text = index.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DatasetError(f"cannot read {index}: {exc}") from exc
-    reader = csv.DictReader(text.splitlines())
-    columns = [c.strip() for c in (reader.fieldnames or [])]
-    reader.fieldnames = columns
+    text = read_csv_text(index, "index", "give a UTF-8 CSV with the header 'file,heading_deg'")
+    columns, rows = parse_csv(text, index, "index", strip_header=True)
     needed = ["file"] + (["heading_deg"] if require_heading else [])
     missing = [c for c in needed if c not in columns]
     if missing:
         raise DatasetError(f"{index}: missing column {', '.join(missing)}; the header must contain 'file,heading_deg'")
     entries: list[DatasetEntry] = []
-    for line_no, row in enumerate(reader, start=2):
+    for line_no, row in rows:
         where = f"{index} line {line_no}"
         if None in row:
             raise DatasetError(f"{where}: more values than header columns")
@@ -108,12 +104,23 @@ def load_dataset(root: str | Path, require_heading: bool = True) -> Dataset:
         y = _optional_float(row.get("y"), "y", where)
         if (x is None) != (y is None):
             raise DatasetError(f"{where}: give both x and y or neither")
-        path = (root / name).resolve()
+        if "\x00" in name:
+            raise DatasetError(f"{where}: the file name {name!r} contains a NUL byte; fix the row")
+        path = _resolved(root / name)
         extra = {k: v for k, v in row.items() if k not in ("file", "heading_deg", "x", "y") and v is not None}
         entries.append(DatasetEntry(name, path, heading, x, y, extra))
     if not entries:
         raise DatasetError(f"{index} lists no images; add rows 'file,heading_deg'")
     return Dataset(root=root, entries=tuple(entries))
+
+
+def _resolved(path: Path) -> Path:
+    """``path`` resolved; as given when it cannot be (a symbolic link loop): reading the image
+    then reports it as a bad item, without refusing the whole folder."""
+    try:
+        return path.resolve()
+    except (OSError, RuntimeError):  # RuntimeError: a link loop before Python 3.13
+        return path.absolute()
 
 
 def write_index(root: str | Path, entries: list[DatasetEntry]) -> None:
