@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import stat
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -31,7 +32,7 @@ def atomic_writer(path: str | Path, mode: str = "wb", **kwargs: Any) -> Iterator
             yield handle
             handle.flush()
             os.fsync(handle.fileno())
-        if target.is_dir():
+        if _is_folder(target):
             raise IsADirectoryError(21, "is a folder", str(target))
         os.replace(tmp_name, target)
     except BaseException as exc:
@@ -42,14 +43,26 @@ def atomic_writer(path: str | Path, mode: str = "wb", **kwargs: Any) -> Iterator
         raise
 
 
-def _mode_for(target: Path) -> int:
-    """The existing file's permission bits, or 0666 less the umask for a new file."""
+def _is_folder(target: Path) -> bool:
+    """Whether ``target`` itself is a folder (a link to one is replaced, like any link)."""
     try:
-        return target.stat().st_mode & 0o777
+        return stat.S_ISDIR(os.lstat(target).st_mode)
     except OSError:
-        umask = os.umask(0)
-        os.umask(umask)
-        return 0o666 & ~umask
+        return False
+
+
+def _mode_for(target: Path) -> int:
+    """The existing regular file's permission bits (not those of a link's target: the link is
+    replaced, not written through), or 0666 less the umask for a new file."""
+    try:
+        info = os.lstat(target)
+        if stat.S_ISREG(info.st_mode):
+            return info.st_mode & 0o777
+    except OSError:
+        pass
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
 
 
 def write_bytes_atomic(path: str | Path, data: bytes) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ import pytest
 from tests.support.datasets import camera_yaml
 from tests.support.maps import make_map
 from viscompass.absolute import AbsoluteCompass
-from viscompass.errors import ViscompassError
+from viscompass.errors import CameraModelError, ViscompassError
 from viscompass.io import load_dataset
 from viscompass.io.live import LIVE_HEADER, LiveRow, format_live_row, live_predictions, parse_record_line, record_dataset
 from viscompass.synthetic.panorama import render_view
@@ -107,3 +108,36 @@ def test_record_dataset_stops_after_max_frames(tmp_path):
 def test_a_missing_camera_file_is_refused(tmp_path):
     with pytest.raises(ViscompassError, match="does not exist"):
         record_dataset(FakeSource([]), tmp_path / "rec", [], camera_file=tmp_path / "missing.yaml")
+
+
+def test_a_camera_file_that_is_not_a_camera_is_refused_before_anything_is_written(tmp_path):
+    bad = tmp_path / "cam.yaml"
+    bad.write_text("a: &a [1, 2]\nb: [*a, *a]\n")
+    with pytest.raises(CameraModelError, match="YAML alias"):
+        record_dataset(FakeSource([]), tmp_path / "rec", [], camera_file=bad)
+    assert not (tmp_path / "rec").exists()
+    bad.write_text("image_width: 640\n")
+    with pytest.raises(CameraModelError, match="missing image_height"):
+        record_dataset(FakeSource([]), tmp_path / "rec", [], camera_file=bad)
+
+
+def test_the_camera_copy_replaces_a_link_instead_of_writing_through_it(tmp_path, small_camera):
+    camera = tmp_path / "cam.yaml"
+    camera.write_text(camera_yaml(small_camera))
+    outside = tmp_path / "outside.txt"
+    outside.write_text("precious")
+    root = tmp_path / "rec"
+    root.mkdir()
+    (root / "camera.yaml").symlink_to(outside)
+    record_dataset(FakeSource([]), root, [], camera_file=camera)
+    assert outside.read_text() == "precious"
+    assert not (root / "camera.yaml").is_symlink()
+    assert (root / "camera.yaml").read_text() == camera.read_text()
+    assert [p.name for p in root.iterdir()] == ["camera.yaml"]  # no temporary file left
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs on this system")
+def test_a_fifo_camera_file_is_refused_without_blocking(tmp_path):
+    os.mkfifo(tmp_path / "cam.yaml")
+    with pytest.raises(CameraModelError, match="is a FIFO"):
+        record_dataset(FakeSource([]), tmp_path / "rec", [], camera_file=tmp_path / "cam.yaml")

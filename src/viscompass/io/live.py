@@ -8,7 +8,6 @@ line read, rewriting ``index.csv`` atomically after every saved frame so that no
 from __future__ import annotations
 
 import math
-import shutil
 import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
@@ -16,7 +15,9 @@ from pathlib import Path
 
 from ..absolute.compass import AbsoluteCompass, Prediction
 from ..atomic import write_bytes_atomic
-from ..errors import ViscompassError
+from ..camera import MAX_CAMERA_FILE_BYTES, CameraModel
+from ..errors import CameraModelError, ViscompassError
+from ..inputs import read_regular_file
 from .dataset import CAMERA_NAME, INDEX_NAME, DatasetEntry, load_dataset, write_index
 from .predictions import heading_cell
 from .sources import FrameSource
@@ -109,17 +110,21 @@ def record_dataset(
 ) -> Recording:
     """Add frames of ``source`` to the dataset folder ``root`` (created, or extended when it has an
     ``index.csv``): each line of ``lines`` is a heading (:func:`parse_record_line`) at which the
-    source's current frame is saved, ``q`` ends. ``camera_file`` is copied to ``root/camera.yaml``;
+    source's current frame is saved, ``q`` ends. ``camera_file`` is checked (it must load as a
+    camera model) and copied to ``root/camera.yaml`` atomically, replacing a link there, not
+    writing through it;
     ``on_saved(file, heading_deg)`` follows every saved frame; at most ``max_frames`` are saved."""
     import cv2
 
     warn = warn or (lambda _m: None)
+    camera_yaml = None
+    if camera_file is not None:  # checked before anything is written
+        camera_yaml = read_regular_file(camera_file, "camera file", CameraModelError, max_bytes=MAX_CAMERA_FILE_BYTES)
+        CameraModel.from_camera_info_yaml(camera_yaml, origin=f"camera file {camera_file}")
     root.mkdir(parents=True, exist_ok=True)
     entries: list[DatasetEntry] = list(load_dataset(root).entries) if (root / INDEX_NAME).is_file() else []
-    if camera_file is not None:
-        if not camera_file.is_file():
-            raise ViscompassError(f"camera file {camera_file} does not exist; check the path")
-        shutil.copyfile(camera_file, root / CAMERA_NAME)
+    if camera_yaml is not None:
+        write_bytes_atomic(root / CAMERA_NAME, camera_yaml)  # os.replace: a link at the target is replaced
     taken = {e.file for e in entries}
     counter = len(entries)
     run = Recording(root)
