@@ -19,8 +19,6 @@ import stat
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from .errors import InvalidImageError, ViscompassError
 
 #: The pixel budget when neither :data:`MAX_PIXELS` nor ``VISCOMPASS_MAX_PIXELS`` gives one.
@@ -167,14 +165,25 @@ class _AliasRefused(Exception):
     """A YAML alias met while composing (the message is its anchor and line)."""
 
 
-class NoAliasSafeLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` refusing aliases (``*name``): their expansion is a billion-laughs attack."""
+_LOADER: Any = None
 
-    def compose_node(self, parent: Any, index: Any) -> Any:
-        if self.check_event(yaml.AliasEvent):
-            event = self.peek_event()
-            raise _AliasRefused(f"*{event.anchor} on line {event.start_mark.line + 1}")
-        return super().compose_node(parent, index)
+
+def _no_alias_loader() -> Any:
+    """A ``yaml.SafeLoader`` refusing aliases (``*name``): their expansion is a billion-laughs attack.
+    Built on first use: ``import viscompass`` (the command line's start) does not import PyYAML."""
+    global _LOADER
+    if _LOADER is None:
+        import yaml
+
+        class NoAliasSafeLoader(yaml.SafeLoader):
+            def compose_node(self, parent: Any, index: Any) -> Any:
+                if self.check_event(yaml.AliasEvent):
+                    event = self.peek_event()
+                    raise _AliasRefused(f"*{event.anchor} on line {event.start_mark.line + 1}")
+                return super().compose_node(parent, index)
+
+        _LOADER = NoAliasSafeLoader
+    return _LOADER
 
 
 def load_yaml(text: str, origin: str, error: type[ViscompassError] = ViscompassError, hint: str = "") -> Any:
@@ -191,9 +200,11 @@ def load_yaml(text: str, origin: str, error: type[ViscompassError] = ViscompassE
     ...
     viscompass.errors.ViscompassError: x.yaml uses a YAML alias (*x on line 2); write the values out
     """
+    import yaml
+
     hint = f"; {hint}" if hint else ""
     try:
-        return yaml.load(text, Loader=NoAliasSafeLoader)  # a SafeLoader: plain data only
+        return yaml.load(text, Loader=_no_alias_loader())  # a SafeLoader: plain data only
     except _AliasRefused as exc:
         raise error(f"{origin} uses a YAML alias ({exc}); write the values out{hint}") from None
     except yaml.YAMLError as exc:
