@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 from viscompass.errors import ViscompassError
@@ -61,3 +63,14 @@ def test_domain_id_from_the_value_or_the_environment() -> None:
         domain_id(None, {"ROS_DOMAIN_ID": "abc"})
     with pytest.raises(ViscompassError, match="domain id 233 is out of range"):
         domain_id(233)
+
+
+def test_a_parameters_file_with_aliases_or_a_fifo_is_refused(tmp_path):
+    path = tmp_path / "params.yaml"
+    path.write_text("a: &a [1, 2, 3]\nviscompass:\n  ros__parameters: {x: *a}\n")
+    with pytest.raises(ViscompassError, match=r"uses a YAML alias \(\*a on line 3\)"):
+        load_params(path)
+    if hasattr(os, "mkfifo"):
+        os.mkfifo(tmp_path / "fifo.yaml")
+        with pytest.raises(ViscompassError, match="parameters file .* is a FIFO"):
+            load_params(tmp_path / "fifo.yaml")
