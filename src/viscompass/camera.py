@@ -248,7 +248,7 @@ class CameraModel:
                 name=str(data.get("name", "")),
                 source=str(data.get("source", "camera_info")),
             )
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:  # OverflowError: int(inf)
             raise CameraModelError(f"malformed camera description ({exc})") from exc
 
     # ----------------------------------------------------------------- derived values
