@@ -83,7 +83,15 @@ class FeatureDetector:
                 f"mask is {mask.shape[1]}x{mask.shape[0]} but the image is "
                 f"{gray.shape[1]}x{gray.shape[0]}; give a mask of the image size"
             )
-        keypoints, descriptors = self._impl.detectAndCompute(gray, mask)
+        try:
+            keypoints, descriptors = self._impl.detectAndCompute(gray, mask)
+        except cv2.error as exc:  # parameters OpenCV accepts alone but not together (or for this size)
+            params = ", ".join(f"{k}={v}" for k, v in self.spec.params.items() if k != "max_features")
+            hint = "use fewer n_levels or a smaller scale_factor" if self.spec.name == "orb" else "change the parameters"
+            raise ViscompassError(
+                f"OpenCV cannot run the {self.spec.name} detector with {params} on a {gray.shape[1]}x{gray.shape[0]} "
+                f"image ({_cv2_reason(exc)}); {hint}"
+            ) from None
         if descriptors is None or len(keypoints) == 0:
             return empty_features(self.descriptor_dtype, descriptor_width(self.spec.name))
         responses = np.array([k.response for k in keypoints], dtype=np.float32)
@@ -95,6 +103,13 @@ class FeatureDetector:
         points = np.array([k.pt for k in keypoints], dtype=np.float32).reshape(-1, 2)
         sizes = np.array([k.size for k in keypoints], dtype=np.float32)
         return Features(points, np.ascontiguousarray(descriptors, dtype=self.descriptor_dtype), responses, sizes)
+
+
+def _cv2_reason(exc: BaseException) -> str:
+    """The last line of an OpenCV error, which names the failed check."""
+    lines = str(exc).strip().splitlines()
+    reason = (lines[-1] if lines else type(exc).__name__).rsplit("error: ", 1)[-1]
+    return reason[:200]
 
 
 def empty_features(dtype: type, width: int) -> Features:
@@ -183,7 +198,7 @@ def create_detector(name: str = "orb", max_features: int = DEFAULT_MAX_FEATURES,
     try:
         impl = make(int(max_features), merged)
     except (cv2.error, ValueError, TypeError, OverflowError) as exc:
-        raise ViscompassError(f"OpenCV refuses the {key} parameters {merged}: {str(exc).strip().splitlines()[-1]}") from exc
+        raise ViscompassError(f"OpenCV refuses the {key} parameters {merged}: {_cv2_reason(exc)}") from exc
     return FeatureDetector(spec, impl, norm, dtype, int(max_features))
 
 
@@ -209,5 +224,7 @@ def detector_from_spec(spec: DetectorSpec | dict[str, Any]) -> FeatureDetector:
     if isinstance(spec, dict):
         spec = DetectorSpec(str(spec.get("name", "")), dict(spec.get("params", {})))
     params = dict(spec.params)
-    max_features = int(params.pop("max_features", DEFAULT_MAX_FEATURES))
-    return create_detector(spec.name, max_features, **params)
+    count = params.pop("max_features", DEFAULT_MAX_FEATURES)
+    if isinstance(count, float) and count.is_integer():
+        count = int(count)  # a whole number stored as 1000.0
+    return create_detector(spec.name, count, **params)  # refuses counts that are not whole numbers
