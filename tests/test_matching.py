@@ -6,7 +6,7 @@ from viscompass.matching import DescriptorIndex, Neighbours, consistent_ratio_te
 
 def test_ratio_test_exact():
     d = np.array([[10.0, 20.0], [16.0, 20.0], [15.9, 20.0], [5.0, np.inf], [np.inf, np.inf]])
-    np.testing.assert_array_equal(ratio_test(d, ratio=0.8), [True, False, True, True, False])
+    np.testing.assert_array_equal(ratio_test(d, ratio=0.8), [True, False, True, False, False])
 
 
 def test_consistent_ratio_test_compares_with_the_nearest_other_direction():
@@ -17,8 +17,9 @@ def test_consistent_ratio_test_compares_with_the_nearest_other_direction():
     )
     # row 0: runner-up is a copy (same direction), the nearest other direction is at 20 -> pass
     # row 1: another direction at 11 -> ambiguous -> reject
-    # row 2: copy, then nothing -> pass; row 3: all copies -> falls back on the 3rd (12) -> reject
-    np.testing.assert_array_equal(consistent_ratio_test(nb, bearings, ratio=0.8), [True, False, True, False])
+    # row 2: copy, then nothing -> no runner-up to compare with -> reject
+    # row 3: all copies -> falls back on the 3rd (12) -> reject
+    np.testing.assert_array_equal(consistent_ratio_test(nb, bearings, ratio=0.8), [True, False, False, False])
     # plain Lowe (first two columns) rejects all four
     assert not ratio_test(nb.distances[:, :2], ratio=0.8).any()
 
@@ -57,7 +58,26 @@ def test_degenerate_inputs_give_typed_empty_results():
     assert nb.indices.shape == (0, 2)
     one = DescriptorIndex(_binary(1, 4), "hamming").knn(_binary(2, 5))
     assert np.all(one.indices[:, 1] == -1) and np.all(np.isinf(one.distances[:, 1]))
-    assert np.all(ratio_test(one.distances))  # a lone neighbour passes
+    assert not np.any(ratio_test(one.distances))  # a lone neighbour is not distinctive: it fails
+    assert not np.any(consistent_ratio_test(empty_index.knn(_binary(4, 2), k=3), np.zeros(0)))
+
+
+def test_missing_second_neighbour_never_passes():
+    """Reviewer's case: a map of one descriptor matched 881 queries at confidence 0.89."""
+    one = DescriptorIndex(_binary(1, 4), "hamming")
+    query = _binary(881, 8)
+    assert not ratio_test(one.knn(query, k=2).distances).any()
+    assert not consistent_ratio_test(one.knn(query, k=3), np.zeros(1)).any()
+    two = DescriptorIndex(_binary(2, 9), "hamming")  # a copy pair: second exists, third missing
+    nb = two.knn(two.descriptors, k=3)
+    assert not consistent_ratio_test(nb, np.zeros(2)).any()
+
+
+def test_empty_searched_map_gives_no_matches():
+    """Reviewer's case: --horizon 45 with a tilted mount masked the whole map (IndexError)."""
+    nb = DescriptorIndex(np.zeros((0, 32), np.uint8), "hamming").knn(_binary(5, 1), k=3)
+    good = consistent_ratio_test(nb, np.zeros(0))
+    assert good.dtype == bool and good.shape == (5,) and not good.any()
 
 
 def test_auto_picks_approximate_search_for_large_maps():

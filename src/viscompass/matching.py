@@ -55,16 +55,17 @@ def ratio_test(distances: NDArray[np.floating], *, ratio: float = DEFAULT_RATIO)
     Returns
     -------
     ndarray of bool
-        Shape (N,): the queries that pass. A query whose second neighbour is missing passes
-        when its first exists.
+        Shape (N,): the queries that pass. A query whose second neighbour is missing (a map
+        of one descriptor, or fewer than k found) fails: without a runner-up the match's
+        distinctiveness is unknown, and letting it pass turns a tiny map into confident votes.
 
     Examples
     --------
     >>> ratio_test(np.array([[10.0, 20.0], [18.0, 20.0], [5.0, np.inf]])).tolist()
-    [True, False, True]
+    [True, False, False]
     """
     d = np.asarray(distances, dtype=np.float64).reshape(-1, 2)
-    return np.isfinite(d[:, 0]) & (d[:, 0] < ratio * d[:, 1])
+    return np.isfinite(d[:, 0]) & np.isfinite(d[:, 1]) & (d[:, 0] < ratio * d[:, 1])
 
 
 def consistent_ratio_test(
@@ -81,7 +82,9 @@ def consistent_ratio_test(
     the reference distance is that of the first of the k neighbours whose world bearing differs
     from the best one's by at least ``same_direction`` (rad); when all k point the same way,
     the k-th distance is used (the test then is at least as strict as Lowe's with that
-    neighbour). Give k >= 3 neighbours for the test to see past one duplicate.
+    neighbour). Give k >= 3 neighbours for the test to see past one duplicate. When the
+    reference neighbour is missing (the map has too few descriptors), the query fails, as in
+    :func:`ratio_test`; an empty map gives no matches.
 
     Parameters
     ----------
@@ -114,18 +117,18 @@ def consistent_ratio_test(
     idx = neighbours.indices
     dist = neighbours.distances.astype(np.float64)
     n, k = idx.shape
-    if n == 0:
-        return np.zeros(0, dtype=bool)
-    if k < 2:
-        return np.isfinite(dist[:, 0])
-    bearings = np.asarray(map_bearings, dtype=np.float64)
+    bearings = np.asarray(map_bearings, dtype=np.float64).ravel()
+    if n == 0 or k < 2 or bearings.size == 0:  # no runner-up to compare with: nothing passes
+        return np.zeros(n, dtype=bool)
     first = np.where(idx[:, 0] >= 0, idx[:, 0], 0)
     others = np.where(idx[:, 1:] >= 0, idx[:, 1:], 0)
     differs = np.abs(angle_diff(bearings[others], bearings[first][:, None])) >= same_direction
-    differs |= idx[:, 1:] < 0  # a missing neighbour: compare against inf
+    differs |= idx[:, 1:] < 0  # a missing neighbour is the reference: the query then fails
     differs[:, -1] = True  # fall back on the k-th neighbour
-    reference = dist[np.arange(n), 1 + np.argmax(differs, axis=1)]
-    return (idx[:, 0] >= 0) & (dist[:, 0] < ratio * reference)
+    column = 1 + np.argmax(differs, axis=1)
+    reference = dist[np.arange(n), column]
+    present = (idx[:, 0] >= 0) & (idx[np.arange(n), column] >= 0) & np.isfinite(reference)
+    return present & (dist[:, 0] < ratio * reference)
 
 
 class DescriptorIndex:
