@@ -99,14 +99,14 @@ def triangulate(
     for _ in range(2):
         a = (n * weights[:, None]).T @ n
         rhs = (n * weights[:, None]).T @ np.sum(n * p, axis=1)
-        if np.linalg.cond(a) > 1e8:
+        if not np.all(np.isfinite(a)) or np.linalg.cond(a) > 1e8:
             raise DegenerateGeometry("the rays do not intersect in one point")
-        xy = np.linalg.solve(a, rhs)
+        xy = _solve(a, rhs)
         ranges = np.sum((xy - p) * d, axis=1)
         if np.any(ranges <= 0.0):
             raise DegenerateGeometry("the intersection lies behind a ray")
         weights = 1.0 / (sigma * ranges) ** 2
-    cov = np.linalg.inv((n * weights[:, None]).T @ n)
+    cov = _inverse((n * weights[:, None]).T @ n)
     return Landmark(xy=xy, cov=cov, rays=int(b.size))
 
 
@@ -196,7 +196,12 @@ def resect(landmarks: ArrayLike, bearings: ArrayLike, max_condition: float = 1e6
     cb, sb = np.cos(b), np.sin(b)
     # cross(u(b), R(-h) q - (u, v)) = 0, linear in z = (c, s, u, v)
     a = np.column_stack([cb * q[:, 1] - sb * q[:, 0], -cb * q[:, 0] - sb * q[:, 1], sb, -cb])
-    _, sv, vt = np.linalg.svd(a)
+    if not np.all(np.isfinite(a)):
+        raise DegenerateGeometry("the landmarks or bearings are not finite")
+    try:
+        _, sv, vt = np.linalg.svd(a)
+    except np.linalg.LinAlgError:
+        raise DegenerateGeometry("the landmarks do not determine the pose (no SVD)") from None
     if b.size == 3:
         sv = np.r_[sv, 0.0]
     if sv[-2] < 1e-12 or (sv[-2] / max(sv[0], 1e-300)) < 1.0 / max_condition:
@@ -344,13 +349,29 @@ def refine_pose(
             px, py, ps = prior
             normal[:2, :2] += np.eye(2) / ps**2
             grad[:2] += np.array([x - px, y - py]) / ps**2
-        if np.linalg.cond(normal) > 1e12:
+        if not np.all(np.isfinite(normal)) or np.linalg.cond(normal) > 1e12:
             raise DegenerateGeometry("the pose is not determined by these bearings")
-        step = np.linalg.solve(normal, grad)
+        step = _solve(normal, grad)
         x, y, h = x - step[0], y - step[1], h - step[2]
         if float(np.abs(step).max()) < 1e-12:
             break
-    return (float(x), float(y), float(wrap_2pi(h))), np.linalg.inv(normal)
+    return (float(x), float(y), float(wrap_2pi(h))), _inverse(normal)
+
+
+def _solve(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``a^-1 b``; a singular or non-finite system is :class:`DegenerateGeometry`."""
+    try:
+        x = np.linalg.solve(a, b)
+    except np.linalg.LinAlgError:
+        raise DegenerateGeometry("singular system: the geometry does not determine the unknowns") from None
+    if not np.all(np.isfinite(x)):
+        raise DegenerateGeometry("the geometry gives no finite solution")
+    return np.asarray(x, dtype=np.float64)
+
+
+def _inverse(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``a^-1`` (a covariance); a singular or non-finite matrix is :class:`DegenerateGeometry`."""
+    return _solve(a, np.eye(a.shape[0]))
 
 
 def _ransac_trials(inlier_ratio: float, sample: int, confidence: float = 0.999) -> int:
