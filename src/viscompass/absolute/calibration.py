@@ -9,6 +9,7 @@ the robot does not need scikit-learn.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -27,8 +28,14 @@ class ConfidenceCalibration:
     method: str = "isotonic"
 
     def __post_init__(self) -> None:
-        r = np.asarray(self.raw)
-        c = np.asarray(self.calibrated)
+        r = np.asarray(self.raw, dtype=np.float64)
+        c = np.asarray(self.calibrated, dtype=np.float64)
+        if not (np.all(np.isfinite(r)) and np.all(np.isfinite(c))):
+            raise ValueError("calibration knots must be finite numbers")  # NaN fails every comparison below
+        if not (math.isfinite(self.window_deg) and 0.0 < self.window_deg <= 360.0):
+            raise ValueError(f"calibration window_deg={self.window_deg} must lie in (0, 360]")
+        if self.n_samples < 0:
+            raise ValueError(f"calibration n_samples={self.n_samples} must not be negative")
         if r.size < 2 or r.shape != c.shape or np.any(np.diff(r) < 0) or np.any(np.diff(c) < -1e-12):
             raise ValueError("a calibration needs >= 2 increasing knots with non-decreasing values")
         if c.min() < 0.0 or c.max() > 1.0:
@@ -48,13 +55,21 @@ class ConfidenceCalibration:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ConfidenceCalibration:
-        return cls(
-            raw=tuple(float(v) for v in data["raw"]),
-            calibrated=tuple(float(v) for v in data["calibrated"]),
-            window_deg=float(data["window_deg"]),
-            n_samples=int(data["n_samples"]),
-            method=str(data.get("method", "isotonic")),
-        )
+        """Inverse of :meth:`to_dict`; raises ``ValueError`` for missing, malformed,
+        non-finite or non-monotonic content."""
+        try:
+            n_samples = float(data["n_samples"])
+            if not n_samples.is_integer():
+                raise ValueError(f"n_samples={data['n_samples']!r} is not a whole number")
+            return cls(
+                raw=tuple(float(v) for v in data["raw"]),
+                calibrated=tuple(float(v) for v in data["calibrated"]),
+                window_deg=float(data["window_deg"]),
+                n_samples=int(n_samples),
+                method=str(data.get("method", "isotonic")),
+            )
+        except (KeyError, TypeError, OverflowError) as exc:
+            raise ValueError(f"malformed calibration ({exc!r})") from None
 
 
 def fit_calibration(confidence: ArrayLike, correct: ArrayLike, window_deg: float) -> ConfidenceCalibration:
