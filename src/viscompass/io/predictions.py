@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import IO
 
 from ..atomic import atomic_writer
+from ..errors import DatasetError
 
 COLUMNS = ("file", "heading_deg", "confidence", "matches")
 DETAIL_COLUMNS = ("heading_std_deg", "p_opponent_half", "estimator")
@@ -80,23 +81,51 @@ def save_rows(path: str | Path, rows: list[PredictionRow], details: bool = False
 
 
 def read_rows(path: str | Path) -> list[PredictionRow]:
-    """Read a predictions CSV (the four fixed columns; details when present)."""
-    with open(path, newline="", encoding="utf-8") as handle:
-        rows = []
-        for rec in csv.DictReader(handle):
-            h = rec.get("heading_deg", "")
-            rows.append(
-                PredictionRow(
-                    file=rec["file"],
-                    heading_deg=float(h) if h else None,
-                    confidence=float(rec["confidence"]),
-                    matches=int(rec["matches"]),
-                    heading_std_deg=float(rec["heading_std_deg"]) if rec.get("heading_std_deg") else None,
-                    p_opponent_half=float(rec["p_opponent_half"]) if rec.get("p_opponent_half") else None,
-                    estimator=rec.get("estimator", "") or "",
-                    x=float(rec["x"]) if rec.get("x") else None,
-                    y=float(rec["y"]) if rec.get("y") else None,
-                    position_sigma=float(rec["pos_sigma"]) if rec.get("pos_sigma") else None,
-                )
-            )
-        return rows
+    """Read a predictions CSV (the four fixed columns; details when present);
+    :class:`DatasetError` naming the line for anything malformed."""
+    rows = []
+    line = 1
+    try:
+        with open(path, newline="", encoding="utf-8") as handle:
+            reader = csv.DictReader(handle)
+            missing = [c for c in ("file", "confidence", "matches") if c not in (reader.fieldnames or [])]
+            if missing:
+                raise DatasetError(f"predictions file {path} lacks the column(s) {', '.join(missing)}")
+            for rec in reader:
+                line = reader.line_num
+                rows.append(_row(rec))
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise DatasetError(
+            f"cannot read predictions file {path} (line {line}: {str(exc)[:120]}); give a CSV 'predict' wrote"
+        ) from None
+    except (KeyError, TypeError, ValueError):
+        raise DatasetError(f"predictions file {path} line {line}: a value is missing or not a number") from None
+    return rows
+
+
+def _row(rec: dict[str, str]) -> PredictionRow:
+    def number(key: str) -> float | None:
+        text = rec.get(key) or ""
+        if not text:
+            return None
+        value = float(text)
+        if not math.isfinite(value):
+            raise ValueError(f"{key} is not finite")
+        return value
+
+    h = rec.get("heading_deg", "")
+    confidence = number("confidence")
+    if rec["file"] is None or confidence is None:
+        raise ValueError("file and confidence are required")
+    return PredictionRow(
+        file=rec["file"],
+        heading_deg=number("heading_deg") if h else None,
+        confidence=confidence,
+        matches=int(rec["matches"]),
+        heading_std_deg=number("heading_std_deg"),
+        p_opponent_half=number("p_opponent_half"),
+        estimator=rec.get("estimator", "") or "",
+        x=number("x"),
+        y=number("y"),
+        position_sigma=number("pos_sigma"),
+    )
