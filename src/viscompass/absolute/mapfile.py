@@ -133,7 +133,7 @@ def _read_header(data: bytes, origin: str) -> dict[str, Any]:
         raise MapFormatError(f"{origin} is truncated or not a viscompass map; rebuild or copy it again")
     try:
         header = json.loads(data[8 : 8 + length].decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
+    except (UnicodeDecodeError, ValueError, RecursionError):  # ValueError: bad JSON, a number of > 4300 digits
         raise MapFormatError(f"{origin} has a corrupt header; it is not a viscompass map or it is damaged") from None
     if not isinstance(header, dict):
         raise MapFormatError(f"{origin} has a corrupt header")
@@ -206,7 +206,7 @@ def map_from_bytes(data: bytes, origin: str = "map", detector: str | None = None
         raise MapFormatError(f"{origin} fails its integrity check (edited or damaged); rebuild it")
     try:
         meta = json.loads(meta_json)
-    except (json.JSONDecodeError, RecursionError):
+    except (ValueError, RecursionError):  # ValueError: bad JSON, a number of > 4300 digits
         raise MapFormatError(f"{origin} has corrupt metadata (not JSON); rebuild it") from None
     try:
         fmap = _assemble(meta, arrays)
