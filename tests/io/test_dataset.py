@@ -1,7 +1,11 @@
+import math
+
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tests.support.datasets import shared
-from viscompass.errors import DatasetError
+from viscompass.errors import DatasetError, ViscompassError
 from viscompass.io import DatasetEntry, load_dataset, write_index
 
 
@@ -39,3 +43,45 @@ def test_write_index_keeps_other_columns_and_writes_headings_in_0_360(tmp_path):
     write_index(tmp_path, entries)
     lines = (tmp_path / "index.csv").read_text().splitlines()
     assert lines == ["file,heading_deg,x,y,light", "a.png,0,1,2,bright", "b.png,0,,,", "c.png,123.4567891,-2,1.5,"]
+
+
+# ----------------------------------------------------------------- hostile input: fuzzing
+_CELLS = st.one_of(
+    st.sampled_from(["a.png", "0", "90.5", "", "nan", "inf", "1e400", "9" * 5000, "x", '"', "../a.png", "/etc/passwd"]),
+    st.text(max_size=8),
+)
+
+
+def _load_or_refuse(root):
+    try:
+        dataset = load_dataset(root, require_heading=False)
+    except ViscompassError as exc:
+        assert "\n" not in str(exc)
+        return
+    assert all(e.heading_deg is None or math.isfinite(e.heading_deg) for e in dataset.entries)
+
+
+@settings(max_examples=60, deadline=None)
+@given(raw=st.binary(max_size=400))
+def test_fuzz_index_random_bytes(tmp_path_factory, raw):
+    root = tmp_path_factory.mktemp("ds")
+    (root / "index.csv").write_bytes(raw)
+    _load_or_refuse(root)
+
+
+@settings(max_examples=60, deadline=None)
+@given(rows=st.lists(st.lists(_CELLS, max_size=5), max_size=6))
+def test_fuzz_index_structured_rows(tmp_path_factory, rows):
+    root = tmp_path_factory.mktemp("ds")
+    (root / "index.csv").write_text("file,heading_deg,x,y\n" + "\n".join(",".join(r) for r in rows), encoding="utf-8")
+    _load_or_refuse(root)
+
+
+@pytest.mark.xfail(
+    reason="io/dataset.py lets csv.Error out for a field over csv.field_size_limit (131072 chars); owned by the index.csv work",
+    strict=True,
+)
+def test_index_field_over_the_csv_limit_is_refused(tmp_path):
+    (tmp_path / "index.csv").write_text("file,heading_deg\na.png," + "1" * 200_000 + "\n")
+    with pytest.raises(DatasetError):
+        load_dataset(tmp_path)

@@ -1,4 +1,7 @@
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from viscompass.errors import DatasetError
 from viscompass.io.yaw_csv import YawRow, format_track, read_yaw_csv, save_track
@@ -41,3 +44,39 @@ def test_malformed_files_name_the_line_and_the_fix(tmp_path, text, message):
 def test_missing_file(tmp_path):
     with pytest.raises(DatasetError, match="does not exist"):
         read_yaw_csv(tmp_path / "nope.csv")
+
+
+# ----------------------------------------------------------------- hostile input: fuzzing
+_CELLS = st.one_of(
+    st.sampled_from(["0", "1.5", "-3", "", "nan", "inf", "-inf", "1e400", "9" * 5000, "x", '"', "\x00", " 2 "]),
+    st.text(max_size=8),
+)
+
+
+def _rows_text(draw_rows):
+    return "\n".join(",".join(row) for row in draw_rows)
+
+
+def _yaw_or_error(path):
+    try:
+        series = read_yaw_csv(path)
+    except DatasetError as exc:
+        assert "\n" not in str(exc)
+        return
+    assert np.all(np.isfinite(series.t)) and np.all(np.diff(series.t) > 0)
+
+
+@settings(max_examples=80, deadline=None)
+@given(raw=st.binary(max_size=512))
+def test_fuzz_random_bytes(tmp_path_factory, raw):
+    path = tmp_path_factory.mktemp("yaw") / "y.csv"
+    path.write_bytes(raw)
+    _yaw_or_error(path)
+
+
+@settings(max_examples=80, deadline=None)
+@given(rows=st.lists(st.lists(_CELLS, min_size=0, max_size=5), max_size=6))
+def test_fuzz_structured_rows(tmp_path_factory, rows):
+    path = tmp_path_factory.mktemp("yaw") / "y.csv"
+    path.write_text("frame,t,yaw_deg,confidence\n" + _rows_text(rows), encoding="utf-8")
+    _yaw_or_error(path)
