@@ -243,7 +243,7 @@ def test_unsupported_dtypes_are_refused(orb_map, dtype):
 def test_huge_or_malformed_array_declarations_are_refused(orb_map, edit):
     header, body = _header_parts(map_to_bytes(orb_map))
     edit(header)
-    with pytest.raises(MapFormatError, match="^map is corrupt \\(.*array"):
+    with pytest.raises(MapFormatError, match="^map is corrupt or truncated \\(.*array"):
         map_from_bytes(_with_header(header, body))
 
 

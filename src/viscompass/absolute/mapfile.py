@@ -193,7 +193,7 @@ def map_from_bytes(data: bytes, origin: str = "map", detector: str | None = None
     try:
         _check_tensors(header, len(data) - 8 - length, names)
     except _BadMap as exc:
-        raise MapFormatError(f"{origin} is corrupt ({exc}); rebuild or copy it again") from None
+        raise MapFormatError(f"{origin} is corrupt or truncated ({exc}); rebuild or copy it again") from None
     try:
         arrays = load(data)
     except (SafetensorError, ValueError, TypeError) as exc:
