@@ -261,8 +261,8 @@ class CameraModel:
                 name=str(data.get("name", "")),
                 source=str(data.get("source", "camera_info")),
             )
-        except (KeyError, TypeError, ValueError, OverflowError) as exc:
-            raise CameraModelError(f"malformed camera description ({exc})") from None
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:  # OverflowError: int(inf)
+            raise CameraModelError(f"malformed camera description ({exc})") from exc
 
     # ----------------------------------------------------------------- derived values
     @property

@@ -1,10 +1,13 @@
+import math
 import os
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tests.support.datasets import shared
 from viscompass.camera import CameraModel
-from viscompass.errors import CameraModelError, DatasetError, InvalidImageError
+from viscompass.errors import CameraModelError, DatasetError, InvalidImageError, ViscompassError
 from viscompass.images import read_image
 from viscompass.io import DatasetEntry, load_dataset, write_index
 
@@ -79,3 +82,41 @@ def test_a_fifo_index_or_camera_is_refused_without_blocking(tmp_path):
     assert camera == tmp_path / "camera.yaml"  # reported when read, not ignored
     with pytest.raises(CameraModelError, match="is a FIFO"):
         CameraModel.from_camera_info(camera)
+
+
+# ----------------------------------------------------------------- hostile input: fuzzing
+_CELLS = st.one_of(
+    st.sampled_from(["a.png", "0", "90.5", "", "nan", "inf", "1e400", "9" * 5000, "x", '"', "../a.png", "/etc/passwd"]),
+    st.text(max_size=8),
+)
+
+
+def _load_or_refuse(root):
+    try:
+        dataset = load_dataset(root, require_heading=False)
+    except ViscompassError as exc:
+        assert "\n" not in str(exc)
+        return
+    assert all(e.heading_deg is None or math.isfinite(e.heading_deg) for e in dataset.entries)
+
+
+@settings(max_examples=60, deadline=None)
+@given(raw=st.binary(max_size=400))
+def test_fuzz_index_random_bytes(tmp_path_factory, raw):
+    root = tmp_path_factory.mktemp("ds")
+    (root / "index.csv").write_bytes(raw)
+    _load_or_refuse(root)
+
+
+@settings(max_examples=60, deadline=None)
+@given(rows=st.lists(st.lists(_CELLS, max_size=5), max_size=6))
+def test_fuzz_index_structured_rows(tmp_path_factory, rows):
+    root = tmp_path_factory.mktemp("ds")
+    (root / "index.csv").write_text("file,heading_deg,x,y\n" + "\n".join(",".join(r) for r in rows), encoding="utf-8")
+    _load_or_refuse(root)
+
+
+def test_index_field_over_the_csv_limit_is_refused(tmp_path):
+    (tmp_path / "index.csv").write_text("file,heading_deg\na.png," + "1" * 200_000 + "\n")
+    with pytest.raises(DatasetError):
+        load_dataset(tmp_path)
