@@ -17,7 +17,6 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from sklearn.cluster import DBSCAN
 
 
 @dataclass(frozen=True)
@@ -82,6 +81,8 @@ def cluster_representatives(points: NDArray, eps: float, min_samples: int, max_c
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if pts.shape[0] < min_samples:
         return ClusteredKeypoints(np.empty((0, 2), np.float32), np.empty(0, np.int64))
+    from sklearn.cluster import DBSCAN  # scikit-learn takes about a second to import: only when clustering
+
     model = DBSCAN(eps=eps, min_samples=min_samples).fit(pts)
     core = np.zeros(pts.shape[0], dtype=bool)
     core[model.core_sample_indices_] = True
