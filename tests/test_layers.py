@@ -17,7 +17,7 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 
 #: Bottom to top. A layer is a set of "units": a root module or a subpackage of ``viscompass``.
 LAYERS: tuple[frozenset[str], ...] = (
-    frozenset({"__init__", "errors", "inputs", "geometry", "camera", "images", "atomic", "data"}),
+    frozenset({"__init__", "errors", "inputs", "geometry", "camera", "images", "atomic", "progress", "data"}),
     frozenset({"features", "matching"}),
     frozenset({"absolute", "relative", "fusion"}),
     frozenset({"io"}),

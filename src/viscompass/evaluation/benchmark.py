@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from functools import partial
 from pathlib import Path
@@ -31,6 +31,7 @@ from ..errors import ViscompassError
 from ..features import DETECTOR_NAMES, create_detector
 from ..geometry import angle_diff
 from ..images import read_image
+from ..progress import Progress
 from ..synthetic.panorama.views import random_jitter, render_view
 
 
@@ -196,7 +197,7 @@ def run_bench(
     hfov_deg: float = 70.0,
     matcher: str = "auto",
     seed: int = 7,
-    progress: Callable[[Iterable[Any], str, int], Iterator[Any]] | None = None,
+    progress: Progress | None = None,
     info: Callable[[str], object] | None = None,
 ) -> tuple[list[DetectorBench], dict[str, Any]]:
     """Bench every detector on views of ``panorama_path`` (default: the shipped courtyard);

@@ -13,12 +13,12 @@ import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from ..atomic import write_bytes_atomic
 from ..camera import CameraModel, CameraMount
 from ..errors import ViscompassError
 from ..io.dataset import load_dataset
+from ..progress import Progress
 from ..synthetic.hall.scene import render_hall_dataset
 from .protocol import EvalOptions, evaluate
 from .runner import Run
@@ -45,7 +45,7 @@ def run_demo(
     pitch_deg: float = 0.0,
     detectors: Iterable[str] = ("orb", "sift"),
     seed: int = 0,
-    progress: Callable[[Iterable[Any], str, int], Any] | None = None,
+    progress: Progress | None = None,
     warn: Callable[[str], object] | None = None,
     info: Callable[[str], object] | None = None,
 ) -> DemoRun:

@@ -7,7 +7,7 @@ features are drawn into a PNG (a picture that cannot be written leaves the predi
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,6 +19,7 @@ from ..errors import ViscompassError
 from ..images import read_image
 from ..io.dataset import INDEX_NAME, load_dataset
 from ..io.predictions import PredictionRow
+from ..progress import Progress
 from .debug_images import draw_prediction
 
 
@@ -78,7 +79,7 @@ def predict_inputs(
     position: tuple[float, float, float] | None = None,
     folder_cameras: bool = True,
     debug_dir: Path | None = None,
-    progress: Callable[[Iterable[Any], str, int], Iterator[Any]] | None = None,
+    progress: Progress | None = None,
     warn: Callable[[str], None] | None = None,
 ) -> PredictRun:
     """Predict every input; with ``folder_cameras`` a dataset folder's ``camera.yaml`` is its

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -11,6 +11,7 @@ from ..absolute.mapfile import save_map
 from ..camera import CameraModel, CameraMount, camera_from_options
 from ..errors import ViscompassError
 from ..io.dataset import Dataset, first_image_size, load_dataset
+from ..progress import Progress
 from .report import summary_table, write_report
 from .runner import Run, build_map, calibrate_run, run_detector, save_calibrated_map, score_run, timing_ms
 
@@ -34,7 +35,7 @@ def evaluate(
     test_camera: CameraModel,
     out: Path,
     options: EvalOptions,
-    progress: Callable[[Iterable, str, int], Iterable],
+    progress: Progress,
     warn: Callable[[str], object],
 ) -> tuple[list[Run], dict[str, Path]]:
     """Build a map per detector, predict the test set, score, calibrate, write the report."""
@@ -98,7 +99,7 @@ def evaluate_folders(
     camera: Path | None = None,
     hfov_deg: float | None = None,
     mount: CameraMount | None = None,
-    progress: Callable[[Iterable, str, int], Iterable] | None = None,
+    progress: Progress | None = None,
     warn: Callable[[str], object] | None = None,
 ) -> EvalRun:
     """:func:`evaluate` over two dataset folders, with their cameras chosen as ``viscompass eval`` does.

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -28,6 +28,7 @@ from ..features import create_detector
 from ..images import read_image
 from ..io.dataset import Dataset, map_views
 from ..io.predictions import PredictionRow
+from ..progress import Progress, no_progress
 from .metrics import Scores, heading_errors_deg, score
 
 
@@ -100,7 +101,7 @@ def run_detector(
     test: Dataset,
     estimators: Sequence[str],
     camera: CameraModel,
-    progress: Callable[[Iterable, str, int], Iterable] = lambda items, desc, total: items,
+    progress: Progress = no_progress,
     on_skip: Callable[[str, str], object] = lambda file, reason: None,
 ) -> list[Run]:
     """Predict every test image with each estimator on shared detections."""

@@ -9,10 +9,9 @@ parts, with a warning.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from ..absolute.feature_map import FeatureMap, build_feature_map
 from ..absolute.landmarks import finished_map
@@ -21,9 +20,10 @@ from ..camera import CameraModel, CameraMount, camera_from_options
 from ..errors import ViscompassError
 from ..features import FeatureDetector, detector_from_spec
 from ..images import read_mask
+from ..progress import Progress
 from .dataset import first_image_size, load_dataset, map_views
 
-Progress = Callable[[Iterable[Any], str, int], Iterator[Any]]
+Progress = Progress
 
 CALIBRATION_DROPPED = "the confidence calibration does not describe the new map and is dropped; rerun eval --calibrate"
 
@@ -73,7 +73,7 @@ def dataset_map(
         if warn is not None:
             warn(f"skipping {file}: {reason}")
 
-    bar = iter(range(len(views))) if progress is None else progress(range(len(views)), "map images", len(views))
+    bar = iter(range(len(views)) if progress is None else progress(range(len(views)), "map images", len(views)))
     fmap = build_feature_map(
         views,
         detector,

@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..errors import ViscompassError
+from ..progress import Progress
 from ..relative.debug_video import CODECS, DebugVideo, draw_overlay
 from ..relative.tracker import RelativeTracker, TrackerSettings
 from .sequences import BadFrame, FrameSequence, to_sequence_gray
@@ -38,7 +39,7 @@ def track_sequence(
     fps: float | None = None,
     initial_heading: float | None = None,
     debug_video: Path | None = None,
-    progress: Callable[[Iterable[Any], str, int | None], Iterator[Any]] | None = None,
+    progress: Progress | None = None,
 ) -> TrackRun:
     """Track ``source`` with ``method``; ``initial_heading`` (rad) adds the absolute heading;
     ``debug_video`` writes the overlay video (removed again when the run fails)."""

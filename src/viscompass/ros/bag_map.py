@@ -18,9 +18,9 @@ from ..camera import CameraModel, CameraMount
 from ..errors import BagError, ViscompassError
 from ..features import FeatureDetector
 from ..geometry import angle_diff
+from ..progress import Progress
 from . import bag_headings, bags
 from .bag_headings import HeadingTrack
-from .bag_run import Progress
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ through ``warn`` and (with fusion) fused as a no-answer fix.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,6 +17,7 @@ from typing import Any
 from ..camera import CameraModel, CameraMount
 from ..errors import BagError, ViscompassError
 from ..fusion.online import OnlineFusion
+from ..progress import Progress
 from . import bag_writer, bags
 from .bag_sinks import CsvSink, FrameSink, TumSink
 from .frame_step import FrameStep, frame_step
@@ -24,7 +25,7 @@ from .heading_sources import HeadingSource, MapHeadingSource
 from .rosmsg import PositionPrior, position_prior_from_msg
 
 #: ``progress(items, desc, total)``: an iterator over ``items`` that shows progress.
-Progress = Callable[[Iterable[Any], str, int], Iterator[Any]]
+Progress = Progress
 
 
 @dataclass(frozen=True)

@@ -15,10 +15,10 @@ Goal nets are translucent layers blended over what lies behind them.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import cast
 
 import cv2
 import numpy as np
@@ -28,6 +28,7 @@ from ...atomic import write_bytes_atomic
 from ...camera import CameraModel, CameraMount, rotation_zyx
 from ...errors import ViscompassError
 from ...io.dataset import CAMERA_NAME, DatasetEntry, write_index
+from ...progress import Progress
 from ..panorama.dataset import camera_info_yaml
 from . import textures as tx
 from .game import GameConditions, Person, apply_game_conditions, random_game_conditions
@@ -422,7 +423,7 @@ def render_hall_sets(
     seed: int = 0,
     map_positions: str = "centre",
     test_headings: str = "random",
-    progress: Callable[[Iterable[Any], str, int], Iterator[Any]] | None = None,
+    progress: Progress | None = None,
 ) -> HallSets:
     """Write ``out/map`` and ``out/test`` (see :func:`render_hall_dataset`) with a pinhole camera of
     ``size`` and ``hfov_deg`` pitched by ``pitch_deg`` (> 0 looks down); ``map_positions`` names a

@@ -10,10 +10,9 @@ they are.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import cv2
 import numpy as np
@@ -25,6 +24,7 @@ from ...data import DEFAULT_PANORAMA, data_path
 from ...errors import ViscompassError
 from ...images import read_image
 from ...io.dataset import CAMERA_NAME, DatasetEntry, write_index
+from ...progress import Progress
 from .views import random_jitter, render_view
 
 
@@ -105,7 +105,7 @@ def render_panorama_sets(
     size: tuple[int, int] = (640, 480),
     hfov_deg: float = 70.0,
     seed: int = 0,
-    progress: Callable[[Iterable[Any], str, int], Iterator[Any]] | None = None,
+    progress: Progress | None = None,
 ) -> PanoramaSets:
     """Read ``panorama`` (an equirectangular photo; default: the shipped CC0 courtyard) and write
     ``out/map`` and ``out/test`` (see :func:`render_panorama_dataset`) with a pinhole camera of

@@ -19,10 +19,9 @@ import math
 import os
 import re
 import tempfile
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
 
 import cv2
 import numpy as np
@@ -32,6 +31,7 @@ from ... import data
 from ...atomic import atomic_writer, write_bytes_atomic
 from ...errors import ViscompassError
 from ...images import read_image
+from ...progress import Progress
 from .flight import LIGHT_NAMES, SCENARIOS, UavFrame, UavSequenceSpec, plan_uav_flight, start_uav_sequence
 
 TRUTH_NAME = "truth.csv"
@@ -190,7 +190,7 @@ def render_uav_sequences(
     gsd: float | None = None,
     video: bool = False,
     image_format: str = "png",
-    progress: Callable[[Iterable[Any], str, int], Iterator[Any]] | None = None,
+    progress: Progress | None = None,
 ) -> list[UavSequenceSpec]:
     """Render every pair of ``scenarios`` and ``lights`` (default: all) from ``photo`` (see
     :func:`aerial_photo`) into ``out_dir``; every flight's footprint is checked against the
@@ -205,7 +205,7 @@ def render_uav_sequences(
     for spec in specs:  # every footprint fits before anything is written
         plan_uav_flight((photo_bgr.shape[1], photo_bgr.shape[0]), spec, gsd_m)
     total = sum(spec.frame_count for spec in specs)
-    bar = iter(range(total)) if progress is None else progress(range(total), "render", total)
+    bar = iter(range(total) if progress is None else progress(range(total), "render", total))
     for spec in specs:
         write_uav_sequence(
             out_dir,
