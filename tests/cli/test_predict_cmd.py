@@ -303,3 +303,24 @@ def test_predict_goes_on_when_a_debug_image_cannot_be_written(capsys, tmp_path, 
     rows = read_csv(out)
     assert len(rows) == 2 and all(r["heading_deg"] for r in rows)  # both predicted
     assert (debug / f"{queries[100.0].stem}.png").is_file()
+
+
+def test_predict_interrupted_keeps_the_finished_rows(built_map, between_dataset, tmp_path, capsys, monkeypatch):
+    from viscompass.cli.common import CliContext
+
+    def interrupt_after_two(self, items, desc, total):
+        for k, item in enumerate(items):
+            if k == 2:
+                raise KeyboardInterrupt
+            yield item
+
+    monkeypatch.setattr(CliContext, "progress_fn", interrupt_after_two)
+    out = tmp_path / "pred.csv"
+    code, _, err = run(capsys, "predict", "--map", str(built_map), str(between_dataset), "-o", str(out))
+    assert code == 130 and "Traceback" not in err
+    assert err.splitlines()[-1] == "viscompass: interrupted"
+    assert f"kept the 2 finished rows of {len(BETWEEN)} inputs in {out}" in err
+    rows = read_csv(out)
+    assert list(rows[0]) == ["file", "heading_deg", "confidence", "matches"]
+    assert [r["file"] for r in rows] == ["0000.png", "0001.png"]
+    assert listing(tmp_path) == ["pred.csv"]

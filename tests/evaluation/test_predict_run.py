@@ -11,7 +11,7 @@ from tests.support.datasets import write_dataset
 from tests.support.maps import make_map
 from viscompass.absolute import AbsoluteCompass
 from viscompass.errors import ViscompassError
-from viscompass.evaluation.predict_run import PredictInput, collect_inputs, predict_inputs
+from viscompass.evaluation.predict_run import PredictInput, PredictInterrupted, collect_inputs, predict_inputs
 from viscompass.synthetic.panorama import render_view
 
 HEADINGS = [40.0, 160.0, 280.0]
@@ -64,3 +64,24 @@ def test_debug_images_get_unique_names(compass, folder, tmp_path):
     assert seen == [("predict", 2)] and run.failed == 0
     assert sorted(p.name for p in (tmp_path / "debug").iterdir()) == ["x.png", "x_2.png"]
     assert cv2.imread(str(tmp_path / "debug" / "x.png")) is not None
+
+
+def interrupt_after(n):
+    """A progress callback that lets ``n`` items through, then raises KeyboardInterrupt (Ctrl-C)."""
+
+    def progress(items, desc, total):
+        for k, item in enumerate(items):
+            if k == n:
+                raise KeyboardInterrupt
+            yield item
+
+    return progress
+
+
+def test_an_interrupt_carries_the_finished_rows(compass, folder):
+    inputs = collect_inputs([str(folder)])
+    with pytest.raises(PredictInterrupted) as caught:
+        predict_inputs(compass, inputs, progress=interrupt_after(2))
+    assert isinstance(caught.value, KeyboardInterrupt)
+    assert [r.file for r in caught.value.run.rows] == ["0000.png", "0001.png"]
+    assert all(r.heading_deg is not None for r in caught.value.run.rows)

@@ -5,10 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .builders import compass_from_args
 from .common import CliContext
 from .options import add_camera_options, add_compass_options, parse_position
+
+if TYPE_CHECKING:
+    from ..io.predictions import PredictionRow
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -35,28 +39,41 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_predict(args: argparse.Namespace, ctx: CliContext) -> int:
-    from ..evaluation.predict_run import collect_inputs, predict_inputs
-    from ..io.predictions import format_rows, save_rows
+    from ..evaluation.predict_run import PredictInterrupted, collect_inputs, predict_inputs
 
     inputs = collect_inputs(args.inputs)
     compass = compass_from_args(args)
-    run = predict_inputs(
-        compass,
-        inputs,
-        position=args.position,
-        folder_cameras=args.camera is None and args.hfov is None,
-        debug_dir=args.debug_dir,
-        progress=ctx.progress_fn,
-        warn=ctx.warn,
-    )
+    try:
+        run = predict_inputs(
+            compass,
+            inputs,
+            position=args.position,
+            folder_cameras=args.camera is None and args.hfov is None,
+            debug_dir=args.debug_dir,
+            progress=ctx.progress_fn,
+            warn=ctx.warn,
+        )
+    except PredictInterrupted as stop:  # keep the finished rows; main() still says "interrupted", exit 130
+        _write(args, stop.run.rows)
+        where = args.output or "stdout"
+        ctx.warn(f"interrupted: kept the {len(stop.run.rows)} finished rows of {len(inputs)} inputs in {where}")
+        raise
     rows = run.rows
+    _write(args, rows)
     if args.output:
-        save_rows(args.output, rows, args.details)
         ctx.info(f"wrote {args.output}: {len(rows)} rows, {sum(r.heading_deg is not None for r in rows)} with a heading")
-    else:
-        sys.stdout.write(format_rows(rows, args.details))
     if run.failed:
         ctx.warn(f"{run.failed} of {len(inputs)} inputs could not be used (empty rows)")
     if run.debug_failed:
         ctx.warn(f"{run.debug_failed} debug images could not be written to {args.debug_dir}")
     return 2 if run.failed or run.debug_failed else 0
+
+
+def _write(args: argparse.Namespace, rows: list[PredictionRow]) -> None:
+    """The predictions CSV to ``-o`` (atomically) or stdout."""
+    from ..io.predictions import format_rows, save_rows
+
+    if args.output:
+        save_rows(args.output, rows, args.details)
+    else:
+        sys.stdout.write(format_rows(rows, args.details))

@@ -2,6 +2,7 @@
 
 An input that cannot be used gives an empty row; with ``debug_dir`` each prediction's matched
 features are drawn into a PNG (a picture that cannot be written leaves the prediction standing).
+Ctrl-C raises :class:`PredictInterrupted`, which carries the rows finished before it.
 """
 
 from __future__ import annotations
@@ -35,6 +36,14 @@ class PredictRun:
     rows: list[PredictionRow] = field(default_factory=list)
     failed: int = 0  # inputs that gave an empty row
     debug_failed: int = 0  # debug images that could not be written
+
+
+class PredictInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`predict_inputs`; ``run`` holds the rows finished before it."""
+
+    def __init__(self, run: PredictRun):
+        super().__init__()
+        self.run = run
 
 
 def collect_inputs(items: list[str]) -> list[PredictInput]:
@@ -90,25 +99,28 @@ def predict_inputs(
         debug_dir.mkdir(parents=True, exist_ok=True)
     run = PredictRun()
     used_names: set[str] = set()
-    for item in inputs if progress is None else progress(inputs, "predict", len(inputs)):
-        try:
-            image = read_image(item.path)
-            camera = None
-            if item.camera_file is not None and folder_cameras:
-                if item.camera_file not in cameras:
-                    cameras[item.camera_file] = CameraModel.from_camera_info(item.camera_file, compass.camera.mount)
-                camera = cameras[item.camera_file]
-            prediction = compass.predict(image, camera, position)
-        except ViscompassError as exc:
-            warn(f"{item.label}: {exc}")
-            run.rows.append(PredictionRow.failed(item.label))
-            run.failed += 1
-            continue
-        run.rows.append(to_row(item.label, prediction))
-        if debug_dir:
-            run.debug_failed += not _debug_image(
-                compass, image, prediction, debug_dir / f"{_unique_name(item.label, used_names)}.png", item.label, warn
-            )
+    try:
+        for item in inputs if progress is None else progress(inputs, "predict", len(inputs)):
+            try:
+                image = read_image(item.path)
+                camera = None
+                if item.camera_file is not None and folder_cameras:
+                    if item.camera_file not in cameras:
+                        cameras[item.camera_file] = CameraModel.from_camera_info(item.camera_file, compass.camera.mount)
+                    camera = cameras[item.camera_file]
+                prediction = compass.predict(image, camera, position)
+            except ViscompassError as exc:
+                warn(f"{item.label}: {exc}")
+                run.rows.append(PredictionRow.failed(item.label))
+                run.failed += 1
+                continue
+            run.rows.append(to_row(item.label, prediction))
+            if debug_dir:
+                run.debug_failed += not _debug_image(
+                    compass, image, prediction, debug_dir / f"{_unique_name(item.label, used_names)}.png", item.label, warn
+                )
+    except KeyboardInterrupt as exc:
+        raise PredictInterrupted(run) from exc
     return run
 
 
