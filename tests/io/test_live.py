@@ -105,6 +105,14 @@ def test_record_dataset_stops_after_max_frames(tmp_path):
     assert (run.saved, run.total) == (1, 1)
 
 
+def test_record_dataset_stops_at_the_cap_of_the_folder(tmp_path):
+    frames = [np.zeros((8, 8, 3), np.uint8)] * 3
+    warnings: list[str] = []
+    run = record_dataset(FakeSource(frames), tmp_path / "rec", ["1", "2", "3"], max_total=2, warn=warnings.append)
+    assert (run.saved, run.total) == (2, 2)
+    assert len(warnings) == 1 and "maximum of 2 frames" in warnings[0]
+
+
 def test_a_missing_camera_file_is_refused(tmp_path):
     with pytest.raises(ViscompassError, match="does not exist"):
         record_dataset(FakeSource([]), tmp_path / "rec", [], camera_file=tmp_path / "missing.yaml")

@@ -308,3 +308,15 @@ def test_node_with_the_relative_source(photo) -> None:
         outputs.append(node.process(node.take(0.0)))
     assert [o.pose.frame_id for o in outputs] == ["odom"] * 3 and all(o.p_opponent_half is None for o in outputs)
     assert math.degrees(outputs[2].reading.angle) == pytest.approx(10.0, abs=0.05)  # not flipped: no field frame
+
+
+def test_recorder_captures_are_capped(panorama, small_camera) -> None:
+    from viscompass.synthetic.panorama import render_view
+
+    warnings: list[str] = []
+    rec = Recorder(NodeParams(), small_camera, warn=warnings.append, max_captures=2)
+    rec.offer(image_message_of(render_view(panorama, small_camera, 0.0), (10, 0)))
+    assert rec.capture(0.1) and rec.capture(0.2)
+    assert warnings == ["2 frames captured, the maximum: further captures are refused; press q to save"]
+    assert not rec.capture(0.3) and len(rec.captured) == 2
+    assert "maximum of 2 frames" in warnings[-1]

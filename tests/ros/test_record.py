@@ -64,3 +64,38 @@ def test_nothing_captured_writes_nothing(tmp_path) -> None:
     with pytest.raises(ViscompassError, match="no frame was captured"):
         record_map(tmp_path / "r.vcmap", NodeParams(), stop=stop, transport=lambda *_a: None)
     assert not (tmp_path / "r.vcmap").exists()
+
+
+def test_non_finite_headings_are_refused_from_keys_and_topics(tmp_path, panorama, small_camera) -> None:
+    view = render_view(panorama, small_camera, 0.0)
+    offered = threading.Event()
+
+    def keys():
+        assert offered.wait(10)
+        yield from ("nan\n", "inf\n", "90\n", "q\n")
+
+    def transport(recorder, params, domain, stop, warn) -> None:
+        recorder.offer(image_message_of(view, (10, 0)))
+        assert not recorder.capture(math.inf) and not recorder.capture(math.nan)  # capture_heading topic
+        offered.set()
+        assert stop.wait(10)
+
+    warnings: list[str] = []
+    out = tmp_path / "rec.vcmap"
+    result = record_map(out, NodeParams(), camera=small_camera, keys=keys(), transport=transport, warn=warnings.append)
+    assert result.frames == 1
+    assert [round(math.degrees(image.heading)) for image in load_map(out).images] == [90]
+    assert sum("not a finite angle" in w for w in warnings) == 2
+    assert sum("is not a heading in degrees" in w for w in warnings) == 2
+
+
+def test_a_map_with_a_non_finite_heading_is_not_saved(tmp_path, panorama, small_camera) -> None:
+    view = render_view(panorama, small_camera, 0.0)
+
+    def transport(recorder, params, domain, stop, warn) -> None:
+        recorder.captured.append(("capture_0000", math.nan, view))  # past capture()'s checks
+
+    out = tmp_path / "rec.vcmap"
+    with pytest.raises(ViscompassError, match="non-finite heading"):
+        record_map(out, NodeParams(), camera=small_camera, transport=transport)
+    assert not out.exists()

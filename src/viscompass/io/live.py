@@ -25,6 +25,9 @@ from .sources import FrameSource
 #: The header of the CSV lines of :func:`format_live_row`.
 LIVE_HEADER = "frame,t,heading_deg,confidence,p_opponent_half,matches"
 
+#: The most frames a recorded dataset folder holds.
+MAX_RECORD_FRAMES = 5000
+
 #: The words that end a recording.
 QUIT_WORDS = ("q", "quit", "exit")
 
@@ -107,13 +110,15 @@ def record_dataset(
     max_frames: int | None = None,
     on_saved: Callable[[str, float], None] | None = None,
     warn: Callable[[str], None] | None = None,
+    max_total: int = MAX_RECORD_FRAMES,
 ) -> Recording:
     """Add frames of ``source`` to the dataset folder ``root`` (created, or extended when it has an
     ``index.csv``): each line of ``lines`` is a heading (:func:`parse_record_line`) at which the
     source's current frame is saved, ``q`` ends. ``camera_file`` is checked (it must load as a
     camera model) and copied to ``root/camera.yaml`` atomically, replacing a link there, not
     writing through it;
-    ``on_saved(file, heading_deg)`` follows every saved frame; at most ``max_frames`` are saved."""
+    ``on_saved(file, heading_deg)`` follows every saved frame; at most ``max_frames`` are saved,
+    and recording stops (with a warning) when the folder holds ``max_total`` frames."""
     import cv2
 
     warn = warn or (lambda _m: None)
@@ -138,6 +143,9 @@ def record_dataset(
         except ValueError as exc:
             warn(str(exc))
             continue
+        if len(entries) >= max_total:
+            warn(f"{root} holds the maximum of {max_total} frames; not saved, recording stops: record into another folder")
+            break
         frame = source.read()
         if frame is None:
             warn("the source has no more frames")

@@ -331,11 +331,16 @@ class CompassNode:
                 stop.set()
 
 
+#: The most frames a recording captures (they are held in memory until the map is built).
+MAX_CAPTURES = 5000
+
+
 class Recorder:
     """Recording mode: frames are captured into a map when a trigger arrives.
 
     The heading is given (rad) or taken from tf (``heading_frame`` -> ``base_frame`` at the
-    frame's stamp). :meth:`build` makes the map.
+    frame's stamp); a non-finite one is refused, and so is every frame beyond ``max_captures``.
+    :meth:`build` makes the map.
     """
 
     def __init__(
@@ -345,10 +350,12 @@ class Recorder:
         warn: Callable[[str], None] | None = None,
         hfov_deg: float | None = None,
         mount: CameraMount | None = None,
+        max_captures: int = MAX_CAPTURES,
     ):
         """``camera`` (e.g. ``--camera``) is replaced by ``camera_info`` messages; ``hfov_deg`` is
         the fallback without either, sized to the first captured frame."""
         self.params = params
+        self.max_captures = max_captures
         self.camera = camera
         self.hfov_deg = hfov_deg
         self.mount = mount
@@ -371,6 +378,12 @@ class Recorder:
 
     def capture(self, heading: float | None = None) -> bool:
         """Capture the newest frame at ``heading`` (rad), or the tf heading when ``None``."""
+        if heading is not None and not math.isfinite(heading):
+            self.warn(f"frame not captured: the heading {heading} is not a finite angle")
+            return False
+        if len(self.captured) >= self.max_captures:
+            self.warn(f"frame not captured: the recording holds the maximum of {self.max_captures} frames; press q to save")
+            return False
         with self._lock:
             frame = self._latest
         if frame is None:
@@ -392,14 +405,24 @@ class Recorder:
                     f"frame not captured: no tf {self.params.heading_frame} -> {self.params.base_frame} near the frame's stamp"
                 )
                 return False
+            if not math.isfinite(heading):
+                self.warn(
+                    f"frame not captured: the tf heading {self.params.heading_frame} -> {self.params.base_frame} is not finite"
+                )
+                return False
         heading = float(heading) % (2.0 * math.pi)
         self.captured.append((f"capture_{len(self.captured):04d}", heading, image))
+        if len(self.captured) == self.max_captures:
+            self.warn(f"{self.max_captures} frames captured, the maximum: further captures are refused; press q to save")
         return True
 
     def build(self) -> FeatureMap:
         """The map of the captured frames (refused without frames or camera)."""
         if not self.captured:
             raise ViscompassError("no frame was captured; nothing to save")
+        bad = [name for name, h, _ in self.captured if not math.isfinite(h)]
+        if bad:
+            raise ViscompassError(f"{bad[0]} has a non-finite heading; the map would not load again, so it is not saved")
         camera = self.camera
         if camera is None and self.hfov_deg is not None:
             h, w = self.captured[0][2].shape[:2]

@@ -17,8 +17,10 @@ from pathlib import Path
 
 from ..absolute.feature_map import FeatureMap
 from ..absolute.landmarks import finished_map
-from ..absolute.mapfile import save_map
+from ..absolute.mapfile import map_from_bytes, map_to_bytes
+from ..atomic import write_bytes_atomic
 from ..camera import CameraModel, CameraMount
+from ..errors import ViscompassError
 from .node import Recorder
 from .params import NodeParams
 
@@ -94,6 +96,8 @@ def record_map(
                 try:
                     heading = None if text in ("", "c") else math.radians(float(text))
                 except ValueError:
+                    heading = math.nan
+                if heading is not None and not math.isfinite(heading):
                     warn(f"{line.strip()!r} is not a heading in degrees; press Enter for the tf heading, q to quit")
                     continue
                 if recorder.capture(heading):
@@ -105,7 +109,12 @@ def record_map(
         threading.Thread(target=read_keys, name="record-keys", daemon=True).start()
     transport(recorder, params, domain_id, stop, warn)
     fmap = finished_map(recorder.build(), compact=not keep_duplicates)
-    save_map(fmap, output)
+    data = map_to_bytes(fmap)
+    try:  # a map that would not load again is refused, not saved
+        map_from_bytes(data, origin="the recorded map")
+    except ViscompassError as exc:
+        raise ViscompassError(f"{exc}; not saved to {output}") from None
+    write_bytes_atomic(output, data)
     return RecordRun(fmap, Path(output))
 
 
