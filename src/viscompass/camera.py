@@ -527,3 +527,16 @@ def _matrix_values(entry: Any, expected: int | None, key: str, origin: str) -> l
     if expected is not None and len(numbers) != expected:
         raise CameraModelError(f"{origin}: {key} must have {expected} values, got {len(numbers)}")
     return numbers
+
+
+def camera_info_yaml(camera: CameraModel) -> str:
+    """The camera as a ROS ``camera_info`` YAML text (the mount is not part of that format)."""
+    k = ", ".join(f"{v:.6f}" for v in camera.matrix)
+    coefficients = camera.distortion or (0.0,) * 5
+    model = camera.distortion_model if camera.distortion_model in ("plumb_bob", "rational_polynomial") else "plumb_bob"
+    d = ", ".join(f"{v:.8f}" for v in coefficients)
+    return (
+        f"image_width: {camera.width}\nimage_height: {camera.height}\ncamera_name: {camera.name or 'rendered'}\n"
+        f"camera_matrix:\n  rows: 3\n  cols: 3\n  data: [{k}]\n"
+        f"distortion_model: {model}\ndistortion_coefficients:\n  rows: 1\n  cols: {len(coefficients)}\n  data: [{d}]\n"
+    )

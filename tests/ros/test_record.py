@@ -9,8 +9,11 @@ import pytest
 
 from tests.support.messages import image_message_of
 from viscompass.absolute import load_map
+from viscompass.cli import main
 from viscompass.errors import ViscompassError
-from viscompass.ros import NodeParams, record_map
+from viscompass.io.dataset import load_dataset
+from viscompass.ros import NodeParams, Recorder, record_map
+from viscompass.ros.record import captures_dir
 from viscompass.synthetic.panorama import render_view
 
 
@@ -38,7 +41,8 @@ def test_keys_capture_at_given_headings_until_q(tmp_path, panorama, small_camera
     assert seen == [7] and result.output == out and result.frames == 2 and result.features == len(result.fmap) > 0
     assert warnings == ["'oops' is not a heading in degrees; press Enter for the tf heading, q to quit"]
     assert infos[0].startswith(f"recording {out}: Enter (or /visual_compass/capture)")
-    assert infos[1:] == ["captured capture_0000 at 90.0 deg", "captured capture_0001 at 180.0 deg"]
+    assert infos[1:3] == ["captured capture_0000 at 90.0 deg", "captured capture_0001 at 180.0 deg"]
+    assert infos[3:] == [f"the captured frames stay in {tmp_path / 'rec.captures'}"]
     saved = load_map(out)
     assert [round(math.degrees(image.heading)) for image in saved.images] == [90, 180]
     assert saved.build_options["compacted"]
@@ -99,3 +103,39 @@ def test_a_map_with_a_non_finite_heading_is_not_saved(tmp_path, panorama, small_
     with pytest.raises(ViscompassError, match="non-finite heading"):
         record_map(out, NodeParams(), camera=small_camera, transport=transport)
     assert not out.exists()
+
+
+def test_each_capture_is_saved_at_once_and_a_failed_build_can_be_redone(tmp_path, panorama, small_camera, monkeypatch) -> None:
+    views = [render_view(panorama, small_camera, math.radians(h)) for h in (0.0, 120.0)]
+    out = tmp_path / "rec.vcmap"
+    captures = tmp_path / "rec.captures"
+    assert captures_dir(out) == captures and captures_dir(tmp_path / "rec") == captures
+
+    def transport(recorder, params, domain, stop, warn) -> None:
+        for k, (view, heading) in enumerate(zip(views, (0.0, 120.0))):
+            recorder.offer(image_message_of(view, (10 + k, 0)))
+            assert recorder.capture(math.radians(heading))
+            entries = load_dataset(captures).entries  # on disk as soon as captured
+            assert [(e.file, round(e.heading_deg)) for e in entries][-1] == (f"capture_{k:04d}.png", heading)
+
+    def crash(self):
+        raise KeyboardInterrupt  # e.g. Ctrl-C or a crash during the long build
+
+    monkeypatch.setattr(Recorder, "build", crash)
+    warnings: list[str] = []
+    with pytest.raises(KeyboardInterrupt):
+        record_map(out, NodeParams(), hfov_deg=70.0, transport=transport, warn=warnings.append)
+    assert not out.exists()
+    assert warnings == [
+        f"the map was not saved; the captured frames are kept in {captures}: "
+        f"rebuild with 'viscompass map build {captures} -o {out}'"
+    ]
+    assert sorted(p.name for p in captures.iterdir()) == ["camera.yaml", "capture_0000.png", "capture_0001.png", "index.csv"]
+    assert (captures / "index.csv").read_text().splitlines()[0] == "file,heading_deg"
+    assert main(["-q", "map", "build", str(captures), "-o", str(out)]) == 0
+    rebuilt = load_map(out)
+    assert [round(math.degrees(i.heading)) for i in rebuilt.images] == [0, 120]
+    assert rebuilt.cameras[0].hfov_deg == pytest.approx(70.0)
+    # recording again to the same output does not overwrite the kept frames
+    with pytest.raises(ViscompassError, match="already holds the captures"):
+        record_map(out, NodeParams(), hfov_deg=70.0, transport=transport)

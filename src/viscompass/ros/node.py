@@ -29,16 +29,20 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import partial
+from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 
 from ..absolute.feature_map import FeatureMap, MapView, build_feature_map
-from ..camera import CameraModel, CameraMount
+from ..atomic import write_bytes_atomic
+from ..camera import CameraModel, CameraMount, camera_info_yaml
 from ..errors import ViscompassError
 from ..features import create_detector
 from ..fusion.heading_filter import HeadingBelief
 from ..fusion.online import OnlineFusion
+from ..io.dataset import CAMERA_NAME, DatasetEntry, write_index
 from .frame_step import frame_step
 from .heading_sources import HeadingReading, HeadingSource
 from .params import NodeParams
@@ -340,7 +344,9 @@ class Recorder:
 
     The heading is given (rad) or taken from tf (``heading_frame`` -> ``base_frame`` at the
     frame's stamp); a non-finite one is refused, and so is every frame beyond ``max_captures``.
-    :meth:`build` makes the map.
+    With ``captures_dir`` every capture is also written there as a dataset folder (its PNG,
+    ``index.csv`` rewritten atomically, ``camera.yaml`` once a camera is known), which
+    ``viscompass map build`` reads: a crash before :meth:`build` makes the map loses nothing.
     """
 
     def __init__(
@@ -351,11 +357,15 @@ class Recorder:
         hfov_deg: float | None = None,
         mount: CameraMount | None = None,
         max_captures: int = MAX_CAPTURES,
+        captures_dir: Path | None = None,
     ):
         """``camera`` (e.g. ``--camera``) is replaced by ``camera_info`` messages; ``hfov_deg`` is
         the fallback without either, sized to the first captured frame."""
         self.params = params
         self.max_captures = max_captures
+        self.captures_dir = captures_dir
+        self._entries: list[DatasetEntry] = []
+        self._camera_yaml: str | None = None
         self.camera = camera
         self.hfov_deg = hfov_deg
         self.mount = mount
@@ -412,9 +422,36 @@ class Recorder:
                 return False
         heading = float(heading) % (2.0 * math.pi)
         self.captured.append((f"capture_{len(self.captured):04d}", heading, image))
+        if self.captures_dir is not None:
+            self._save_capture(self.captures_dir, *self.captured[-1])
         if len(self.captured) == self.max_captures:
             self.warn(f"{self.max_captures} frames captured, the maximum: further captures are refused; press q to save")
         return True
+
+    def _save_capture(self, root: Path, name: str, heading: float, image: np.ndarray) -> None:
+        """Add the capture to the dataset folder ``root``; a failure leaves it in memory only (warned)."""
+        try:
+            ok, png = cv2.imencode(".png", image)
+            if not ok:
+                raise ViscompassError("it cannot be encoded as PNG")
+            root.mkdir(parents=True, exist_ok=True)
+            write_bytes_atomic(root / f"{name}.png", png.tobytes())
+            self._entries.append(DatasetEntry(f"{name}.png", root / f"{name}.png", math.degrees(heading)))
+            write_index(root, self._entries)
+            camera = self._camera(self.captured[0][2])
+            text = None if camera is None else camera_info_yaml(camera)
+            if text is not None and text != self._camera_yaml:
+                write_bytes_atomic(root / CAMERA_NAME, text.encode())
+                self._camera_yaml = text
+        except (OSError, ViscompassError) as exc:
+            self.warn(f"{name} is kept in memory only: cannot write it to {root} ({exc})")
+
+    def _camera(self, image: np.ndarray) -> CameraModel | None:
+        """The camera of the map: ``camera``, else ``hfov_deg`` sized to ``image`` (the first capture)."""
+        if self.camera is None and self.hfov_deg is not None:
+            h, w = image.shape[:2]
+            return CameraModel.from_fov(w, h, self.hfov_deg, self.mount)
+        return self.camera
 
     def build(self) -> FeatureMap:
         """The map of the captured frames (refused without frames or camera)."""
@@ -423,10 +460,7 @@ class Recorder:
         bad = [name for name, h, _ in self.captured if not math.isfinite(h)]
         if bad:
             raise ViscompassError(f"{bad[0]} has a non-finite heading; the map would not load again, so it is not saved")
-        camera = self.camera
-        if camera is None and self.hfov_deg is not None:
-            h, w = self.captured[0][2].shape[:2]
-            camera = CameraModel.from_fov(w, h, self.hfov_deg, self.mount)
+        camera = self._camera(self.captured[0][2])
         if camera is None:
             raise ViscompassError("no camera: publish camera_info, or give --camera YAML or --hfov DEG")
         views = [MapView(name, h, partial(np.asarray, img)) for name, h, img in self.captured]

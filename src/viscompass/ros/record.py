@@ -4,7 +4,9 @@
 DDS one, ``viscompass.ros.dds.run_recorder``) until ``stop`` is set, with a thread reading key
 lines (``Enter``: capture with the tf heading, ``HEADING_DEG``: capture at that heading, ``q``:
 save and quit); then it builds the map of the captured frames, compacts it (unless
-``keep_duplicates``) and saves it.
+``keep_duplicates``) and saves it. Every capture is written at once to the dataset folder
+``OUTPUT.captures`` beside the output (:func:`captures_dir`), from which
+``viscompass map build`` rebuilds the map when the session ends before it is saved.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from ..absolute.mapfile import map_from_bytes, map_to_bytes
 from ..atomic import write_bytes_atomic
 from ..camera import CameraModel, CameraMount
 from ..errors import ViscompassError
+from ..io.dataset import INDEX_NAME
 from .node import Recorder
 from .params import NodeParams
 
@@ -44,6 +47,12 @@ class RecordRun:
     @property
     def frames(self) -> int:
         return len(self.fmap.images)
+
+
+def captures_dir(output: Path) -> Path:
+    """The dataset folder of a recording's captures: ``OUT.captures`` beside ``OUT.vcmap``."""
+    output = Path(output)
+    return output.with_name(f"{output.stem if output.suffix else output.name}.captures")
 
 
 def dds_recorder_transport(
@@ -80,7 +89,13 @@ def record_map(
     warn = warn or (lambda _m: None)
     say = info or (lambda _m: None)
     stop = stop if stop is not None else threading.Event()
-    recorder = Recorder(params, camera, warn=warn, hfov_deg=hfov_deg, mount=mount)
+    captures = captures_dir(output)
+    if captures.exists() and (not captures.is_dir() or any(captures.iterdir())):
+        raise ViscompassError(
+            f"{captures} already holds the captures of an earlier recording; rebuild its map with "
+            f"'viscompass map build {captures} -o {output}', or move it away to record again"
+        )
+    recorder = Recorder(params, camera, warn=warn, hfov_deg=hfov_deg, mount=mount, captures_dir=captures)
     if keys is not None:
         say(
             f"recording {output}: Enter (or {params.capture_topic}) captures with the tf heading "
@@ -108,6 +123,22 @@ def record_map(
 
         threading.Thread(target=read_keys, name="record-keys", daemon=True).start()
     transport(recorder, params, domain_id, stop, warn)
+    try:
+        fmap = _build_and_save(recorder, output, keep_duplicates)
+    except BaseException:  # a refusal, Ctrl-C or a crash during the (long) build: the frames are on disk
+        if (captures / INDEX_NAME).is_file():
+            warn(
+                f"the map was not saved; the captured frames are kept in {captures}: "
+                f"rebuild with 'viscompass map build {captures} -o {output}'"
+            )
+        raise
+    if (captures / INDEX_NAME).is_file():
+        say(f"the captured frames stay in {captures}")
+    return RecordRun(fmap, Path(output))
+
+
+def _build_and_save(recorder: Recorder, output: Path, keep_duplicates: bool) -> FeatureMap:
+    """The recorder's finished map, saved atomically once it is known to load again."""
     fmap = finished_map(recorder.build(), compact=not keep_duplicates)
     data = map_to_bytes(fmap)
     try:  # a map that would not load again is refused, not saved
@@ -115,7 +146,7 @@ def record_map(
     except ViscompassError as exc:
         raise ViscompassError(f"{exc}; not saved to {output}") from None
     write_bytes_atomic(output, data)
-    return RecordRun(fmap, Path(output))
+    return fmap
 
 
-__all__ = ["RecordRun", "RecorderTransport", "dds_recorder_transport", "record_map"]
+__all__ = ["RecordRun", "RecorderTransport", "captures_dir", "dds_recorder_transport", "record_map"]

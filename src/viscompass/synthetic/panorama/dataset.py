@@ -19,26 +19,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...atomic import write_bytes_atomic
-from ...camera import CameraModel
+from ...camera import CameraModel, camera_info_yaml
 from ...data import DEFAULT_PANORAMA, data_path
 from ...errors import ViscompassError
 from ...images import read_image
 from ...io.dataset import CAMERA_NAME, DatasetEntry, write_index
 from ...progress import Progress
 from .views import random_jitter, render_view
-
-
-def camera_info_yaml(camera: CameraModel) -> str:
-    """The camera as a ROS ``camera_info`` YAML text (the mount is not part of that format)."""
-    k = ", ".join(f"{v:.6f}" for v in camera.matrix)
-    coefficients = camera.distortion or (0.0,) * 5
-    model = camera.distortion_model if camera.distortion_model in ("plumb_bob", "rational_polynomial") else "plumb_bob"
-    d = ", ".join(f"{v:.8f}" for v in coefficients)
-    return (
-        f"image_width: {camera.width}\nimage_height: {camera.height}\ncamera_name: {camera.name or 'rendered'}\n"
-        f"camera_matrix:\n  rows: 3\n  cols: 3\n  data: [{k}]\n"
-        f"distortion_model: {model}\ndistortion_coefficients:\n  rows: 1\n  cols: {len(coefficients)}\n  data: [{d}]\n"
-    )
 
 
 def _write_set(root: Path, camera: CameraModel, items: list[tuple[str, float, NDArray[np.uint8]]]) -> None:
