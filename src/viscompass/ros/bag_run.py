@@ -104,7 +104,7 @@ def run_bag(
         run = _Pass(reader, source, options, warn)
         run.camera = _camera(reader, source, options, info)
         if kind == "bag":
-            with bag_writer.new_bag(output) as writer:
+            with bag_writer.new_bag(output, info=info) as writer:
                 copier = None if options.compass_topics_only else bag_writer.BagCopier(reader, writer)
                 topics = bag_writer.CompassTopics(writer, field_side=not source.relative)
                 if run.fusion is not None:

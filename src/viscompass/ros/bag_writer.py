@@ -1,15 +1,19 @@
 """Writing a new rosbag2 bag: the input's messages copied and the compass's topics added,
-built in a temporary folder and renamed into place, so a failure never leaves a half-written bag."""
+built in a temporary folder and renamed into place, so a failure never leaves a half-written bag.
+
+The temporary folder ``.OUT.PID.XXXXXXXX.tmp`` names the process writing it: a killed run's
+folder is removed by the next run to the same output once that process is gone."""
 
 from __future__ import annotations
 
 import contextlib
 import os
 import queue
+import re
 import shutil
 import tempfile
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -78,12 +82,46 @@ class BagWriterThread:
         self._thread.join()
 
 
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, ValueError):  # another user's process, or not a pid: keep its folder
+        return True
+    return True
+
+
+def remove_stale_temporaries(target: Path, info: Callable[[str], object] | None = None) -> list[Path]:
+    """Remove the temporary folders of ``target`` left by killed runs (their process is gone);
+    the removed folders."""
+    pattern = re.compile(rf"\.{re.escape(target.name)}\.(\d+)\.[^.]+\.tmp")
+    removed = []
+    try:
+        candidates = list(target.parent.iterdir()) if target.parent.is_dir() else []
+    except OSError:
+        return []
+    for folder in candidates:
+        match = pattern.fullmatch(folder.name)
+        if match is None or not folder.is_dir() or folder.is_symlink() or _pid_alive(int(match.group(1))):
+            continue
+        shutil.rmtree(folder, ignore_errors=True)
+        if not folder.exists():
+            removed.append(folder)
+            if info is not None:
+                info(f"removed {folder}, the temporary folder of an interrupted run (process {match.group(1)} is gone)")
+    return removed
+
+
 @contextlib.contextmanager
-def new_bag(path: str | Path, storage: str | None = None) -> Iterator[BagWriterThread]:
+def new_bag(
+    path: str | Path, storage: str | None = None, info: Callable[[str], object] | None = None
+) -> Iterator[BagWriterThread]:
     """A writer for a new rosbag2 folder ``path``, written atomically.
 
     The bag is written in a temporary folder beside ``path`` and renamed to ``path`` when the
-    block ends without an exception; on an exception nothing is left behind.
+    block ends without an exception; on an exception nothing is left behind. Temporary folders
+    of ``path`` whose process is gone (a killed run) are removed first, each with an ``info`` line.
     """
     from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 
@@ -93,7 +131,8 @@ def new_bag(path: str | Path, storage: str | None = None) -> Iterator[BagWriterT
     plugin = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}[storage or storage_for(target)]
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        tmp_root = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+        remove_stale_temporaries(target, info)
+        tmp_root = Path(tempfile.mkdtemp(prefix=f".{target.name}.{os.getpid()}.", suffix=".tmp", dir=target.parent))
     except OSError as exc:
         raise BagError(f"cannot write {target}: {exc.strerror or exc}; check the folder and permissions") from exc
     inner = tmp_root / target.name  # the bag's own name, so its storage file is named after it
