@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from tests.support.bags import T0, Frame, headings_deg, rendered_frames, write_bag
-from tests.support.cli import assert_user_error, assert_warned, run
+from tests.support.bags import T0, Frame, damaged_copy, headings_deg, rendered_frames, write_bag, write_small_bag
+from tests.support.cli import assert_user_error, assert_warned, read_csv, run
 from tests.support.images import nadir_view
 from viscompass.absolute import load_map
 from viscompass.camera import CameraModel
@@ -414,3 +414,18 @@ def test_bag_run_relative_publishes_the_tracked_yaw(capsys, uav_bag, tmp_path) -
     assert list(rows[0]) == ["frame", "t", "yaw_deg", "confidence", "yaw_std_deg"]
     assert float(rows[6]["confidence"]) == 0.0 and rows[6]["yaw_deg"] == rows[5]["yaw_deg"]
     assert float(rows[-1]["yaw_deg"]) == pytest.approx(YAWS[-1], abs=0.2)
+
+
+def test_bag_run_on_a_damaged_bag_keeps_the_frames_before_the_damage(capsys, tmp_path) -> None:
+    bag = damaged_copy(write_small_bag(tmp_path, "ros1"), tmp_path / "damaged", [("forge", 16898, 1)])
+    out = tmp_path / "out.csv"
+    code, _, err = run(capsys, "bag", "run", str(bag), "--image-topic", TOPIC, "--relative", "-o", str(out))
+    assert_warned(code, err, str(bag), "damaged after", "messages")
+    assert "Traceback" not in err
+    assert len(read_csv(out)) == 1  # the frame before the damaged record
+
+
+def test_bag_info_on_a_damaged_bag_is_one_error_line(capsys, tmp_path) -> None:
+    bag = damaged_copy(write_small_bag(tmp_path, "mcap"), tmp_path / "damaged", [("truncate", 300, 0)])
+    code, _, err = run(capsys, "bag", "info", str(bag))
+    assert_user_error(code, err, str(bag))

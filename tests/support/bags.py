@@ -4,6 +4,8 @@ camera_info, tf and odometry, in rosbag2 (sqlite3 or mcap) or ROS 1 format."""
 from __future__ import annotations
 
 import math
+import shutil
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -189,3 +191,58 @@ def rendered_frames(panorama, camera, headings: list[float], dt: float = 1 / 30,
     from viscompass.synthetic.panorama import render_view
 
     return [Frame(i * dt, render_view(panorama, camera, math.radians(h)), math.radians(h), **kw) for i, h in enumerate(headings)]
+
+
+# --------------------------------------------------------------------------- damaged bags
+def small_frames(n: int = 4) -> list[Frame]:
+    rng = np.random.default_rng(7)
+    return [Frame(i / 30, rng.integers(0, 255, (24, 32, 3), np.uint8), 0.3 * i) for i in range(n)]
+
+
+def write_small_bag(folder: Path, kind: str) -> Path:
+    """A valid bag of ``kind`` with four 32x24 frames, camera_info, tf and odometry."""
+    name = "small.bag" if kind == "ros1" else f"small_{kind}"
+    return write_bag(folder / name, small_frames(), CameraModel.from_fov(32, 24, 70.0), fmt=kind)
+
+
+def storage_file(bag: Path) -> Path:
+    """The file whose bytes are damaged: the ``.bag`` or the rosbag2 folder's ``.db3`` / ``.mcap``."""
+    if bag.is_file():
+        return bag
+    return next(p for p in bag.iterdir() if p.suffix in (".db3", ".mcap"))
+
+
+def mutate(data: bytes, ops: list[tuple[str, int, int]]) -> bytes:
+    """Apply ``(kind, position, value)`` damage: ``flip`` xors a byte, ``forge`` writes a huge or
+    odd little-endian length (u32 or u64), ``truncate`` cuts the file; positions are taken
+    modulo the length."""
+    buf = bytearray(data)
+    for kind, pos, value in ops:
+        if not buf:
+            break
+        pos %= len(buf)
+        if kind == "flip":
+            buf[pos] ^= (value % 255) + 1
+        elif kind == "forge":
+            lengths = (0xFFFFFFFF, 0x7FFFFFFF, 0x10000000, 0, 1, len(buf) * 2)
+            length = lengths[value % len(lengths)]
+            field = struct.pack("<Q", length) if value % 2 else struct.pack("<I", length & 0xFFFFFFFF)
+            buf[pos : pos + len(field)] = field[: len(buf) - pos]
+        else:
+            del buf[pos:]
+    return bytes(buf)
+
+
+def damaged_copy(bag: Path, into: Path, ops: list[tuple[str, int, int]]) -> Path:
+    """A copy of ``bag`` in ``into`` with its storage file damaged by ``ops``."""
+    if into.exists():
+        shutil.rmtree(into)
+    into.mkdir(parents=True)
+    copy = into / bag.name
+    if bag.is_file():
+        copy.write_bytes(mutate(bag.read_bytes(), ops))
+        return copy
+    shutil.copytree(bag, copy)
+    target = storage_file(copy)
+    target.write_bytes(mutate(target.read_bytes(), ops))
+    return copy

@@ -203,7 +203,9 @@ def cmd_map(args: argparse.Namespace, ctx: CliContext) -> int:
         f"wrote {args.output}: {len(fmap)} {fmap.detector_name} features from {len(fmap.images)} frames"
         + (f" ({warn.count} frames skipped)" if warn.count else "")
     )
-    return 2 if warn.count else 0
+    if result.damaged:
+        ctx.warn(f"{result.damaged}; the map has the frames before it")
+    return 2 if warn.count or result.damaged else 0
 
 
 # --------------------------------------------------------------------------- run
@@ -238,4 +240,6 @@ def cmd_run(args: argparse.Namespace, ctx: CliContext) -> int:
         ctx.warn(f"{stats.skipped_messages} messages of other topics could not be copied into {out}")
     if stats.bad:
         ctx.warn(f"{stats.bad} of {stats.frames} frames could not be used")
-    return 2 if stats.bad or stats.skipped_messages else 0
+    if stats.damaged:
+        ctx.warn(f"{stats.damaged}; {out} has the frames before it")
+    return 2 if stats.bad or stats.skipped_messages or stats.damaged else 0

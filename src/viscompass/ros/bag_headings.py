@@ -4,6 +4,7 @@ odometry or pose topic, or a CSV ``t,heading_deg``."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -12,7 +13,7 @@ import numpy as np
 from ..errors import BagError, ViscompassError
 from ..geometry import wrap_2pi
 from ..io.csv_rows import read_csv_rows
-from .bags import require_topic
+from .bags import DamagedBagError, messages, require_topic
 from .rosmsg import stamp_to_ns, yaw_from_quaternion
 from .tf import TfBuffer
 
@@ -93,12 +94,15 @@ def read_heading_csv(path: Path, max_gap: float) -> SampledTrack:
     return SampledTrack(times, headings, max_gap, f"CSV {path}")
 
 
-def _tf_buffer(reader: Any, max_gap: float) -> tuple[TfBuffer, int]:
+OnDamage = Callable[[DamagedBagError], None]
+
+
+def _tf_buffer(reader: Any, max_gap: float, on_damage: OnDamage | None = None) -> tuple[TfBuffer, int]:
     """The bag's tf tree and the number of tf messages that could not be read."""
     tf = TfBuffer(max_gap)
     skipped = 0
     conns = [c for c in reader.connections if c.msgtype == TF_TYPE]
-    for conn, _t, raw in reader.messages(connections=conns):
+    for conn, _t, raw in messages(reader, conns, on_damage):
         try:
             tf.add_message(reader.deserialize(raw, TF_TYPE), static=conn.topic.endswith("tf_static"))
         except Exception:  # noqa: BLE001 - a malformed message is skipped and counted
@@ -106,19 +110,21 @@ def _tf_buffer(reader: Any, max_gap: float) -> tuple[TfBuffer, int]:
     return tf, skipped
 
 
-def heading_track(reader: Any, spec: str, max_gap: float = 0.25) -> HeadingTrack:
+def heading_track(reader: Any, spec: str, max_gap: float = 0.25, on_damage: OnDamage | None = None) -> HeadingTrack:
     """The heading source ``--heading-from`` names.
 
     ``tf`` (``map`` or else ``odom`` -> ``base_link`` or else ``base_footprint``),
     ``tf:PARENT:CHILD``, a topic of ``nav_msgs/Odometry``, ``geometry_msgs/PoseStamped``,
     ``PoseWithCovarianceStamped`` or ``TransformStamped``, or a ``.csv`` file (``t,heading_deg``).
+    A damaged record of the bag ends the track there when ``on_damage`` is given (it gets the
+    :class:`DamagedBagError`), else raises it.
     """
     if spec.lower().endswith(".csv") or (Path(spec).is_file() and not spec.startswith("/")):
         return read_heading_csv(Path(spec), max_gap)
     if spec == "tf" or spec.startswith("tf:"):
         if not any(c.msgtype == TF_TYPE for c in reader.connections):
             raise BagError(f"the bag has no /tf topic for --heading-from {spec}; use an odometry topic or a CSV")
-        tf, skipped = _tf_buffer(reader, max_gap)
+        tf, skipped = _tf_buffer(reader, max_gap, on_damage)
         parts = spec.split(":")
         if len(parts) == 3 and all(parts[1:]):
             parent, child = parts[1], parts[2]
@@ -133,7 +139,7 @@ def heading_track(reader: Any, spec: str, max_gap: float = 0.25) -> HeadingTrack
     orientation = POSE_TYPES[info.msgtype]
     times, headings = [], []
     unusable = 0
-    for _conn, log_ns, raw in reader.messages(connections=info.connections):
+    for _conn, log_ns, raw in messages(reader, info.connections, on_damage):
         try:
             msg = reader.deserialize(raw, info.msgtype)
             q = orientation(msg)

@@ -63,6 +63,7 @@ class BagMap:
     frames: int  # frames in the map
     skipped: int  # frames without an image or a heading
     track_skipped: int  # messages of the heading source that could not be used
+    damaged: str = ""  # why the bag could not be read to its end (the map has what came before)
 
 
 def select_frames(
@@ -104,25 +105,28 @@ def build_bag_map(
     """The map of ``bag``'s frames; the camera is ``camera_for_size((width, height))`` when
     given (e.g. ``--camera``, ``--hfov``), else the bag's ``camera_info``."""
     warn = warn or (lambda _m: None)
+    damage: list[bags.DamagedBagError] = []
     with bags.open_bag(bag) as reader:
         topic = bags.require_topic(reader, options.image_topic, bags.IMAGE_TYPES, "image")
-        track = bag_headings.heading_track(reader, options.heading_from, options.max_gap)
+        track = bag_headings.heading_track(reader, options.heading_from, options.max_gap, damage.append)
         if track.skipped:
             warn(f"{track.skipped} messages of {track.description} could not be read or hold no orientation; skipped")
         camera = None if camera_for_size is not None else _bag_camera(reader, options, info)
-        frames: Iterable[bags.BagFrame] = bags.iter_frames(reader, options.image_topic)
+        frames: Iterable[bags.BagFrame] = bags.iter_frames(reader, options.image_topic, damage.append)
         if progress is not None:
             frames = progress(frames, "bag frames", topic.msgcount)
         kept, skipped = select_frames(frames, track, options, warn)
     if not kept:
-        raise BagError(f"no frame of {options.image_topic} has an image and a heading; see the warnings above")
+        why = f"; {damage[0]}" if damage else "; see the warnings above"
+        raise BagError(f"no frame of {options.image_topic} has an image and a heading{why}")
     if camera is None:
         assert camera_for_size is not None
         camera = camera_for_size((kept[0].image.shape[1], kept[0].image.shape[0]))
     x, y = (options.position[0], options.position[1]) if options.position else (None, None)
     views = [MapView(k.name, k.heading, _loader(k.image), x, y) for k in kept]
     fmap = build_feature_map(views, detector, camera, source=str(Path(bag).resolve()))
-    return BagMap(finished_map(fmap, compact=options.compact), len(kept), skipped, track.skipped)
+    damaged = str(min(damage, key=lambda d: d.after)) if damage else ""
+    return BagMap(finished_map(fmap, compact=options.compact), len(kept), skipped, track.skipped, damaged)
 
 
 def _loader(image: Any) -> Callable[[], Any]:

@@ -64,6 +64,7 @@ class RunStats:
     bad: int = 0
     with_prior: int = 0
     skipped_messages: int = 0  # messages of other topics that could not be copied
+    damaged: str = ""  # why the bag could not be read to its end (what came before was run)
     compass_s: float = 0.0
     total_s: float = 0.0
 
@@ -156,12 +157,16 @@ class _Pass:
         side = tuple(c for t in (self.imu, self.prior) if t is not None for c in t.connections)
         connections = () if copying else tuple(self.info.connections) + side
         index = 0
-        for conn, log_ns, raw in self.reader.messages(connections=connections):
+        for conn, log_ns, raw in bags.messages(self.reader, connections, self._damaged):
             frame = None
             if _key(conn) in image_conns:
                 frame = bags.decode_frame(self.reader, self.info.msgtype, index, log_ns, raw)
                 index += 1
             yield conn, log_ns, raw, frame
+
+    def _damaged(self, damage: bags.DamagedBagError) -> None:
+        """A damaged record ends the pass: the output keeps what came before."""
+        self.stats.damaged = str(damage)
 
     def run(
         self,

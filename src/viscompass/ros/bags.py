@@ -8,10 +8,12 @@ from ``camera_info``. The heading per frame is in :mod:`.bag_headings`, writing 
 from __future__ import annotations
 
 import contextlib
+import functools
 import queue
+import sqlite3
 import struct
 import threading
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
@@ -35,6 +37,43 @@ def _rosbags() -> Any:
     except ImportError as exc:  # pragma: no cover - part of the ros extra
         raise ViscompassError("bag support needs rosbags: pip install 'viscompass[ros]'") from exc
     return highlevel
+
+
+@functools.cache
+def reader_errors() -> tuple[type[BaseException], ...]:
+    """What ``rosbags`` raises for a damaged bag: its own errors, sqlite/apsw errors of a damaged
+    database, and the struct, value, index, overflow, assertion and memory errors of a record whose
+    bytes or forged length it takes at face value."""
+    from rosbags.highlevel import AnyReaderError
+    from rosbags.rosbag1 import ReaderError as Reader1Error
+    from rosbags.rosbag2 import ReaderError as Reader2Error
+    from rosbags.serde import SerdeError
+    from rosbags.typesys import TypesysError
+
+    found: list[type[BaseException]] = [AnyReaderError, Reader1Error, Reader2Error, SerdeError, TypesysError]
+    with contextlib.suppress(ImportError):  # rosbags reads sqlite3 bags with apsw when it is installed
+        import apsw
+
+        found.append(apsw.Error)
+    found += [sqlite3.Error, struct.error, ValueError, KeyError, IndexError, EOFError, OverflowError]
+    found += [AssertionError, MemoryError, OSError, LookupError]
+    return tuple(found)
+
+
+def _reason(exc: BaseException, limit: int = 200) -> str:
+    """``exc`` as one line of at most ``limit`` characters, with its type."""
+    text = " ".join(str(exc).split()) or "no details"
+    if len(text) > limit:
+        text = text[: limit - 3] + "..."
+    return f"{type(exc).__name__}: {text}"
+
+
+class DamagedBagError(BagError):
+    """A bag that opened but whose record after ``after`` messages cannot be read."""
+
+    def __init__(self, path: str | Path, after: int, exc: BaseException):
+        self.path, self.after, self.reason = Path(path), after, _reason(exc)
+        super().__init__(f"the bag {path} is damaged after {after} messages ({self.reason})")
 
 
 def bag_path(path: str | Path) -> Path:
@@ -62,12 +101,51 @@ def open_bag(path: str | Path) -> Iterator[Any]:
     try:
         reader = highlevel.AnyReader([p])
         reader.open()
-    except (highlevel.AnyReaderError, OSError, ValueError, KeyError) as exc:
-        raise BagError(f"cannot read bag {path}: {exc}; check that it is a complete ROS 1 or rosbag2 recording") from exc
+    except reader_errors() as exc:
+        raise BagError(
+            f"cannot read bag {path} ({_reason(exc)}); check that it is a complete ROS 1 or rosbag2 recording"
+        ) from exc
     try:
         yield reader
     finally:
-        reader.close()
+        with contextlib.suppress(*reader_errors()):  # closing a damaged bag: the error that matters is raised already
+            reader.close()
+
+
+def messages(
+    reader: Any, connections: Iterable[Any] = (), on_damage: Callable[[DamagedBagError], None] | None = None
+) -> Iterator[tuple[Any, int, bytes]]:
+    """``reader.messages(connections=...)`` where a damaged record ends the iteration: with a
+    :class:`DamagedBagError` (how many messages came before and why), or, given ``on_damage``,
+    by handing it that error and stopping (the caller keeps what it read)."""
+    count = 0
+    it = iter(reader.messages(connections=tuple(connections)))
+    while True:
+        try:
+            item = next(it)
+        except StopIteration:
+            return
+        except reader_errors() as exc:
+            damage = DamagedBagError(_bag_name(reader), count, exc)
+            if on_damage is None:
+                raise damage from exc
+            on_damage(damage)
+            return
+        count += 1
+        yield item
+
+
+def _bag_name(reader: Any) -> str:
+    paths = getattr(reader, "paths", None) or ["?"]
+    return str(paths[0])
+
+
+def deserialize(reader: Any, raw: bytes, msgtype: str) -> Any:
+    """``reader.deserialize``; a message that does not deserialise raises :class:`BagError`."""
+    try:
+        return reader.deserialize(raw, msgtype)
+    except reader_errors() as exc:
+        raise BagError(f"a {msgtype} message of bag {_bag_name(reader)} cannot be deserialised ({_reason(exc)})") from exc
 
 
 @dataclass(frozen=True)
@@ -87,7 +165,7 @@ def topic_table(reader: Any) -> list[TopicRow]:
     for name, info in sorted(reader.topics.items()):
         size, encoding = None, ""
         if info.msgtype in IMAGE_TYPES and info.msgcount:
-            for _conn, _t, raw in reader.messages(connections=info.connections):
+            for _conn, _t, raw in messages(reader, info.connections):
                 try:
                     msg = reader.deserialize(raw, info.msgtype)
                     if hasattr(msg, "encoding"):
@@ -215,10 +293,11 @@ def decode_frame(reader: Any, msgtype: str, index: int, log_ns: int, raw: bytes)
         return BagFrame(index, int(log_ns), stamp, None, f"frame {index} cannot be deserialised ({type(exc).__name__}: {exc})")
 
 
-def iter_frames(reader: Any, topic: str) -> Iterator[BagFrame]:
-    """Decoded frames of an image topic in log order; a bad message is yielded with its error."""
+def iter_frames(reader: Any, topic: str, on_damage: Callable[[DamagedBagError], None] | None = None) -> Iterator[BagFrame]:
+    """Decoded frames of an image topic in log order; a bad message is yielded with its error. A
+    damaged record of the bag ends them (see :func:`messages`)."""
     info = require_topic(reader, topic, IMAGE_TYPES, "image")
-    for i, (_conn, log_ns, raw) in enumerate(reader.messages(connections=info.connections)):
+    for i, (_conn, log_ns, raw) in enumerate(messages(reader, info.connections, on_damage)):
         yield decode_frame(reader, info.msgtype, i, log_ns, raw)
 
 
@@ -240,8 +319,8 @@ def camera_info_topic_for(reader: Any, image_topic: str) -> str | None:
 def camera_from_bag(reader: Any, topic: str, mount: CameraMount | None = None) -> CameraModel:
     """The camera of the first ``CameraInfo`` message of ``topic``."""
     info = require_topic(reader, topic, (CAMERA_INFO_TYPE,), "camera_info")
-    for _conn, _t, raw in reader.messages(connections=info.connections):
-        msg = reader.deserialize(raw, CAMERA_INFO_TYPE)
+    for _conn, _t, raw in messages(reader, info.connections):
+        msg = deserialize(reader, raw, CAMERA_INFO_TYPE)
         return camera_from_info_msg(msg, mount, origin=f"camera_info topic {topic}")
     raise BagError(f"camera_info topic {topic} has no messages; give --camera YAML or --hfov DEG")
 
