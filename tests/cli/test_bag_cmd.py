@@ -420,7 +420,7 @@ def test_bag_run_on_a_damaged_bag_keeps_the_frames_before_the_damage(capsys, tmp
     bag = damaged_copy(write_small_bag(tmp_path, "ros1"), tmp_path / "damaged", [("forge", 16898, 1)])
     out = tmp_path / "out.csv"
     code, _, err = run(capsys, "bag", "run", str(bag), "--image-topic", TOPIC, "--relative", "-o", str(out))
-    assert_warned(code, err, str(bag), "damaged after", "messages")
+    assert_warned(code, err, str(bag), "damaged after", " message")
     assert "Traceback" not in err
     assert len(read_csv(out)) == 1  # the frame before the damaged record
 

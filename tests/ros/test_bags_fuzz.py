@@ -89,7 +89,7 @@ def test_damage_in_the_middle_keeps_the_messages_before_it(small_bags, tmp_path,
     seen: list[bags.DamagedBagError] = []
     with bags.open_bag(bag) as reader:
         read = sum(1 for _ in bags.messages(reader, (), seen.append))
-        with pytest.raises(bags.DamagedBagError, match=r"damaged after \d+ messages") as raised:
+        with pytest.raises(bags.DamagedBagError, match=r"damaged after \d+ messages?") as raised:
             for _ in bags.messages(reader):
                 pass
     assert len(seen) == 1 and seen[0].after == read == raised.value.after > 0

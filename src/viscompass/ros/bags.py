@@ -73,7 +73,7 @@ class DamagedBagError(BagError):
 
     def __init__(self, path: str | Path, after: int, exc: BaseException):
         self.path, self.after, self.reason = Path(path), after, _reason(exc)
-        super().__init__(f"the bag {path} is damaged after {after} messages ({self.reason})")
+        super().__init__(f"the bag {path} is damaged after {after} message{'' if after == 1 else 's'} ({self.reason})")
 
 
 def bag_path(path: str | Path) -> Path:
