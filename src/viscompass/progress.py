@@ -1,7 +1,7 @@
-"""The callbacks a long job takes from its caller: a progress bar over its items, and warnings.
+"""The progress callback a long job takes from its caller (a progress bar over its items).
 
-The library never prints: commands pass the CLI's progress bars and warning lines in, other
-callers pass their own (or nothing).
+The library never prints: commands pass the CLI's progress bars in (and warnings as a plain
+``warn(message)`` callable); other callers pass their own, or nothing.
 """
 
 from __future__ import annotations
@@ -11,9 +11,6 @@ from typing import Any
 
 #: ``progress(items, desc, total)``: the items again, while showing progress (``total`` may be unknown).
 Progress = Callable[[Iterable[Any], str, "int | None"], Iterable[Any]]
-
-#: ``warn(message)``: one line about an input that could not be used; the job goes on.
-Warn = Callable[[str], None]
 
 
 def no_progress(items: Iterable[Any], desc: str, total: int | None) -> Iterable[Any]:
