@@ -1,5 +1,6 @@
 import json
 import math
+import os
 import struct
 
 import numpy as np
@@ -71,6 +72,23 @@ def test_not_a_map(tmp_path):
         map_from_bytes(b"hello world, this is not a map at all" * 3)
     with pytest.raises(MapFormatError, match="does not exist"):
         load_map(tmp_path / "missing.vcmap")
+
+
+def test_a_fifo_is_refused_without_blocking(tmp_path):
+    fifo = tmp_path / "m.vcmap"
+    os.mkfifo(fifo)
+    with pytest.raises(MapFormatError, match="FIFO.*not a regular file"):
+        load_map(fifo)
+
+
+def test_a_map_over_the_size_cap_is_refused_before_it_is_read(tmp_path, orb_map, monkeypatch):
+    path = tmp_path / "m.vcmap"
+    save_map(orb_map, path)
+    monkeypatch.setattr(mapfile, "MAX_MAP_BYTES", path.stat().st_size - 1)
+    with pytest.raises(MapFormatError, match=r"MB, more than the .* MB a map may have.*MAX_MAP_BYTES"):
+        load_map(path)
+    monkeypatch.setattr(mapfile, "MAX_MAP_BYTES", path.stat().st_size)
+    assert load_map(path).descriptors.shape == orb_map.descriptors.shape
 
 
 def test_detector_mismatch(orb_map):

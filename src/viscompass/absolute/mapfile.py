@@ -28,6 +28,7 @@ from ..atomic import write_bytes_atomic
 from ..camera import CameraModel
 from ..errors import MapFormatError, MapMismatchError, ViscompassError
 from ..features import descriptor_width, detector_from_spec
+from ..inputs import read_regular_file, stat_regular_file
 from .calibration import ConfidenceCalibration
 from .feature_map import FeatureMap, LandmarkTable, MapImage
 
@@ -105,6 +106,9 @@ def save_map(fmap: FeatureMap, path: str | Path) -> None:
 
 #: Largest header (JSON) a map may declare: real maps have a few kB of metadata per image.
 MAX_HEADER_BYTES = 16 * 1024 * 1024
+#: The largest map file :func:`load_map` reads (it reads the whole file into memory): 2 GB, a
+#: 1120-view SIFT map with 1000 features a view is about 0.6 GB.
+MAX_MAP_BYTES = 2 << 30
 #: safetensors dtypes a map's arrays may have, with their item sizes (see _ARRAYS, _DTYPES).
 _TENSOR_DTYPES = {"U8": 1, "I32": 4, "F32": 4, "F64": 8}
 _MAX_REASON = 200  # characters of a reason quoted in an error message
@@ -404,10 +408,13 @@ def load_map(path: str | Path, detector: str | None = None) -> FeatureMap:
     path = Path(path)
     if path.is_dir():
         raise MapFormatError(f"{path} is a folder, not a map file; give the .vcmap file 'map build' wrote")
-    if not path.is_file():
+    if not path.exists():
         raise MapFormatError(f"map file {path} does not exist; build one with 'viscompass map build'")
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise MapFormatError(f"cannot read map file {path}: {exc.strerror or exc}") from exc
+    size = stat_regular_file(path, "map file", MapFormatError).st_size
+    if size > MAX_MAP_BYTES:
+        raise MapFormatError(
+            f"map file {path} is {size / 1e6:.0f} MB, more than the {MAX_MAP_BYTES / 1e6:.0f} MB a map may have; "
+            "check the file, or raise viscompass.absolute.mapfile.MAX_MAP_BYTES for a map this large"
+        )
+    data = read_regular_file(path, "map file", MapFormatError, max_bytes=MAX_MAP_BYTES)
     return map_from_bytes(data, origin=str(path), detector=detector)
