@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from ..errors import InvalidImageError, SourceError, ViscompassError
 from ..images import read_image, to_uint8
+from .video import open_video
 
 FRAME_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm", ".pnm")
 DEFAULT_FOLDER_FPS = 30.0
@@ -70,11 +71,7 @@ class FrameSequence:
             self.fps = fps or DEFAULT_FOLDER_FPS
             self.count: int | None = len(self._files)
         else:
-            capture = cv2.VideoCapture(str(self.path))
-            if not capture.isOpened():
-                raise SourceError(
-                    f"cannot open video {self.path}; check the file (a video OpenCV's FFmpeg reads) or give a folder of frames"
-                )
+            capture = open_video(self.path)
             ok, first = capture.read()
             if not ok or first is None:
                 capture.release()

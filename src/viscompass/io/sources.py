@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import SourceError
+from .video import open_video
 
 
 class FrameSource:
@@ -27,12 +28,14 @@ class FrameSource:
         self.name = source
         self.is_camera = source.isdigit()
         self.newest_only = self.is_camera if newest_only is None else newest_only
-        if not self.is_camera and not Path(source).is_file():
-            raise SourceError(f"video {source} does not exist; give a video file or a camera index such as 0")
-        self._cap = cv2.VideoCapture(int(source) if self.is_camera else source)
-        if not self._cap.isOpened():
-            what = f"camera {source}" if self.is_camera else f"video {source}"
-            raise SourceError(f"cannot open {what}; check the device or the file's format")
+        if self.is_camera:
+            self._cap = cv2.VideoCapture(int(source))
+            if not self._cap.isOpened():
+                raise SourceError(f"cannot open camera {source}; check the device (v4l2-ctl --list-devices lists them)")
+        else:
+            if not Path(source).exists():
+                raise SourceError(f"video {source} does not exist; give a video file or a camera index such as 0")
+            self._cap = open_video(source)
         fps = self._cap.get(cv2.CAP_PROP_FPS)
         self.fps = float(fps) if fps and fps > 0 else 0.0
         self._latest: NDArray[np.uint8] | None = None
