@@ -49,6 +49,7 @@ from .params import NodeParams
 from .pose import PoseFields
 from .rosmsg import PositionPrior, camera_from_info_msg, image_from_msg, position_prior_from_msg, stamp_to_ns
 from .tf import TfBuffer
+from .window import SampleWindow
 
 
 @dataclass(frozen=True)
@@ -84,23 +85,24 @@ class NodeStats:
     imu_late: int = 0  # IMU samples (or fixes) older than the heading filter's time, dropped
     prior_used: int = 0  # frames estimated with a position prior
     publish_failed: int = 0  # outputs whose publishing raised (counted in bad too)
-    latencies: collections.deque[float] = field(default_factory=lambda: collections.deque(maxlen=100_000))
+    #: per published frame, the latest 100 000 (an hour at 30 Hz): received to published, seconds
+    latencies: SampleWindow = field(default_factory=SampleWindow)
     #: per published frame: (waiting for the worker, decode + compass, publishing), seconds
-    stages: collections.deque[tuple[float, float, float]] = field(default_factory=lambda: collections.deque(maxlen=100_000))
+    stages: SampleWindow = field(default_factory=lambda: SampleWindow(width=3))
 
     def summary(self) -> dict[str, Any]:
         out: dict[str, Any] = {
             k: getattr(self, k)
             for k in ("received", "processed", "published", "dropped", "stale", "bad", "imu_late", "prior_used", "publish_failed")
         }
-        lat = np.asarray(self.latencies, dtype=np.float64) * 1e3
+        lat = self.latencies.values()[:, 0] * 1e3
         if lat.size:
             out.update(
                 latency_ms_median=round(float(np.median(lat)), 3),
                 latency_ms_p99=round(float(np.percentile(lat, 99)), 3),
                 latency_ms_max=round(float(lat.max()), 3),
             )
-        stages = np.asarray(self.stages, dtype=np.float64).reshape(-1, 3) * 1e3
+        stages = self.stages.values() * 1e3
         for i, name in enumerate(("wait", "compass", "publish")):
             if stages.size:
                 out[f"{name}_ms_median"] = round(float(np.median(stages[:, i])), 3)
@@ -306,7 +308,7 @@ class CompassNode:
         self.stats.published += 1
         self.stats.latencies.append(now - output.received)
         if taken is not None and processed is not None:
-            self.stats.stages.append((taken - output.received, processed - taken, now - processed))
+            self.stats.stages.append(taken - output.received, processed - taken, now - processed)
 
     def _report_bad(self, kind: str, message: str) -> None:
         self.stats.bad += 1
