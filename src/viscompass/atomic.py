@@ -1,12 +1,19 @@
-"""Atomic file writes: a temporary file in the target folder, then a rename."""
+"""Atomic file writes: a temporary file in the target folder, then a rename.
+
+A temporary file is named ``.NAME.PID.RANDOM.tmp`` after its target and the writing process; a
+run killed before its rename (``kill -9``, power loss) leaves it behind, and the next atomic
+write of the same target removes it once that process is gone (:func:`remove_stale_temporaries`).
+"""
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
+import shutil
 import stat
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
@@ -23,7 +30,8 @@ def atomic_writer(path: str | Path, mode: str = "wb", **kwargs: Any) -> Iterator
     target = Path(path)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+        remove_stale_temporaries(target)
+        fd, tmp_name = tempfile.mkstemp(prefix=temporary_prefix(target), suffix=".tmp", dir=target.parent)
         os.fchmod(fd, _mode_for(target))  # mkstemp makes 0600; give the mode a plain open() would
     except OSError as exc:
         raise ViscompassError(f"cannot write {target}: {exc.strerror or exc}; check the folder and permissions") from exc
@@ -41,6 +49,47 @@ def atomic_writer(path: str | Path, mode: str = "wb", **kwargs: Any) -> Iterator
         if isinstance(exc, OSError):
             raise ViscompassError(f"cannot write {target}: {exc.strerror or exc}; check the path and free space") from exc
         raise
+
+
+def temporary_prefix(target: Path) -> str:
+    """The name prefix of this process's temporary files and folders for ``target``."""
+    return f".{target.name}.{os.getpid()}."
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, ValueError):  # another user's process, or not a pid: keep its file
+        return True
+    return True
+
+
+def remove_stale_temporaries(target: str | Path, info: Callable[[str], object] | None = None) -> list[Path]:
+    """Remove the temporary files and folders of ``target`` that killed runs left behind (their
+    process is gone); the removed paths, each reported with an ``info`` line. A link is never followed."""
+    target = Path(target)
+    pattern = re.compile(rf"\.{re.escape(target.name)}\.(\d+)\.[^.]+\.tmp")
+    try:
+        candidates = list(target.parent.iterdir()) if target.parent.is_dir() else []
+    except OSError:
+        return []
+    removed = []
+    for path in candidates:
+        match = pattern.fullmatch(path.name)
+        if match is None or _pid_alive(int(match.group(1))):
+            continue
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            with contextlib.suppress(OSError):
+                path.unlink()
+        if not os.path.lexists(path):
+            removed.append(path)
+            if info is not None:
+                info(f"removed {path}, left by an interrupted run (process {match.group(1)} is gone)")
+    return removed
 
 
 def _is_folder(target: Path) -> bool:

@@ -52,5 +52,5 @@ def test_stale_temporary_folders_of_killed_runs_are_removed(tmp_path: Path) -> N
     with new_bag(tmp_path / "out_bag", info=infos.append) as writer:
         writer.add_connection("/x", "std_msgs/msg/Float32", typestore=store)
     assert not stale.exists() and live.is_dir() and other.is_dir()
-    assert infos == [f"removed {stale}, the temporary folder of an interrupted run (process {dead} is gone)"]
+    assert infos == [f"removed {stale}, left by an interrupted run (process {dead} is gone)"]
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([live.name, other.name, "out_bag"])

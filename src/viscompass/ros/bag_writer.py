@@ -9,7 +9,6 @@ from __future__ import annotations
 import contextlib
 import os
 import queue
-import re
 import shutil
 import tempfile
 import threading
@@ -19,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from ..atomic import remove_stale_temporaries, temporary_prefix
 from ..errors import BagError
 
 
@@ -82,37 +82,6 @@ class BagWriterThread:
         self._thread.join()
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except (PermissionError, OverflowError, ValueError):  # another user's process, or not a pid: keep its folder
-        return True
-    return True
-
-
-def remove_stale_temporaries(target: Path, info: Callable[[str], object] | None = None) -> list[Path]:
-    """Remove the temporary folders of ``target`` left by killed runs (their process is gone);
-    the removed folders."""
-    pattern = re.compile(rf"\.{re.escape(target.name)}\.(\d+)\.[^.]+\.tmp")
-    removed = []
-    try:
-        candidates = list(target.parent.iterdir()) if target.parent.is_dir() else []
-    except OSError:
-        return []
-    for folder in candidates:
-        match = pattern.fullmatch(folder.name)
-        if match is None or not folder.is_dir() or folder.is_symlink() or _pid_alive(int(match.group(1))):
-            continue
-        shutil.rmtree(folder, ignore_errors=True)
-        if not folder.exists():
-            removed.append(folder)
-            if info is not None:
-                info(f"removed {folder}, the temporary folder of an interrupted run (process {match.group(1)} is gone)")
-    return removed
-
-
 @contextlib.contextmanager
 def new_bag(
     path: str | Path, storage: str | None = None, info: Callable[[str], object] | None = None
@@ -132,7 +101,7 @@ def new_bag(
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
         remove_stale_temporaries(target, info)
-        tmp_root = Path(tempfile.mkdtemp(prefix=f".{target.name}.{os.getpid()}.", suffix=".tmp", dir=target.parent))
+        tmp_root = Path(tempfile.mkdtemp(prefix=temporary_prefix(target), suffix=".tmp", dir=target.parent))
     except OSError as exc:
         raise BagError(f"cannot write {target}: {exc.strerror or exc}; check the folder and permissions") from exc
     inner = tmp_root / target.name  # the bag's own name, so its storage file is named after it
