@@ -473,3 +473,20 @@ def _umask():
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def test_keygen_and_sign_make_a_map_that_a_keyed_machine_loads(capsys, tmp_path, orb_map, monkeypatch):
+    key = tmp_path / "team.key"
+    assert run(capsys, "map", "keygen", str(key))[0] == 0
+    signed = tmp_path / "signed.vcmap"
+    assert run(capsys, "map", "sign", str(orb_map), "--key", str(key), "-o", str(signed))[0] == 0
+    monkeypatch.setenv("VISCOMPASS_MAP_KEY", str(key))
+    assert run(capsys, "map", "info", str(signed))[0] == 0
+    code, _, err = run(capsys, "map", "info", str(orb_map))
+    assert_user_error(code, err, "is not signed", "viscompass map sign")
+
+
+def test_sign_without_a_key(capsys, orb_map, monkeypatch):
+    monkeypatch.delenv("VISCOMPASS_MAP_KEY", raising=False)
+    code, _, err = run(capsys, "map", "sign", str(orb_map))
+    assert_user_error(code, err, "no key to sign with", "map keygen")

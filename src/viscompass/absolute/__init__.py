@@ -13,7 +13,7 @@ from .estimators import HeadingEstimate, field_side_probability, seed_estimate, 
 from .feature_map import FeatureMap, MapView, build_feature_map
 from .landmarks import finished_map
 from .learning import LearningCompass, LearningSettings
-from .mapfile import load_map, save_map
+from .mapfile import load_map, save_map, sign_map
 
 __all__ = [
     "AbsoluteCompass",
@@ -33,5 +33,6 @@ __all__ = [
     "load_map",
     "save_map",
     "seed_estimate",
+    "sign_map",
     "vote_estimate",
 ]

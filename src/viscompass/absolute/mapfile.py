@@ -29,6 +29,7 @@ from ..camera import CameraModel
 from ..errors import MapFormatError, MapMismatchError, ViscompassError
 from ..features import descriptor_width, detector_from_spec
 from ..inputs import read_regular_file, stat_regular_file
+from . import signing
 from .calibration import ConfidenceCalibration
 from .feature_map import FeatureMap, LandmarkTable, MapImage
 
@@ -56,8 +57,9 @@ def _digest(meta_json: str, arrays: dict[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
-def map_to_bytes(fmap: FeatureMap) -> bytes:
-    """Serialise a map (see the module docstring for the layout)."""
+def map_to_bytes(fmap: FeatureMap, key: bytes | None = None) -> bytes:
+    """Serialise a map (see the module docstring for the layout), signed with ``key`` when given
+    (:mod:`viscompass.absolute.signing`)."""
     from safetensors.numpy import save
 
     meta = {
@@ -90,18 +92,17 @@ def map_to_bytes(fmap: FeatureMap) -> bytes:
         landmark_cov=np.ascontiguousarray(table.cov, np.float64).reshape(-1, 3),
         landmark_rays=np.ascontiguousarray(table.rays, np.int32),
     )
-    header = {
-        "format": FORMAT_NAME,
-        "format_version": str(FORMAT_VERSION),
-        "viscompass": meta_json,
-        "sha256": _digest(meta_json, arrays),
-    }
+    digest = _digest(meta_json, arrays)
+    header = {"format": FORMAT_NAME, "format_version": str(FORMAT_VERSION), "viscompass": meta_json, "sha256": digest}
+    if key is not None:
+        header.update(signing.signature_fields(key, digest))
     return save(arrays, metadata=header)
 
 
-def save_map(fmap: FeatureMap, path: str | Path) -> None:
-    """Write a map file atomically (temporary file + rename)."""
-    write_bytes_atomic(path, map_to_bytes(fmap))
+def save_map(fmap: FeatureMap, path: str | Path, key: bytes | None = None) -> None:
+    """Write a map file atomically (temporary file + rename), signed with ``key``, else with the
+    key of ``VISCOMPASS_MAP_KEY`` when that is set (:mod:`viscompass.absolute.signing`)."""
+    write_bytes_atomic(path, map_to_bytes(fmap, key if key is not None else signing.key_from_environment()))
 
 
 #: Largest header (JSON) a map may declare: real maps have a few kB of metadata per image.
@@ -168,8 +169,9 @@ def _check_tensors(header: dict[str, Any], data_size: int, names: tuple[str, ...
             raise _BadMap(f"array {name} of shape {shape} and dtype {dtype} does not fit its {end - begin} bytes")
 
 
-def map_from_bytes(data: bytes, origin: str = "map", detector: str | None = None) -> FeatureMap:
-    """Parse and verify a map; refuse it if its detector is not ``detector`` (when given).
+def map_from_bytes(data: bytes, origin: str = "map", detector: str | None = None, key: bytes | None = None) -> FeatureMap:
+    """Parse and verify a map; refuse it if its detector is not ``detector``, or if it lacks a
+    valid signature under ``key`` (each when given).
 
     Every problem with the file (truncation, a corrupt or oversized header, unsupported
     dtypes, arrays that disagree, metadata of the wrong type, non-finite or absurd numbers)
@@ -206,8 +208,11 @@ def map_from_bytes(data: bytes, origin: str = "map", detector: str | None = None
     missing = [n for n in names if n not in arrays]
     if missing or not isinstance(meta_json, str):
         raise MapFormatError(f"{origin} lacks {', '.join(missing) or 'metadata'}; it is damaged")
-    if _digest(meta_json, {n: arrays[n] for n in names}) != meta_block.get("sha256"):
+    digest = _digest(meta_json, {n: arrays[n] for n in names})
+    if digest != meta_block.get("sha256"):
         raise MapFormatError(f"{origin} fails its integrity check (edited or damaged); rebuild it")
+    if key is not None:
+        signing.verify(meta_block, digest, key, origin)
     try:
         meta = json.loads(meta_json)
     except (ValueError, RecursionError):  # ValueError: bad JSON, a number of > 4300 digits
@@ -403,8 +408,9 @@ def _calibrations(data: Any) -> dict[str, dict[str, Any]]:
     return dict(data)
 
 
-def load_map(path: str | Path, detector: str | None = None) -> FeatureMap:
-    """Load and verify a map file. See :func:`map_from_bytes`."""
+def load_map(path: str | Path, detector: str | None = None, key: bytes | None = None) -> FeatureMap:
+    """Load and verify a map file (:func:`map_from_bytes`); with ``key``, or else with the key of
+    ``VISCOMPASS_MAP_KEY`` when that is set, only a map signed under it loads."""
     path = Path(path)
     if path.is_dir():
         raise MapFormatError(f"{path} is a folder, not a map file; give the .vcmap file 'map build' wrote")
@@ -416,5 +422,17 @@ def load_map(path: str | Path, detector: str | None = None) -> FeatureMap:
             f"map file {path} is {size / 1e6:.0f} MB, more than the {MAX_MAP_BYTES / 1e6:.0f} MB a map may have; "
             "check the file, or raise viscompass.absolute.mapfile.MAX_MAP_BYTES for a map this large"
         )
+    key = key if key is not None else signing.key_from_environment()
     data = read_regular_file(path, "map file", MapFormatError, max_bytes=MAX_MAP_BYTES)
-    return map_from_bytes(data, origin=str(path), detector=detector)
+    return map_from_bytes(data, origin=str(path), detector=detector, key=key)
+
+
+def sign_map(path: str | Path, key: bytes, output: str | Path | None = None) -> FeatureMap:
+    """Sign the map file ``path`` with ``key``, in place or into ``output`` (atomically); the map.
+
+    The map is verified by its digest first, not by a signature it may carry: signing is how a
+    team vouches for a map, whoever signed it before."""
+    data = read_regular_file(path, "map file", MapFormatError, max_bytes=MAX_MAP_BYTES)
+    fmap = map_from_bytes(data, origin=str(path))
+    save_map(fmap, output or path, key=key)
+    return fmap

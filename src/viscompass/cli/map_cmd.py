@@ -1,4 +1,4 @@
-"""``viscompass map build|append|info|merge``."""
+"""``viscompass map build|append|info|merge|keygen|sign``."""
 
 from __future__ import annotations
 
@@ -43,6 +43,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     merge.add_argument("-o", "--output", type=Path, required=True, metavar="OUT")
     add_keep_duplicates(merge)
     merge.set_defaults(func=cmd_merge)
+
+    keygen = msub.add_parser("keygen", help="make a team key for signed maps (see VISCOMPASS_MAP_KEY)")
+    keygen.add_argument("key", type=Path, metavar="FILE", help="new key file to write (mode 0600); keep it secret")
+    keygen.set_defaults(func=cmd_keygen)
+
+    sign = msub.add_parser("sign", help="sign a map with the team key, so that machines asking for signed maps load it")
+    sign.add_argument("map", type=Path, metavar="MAP")
+    sign.add_argument("--key", type=Path, metavar="FILE", help="key file (default: the one VISCOMPASS_MAP_KEY names)")
+    sign.add_argument("-o", "--output", type=Path, metavar="OUT", help="write here instead of replacing MAP")
+    sign.set_defaults(func=cmd_sign)
 
 
 def cmd_build(args: argparse.Namespace, ctx: CliContext) -> int:
@@ -131,4 +141,27 @@ def cmd_merge(args: argparse.Namespace, ctx: CliContext) -> int:
 
     merged = merge_maps(args.maps, args.output, compact=not args.keep_duplicates, warn=ctx.warn).fmap
     ctx.info(f"wrote {args.output}: {len(merged)} features from {len(merged.images)} images")
+    return 0
+
+
+def cmd_keygen(args: argparse.Namespace, ctx: CliContext) -> int:
+    from ..absolute.signing import MAP_KEY_ENV, write_new_key
+
+    ident = write_new_key(args.key)
+    ctx.info(f"wrote key {ident} to {args.key}; copy it to your team's machines and set {MAP_KEY_ENV}={args.key}")
+    return 0
+
+
+def cmd_sign(args: argparse.Namespace, ctx: CliContext) -> int:
+    from ..absolute.mapfile import sign_map
+    from ..absolute.signing import MAP_KEY_ENV, key_from_environment, key_id, read_key
+    from ..errors import ViscompassError
+
+    key = read_key(args.key) if args.key is not None else key_from_environment()
+    if key is None:
+        raise ViscompassError(
+            f"no key to sign with; give --key FILE or set {MAP_KEY_ENV} (make a key with 'viscompass map keygen')"
+        )
+    sign_map(args.map, key, args.output)
+    ctx.info(f"signed {args.output or args.map} with key {key_id(key)}")
     return 0
