@@ -12,7 +12,16 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from tests.support.bags import T0, Frame, damaged_copy, headings_deg, rendered_frames, write_bag, write_small_bag
+from tests.support.bags import (
+    T0,
+    Frame,
+    damaged_copy,
+    headings_deg,
+    rendered_frames,
+    storage_file,
+    write_bag,
+    write_small_bag,
+)
 from tests.support.cli import assert_user_error, assert_warned, read_csv, run
 from tests.support.images import nadir_view
 from viscompass.absolute import load_map
@@ -429,3 +438,16 @@ def test_bag_info_on_a_damaged_bag_is_one_error_line(capsys, tmp_path) -> None:
     bag = damaged_copy(write_small_bag(tmp_path, "mcap"), tmp_path / "damaged", [("truncate", 300, 0)])
     code, _, err = run(capsys, "bag", "info", str(bag))
     assert_user_error(code, err, str(bag))
+
+
+def test_bag_map_on_a_damaged_bag_saves_a_map_of_the_frames_before_the_damage(capsys, tmp_path, bag_files) -> None:
+    """A recording whose database is damaged half-way: the views before the damage still make a map."""
+    source = bag_files["sqlite3"]
+    bag = damaged_copy(source, tmp_path / "damaged", [("flip", storage_file(source).stat().st_size // 2, 1)])
+    out = tmp_path / "half.vcmap"
+    code, _, err = map_bag(capsys, bag, "/odom", out)
+    assert_warned(code, err, str(bag), "damaged after")
+    assert "Traceback" not in err
+    headings = _map_headings(out)
+    assert 3 <= len(headings) < len(HEADINGS)  # some views before the damage, none after it
+    assert headings == sorted(round(h % 360.0, 3) for h in HEADINGS[: len(headings)])
