@@ -107,14 +107,15 @@ _LAUGHS = "".join(f"l{i}: &l{i} [{', '.join([f'*l{i - 1}'] * 9) if i else ', '.j
     [
         (_LAUGHS + _GOOD, r"uses a YAML alias \(\*l0 on line 2\)"),  # 9**9 lols if expanded
         ("image_width: &w 640\nimage_height: *w\ncamera_matrix: {data: [1, 0, 1, 0, 1, 1, 0, 0, 1]}\n", "YAML alias"),
-        ("x: " + "[" * 50_000 + "]" * 50_000 + "\n" + _GOOD, "nests too deeply"),
+        ("x: " + "[" * 50_000 + "]" * 50_000 + "\n" + _GOOD, "nests more than 32 levels of brackets deep"),
+        ("".join(" " * i + f"k{i}:\n" for i in range(40)) + " " * 40 + "v\n" + _GOOD, r"nests more than 32 levels deep \(line"),
         (_GOOD.replace("640", ".inf"), "cannot convert float infinity"),
         (_GOOD.replace("640", "9" * 5000), "cannot be read"),
         (_GOOD.replace("500, 0, 320", ".nan, 0, 320"), "not finite"),
         (_GOOD.replace("0, 0, 1]", "0, 0, 1.0e+999]"), "not finite"),
         (_GOOD.replace("640", "99999999999"), "too large"),
     ],
-    ids=["billion_laughs", "alias", "deep", "inf_width", "long_int", "nan_matrix", "overflow_float", "huge_width"],
+    ids=["billion_laughs", "alias", "deep", "deep_blocks", "inf_width", "long_int", "nan_matrix", "overflow_float", "huge_width"],
 )
 def test_hostile_camera_files_are_refused_with_the_file_name(tmp_path, text, message):
     path = tmp_path / "cam.yaml"

@@ -14,7 +14,9 @@ reader forever, a device would never end), with a bound on its size.
 from __future__ import annotations
 
 import errno
+import itertools
 import os
+import re
 import stat
 from pathlib import Path
 from typing import Any
@@ -165,6 +167,15 @@ class _AliasRefused(Exception):
     """A YAML alias met while composing (the message is its anchor and line)."""
 
 
+class _TooDeep(Exception):
+    """YAML nested deeper than :data:`MAX_YAML_DEPTH` (the message is the line)."""
+
+
+#: The deepest nesting of YAML collections :func:`load_yaml` reads: the files it reads (camera
+#: models, node parameters) nest three levels.
+MAX_YAML_DEPTH = 32
+
+
 _LOADER: Any = None
 
 
@@ -176,14 +187,31 @@ def _no_alias_loader() -> Any:
         import yaml
 
         class NoAliasSafeLoader(yaml.SafeLoader):
+            depth = 0
+
             def compose_node(self, parent: Any, index: Any) -> Any:
                 if self.check_event(yaml.AliasEvent):
                     event = self.peek_event()
                     raise _AliasRefused(f"*{event.anchor} on line {event.start_mark.line + 1}")
-                return super().compose_node(parent, index)
+                if self.depth >= MAX_YAML_DEPTH:  # PyYAML's pure-Python parser is quadratic in the nesting
+                    raise _TooDeep(f"line {self.peek_event().start_mark.line + 1}")
+                self.depth += 1
+                try:
+                    return super().compose_node(parent, index)
+                finally:
+                    self.depth -= 1
 
         _LOADER = NoAliasSafeLoader
     return _LOADER
+
+
+def _flow_depth(text: str) -> int:
+    """The deepest nesting of ``[`` and ``{`` in ``text``, quotes ignored (an upper bound of YAML's)."""
+    brackets = re.sub(r"[^\[\]{}]+", "", text)
+    if not brackets:
+        return 0
+    steps = (1 if c in "[{" else -1 for c in brackets)
+    return max(0, max(itertools.accumulate(steps)))
 
 
 def load_yaml(text: str, origin: str, error: type[ViscompassError] = ViscompassError, hint: str = "") -> Any:
@@ -203,16 +231,18 @@ def load_yaml(text: str, origin: str, error: type[ViscompassError] = ViscompassE
     import yaml
 
     hint = f"; {hint}" if hint else ""
+    if _flow_depth(text) > MAX_YAML_DEPTH:  # before PyYAML's scanner, which is quadratic in it
+        raise error(f"{origin} nests more than {MAX_YAML_DEPTH} levels of brackets deep{hint}")
     try:
         return yaml.load(text, Loader=_no_alias_loader())  # a SafeLoader: plain data only
     except _AliasRefused as exc:
         raise error(f"{origin} uses a YAML alias ({exc}); write the values out{hint}") from None
+    except _TooDeep as exc:
+        raise error(f"{origin} nests more than {MAX_YAML_DEPTH} levels deep ({exc}){hint}") from None
     except yaml.YAMLError as exc:
         line = getattr(getattr(exc, "problem_mark", None), "line", None)
         where = f" (line {line + 1})" if line is not None else ""
         raise error(f"{origin} is not valid YAML{where}{hint}") from None
-    except RecursionError:
-        raise error(f"{origin} nests too deeply to read{hint}") from None
     except (ValueError, OverflowError, TypeError) as exc:  # e.g. an integer of more than 4300 digits
         raise error(f"{origin} holds a value that cannot be read ({type(exc).__name__}: {exc}){hint}") from None
 
