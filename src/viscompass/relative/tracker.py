@@ -39,8 +39,12 @@ from .method import Increment, Overlay, YawMethod
 from .phase import PhaseMethod
 from .point_line import PointLineMethod
 from .similarity import Similarity
+from .sparse import SparseFallback, SparseMethod
 
 METHODS = ("pl", "affine", "phase")
+#: ``auto``: descriptor matching (:mod:`.sparse`) where the method finds no increment; ``on``: only
+#: descriptor matching (survey photographs); ``off``: the method alone.
+SPARSE_MODES = ("auto", "on", "off")
 
 
 @dataclass(frozen=True)
@@ -56,11 +60,13 @@ class KeyframeRule:
 
 @dataclass(frozen=True)
 class TrackerSettings:
-    """``method`` is one of :data:`METHODS`; ``initial_heading`` (rad, CCW) makes headings absolute."""
+    """``method`` is one of :data:`METHODS`; ``initial_heading`` (rad, CCW) makes headings absolute;
+    ``sparse`` is one of :data:`SPARSE_MODES`."""
 
     method: str = "pl"
     keyframes: KeyframeRule = field(default_factory=KeyframeRule)
     initial_heading: float | None = None
+    sparse: str = "auto"
 
 
 @dataclass(frozen=True)
@@ -69,7 +75,9 @@ class YawEstimate:
 
     ``yaw`` is relative to the first frame (rad, unwrapped, CCW); ``heading`` is absolute in
     ``[0, 2 pi)`` when an initial heading was given. ``status`` is ``ok``, ``keyframe``, ``lost``
-    (no increment: yaw repeated, confidence 0) or ``reanchored``.
+    (no increment: yaw repeated, confidence 0), ``reanchored`` (after a long loss) or
+    ``no-overlap`` (the frame shares nothing with the keyframe, e.g. across a turn between survey
+    photographs: yaw repeated, confidence 0, and the frame is the new keyframe at once).
     """
 
     yaw: float
@@ -82,12 +90,16 @@ class YawEstimate:
     overlay: Overlay = field(default_factory=Overlay)
 
 
-def create_method(name: str) -> YawMethod:
-    """The yaw-increment method called ``name``."""
+def create_method(name: str, sparse: str = "off") -> YawMethod:
+    """The yaw-increment method called ``name``, with the sparse matcher as ``sparse`` says (:data:`SPARSE_MODES`)."""
     methods: dict[str, type[YawMethod]] = {"pl": PointLineMethod, "affine": AffineMethod, "phase": PhaseMethod}
-    if name in methods:
-        return methods[name]()
-    raise ViscompassError(f"unknown tracking method {name!r}; choose one of {', '.join(METHODS)}")
+    if name not in methods:
+        raise ViscompassError(f"unknown tracking method {name!r}; choose one of {', '.join(METHODS)}")
+    if sparse not in SPARSE_MODES:
+        raise ViscompassError(f"unknown sparse mode {sparse!r}; choose one of {', '.join(SPARSE_MODES)}")
+    if sparse == "on":
+        return SparseMethod()
+    return SparseFallback(methods[name]()) if sparse == "auto" else methods[name]()
 
 
 class RelativeTracker:
@@ -95,7 +107,7 @@ class RelativeTracker:
 
     def __init__(self, settings: TrackerSettings = TrackerSettings(), method: YawMethod | None = None) -> None:
         self.settings = settings
-        self.method = method if method is not None else create_method(settings.method)
+        self.method = method if method is not None else create_method(settings.method, settings.sparse)
         self._key: Any | None = None
         self._key_yaw = 0.0
         self._key_std = 0.0
@@ -150,6 +162,12 @@ class RelativeTracker:
             return self._estimate(self._yaw, 1.0 if first else 0.0, self._std, True, "keyframe" if first else "reanchored")
         prior = self._last.extrapolate(self._before_last) if self._last is not None else Similarity()
         increment = self.method.estimate(self._key, gray, prior)
+        if increment is None and getattr(self.method, "no_overlap", False):
+            key = self.method.keyframe(gray)  # the frames do not overlap (a turn between survey photos): re-anchor now
+            if key is not None:
+                self._std = math.hypot(self._std, math.pi / 2)
+                self._anchor(key)
+                return self._estimate(self._yaw, 0.0, self._std, True, "no-overlap")
         if increment is None:
             self._lost += 1
             if self._lost >= self.settings.keyframes.max_lost:
