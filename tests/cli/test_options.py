@@ -13,7 +13,7 @@ def test_literal_choices_equal_the_library_constants() -> None:
     from viscompass.absolute.compass import ESTIMATORS
     from viscompass.features import DEFAULT_MAX_FEATURES, DETECTOR_NAMES
     from viscompass.matching import DEFAULT_RATIO, MATCHER_METHODS
-    from viscompass.relative import METHODS
+    from viscompass.relative import METHODS, SPARSE_MODES
     from viscompass.ros.params import NODE_NAME
     from viscompass.synthetic.hall.scene import TEST_HEADINGS
     from viscompass.synthetic.uav.flight import LIGHT_NAMES, SCENARIOS
@@ -24,6 +24,7 @@ def test_literal_choices_equal_the_library_constants() -> None:
     assert tuple(options.MATCHER_METHODS) == tuple(MATCHER_METHODS)
     assert options.DEFAULT_RATIO == DEFAULT_RATIO
     assert tuple(options.RELATIVE_METHODS) == tuple(METHODS)
+    assert tuple(options.SPARSE_MODES) == tuple(SPARSE_MODES)
     assert tuple(options.TEST_HEADINGS) == tuple(TEST_HEADINGS)
     assert tuple(options.UAV_SCENARIOS) == tuple(SCENARIOS)
     assert tuple(options.UAV_LIGHTS) == tuple(LIGHT_NAMES)

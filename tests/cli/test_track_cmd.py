@@ -101,3 +101,47 @@ def test_eval_track_refuses_a_non_monotonic_truth(sequence, tmp_path, capsys):
     assert_user_error(
         *run(capsys, "eval-track", str(tmp_path / "p.csv"), "--truth", str(tmp_path / "gt.csv"))[::2], "does not increase", "sort"
     )
+
+
+SURVEY_YAWS = [0.0, 28.0, 61.0, 90.0, 118.0]  # counter-clockwise, seconds apart: far beyond the flow
+
+
+@pytest.fixture(scope="module")
+def survey(tmp_path_factory):
+    """DJI-style survey photos: big jumps, the gimbal yaw (clockwise from north) in the XMP."""
+    from tests.support.photos import photo_jpeg
+
+    photo = cv2.imread(str(data_path(DEFAULT_AERIAL)), cv2.IMREAD_GRAYSCALE)
+    root = tmp_path_factory.mktemp("survey")
+    for k, yaw in enumerate(SURVEY_YAWS):
+        tags = {
+            "drone-dji:GimbalYawDegree": f"{(30.0 - yaw + 180.0) % 360.0 - 180.0:+.2f}",
+            "drone-dji:GimbalPitchDegree": "-90.0",
+        }
+        view = nadir_view(photo, yaw, dx=70.0 * k, dy=-30.0 * k)
+        photo_jpeg(root / f"DJI_{k:04d}.JPG", tags, pixels=view, taken=f"2024:05:01 10:00:{6 * k:02d}")
+    return root
+
+
+def test_survey_photos_tracked_with_their_metadata_heading_and_truth(survey, tmp_path, capsys):
+    out = tmp_path / "track.csv"
+    code, _, err = run(capsys, "track", str(survey), "--sparse", "on", "--initial-heading-from-metadata", "-o", str(out))
+    assert code == 0, err
+    rows = read(out)
+    assert [float(r["yaw_deg"]) for r in rows] == pytest.approx(SURVEY_YAWS, abs=0.5)
+    assert float(rows[0]["heading_deg"]) == pytest.approx(60.0, abs=1e-3)  # 90 - compass 30
+    assert min(float(r["confidence"]) for r in rows[1:]) > 0.3
+    code, text, err = run(capsys, "eval-track", str(out), "--truth-from-metadata", str(survey))
+    assert code == 0, err
+    assert "5 (0 truth frames without a prediction" in text
+    assert float(text.split("mean |error|")[1].split()[0]) < 0.5
+
+
+def test_metadata_options_refuse_what_has_none(sequence, tmp_path, capsys):
+    frames = str(sequence / "frames")  # PNG frames: no XMP, no EXIF
+    assert_user_error(
+        *run(capsys, "track", frames, "--initial-heading-from-metadata")[::2], "carries no attitude", "--initial-heading"
+    )
+    (tmp_path / "p.csv").write_text("frame,t,yaw_deg,confidence\n0,0,0,1\n1,0.1,1,1\n")
+    code, _, err = run(capsys, "eval-track", str(tmp_path / "p.csv"), "--truth-from-metadata", frames)
+    assert_user_error(code, err, "no photograph", "--truth")

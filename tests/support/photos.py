@@ -29,17 +29,24 @@ def xmp_packet(attributes: dict[str, str]) -> bytes:
 
 
 def photo_jpeg(
-    path: Path, attributes: dict[str, str] | None = None, *, direction: float | None = None, taken: str | None = None
+    path: Path,
+    attributes: dict[str, str] | None = None,
+    *,
+    direction: float | None = None,
+    taken: str | None = None,
+    pixels: np.ndarray | None = None,
 ) -> Path:
-    """Write a 32x24 JPEG at ``path`` with XMP ``attributes``, EXIF ``GPSImgDirection`` and ``DateTimeOriginal``."""
-    pixels = (np.random.default_rng(0).random((24, 32, 3)) * 255).astype(np.uint8)
+    """Write a JPEG at ``path`` (``pixels``, RGB or grey, or 32x24 noise) with XMP ``attributes``,
+    EXIF ``GPSImgDirection`` and ``DateTimeOriginal``."""
+    if pixels is None:
+        pixels = (np.random.default_rng(0).random((24, 32, 3)) * 255).astype(np.uint8)
     exif = Image.Exif()
     if direction is not None:
         exif.get_ifd(0x8825)[17] = direction
     if taken is not None:
         exif.get_ifd(0x8769)[36867] = taken
     out = io.BytesIO()
-    Image.fromarray(pixels).save(out, "JPEG", exif=exif.tobytes())
+    Image.fromarray(pixels).save(out, "JPEG", exif=exif.tobytes(), quality=95)
     data = out.getvalue()
     if attributes:  # an APP1 XMP segment right after SOI, as cameras write it
         payload = XMP_ID + xmp_packet(attributes)

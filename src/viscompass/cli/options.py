@@ -24,6 +24,8 @@ MATCHER_METHODS = ("auto", "approx", "exact", "opencv")
 DEFAULT_RATIO = 0.8
 #: :data:`viscompass.relative.tracker.METHODS`
 RELATIVE_METHODS = ("pl", "affine", "phase")
+#: :data:`viscompass.relative.tracker.SPARSE_MODES`
+SPARSE_MODES = ("auto", "on", "off")
 #: :data:`viscompass.synthetic.hall.scene.TEST_HEADINGS`
 TEST_HEADINGS = ("fixed", "random")
 #: the keys of :data:`viscompass.synthetic.uav.flight.SCENARIOS`

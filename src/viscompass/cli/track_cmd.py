@@ -10,7 +10,7 @@ from pathlib import Path
 
 from ..errors import ViscompassError
 from .common import CliContext
-from .options import RELATIVE_METHODS
+from .options import RELATIVE_METHODS, SPARSE_MODES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -20,12 +20,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     track.add_argument(
         "--method", choices=RELATIVE_METHODS, default="pl", help="pl: points + lines (the paper's, default); affine; phase"
     )
-    track.add_argument("--fps", type=float, metavar="F", help="frame rate (default: the video's, or 30 for a folder)")
     track.add_argument(
+        "--sparse",
+        choices=SPARSE_MODES,
+        default="auto",
+        help="descriptor matching for frames far apart (survey photos): auto (where the flow fails, default), on (only), off",
+    )
+    track.add_argument("--fps", type=float, metavar="F", help="frame rate (default: the video's, or 30 for a folder)")
+    heading = track.add_mutually_exclusive_group()
+    heading.add_argument(
         "--initial-heading",
         type=float,
         metavar="DEG",
-        help="absolute heading of the first frame (e.g. GPS course): adds heading_deg",
+        help="absolute heading of the first frame, counter-clockwise from east: adds heading_deg",
+    )
+    heading.add_argument(
+        "--initial-heading-from-metadata",
+        action="store_true",
+        help="take the first photo's heading from its XMP/EXIF (DJI, Parrot, senseFly): adds heading_deg",
     )
     track.add_argument(
         "--debug-video", type=Path, metavar="OUT", help="write a video (.avi/.mp4) with tracked points, lines and yaw"
@@ -33,7 +45,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     track.set_defaults(func=cmd_track)
     ev = sub.add_parser("eval-track", help="yaw error of a track against ground truth: statistics and a plot")
     ev.add_argument("prediction", type=Path, metavar="PRED.csv", help="output of viscompass track")
-    ev.add_argument("--truth", type=Path, required=True, metavar="GT.csv", help="ground truth: frame,t,yaw_deg")
+    truth = ev.add_mutually_exclusive_group(required=True)
+    truth.add_argument("--truth", type=Path, metavar="GT.csv", help="ground truth: frame,t,yaw_deg")
+    truth.add_argument(
+        "--truth-from-metadata",
+        type=Path,
+        metavar="FOLDER",
+        help="ground truth from the attitude in the photos' XMP/EXIF (the folder that was tracked)",
+    )
     ev.add_argument("-o", "--output", type=Path, metavar="DIR", help="write metrics.json and yaw_error.png here")
     ev.set_defaults(func=cmd_eval_track)
 
@@ -46,8 +65,10 @@ def cmd_track(args: argparse.Namespace, ctx: CliContext) -> int:
     run = track_sequence(
         args.input,
         method=args.method,
+        sparse=args.sparse,
         fps=args.fps,
         initial_heading=initial,
+        initial_heading_from_metadata=args.initial_heading_from_metadata,
         debug_video=args.debug_video,
         progress=ctx.progress_fn,
     )
@@ -56,7 +77,9 @@ def cmd_track(args: argparse.Namespace, ctx: CliContext) -> int:
     else:
         save_track(args.output, run.rows)
     ctx.info(
-        f"{len(run.rows)} frames, {run.keyframes} keyframes, {run.lost} without an increment, "
+        f"{len(run.rows)} frames, {run.keyframes} keyframes, {run.lost} without an increment"
+        + (f" ({run.no_overlap} sharing nothing with the frames before: re-anchored)" if run.no_overlap else "")
+        + ", "
         f"{len(run.rows) / max(run.elapsed_s, 1e-9):.0f} frames/s" + (f"; wrote {args.output}" if args.output else "")
     )
     for problem in run.bad:
@@ -67,10 +90,11 @@ def cmd_track(args: argparse.Namespace, ctx: CliContext) -> int:
 def cmd_eval_track(args: argparse.Namespace, ctx: CliContext) -> int:
     from ..atomic import write_bytes_atomic
     from ..evaluation.track_metrics import compare, metrics_table, track_metrics
+    from ..io.photo_metadata import metadata_yaw_series
     from ..io.yaw_csv import read_yaw_csv
 
     prediction = read_yaw_csv(args.prediction, "prediction")
-    truth = read_yaw_csv(args.truth, "truth")
+    truth = read_yaw_csv(args.truth, "truth") if args.truth is not None else metadata_yaw_series(args.truth_from_metadata)
     comparison = compare(prediction, truth)
     metrics = track_metrics(comparison)
     print(metrics_table(metrics))
@@ -82,7 +106,7 @@ def cmd_eval_track(args: argparse.Namespace, ctx: CliContext) -> int:
         from ..evaluation.plots import plot_track
 
         args.output.mkdir(parents=True, exist_ok=True)
-        payload = {"prediction": str(args.prediction), "truth": str(args.truth), **metrics.as_dict()}
+        payload = {"prediction": str(args.prediction), "truth": str(args.truth or args.truth_from_metadata), **metrics.as_dict()}
         write_bytes_atomic(args.output / "metrics.json", (json.dumps(payload, indent=2) + "\n").encode())
         plot_track(comparison, args.output / "yaw_error.png", title=args.prediction.stem)
         ctx.info(f"wrote {args.output / 'metrics.json'} and {args.output / 'yaw_error.png'}")

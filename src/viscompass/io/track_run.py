@@ -17,6 +17,7 @@ from ..errors import ViscompassError
 from ..progress import Progress
 from ..relative.debug_video import CODECS, DebugVideo, draw_overlay
 from ..relative.tracker import RelativeTracker, TrackerSettings
+from .photo_metadata import initial_heading_from_metadata as initial_heading_from_metadata_of
 from .sequences import BadFrame, FrameSequence, to_sequence_gray
 from .yaw_csv import YawRow
 
@@ -28,6 +29,7 @@ class TrackRun:
     rows: list[YawRow] = field(default_factory=list)
     bad: list[str] = field(default_factory=list)  # "name: reason" per unusable frame
     lost: int = 0  # frames without an increment (lost or re-anchored)
+    no_overlap: int = 0  # of them, frames that shared nothing with the keyframe (re-anchored at once)
     keyframes: int = 0
     elapsed_s: float = 0.0
 
@@ -36,18 +38,29 @@ def track_sequence(
     source: Path,
     *,
     method: str = "pl",
+    sparse: str = "auto",
     fps: float | None = None,
     initial_heading: float | None = None,
+    initial_heading_from_metadata: bool = False,
     debug_video: Path | None = None,
     progress: Progress | None = None,
 ) -> TrackRun:
-    """Track ``source`` with ``method``; ``initial_heading`` (rad) adds the absolute heading;
-    ``debug_video`` writes the overlay video (removed again when the run fails)."""
+    """Track ``source`` with ``method`` and the ``sparse`` mode (:data:`~viscompass.relative.SPARSE_MODES`).
+
+    ``initial_heading`` (rad, counter-clockwise) adds the absolute heading, or
+    ``initial_heading_from_metadata`` takes it from the first photograph's XMP/EXIF
+    (:mod:`.photo_metadata`); ``debug_video`` writes the overlay video (removed again when the
+    run fails).
+    """
     if initial_heading is not None and not math.isfinite(initial_heading):
         raise ViscompassError("--initial-heading must be a finite number of degrees")
+    if initial_heading_from_metadata:
+        if not Path(source).is_dir():
+            raise ViscompassError(f"{source} is not a folder of photographs; --initial-heading-from-metadata needs one")
+        initial_heading = initial_heading_from_metadata_of(source)
     if debug_video is not None and debug_video.suffix.lower() not in CODECS:
         raise ViscompassError(f"debug video {debug_video} has an unknown extension; use one of {', '.join(CODECS)}")
-    tracker = RelativeTracker(TrackerSettings(method=method, initial_heading=initial_heading))
+    tracker = RelativeTracker(TrackerSettings(method=method, initial_heading=initial_heading, sparse=sparse))
     run = TrackRun()
     video: DebugVideo | None = None
     started = time.perf_counter()
@@ -85,7 +98,8 @@ def _track_item(
             if video is None:
                 video = DebugVideo(debug_video, fps, (gray.shape[1], gray.shape[0]))
             video.write(draw_overlay(item.image if item.image.ndim == 3 else gray, estimate))
-    run.lost += estimate.status in ("lost", "reanchored")
+    run.lost += estimate.status in ("lost", "reanchored", "no-overlap")
+    run.no_overlap += estimate.status == "no-overlap"
     heading = None if estimate.heading is None else math.degrees(estimate.heading)
     run.rows.append(YawRow(item.index, item.t, math.degrees(estimate.yaw), estimate.confidence, heading))
     return video

@@ -167,6 +167,7 @@ def guided_matches(
     radius: float,
     ratio: float,
     candidates: int = 32,
+    max_distance: float = 0.25,
 ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
     """Matches searched only near where a predicted motion puts each query feature.
 
@@ -174,7 +175,8 @@ def guided_matches(
     ``radius`` of a query feature's predicted position (at most the ``candidates`` nearest ones),
     the nearest descriptor is its match when
     it passes the ratio test against the second nearest of those candidates (a lone candidate
-    passes); a train feature claimed twice keeps its nearer query.
+    passes) and differs in at most ``max_distance`` of the bits; a train feature claimed twice
+    keeps its nearer query.
 
     Parameters
     ----------
@@ -190,6 +192,8 @@ def guided_matches(
         Lowe's ratio among the candidates.
     candidates : int, optional
         Most candidates per query feature (the spatially nearest), which bounds the cost.
+    max_distance : float, optional
+        Largest Hamming distance of a match, as a share of the descriptor's bits (ORB: 64 of 256).
 
     Returns
     -------
@@ -221,8 +225,10 @@ def guided_matches(
     first = np.flatnonzero(np.r_[True, qi[1:] != qi[:-1]])
     has_second = np.r_[qi[first[:-1] + 1] == qi[first[:-1]], first[-1] + 1 < qi.size] if first.size else np.empty(0, bool)
     second = np.where(has_second, dist[np.minimum(first + 1, qi.size - 1)], np.iinfo(np.int64).max)
-    keep = dist[first] < ratio * second
+    keep = (dist[first] < ratio * second) & (dist[first] <= max_distance * 8 * query.shape[1])
     i, j, d = qi[first][keep], tj[first][keep], dist[first][keep]
+    if i.size == 0:
+        return empty, empty
     order = np.lexsort((d, j))  # one query per train feature: the nearest
     i, j = i[order], j[order]
     unique = np.r_[True, j[1:] != j[:-1]]
