@@ -136,8 +136,8 @@ def process_times(folder: Path) -> dict:
         frames = str(folder / "frames")
         times = {
             "opencv-alone": whole_process([__file__, str(folder), "--opencv-alone-process"]),
-            "sparse": whole_process(["-m", "viscompass", "track", frames, "--sparse", "on", "-o", out]),
-            "auto": whole_process(["-m", "viscompass", "track", frames, "-o", out]),
+            "sparse": whole_process(["-m", "viscompass.cli", "track", frames, "--sparse", "on", "-o", out]),
+            "auto": whole_process(["-m", "viscompass.cli", "track", frames, "-o", out]),
         }
     return {m: {"seconds": t, "vs_opencv_alone": t / times["opencv-alone"]} for m, t in times.items()}
 
@@ -194,10 +194,11 @@ def main() -> None:
             or "none"
         )
     )
+    print("\n".join(lines), flush=True)
     process = {} if args.no_process else process_times(args.folder)
     for method, p in process.items():
         lines.append(f"whole process {method:<13} {p['seconds']:.1f} s  ({p['vs_opencv_alone']:.2f} x opencv-alone)")
-    print("\n".join(lines))
+        print(lines[-1])
     if args.output:
         args.output.parent.mkdir(parents=True, exist_ok=True)
         payload = {"folder": str(args.folder), "methods": results, "disputed": disputed, "process": process}

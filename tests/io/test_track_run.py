@@ -64,3 +64,15 @@ def test_bad_options_are_refused_before_reading(tmp_path):
         track_sequence(tmp_path / "missing", initial_heading=math.inf)
     with pytest.raises(ViscompassError, match="unknown extension"):
         track_sequence(tmp_path / "missing", debug_video=tmp_path / "v.gif")
+
+
+def test_a_survey_folder_counts_the_frames_that_share_nothing(tmp_path):
+    photo = cv2.imread(str(data_path(DEFAULT_AERIAL)))
+    views = [(0.0, -300.0, -260.0), (35.0, -200.0, -220.0), (35.0, 300.0, 260.0), (60.0, 330.0, 200.0)]
+    for k, (yaw, dx, dy) in enumerate(views):
+        cv2.imwrite(str(tmp_path / f"{k:02d}.jpg"), nadir_view(photo, yaw, dx=dx, dy=dy))
+    run = track_sequence(tmp_path, sparse="on")
+    assert run.no_overlap == 1 and run.lost == 1  # frame 2 is elsewhere on the field: re-anchored there
+    assert [r.confidence > 0.3 for r in run.rows] == [True, True, False, True]
+    assert run.rows[1].yaw_deg == pytest.approx(35.0, abs=0.3)
+    assert run.rows[3].yaw_deg - run.rows[2].yaw_deg == pytest.approx(25.0, abs=0.3)

@@ -21,6 +21,12 @@ A frame with no usable estimate (black, featureless, blurred) yields *no increme
 is repeated with confidence 0 and the keyframe is kept. Only after ``max_lost`` such frames in a
 row is the tracker re-anchored on the next frame that has features; the rotation during the gap is
 unobservable, and those frames say so with confidence 0.
+
+Frames too far apart for the method's flow (survey photographs, low frame rates) are matched by
+descriptors (:mod:`.sparse`, ``TrackerSettings.sparse``). When the descriptors find that a
+feature-rich frame shares nothing with the keyframe (a turn between two survey photographs),
+waiting cannot help: the frame is the new keyframe at once, with status ``no-overlap`` and
+confidence 0.
 """
 
 from __future__ import annotations
