@@ -5,12 +5,8 @@ import pytest
 
 from tests.support.photos import photo_jpeg
 from viscompass.errors import DatasetError
-from viscompass.io.photo_metadata import (
-    compass_to_heading,
-    initial_heading_from_metadata,
-    metadata_yaw_series,
-    read_photo_attitude,
-)
+from viscompass.io import initial_heading_from_metadata, metadata_yaw_series, read_photo_attitude
+from viscompass.io.photo_metadata import compass_to_heading
 
 DJI = {
     "drone-dji:GimbalYawDegree": "+12.30",
