@@ -44,7 +44,7 @@ from scipy.spatial import cKDTree
 
 from ..features import NORM_HAMMING
 from ..matching import DescriptorIndex, ratio_test
-from .increments import FusedYaw, fuse, line_yaw, point_yaw, precision_score
+from .increments import FusedYaw, YawMeasurement, fuse, line_yaw, point_yaw, precision_score
 from .line_matching import LineMatchSettings, match_lines, sample_points
 from .lines import LineDetector, LineSettings
 from .method import Increment, Overlay, YawMethod
@@ -413,7 +413,7 @@ class SparseMethod:
         mask = fit[1]
         return fit[0], key.points[i][mask].astype(np.float64), cur.points[j][mask].astype(np.float64), tentative
 
-    def _line_yaw(self, key: SparseKeyframe, gray: NDArray[np.uint8], homography: NDArray[np.float64]) -> Any:
+    def _line_yaw(self, key: SparseKeyframe, gray: NDArray[np.uint8], homography: NDArray[np.float64]) -> YawMeasurement | None:
         """The line estimate: keyframe segments mapped by the fit, matched by ZNCC (section 3.3)."""
         if key.segments.shape[0] == 0:
             return None
