@@ -33,6 +33,7 @@ def main(out_dir: Path, size: tuple[int, int] = (640, 480), queries: int = 5) ->
     ]
     fmap = compact_map(build_feature_map(views, create_detector("orb", max_features=1000), camera))
     save_map(fmap, out_dir / "quickstart.vcmap")
+    print(f"saved the map to {out_dir / 'quickstart.vcmap'}")
 
     compass = AbsoluteCompass(load_map(out_dir / "quickstart.vcmap", detector="orb"))
     rng = np.random.default_rng(0)

@@ -13,9 +13,10 @@ def load(name):
     return module
 
 
-def test_quickstart_predicts_headings(tmp_path):
+def test_quickstart_predicts_headings(tmp_path, capsys):
     results = load("quickstart").main(tmp_path, size=(320, 240), queries=3)
     assert (tmp_path / "quickstart.vcmap").is_file()
+    assert capsys.readouterr().out.startswith(f"saved the map to {tmp_path / 'quickstart.vcmap'}\n")
     for truth, predicted, confidence in results:
         assert predicted is not None and abs((predicted - truth + 180) % 360 - 180) < 2.0
         assert confidence > 0.5

@@ -1,8 +1,9 @@
 """``viscompass demo``: the seed paper's evaluation on the built-in RoboCup hall, end to end.
 
-Renders the hall (map from the centre of the field, test views on the whole field grid with
-game conditions), builds ORB and SIFT maps, evaluates both estimators with calibrated
-confidence, writes the report and prints the table. Needs no data of the user's.
+Renders the hall (map from the centre of the field, test views over the field grid with game
+conditions), builds an ORB map (SIFT too with ``--detector orb sift``), evaluates both estimators
+with calibrated confidence, writes the report and prints the table. Needs no data of the user's.
+The rendered images are removed afterwards unless ``--keep-images`` is given.
 """
 
 from __future__ import annotations
@@ -17,17 +18,26 @@ from .options import parse_grid, parse_size
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("demo", help="render the built-in RoboCup hall, evaluate ORB and SIFT, write a report")
+    parser = sub.add_parser("demo", help="render the built-in RoboCup hall, evaluate the compass on it, write a report")
     parser.add_argument(
         "-o", "--output", type=Path, default=Path("viscompass-demo"), metavar="DIR", help="(default ./viscompass-demo)"
     )
-    parser.add_argument("--grid", default="10x7", metavar="NXxNY", help="test positions over the field (default 10x7, 1 m apart)")
-    parser.add_argument("--headings", type=int, default=16, metavar="N", help="headings per position (default 16)")
+    parser.add_argument(
+        "--grid", default="5x4", metavar="NXxNY", help="test positions over the field (default 5x4; the paper's scale: 10x7)"
+    )
+    parser.add_argument("--headings", type=int, default=8, metavar="N", help="map headings, test views per position (default 8)")
     parser.add_argument("--size", default="640x480", metavar="WxH", help="image size (default 640x480)")
     parser.add_argument("--hfov", type=float, default=70.0, metavar="DEG", help="horizontal field of view (default 70)")
     parser.add_argument("--pitch", type=float, default=0.0, metavar="DEG", help="camera pitch, > 0 looks down (default 0)")
-    parser.add_argument("--detector", nargs="+", default=["orb", "sift"], choices=("orb", "akaze", "sift"))
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--detector",
+        nargs="+",
+        default=["orb"],
+        choices=("orb", "akaze", "sift"),
+        help="feature detectors to evaluate (default orb; orb sift as in the paper, about 3x longer)",
+    )
+    parser.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the rendered scene and conditions (default 0)")
+    parser.add_argument("--keep-images", action="store_true", help="keep the rendered images in DIR/data (a rerun reuses them)")
     parser.set_defaults(func=cmd_demo)
 
 
@@ -49,6 +59,7 @@ def cmd_demo(args: argparse.Namespace, ctx: CliContext) -> int:
         pitch_deg=args.pitch,
         detectors=args.detector,
         seed=args.seed,
+        keep_images=args.keep_images,
         progress=ctx.progress_fn,
         warn=ctx.warn,
         info=ctx.info,
