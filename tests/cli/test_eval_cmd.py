@@ -108,3 +108,14 @@ def test_eval_with_hfov_and_a_test_set_too_small_to_calibrate(small_map_dataset,
     assert code == 2 and "Traceback" not in err and "not calibrated" in err and "larger test set" in err
     rows = list(csv.DictReader((tmp_path / "r" / "predictions_orb_default.csv").open()))
     assert len(rows) == 1 and abs(float(rows[0]["heading_deg"]) - float(heading)) < 2.0
+
+
+def test_eval_without_the_extra_names_only_matplotlib(tmp_path, capsys, monkeypatch):
+    import sys
+
+    from tests.support.cli import assert_user_error, run
+
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # as if the [eval] extra were not installed
+    code, _, err = run(capsys, "eval", "--map-set", str(tmp_path), "--test-set", str(tmp_path), "-o", str(tmp_path / "r"))
+    message = assert_user_error(code, err, "matplotlib", "pip install 'viscompass[eval]'")
+    assert "scikit-learn" not in message

@@ -101,3 +101,34 @@ def test_eval_track_refuses_a_non_monotonic_truth(sequence, tmp_path, capsys):
     assert_user_error(
         *run(capsys, "eval-track", str(tmp_path / "p.csv"), "--truth", str(tmp_path / "gt.csv"))[::2], "does not increase", "sort"
     )
+
+
+def test_track_of_one_image_is_an_error_not_zero_frames(sequence, tmp_path, capsys):
+    out = tmp_path / "t.csv"
+    code, _, err = run(capsys, "track", str(sequence / "frames" / "00000.png"), "-o", str(out))
+    assert_user_error(code, err, "is a single image", str(sequence / "frames"))
+    assert not out.exists()
+
+
+def test_eval_track_writes_metrics_without_matplotlib(sequence, tmp_path, capsys, monkeypatch):
+    truth = sequence / "truth.csv"
+    monkeypatch.setitem(__import__("sys").modules, "matplotlib", None)  # as if the [eval] extra were not installed
+    code, out_text, err = run(capsys, "eval-track", str(truth), "--truth", str(truth), "-o", str(tmp_path / "ev"))
+    assert code == 0, err
+    assert json.loads((tmp_path / "ev" / "metrics.json").read_text())["frames"] == len(YAWS)
+    assert "no yaw_error.png: the plot needs matplotlib" in err and not (tmp_path / "ev" / "yaw_error.png").exists()
+
+
+def test_opencv_and_ffmpeg_logs_stay_out_of_a_clean_error(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    junk = tmp_path / "v.mp4"
+    junk.write_bytes(np.random.default_rng(0).integers(0, 256, 4096, dtype=np.uint8).tobytes())
+    src = str(Path(__file__).resolve().parents[2] / "src")
+    env = {k: v for k, v in __import__("os").environ.items() if not k.startswith(("OPENCV_LOG", "OPENCV_FFMPEG"))}
+    env["PYTHONPATH"] = src
+    proc = subprocess.run([sys.executable, "-m", "viscompass.cli", "track", str(junk)], capture_output=True, text=True, env=env)
+    assert proc.returncode == 2
+    assert proc.stderr.splitlines() == [proc.stderr.strip()] and proc.stderr.startswith("viscompass: error: cannot open video")

@@ -82,3 +82,9 @@ def test_non_positive_fps_is_refused(tmp_path):
 def test_black_frames_are_valid_grey_frames():
     grey = to_sequence_gray(np.zeros((48, 64, 3), np.uint8))
     assert grey.shape == (48, 64) and grey.max() == 0
+
+
+def test_a_single_image_is_refused_with_its_folder(tmp_path):
+    cv2.imwrite(str(tmp_path / "some.png"), np.full((40, 40), 90, np.uint8))
+    with pytest.raises(SourceError, match=r"some.png is a single image; give a video file or the folder of frames"):
+        FrameSequence(tmp_path / "some.png")

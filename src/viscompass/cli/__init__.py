@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -42,8 +43,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: OpenCV's and FFmpeg's own log lines (``cap_v4l.cpp: can't open camera``, ``moov atom not found``) would
+#: come before the command's one clear error line; the environment can still turn them back on.
+QUIET_OPENCV = {"OPENCV_LOG_LEVEL": "ERROR", "OPENCV_FFMPEG_LOGLEVEL": "-8"}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
+    for name, value in QUIET_OPENCV.items():  # before cv2 is imported (the commands import it)
+        os.environ.setdefault(name, value)
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     # -q/--quiet is accepted anywhere, not only before the subcommand

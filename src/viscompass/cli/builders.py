@@ -20,12 +20,11 @@ if TYPE_CHECKING:
 
 
 def require_eval_extras() -> None:
-    """Refuse (``ViscompassError``) when the ``eval`` extra is not installed."""
+    """Refuse (``ViscompassError``) when the ``eval`` extra (matplotlib; scikit-learn is a core dependency) is missing."""
     try:
         import matplotlib  # noqa: F401
-        import sklearn  # noqa: F401
     except ImportError:
-        raise ViscompassError("evaluation needs matplotlib and scikit-learn: pip install 'viscompass[eval]'") from None
+        raise ViscompassError("the evaluation's plots need matplotlib: pip install 'viscompass[eval]'") from None
 
 
 def parse_key_values(items: list[str] | None) -> dict[str, Any]:

@@ -8,7 +8,6 @@ import math
 import sys
 from pathlib import Path
 
-from ..errors import ViscompassError
 from .common import CliContext
 from .options import RELATIVE_METHODS
 
@@ -75,15 +74,17 @@ def cmd_eval_track(args: argparse.Namespace, ctx: CliContext) -> int:
     metrics = track_metrics(comparison)
     print(metrics_table(metrics))
     if args.output is not None:
-        try:
-            import matplotlib  # noqa: F401
-        except ImportError:  # pragma: no cover - matplotlib is an extra
-            raise ViscompassError("the plot needs matplotlib: pip install 'viscompass[eval]'") from None
-        from ..evaluation.plots import plot_track
-
         args.output.mkdir(parents=True, exist_ok=True)
         payload = {"prediction": str(args.prediction), "truth": str(args.truth), **metrics.as_dict()}
         write_bytes_atomic(args.output / "metrics.json", (json.dumps(payload, indent=2) + "\n").encode())
-        plot_track(comparison, args.output / "yaw_error.png", title=args.prediction.stem)
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:  # matplotlib is an extra: the metrics need no plot
+            ctx.warn("no yaw_error.png: the plot needs matplotlib: pip install 'viscompass[eval]'")
+            ctx.info(f"wrote {args.output / 'metrics.json'}")
+            return 0
+        from ..evaluation.plots import plot_track
+
+        plot_track(comparison, args.output / "yaw_error.png", title=f"yaw of {args.prediction.name} against {args.truth.name}")
         ctx.info(f"wrote {args.output / 'metrics.json'} and {args.output / 'yaw_error.png'}")
     return 0

@@ -69,6 +69,10 @@ class FrameSequence:
                 )
             self.fps = fps or DEFAULT_FOLDER_FPS
             self.count: int | None = len(self._files)
+        elif self.path.suffix.lower() in FRAME_SUFFIXES:
+            raise SourceError(
+                f"{self.path} is a single image; give a video file or the folder of frames it belongs to ({self.path.parent})"
+            )
         else:
             capture = cv2.VideoCapture(str(self.path))
             if not capture.isOpened():
