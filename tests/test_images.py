@@ -140,3 +140,14 @@ def test_a_mask_over_the_budget_is_refused(tmp_path):
     path.write_bytes(declared_size_png(60000, 60000))
     with pytest.raises(ViscompassError, match="mask image .* declares"):
         read_mask(path)
+
+
+def test_draw_text_box_keeps_white_text_readable_over_a_bright_image():
+    from viscompass.images import draw_text_box
+
+    canvas = np.full((120, 300, 3), 250, np.uint8)  # bright ground or sky
+    out = draw_text_box(canvas, ["yaw 12.00 deg", "conf 0.90"])
+    assert out is canvas
+    band = canvas[:40, :100]
+    assert band.min() < 100 and band.max() >= 200  # dark band, white text on it
+    assert (canvas[100:, 200:] == 250).all()  # the rest of the frame untouched

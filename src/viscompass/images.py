@@ -149,3 +149,18 @@ def read_mask(path: str | Path, width: int | None = None, height: int | None = N
             "make the mask the size of the camera images"
         )
     return np.where(mask > 0, 255, 0).astype(np.uint8)
+
+
+def draw_text_box(canvas: NDArray[np.uint8], lines: list[str], scale: float = 0.5) -> NDArray[np.uint8]:
+    """Draw ``lines`` of white text on a dark translucent band at the top left of the BGR ``canvas`` (in place),
+    so that the text stays readable over bright ground or sky; returns ``canvas``."""
+    font, thickness = cv2.FONT_HERSHEY_SIMPLEX, 1
+    sizes = [cv2.getTextSize(line, font, scale, thickness)[0] for line in lines]
+    step = int(max((h for _, h in sizes), default=10) * 1.8) + 2
+    width = max((w for w, _ in sizes), default=0) + 16
+    height = step * len(lines) + 6
+    band = canvas[:height, :width]
+    band[:] = (band.astype(np.float32) * 0.35).astype(np.uint8)
+    for k, line in enumerate(lines):
+        cv2.putText(canvas, line, (8, step * (k + 1) - 2), font, scale, (255, 255, 255), thickness, cv2.LINE_AA)
+    return canvas

@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from ..absolute.compass import Prediction
 from ..geometry import angle_diff
+from ..images import draw_text_box
 
 
 def vote_colour(vote: float) -> tuple[int, int, int]:
@@ -20,8 +21,11 @@ def vote_colour(vote: float) -> tuple[int, int, int]:
     return int(bgr[0]), int(bgr[1]), int(bgr[2])
 
 
-def draw_prediction(image: NDArray[np.uint8], prediction: Prediction, window: float = math.radians(5.0)) -> NDArray[np.uint8]:
-    """Matched features as circles coloured by their vote (filled = agrees with the answer)."""
+def draw_prediction(
+    image: NDArray[np.uint8], prediction: Prediction, window: float = math.radians(5.0), lines: list[str] | None = None
+) -> NDArray[np.uint8]:
+    """Matched features as circles coloured by their vote (filled = agrees with the answer), and a text band:
+    ``lines``, or by default the heading, confidence, P(facing the opponent half) and match count."""
     canvas = image.copy() if image.ndim == 3 else cast(NDArray[np.uint8], cv2.cvtColor(image, cv2.COLOR_GRAY2BGR))
     heading = prediction.heading
     for (x, y), vote in zip(prediction.points, prediction.votes):
@@ -34,6 +38,4 @@ def draw_prediction(image: NDArray[np.uint8], prediction: Prediction, window: fl
         else f"heading {math.degrees(heading):6.1f} deg  conf {est.confidence:.2f}  P(opp) {est.p_opponent_half:.2f}"
     )
     text += f"  matches {est.matches}"
-    for colour, thickness in (((0, 0, 0), 3), ((255, 255, 255), 1)):
-        cv2.putText(canvas, text, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, colour, thickness, cv2.LINE_AA)
-    return canvas
+    return draw_text_box(canvas, [text] if lines is None else lines)

@@ -53,10 +53,10 @@ def plot_roc(runs: Sequence[Run], window_deg: float, path: Path) -> Path:
             style = "-" if run.estimator == "default" else "--"
             auc = run.scores.roc_auc if run.scores else float("nan")
             ax.plot(fpr, tpr, style, label=f"{run.detector} / {run.estimator} (AUC {auc:.3f})")
-    ax.plot([0, 1], [0, 1], color="0.7", lw=0.8)
+    ax.plot([0, 1], [0, 1], "--", color="0.6", lw=0.8, label="chance")
     ax.set(xlabel="false positive rate", ylabel="true positive rate", xlim=(0, 1), ylim=(0, 1.01))
     ax.set_title(f"ROC: confidence vs heading within ±{window_deg:g}°")
-    if ax.get_legend_handles_labels()[0]:
+    if len(ax.get_legend_handles_labels()[0]) > 1:
         ax.legend(loc="lower right", fontsize=8)
     else:
         ax.text(0.5, 0.5, "no ROC: every answer is correct (or every one wrong)", ha="center", fontsize=8)
@@ -65,7 +65,7 @@ def plot_roc(runs: Sequence[Run], window_deg: float, path: Path) -> Path:
 
 def plot_confusion(runs: Sequence[Run], threshold: float, path: Path) -> Path:
     plt = _pyplot()
-    fig, axes = plt.subplots(1, len(runs), figsize=(2.9 * len(runs), 2.9), squeeze=False)
+    fig, axes = plt.subplots(1, len(runs), figsize=(3.3 * len(runs), 3.1), squeeze=False, layout="constrained")
     for ax, run in zip(axes[0], runs):
         s = run.scores
         assert s is not None
@@ -82,8 +82,8 @@ def plot_confusion(runs: Sequence[Run], threshold: float, path: Path) -> Path:
                 fontsize=9,
                 color="black" if v < 0.6 * s.n else "white",
             )
-        ax.set_xticks([0, 1], [f"conf ≥ {threshold:g}", f"conf < {threshold:g}"], fontsize=8)
-        ax.set_yticks([0, 1], ["correct", "wrong"], fontsize=8)
+        ax.set_xticks([0, 1], [f"confidence\n≥ {threshold:g}", f"confidence\n< {threshold:g}"], fontsize=8)
+        ax.set_yticks([0, 1], ["correct", "wrong"], fontsize=8, rotation=90, va="center")
         ax.set_title(f"{run.detector} / {run.estimator}", fontsize=9)
     return _save(fig, path)
 
@@ -120,7 +120,7 @@ def plot_arrow_field(
     cmap = plt.get_cmap("RdYlGn_r")
     for r, x, y, e in zip(records, xs, ys, err):
         if r.heading_deg is None:
-            ax.plot(x, y, "x", color="0.4")
+            ax.plot(x, y, "x", color="0.4", ms=7)
             continue
         length = 0.9 * spacing * max(r.confidence, 0.05)
         dx, dy = length * math.cos(math.radians(r.heading_deg)), length * math.sin(math.radians(r.heading_deg))
@@ -128,11 +128,19 @@ def plot_arrow_field(
         ax.annotate("", (x + dx, y + dy), (x, y), arrowprops=dict(arrowstyle="-|>", color=colour, lw=1.6))
         if r.confidence >= 0.5 and e > window_deg:  # a false positive, circled as in the paper
             ax.add_patch(plt.Circle((x, y), 0.25 * spacing, fill=False, color="red", lw=1.2))
+    marks = [
+        plt.Line2D([], [], marker="$\u2192$", ls="", color="0.3", ms=10, label="answer (length = confidence)"),
+        plt.Line2D([], [], marker="o", ls="", mfc="none", color="red", ms=9, label="confident but wrong (false positive)"),
+        plt.Line2D([], [], marker="x", ls="", color="0.4", ms=7, label="no answer"),
+    ]
+    if field_size is not None:
+        marks.append(plt.Line2D([], [], color="black", lw=5, label="goal"))
+    ax.legend(handles=marks, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, fontsize=8, frameon=False)
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, 90))
     fig.colorbar(sm, ax=ax, label="heading error (°), clipped at 90")
     ax.set_aspect("equal")
     ax.set(xlabel="x (m), towards the opponent goal", ylabel="y (m)")
-    ax.set_title(f"{run.detector} / {run.estimator}: test views near {heading_deg:g}° (arrow length = confidence)", fontsize=9)
+    ax.set_title(f"{run.detector} / {run.estimator}: test views facing about {heading_deg:g}°", fontsize=9)
     return _save(fig, path)
 
 
@@ -147,15 +155,16 @@ def _grid_spacing(xs: np.ndarray, ys: np.ndarray) -> float:
 
 def plot_error_vs_confidence(runs: Sequence[Run], window_deg: float, path: Path) -> Path:
     plt = _pyplot()
-    fig, axes = plt.subplots(1, len(runs), figsize=(3.2 * len(runs), 3.0), squeeze=False, sharey=True)
+    fig, axes = plt.subplots(1, len(runs), figsize=(3.4 * len(runs), 3.2), squeeze=False, sharey=True, layout="constrained")
     for ax, run in zip(axes[0], runs):
         err = _errors(run.records)
         conf = np.array([r.confidence for r in run.records])
         ax.scatter(conf, np.maximum(err, 1e-2), s=6, alpha=0.5)
-        ax.axhline(window_deg, color="red", lw=0.8)
+        ax.axhline(window_deg, color="red", lw=0.8, ls="--", label=f"±{window_deg:g}°: correct below")
         ax.set_yscale("log")
         ax.set(xlabel="confidence", xlim=(-0.02, 1.02), title=f"{run.detector} / {run.estimator}")
     axes[0][0].set_ylabel("heading error (°)")
+    axes[0][0].legend(loc="upper right", fontsize=8)
     return _save(fig, path)
 
 
@@ -163,7 +172,7 @@ def plot_reliability(runs: Sequence[Run], window_deg: float, path: Path) -> Path
     """Observed share correct vs confidence, raw and (where fitted) calibrated out-of-fold,
     in bins of equal count; the legend gives the expected calibration error."""
     plt = _pyplot()
-    fig, axes = plt.subplots(1, len(runs), figsize=(3.2 * len(runs), 3.2), squeeze=False)
+    fig, axes = plt.subplots(1, len(runs), figsize=(3.6 * len(runs), 3.4), squeeze=False, sharey=True, layout="constrained")
     for ax, run in zip(axes[0], runs):
         correct = correct_mask(run.records, window_deg)
         curves = [("raw", [r.raw_confidence for r in run.records])]
@@ -174,11 +183,11 @@ def plot_reliability(runs: Sequence[Run], window_deg: float, path: Path) -> Path
             used = count > 0
             ece = expected_calibration_error(conf, correct)
             ax.plot(mean_conf[used], acc[used], "o-", ms=3, label=f"{label} (ECE {ece:.3f})")
-        ax.plot([0, 1], [0, 1], color="0.7", lw=0.8)
-        ax.set(
-            xlabel="confidence", ylabel="share correct", xlim=(0, 1), ylim=(0, 1.02), title=f"{run.detector} / {run.estimator}"
-        )
-        ax.legend(fontsize=8)
+        ax.plot([0, 1], [0, 1], "--", color="0.6", lw=0.8, label="perfect calibration")
+        ax.set(xlabel="confidence", xlim=(0, 1), ylim=(0, 1.02), title=f"{run.detector} / {run.estimator}")
+        ax.set_xticks([0, 0.25, 0.5, 0.75, 1], ["0", "0.25", "0.5", "0.75", "1"])
+        ax.legend(fontsize=7, loc="upper left")
+    axes[0][0].set_ylabel("share correct")
     return _save(fig, path)
 
 
@@ -205,6 +214,7 @@ def plot_track(comparison: TrackComparison, path: Path, title: str = "") -> Path
     plt = _pyplot()
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True, gridspec_kw={"height_ratios": [3, 2]})
     top.plot(comparison.t, comparison.truth, color="0.3", lw=2.0, label="truth")
+    title = title or "yaw and yaw error over time"
     top.plot(comparison.t, comparison.predicted, color="tab:blue", lw=1.0, label="tracked")
     top.set_ylabel("yaw (deg)")
     top.legend(loc="best")

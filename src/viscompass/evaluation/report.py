@@ -7,7 +7,7 @@ import base64
 import html
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -17,54 +17,108 @@ from . import plots
 from .metrics import operating_points
 from .runner import Run, correct_mask, position_scores
 
-COLUMNS = (
-    ("run", "{}"),
-    ("n", "{}"),
-    ("TP", "{:.1%}"),
-    ("FP", "{:.2%}"),
-    ("AUC", "{:.3f}"),
-    ("median err", "{:.2f}°"),
-    ("p90 err", "{:.1f}°"),
-    ("≤10°", "{:.0%}"),
-    ("≤45°", "{:.0%}"),
-    ("side acc", "{:.1%}"),
-    ("pose", "{:.0%}"),
-    ("pos err", "{:.2f} m"),
-    ("fps", "{:.1f}"),
+#: The seed paper's result (Baumann et al., section 4.1: SIFT in a real RoboCup hall).
+PAPER_TP, PAPER_FP = 0.57, 0.008
+
+#: (header, format, applies): a column is shown when ``applies`` holds for some run.
+Column = tuple[str, str, Callable[[Run], bool]]
+
+
+def _always(_run: Run) -> bool:
+    return True
+
+
+def _has_pose(run: Run) -> bool:
+    return any(r.position is not None for r in run.records)
+
+
+COLUMNS: tuple[Column, ...] = (
+    ("run", "{}", _always),
+    ("n", "{}", _always),
+    ("TP", "{:.1%}", _always),
+    ("FP", "{:.2%}", _always),
+    ("AUC", "{:.3f}", _always),
+    ("median err", "{:.2f}°", _always),
+    ("p90 err", "{:.1f}°", _always),
+    ("≤10°", "{:.0%}", _always),
+    ("≤45°", "{:.0%}", _always),
+    ("side acc", "{:.1%}", _always),
+    ("pose", "{:.0%}", _has_pose),
+    ("pos err", "{:.2f} m", _has_pose),
+    ("fps", "{:.1f}", _always),
 )
 
+#: What the columns and marks mean, for the report and the terminal's footnote.
+LEGEND = {
+    "TP": "heading within the window and confidence at least the threshold (share of all views)",
+    "FP": "heading outside the window with confidence at least the threshold (share of all views)",
+    "AUC": "area under the ROC curve of the confidence as a detector of a correct heading",
+    "side acc": "share of views whose P(facing the opponent half) is on the right side of 0.5",
+    "pose": "share of views with a solved position (multi-position maps)",
+    "pos err": "median position error of the solved views",
+    "(cal.)": "the confidence is calibrated out-of-fold (isotonic, per field position): 0.8 means right 8 times in 10",
+}
 
-def _row(run: Run) -> list[str]:
+
+def columns(runs: Sequence[Run]) -> list[Column]:
+    """The columns that apply to ``runs``: the position columns only when some view solved a pose."""
+    return [c for c in COLUMNS if any(c[2](run) for run in runs)]
+
+
+def _values(run: Run) -> dict[str, object]:
     s = run.scores
     assert s is not None
     pose = position_scores(run)
-    values = [
-        run.name + (" (cal.)" if run.calibration else ""),
-        s.n,
-        s.tp_share,
-        s.fp_share,
-        s.roc_auc,
-        s.median_error_deg,
-        s.p90_error_deg,
-        s.within_10,
-        s.within_45,
-        s.field_side_accuracy,
-        pose["pose_share"],
-        pose["median_position_error_m"],
-        run.timing_ms["fps"],
-    ]
+    return {
+        "run": run.name + (" (cal.)" if run.calibration else ""),
+        "n": s.n,
+        "TP": s.tp_share,
+        "FP": s.fp_share,
+        "AUC": s.roc_auc,
+        "median err": s.median_error_deg,
+        "p90 err": s.p90_error_deg,
+        "≤10°": s.within_10,
+        "≤45°": s.within_45,
+        "side acc": s.field_side_accuracy,
+        "pose": pose["pose_share"],
+        "pos err": pose["median_position_error_m"],
+        "fps": run.timing_ms["fps"],
+    }
+
+
+def _row(run: Run, cols: Sequence[Column]) -> list[str]:
+    values = _values(run)
     out = []
-    for (_, fmt), v in zip(COLUMNS, values):
+    for name, fmt, _ in cols:
+        v = values[name]
         out.append("n/a" if isinstance(v, float) and math.isnan(v) else fmt.format(v))
     return out
 
 
 def summary_table(runs: Sequence[Run]) -> str:
-    rows = [[c for c, _ in COLUMNS]] + [_row(r) for r in runs]
-    widths = [max(len(r[i]) for r in rows) for i in range(len(COLUMNS))]
+    """The terminal's table: one row per run, the columns that apply."""
+    cols = columns(runs)
+    rows = [[c[0] for c in cols]] + [_row(r, cols) for r in runs]
+    widths = [max(len(r[i]) for r in rows) for i in range(len(cols))]
     lines = ["  ".join(cell.rjust(w) if i else cell.ljust(w) for i, (cell, w) in enumerate(zip(r, widths))) for r in rows]
     lines.insert(1, "-" * len(lines[0]))
     return "\n".join(lines)
+
+
+def headline(runs: Sequence[Run], setup: dict[str, Any]) -> str:
+    """The main result in one sentence, beside the seed paper's."""
+    scored = [r for r in runs if r.scores is not None]
+    if not scored:
+        return "No run could be scored."
+    best = max(scored, key=lambda r: (r.scores.tp_share - r.scores.fp_share) if r.scores else -1.0)
+    s = best.scores
+    assert s is not None
+    conf = "calibrated confidence" if best.calibration else "confidence"
+    return (
+        f"Best run: {best.name}, {s.tp_share:.1%} of {s.n} test views correct (within ±{setup['window_deg']:g}°) "
+        f"at {conf} ≥ {setup['threshold']:g}, with {s.fp_share:.2%} confidently wrong; "
+        f"the seed paper reports {PAPER_TP:.0%} TP and {PAPER_FP:.1%} FP with SIFT in a real hall."
+    )
 
 
 def metrics_dict(runs: Sequence[Run], setup: dict[str, Any]) -> dict[str, Any]:
@@ -144,31 +198,94 @@ def _json_default(value: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
-def _html(runs: Sequence[Run], setup: dict[str, Any], figures: list[tuple[str, Path]]) -> str:
-    head = "".join(f"<th>{html.escape(c)}</th>" for c, _ in COLUMNS)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(v)}</td>" for v in _row(r)) + "</tr>" for r in runs)
-    setup_items = "".join(f"<li><b>{html.escape(str(k))}</b>: {html.escape(str(v))}</li>" for k, v in setup.items())
-    images = "".join(
-        f"<figure><img alt='{html.escape(title)}' src='data:image/png;base64,{base64.b64encode(path.read_bytes()).decode()}'>"
-        f"<figcaption>{html.escape(title)}</figcaption></figure>"
-        for title, path in figures
+def _figure(title: str, path: Path, note: str) -> str:
+    data = base64.b64encode(path.read_bytes()).decode()
+    caption = html.escape(title) + (f" <span class='note'>{html.escape(note)}</span>" if note else "")
+    return (
+        f"<figure><img alt='{html.escape(title)}' src='data:image/png;base64,{data}'><figcaption>{caption}</figcaption></figure>"
     )
+
+
+#: What the marks of each figure mean, by file name prefix.
+FIGURE_NOTES = {
+    "roc": "One curve per run; the dashed diagonal is chance.",
+    "confusion": "Rows: the truth (heading correct or wrong); columns: confidence below or at least the threshold.",
+    "error_vs_confidence": "One dot per view; the red dashed line is the correctness window.",
+    "reliability": "Share correct per confidence bin, raw and calibrated; the diagonal is perfect calibration.",
+    "rate": "Mean time per frame of each stage; the label is frames per second.",
+    "arrows": "One arrow per test position, for its view facing about the given heading: the arrow points along the answer, "
+    "its length is the confidence and its colour the error; red circles: confident but wrong; grey x: no answer; "
+    "black bars: the goals.",
+}
+
+
+def _setup_table(setup: dict[str, Any]) -> str:
+    def show(v: Any) -> str:
+        if isinstance(v, (list, tuple)):
+            return ", ".join(str(x) for x in v)
+        if isinstance(v, bool):
+            return "yes" if v else "no"
+        return str(v)
+
+    rows = "".join(
+        f"<tr><th>{html.escape(str(k).replace('_', ' '))}</th><td>{html.escape(show(v))}</td></tr>" for k, v in setup.items()
+    )
+    return f"<h2>Parameters</h2><table class='setup'>{rows}</table>"
+
+
+def _summary_section(runs: Sequence[Run], setup: dict[str, Any]) -> str:
+    cols = columns(runs)
+    head = "".join(f"<th>{html.escape(c[0])}</th>" for c in cols)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(v)}</td>" for v in _row(r, cols)) + "</tr>" for r in runs)
+    shown = {c[0] for c in cols} | {"(cal.)"}
+    legend = "".join(f"<dt>{html.escape(k)}</dt><dd>{html.escape(v)}</dd>" for k, v in LEGEND.items() if k in shown)
+    return (
+        f"<h2>Summary</h2><table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+        f"<p>Window ±{setup['window_deg']}°, threshold {setup['threshold']}, as in the seed paper's section 4.1.</p>"
+        f"<dl class='legend'>{legend}</dl>"
+    )
+
+
+def _figures_section(figures: list[tuple[str, Path]]) -> str:
+    def note(path: Path) -> str:
+        return next((text for prefix, text in FIGURE_NOTES.items() if path.stem.startswith(prefix)), "")
+
+    items = "".join(_figure(title, path, note(path)) for title, path in figures)
+    return f"<h2>Figures</h2>{items}"
+
+
+def _sections(runs: Sequence[Run], setup: dict[str, Any], figures: list[tuple[str, Path]]) -> list[str]:
+    """The report's sections in order; a new section is one more entry here."""
+    return [
+        _summary_section(runs, setup),
+        _operating_table(runs, float(setup["window_deg"])),
+        _figures_section(figures),
+        _setup_table(setup),
+    ]
+
+
+STYLE = """
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1000px; padding: 0 1em; color: #222; }
+p.headline { font-size: 1.15em; background: #eef4fb; border-left: 4px solid #3a78c2; padding: 0.6em 0.9em; }
+table { border-collapse: collapse; font-size: 14px; margin: 0.5em 0; }
+th, td { border: 1px solid #ccc; padding: 4px 8px; text-align: right; }
+td:first-child, th:first-child, table.setup td { text-align: left; }
+dl.legend { display: grid; grid-template-columns: max-content auto; gap: 2px 12px; font-size: 13px; }
+dl.legend dt { font-weight: bold; } dl.legend dd { margin: 0; }
+figure { margin: 1.5em 0; }
+figure img { display: block; max-width: 100%; height: auto; }
+figcaption { font-weight: bold; } figcaption .note { font-weight: normal; color: #555; }
+"""
+
+
+def _html(runs: Sequence[Run], setup: dict[str, Any], figures: list[tuple[str, Path]]) -> str:
+    body = "\n".join(_sections(runs, setup, figures))
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>viscompass evaluation</title>
-<style>
-body {{ font-family: system-ui, sans-serif; margin: 2em; color: #222; }}
-table {{ border-collapse: collapse; font-size: 14px; }}
-th, td {{ border: 1px solid #ccc; padding: 4px 8px; text-align: right; }}
-td:first-child, th:first-child {{ text-align: left; }}
-figure {{ display: inline-block; margin: 1em; vertical-align: top; }}
-img {{ max-width: 900px; }}
-</style></head><body>
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<style>{STYLE}</style></head><body>
 <h1>viscompass evaluation</h1>
-<ul>{setup_items}</ul>
-<p>TP: heading within ±{setup["window_deg"]}° and confidence ≥ {setup["threshold"]}; FP: wrong heading with confidence ≥
-{setup["threshold"]} (shares of all test images, as in the seed paper's section 4.1).</p>
-<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>
-{_operating_table(runs, float(setup["window_deg"]))}
-{images}
+<p class="headline">{html.escape(headline(runs, setup))}</p>
+{body}
 </body></html>
 """

@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ViscompassError
+from ..images import draw_text_box
 from .tracker import YawEstimate
 
 CODECS = {".avi": "MJPG", ".mp4": "mp4v", ".mkv": "MJPG"}
@@ -29,9 +30,7 @@ def draw_overlay(image: NDArray[np.uint8], estimate: YawEstimate) -> NDArray[np.
     if estimate.heading is not None:
         text += f"  heading {math.degrees(estimate.heading):6.1f}"
     scale = canvas.shape[1] / 640.0
-    cv2.putText(canvas, text, (8, int(22 * scale)), cv2.FONT_HERSHEY_SIMPLEX, 0.55 * scale, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(canvas, text, (8, int(22 * scale)), cv2.FONT_HERSHEY_SIMPLEX, 0.55 * scale, (255, 255, 255), 1, cv2.LINE_AA)
-    return canvas
+    return draw_text_box(canvas, [text], 0.55 * scale)
 
 
 class DebugVideo:
