@@ -53,6 +53,7 @@ def test_render_uav_writes_frames_truth_and_metadata(tmp_path, photo_path):
     t = [float(r["t"]) for r in rows]
     assert t[0] == 0.0 and all(b > a for a, b in zip(t, t[1:])) and t[-1] == pytest.approx(0.9)
     assert float(rows[0]["yaw_deg"]) == 0.0 and [int(r["frame"]) for r in rows] == list(range(10))
+    assert b"\r" not in (root / "truth.csv").read_bytes()  # LF line ends, as every CSV viscompass writes
     meta = json.loads((root / "sequence.json").read_text())
     assert meta["spec"]["scenario"] == "RcDe" and meta["frames"] == 10 and meta["gsd_m_per_px"] == 0.1
     assert meta["photo"]["name"] == "neon-yellowstone-road.jpg" and meta["altitude_m"] > 0
@@ -120,6 +121,7 @@ def test_cli_render_hall(tmp_path):
     args = ["-q", "dataset", "render-hall", str(out), "--grid", "2x2", "--headings", "4", "--size", "96x72", "--pitch", "10"]
     assert main(args) == 0
     assert len(load_dataset(out / "map")) == 4 and len(load_dataset(out / "test")) == 16
+    assert b"\r" not in (out / "test" / "index.csv").read_bytes()
     assert main(["-q", "dataset", "render-hall", str(out), "--grid", "two"]) == 2
     with pytest.raises(SystemExit) as stop:
         main(["-q", "dataset", "render-hall", str(out), "--test-headings", "sorted"])

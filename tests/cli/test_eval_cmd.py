@@ -119,3 +119,9 @@ def test_eval_without_the_extra_names_only_matplotlib(tmp_path, capsys, monkeypa
     code, _, err = run(capsys, "eval", "--map-set", str(tmp_path), "--test-set", str(tmp_path), "-o", str(tmp_path / "r"))
     message = assert_user_error(code, err, "matplotlib", "pip install 'viscompass[eval]'")
     assert "scikit-learn" not in message
+
+
+def test_eval_features_has_help(capsys):
+    with pytest.raises(SystemExit):
+        main(["eval", "--help"])
+    assert "features per image (default 1000)" in capsys.readouterr().out

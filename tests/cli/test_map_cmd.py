@@ -254,6 +254,15 @@ def test_map_merge_orb_with_akaze(capsys, tmp_path, orb_map, akaze_map):
     assert listing(tmp_path) == []
 
 
+def test_map_merge_of_other_detectors_fails_before_warning_about_the_calibration(capsys, tmp_path, orb_map, akaze_map):
+    calibrated = tmp_path / "calibrated.vcmap"
+    calibration = {"default": ConfidenceCalibration((0.0, 1.0), (0.0, 1.0), 45.0, 10).to_dict()}
+    mapfile.save_map(dataclasses.replace(load_map(orb_map), calibration=calibration), calibrated)
+    code, _, err = run(capsys, "map", "merge", str(calibrated), str(akaze_map), "-o", str(tmp_path / "merged.vcmap"))
+    assert_user_error(code, err, "cannot merge", "orb", "akaze")
+    assert "warning" not in err  # the calibration warning only for a merge that happens
+
+
 def test_map_merge_with_a_damaged_map(capsys, tmp_path, orb_map):
     bad = tmp_path / "bad.vcmap"
     bad.write_text("garbage")

@@ -57,3 +57,31 @@ def test_a_bad_argument_is_reported_without_heavy_imports() -> None:
     result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True, timeout=60)
     assert result.stdout.split(None, 1) == ["2", "[]\n"]
     assert "argument --fps: invalid float value: 'x'" in result.stderr
+
+
+def test_negative_comma_values_may_follow_their_option_after_a_space() -> None:
+    argv = [
+        "predict",
+        "--position",
+        "-1,2",
+        "--mount",
+        "-5,10,0",
+        "--falls",
+        "-.5,3",
+        "--ratio",
+        "-1",
+        "--",
+        "--position",
+        "-1,2",
+    ]
+    assert options.attach_negative_values(argv) == [
+        "predict", "--position=-1,2", "--mount=-5,10,0", "--falls=-.5,3", "--ratio", "-1", "--", "--position", "-1,2"
+    ]  # fmt: skip
+    assert options.attach_negative_values(["predict", "--position", "1,2"]) == ["predict", "--position", "1,2"]
+
+
+def test_predict_position_with_a_space_reaches_the_parser(capsys, tmp_path) -> None:
+    from tests.support.cli import assert_user_error, run
+
+    code, _, err = run(capsys, "predict", "--map", str(tmp_path / "none.vcmap"), "x.png", "--position", "-1,2")
+    assert_user_error(code, err, "none.vcmap")  # not argparse's bare "expected one argument"

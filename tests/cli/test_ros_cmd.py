@@ -28,3 +28,19 @@ def test_ros_node_bad_input(capsys, tmp_path, monkeypatch) -> None:
     assert_user_error(code, err, "max_rate must be >= 0", "finite")
     code, _, err = run(capsys, "ros-node", "--map", str(tmp_path / "none.vcmap"), "--fuse", "--transport", "rclpy")
     assert_user_error(code, err, "--transport dds only")
+
+
+def test_ros_node_without_the_extra_prints_only_the_error(capsys, monkeypatch) -> None:
+    import sys
+
+    import viscompass.ros
+
+    monkeypatch.setitem(sys.modules, "viscompass.ros.dds", None)  # as without cyclonedds (the [ros] extra)
+    monkeypatch.delattr(viscompass.ros, "dds", raising=False)
+    code, _, err = run(capsys, "ros-node", "--relative")
+    assert_user_error(code, err, "needs cyclonedds", "pip install 'viscompass[ros]'")
+    assert "publishing" not in err
+    monkeypatch.setitem(sys.modules, "rclpy", None)
+    code, _, err = run(capsys, "ros-node", "--relative", "--transport", "rclpy")
+    assert_user_error(code, err, "needs a sourced ROS 2 installation")
+    assert "publishing" not in err

@@ -36,6 +36,8 @@ def test_write_index_round_trip(tmp_path):
     )
     ds = load_dataset(tmp_path)
     assert [(e.file, e.heading_deg, e.x, e.y) for e in ds.entries] == [("a.png", 10.0, 1.0, 2.0), ("b.png", 355.5, None, None)]
+    raw = (tmp_path / "index.csv").read_bytes()
+    assert b"\r" not in raw and raw.count(b"\n") == 3  # LF line ends, as the predictions CSVs
 
 
 def test_write_index_keeps_other_columns_and_writes_headings_in_0_360(tmp_path):

@@ -11,6 +11,7 @@ from .. import __version__
 from ..errors import ViscompassError
 from . import bag_cmd, bench_cmd, dataset_cmd, demo_cmd, eval_cmd, fuse_cmd, live_cmd, map_cmd, predict_cmd, ros_cmd, track_cmd
 from .common import CliContext
+from .options import attach_negative_values
 
 EXIT_USER_ERROR = 2
 
@@ -57,7 +58,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     # -q/--quiet is accepted anywhere, not only before the subcommand
     cut = argv.index("--") if "--" in argv else len(argv)
     quiet = any(a in ("-q", "--quiet") for a in argv[:cut])
-    argv = [a for i, a in enumerate(argv) if i >= cut or a not in ("-q", "--quiet")]
+    argv = attach_negative_values([a for i, a in enumerate(argv) if i >= cut or a not in ("-q", "--quiet")])
     args = parser.parse_args(argv)
     ctx = CliContext(quiet=quiet)
     try:

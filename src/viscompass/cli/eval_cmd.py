@@ -30,7 +30,13 @@ def add_eval_options(parser: argparse.ArgumentParser) -> None:
         "--detector", nargs="+", choices=DETECTOR_NAMES, default=["orb", "sift"], help="detectors (default orb sift)"
     )
     parser.add_argument("--estimator", nargs="+", choices=ESTIMATORS, default=list(ESTIMATORS), help="estimators (default both)")
-    parser.add_argument("--features", type=int, default=DEFAULT_MAX_FEATURES, metavar="N")
+    parser.add_argument(
+        "--features",
+        type=int,
+        default=DEFAULT_MAX_FEATURES,
+        metavar="N",
+        help=f"features per image (default {DEFAULT_MAX_FEATURES})",
+    )
     parser.add_argument("--threshold", type=float, default=0.5, help="confidence threshold of TP/FP (default 0.5)")
     parser.add_argument(
         "--window", type=float, default=45.0, metavar="DEG", help="'correct' = within DEG of the truth (default 45)"

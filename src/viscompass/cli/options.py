@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 from pathlib import Path
 
 from ..errors import ViscompassError
@@ -35,6 +36,28 @@ NODE_NAME = "visual_compass"
 
 
 # ------------------------------------------------------------------ argparse types
+#: Options whose value is a comma list that may start with a minus (``--position -1,2``): argparse would
+#: take ``-1,2`` for an option, so :func:`attach_negative_values` writes them as ``--position=-1,2``.
+COMMA_VALUE_OPTIONS = ("--position", "--mount", "--falls")
+_NEGATIVE = re.compile(r"^-\.?\d")
+
+
+def attach_negative_values(argv: list[str]) -> list[str]:
+    """``argv`` with ``OPTION -1,2`` joined into ``OPTION=-1,2`` for the options of :data:`COMMA_VALUE_OPTIONS`."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        if argv[i] == "--":
+            return out + argv[i:]
+        if argv[i] in COMMA_VALUE_OPTIONS and i + 1 < len(argv) and _NEGATIVE.match(argv[i + 1]):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(argv[i])
+        i += 1
+    return out
+
+
 def parse_triple(text: str) -> tuple[float, float, float]:
     try:
         values = tuple(float(v) for v in text.split(","))

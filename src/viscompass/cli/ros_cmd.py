@@ -77,6 +77,20 @@ def _dds() -> Any:
     return dds
 
 
+def _transport(args: argparse.Namespace, ctx: CliContext) -> Callable[..., None]:
+    """``run(node, params, domain, stop)`` on the chosen transport, its modules imported now."""
+    if args.transport == "rclpy":
+        import importlib.util
+
+        from ..ros.rclpy_node import run_rclpy_node
+
+        if importlib.util.find_spec("rclpy") is None:
+            raise ViscompassError("--transport rclpy needs a sourced ROS 2 installation (no rclpy); use --transport dds")
+        return lambda node, params, _domain, stop: run_rclpy_node(node, params, args.node_name, stop, args.max_frames)
+    dds = _dds()
+    return lambda node, params, domain, stop: dds.run_compass_node(node, params, domain, stop, ctx.warn, args.max_frames)
+
+
 def _params(args: argparse.Namespace) -> NodeParams:
     from ..ros.params import node_params
 
@@ -116,19 +130,13 @@ def cmd_ros_node(args: argparse.Namespace, ctx: CliContext) -> int:
     source = heading_source_from_args(args)
     mount = source.compass.camera.mount if isinstance(source, MapHeadingSource) else None
     node = CompassNode(source, params, camera_mount=mount_from_args(args) or mount, warn=ctx.warn)
+    run = _transport(args, ctx)  # first: a missing extra is the only line printed
     ctx.info(
         f"{args.node_name}: {'relative' if params.relative else 'absolute'} compass on {params.image_topic}, "
         f"publishing {params.pose_topic} in frame {params.output_frame} (domain {domain}, {args.transport})"
     )
-    if args.transport == "rclpy":
-        from ..ros.rclpy_node import run_rclpy_node
-
-        with _stop_on_signals(stop):
-            run_rclpy_node(node, params, args.node_name, stop, args.max_frames)
-    else:
-        dds = _dds()
-        with _stop_on_signals(stop):
-            dds.run_compass_node(node, params, domain, stop, ctx.warn, args.max_frames)
+    with _stop_on_signals(stop):
+        run(node, params, domain, stop)
     summary = node.stats.summary()
     ctx.info(f"{args.node_name}: " + ", ".join(f"{k} {v}" for k, v in summary.items()))
     if args.stats is not None:

@@ -133,7 +133,7 @@ def write_index(root: str | Path, entries: list[DatasetEntry]) -> None:
     extra = list(dict.fromkeys(k for e in entries for k in e.extra))
     header = ["file", "heading_deg"] + (["x", "y"] if has_xy else []) + extra
     with atomic_writer(root / INDEX_NAME, "w", newline="", encoding="utf-8") as handle:
-        writer = csv.writer(handle)
+        writer = csv.writer(handle, lineterminator="\n")
         writer.writerow(header)
         for e in entries:
             row = [e.file, _heading(e.heading_deg)]

@@ -153,10 +153,10 @@ def merge_maps(
     if len(map_paths) < 2:
         raise ViscompassError("merge needs at least two maps")
     maps = [load_map(path) for path in map_paths]
-    _warn_calibration_dropped(warn, *maps)
     merged = maps[0]
     for fmap in maps[1:]:
         merged = merged.merged(fmap)
+    _warn_calibration_dropped(warn, *maps)  # after merging: maps that cannot be merged get their error alone
     merged = finished_map(merged, compact=compact)
     save_map(merged, output)
     return MapBuild(merged, output, added_images=sum(len(m.images) for m in maps[1:]))

@@ -155,7 +155,7 @@ def _write_video(path: Path, frames: Iterator[UavFrame], fps: float, size: tuple
 
 def _write_truth(path: Path, frames: list[UavFrame]) -> None:
     with atomic_writer(path, "w", newline="") as handle:
-        out = csv.writer(handle)
+        out = csv.writer(handle, lineterminator="\n")
         out.writerow(TRUTH_COLUMNS)
         for f in frames:
             p = f.pose
