@@ -1,4 +1,4 @@
-"""The package's layers import one way (README, "Layers"): an ast walk over every module of src/viscompass.
+"""The package's layers import one way (docs/development.md, "Layers"): an ast walk over every module of src/viscompass.
 
 Every ``import`` counts, also the ones inside functions. A module may import from its own layer or
 below; packages that share a layer (the two compasses and the filter; ros and synthetic) never import
@@ -47,7 +47,7 @@ def _rank(unit: str) -> int:
     for rank, units in enumerate(LAYERS):
         if unit in units:
             return rank
-    raise AssertionError(f"viscompass.{unit} is in no layer: add it to LAYERS (and to the README's layer list)")
+    raise AssertionError(f"viscompass.{unit} is in no layer: add it to LAYERS (and to the layer list of docs/development.md)")
 
 
 def _is_module(name: str) -> bool:

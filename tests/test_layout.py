@@ -21,6 +21,7 @@ ALLOWED = {
     "test_examples.py",
     "test_doctests.py",
     "test_layers.py",
+    "test_readme.py",
     "cli/test_structure.py",
 }
 

@@ -60,3 +60,13 @@ def test_live_record_mode_builds_a_dataset(video, tmp_path, monkeypatch, small_m
     assert "not 'HEADING_DEG [X Y]'" in capsys.readouterr().err
     # The recorded folder is a valid map dataset.
     assert main(["-q", "map", "build", str(out), "-o", str(tmp_path / "rec.vcmap")]) == 0
+
+
+def test_live_record_with_hfov_writes_the_camera_and_refuses_both(video, tmp_path, monkeypatch, small_map_dataset, capsys):
+    monkeypatch.setattr("sys.stdin", io.StringIO("30\nq\n"))
+    out = tmp_path / "rec"
+    assert main(["-q", "live", "--source", str(video), "--record", str(out), "--hfov", "70"]) == 0
+    assert "image_width: 320" in (out / "camera.yaml").read_text()
+    cam = small_map_dataset / "camera.yaml"
+    code, _, err = run(capsys, "live", "--source", str(video), "--record", str(out), "--hfov", "70", "--camera", str(cam))
+    assert_user_error(code, err, "--camera YAML or --hfov DEG, not both")

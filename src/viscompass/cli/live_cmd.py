@@ -14,6 +14,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ..errors import ViscompassError
 from .builders import compass_from_args
 from .common import CliContext
 from .options import add_camera_options, add_compass_options, positive_int
@@ -68,8 +69,17 @@ def _record(args: argparse.Namespace, ctx: CliContext, source: FrameSource) -> i
     def saved(name: str, heading: float) -> None:
         print(f"saved {name} at {heading:.1f} deg", file=sys.stderr, flush=True)
 
+    if args.camera is not None and args.hfov is not None:
+        raise ViscompassError("give --camera YAML or --hfov DEG, not both")
     run = record_dataset(
-        source, args.record, _prompted_stdin(), camera_file=args.camera, max_frames=args.max_frames, on_saved=saved, warn=ctx.warn
+        source,
+        args.record,
+        _prompted_stdin(),
+        camera_file=args.camera,
+        hfov_deg=args.hfov,
+        max_frames=args.max_frames,
+        on_saved=saved,
+        warn=ctx.warn,
     )
     ctx.info(f"{run.root}: {run.total} frames in {INDEX_NAME}")
     return 0

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from ..absolute.compass import AbsoluteCompass, Prediction
 from ..atomic import write_bytes_atomic
-from ..camera import MAX_CAMERA_FILE_BYTES, CameraModel
+from ..camera import MAX_CAMERA_FILE_BYTES, CameraModel, camera_info_yaml
 from ..errors import CameraModelError, ViscompassError
 from ..inputs import read_regular_file
 from .dataset import CAMERA_NAME, INDEX_NAME, DatasetEntry, load_dataset, write_index
@@ -107,6 +107,7 @@ def record_dataset(
     lines: Iterable[str],
     *,
     camera_file: Path | None = None,
+    hfov_deg: float | None = None,
     max_frames: int | None = None,
     on_saved: Callable[[str, float], None] | None = None,
     warn: Callable[[str], None] | None = None,
@@ -116,7 +117,8 @@ def record_dataset(
     ``index.csv``): each line of ``lines`` is a heading (:func:`parse_record_line`) at which the
     source's current frame is saved, ``q`` ends. ``camera_file`` is checked (it must load as a
     camera model) and copied to ``root/camera.yaml`` atomically, replacing a link there, not
-    writing through it;
+    writing through it. Without one, ``hfov_deg`` (a horizontal field of view) writes an ideal
+    pinhole ``root/camera.yaml`` sized to the first saved frame, so that the folder builds a map as it is;
     ``on_saved(file, heading_deg)`` follows every saved frame; at most ``max_frames`` are saved,
     and recording stops (with a warning) when the folder holds ``max_total`` frames."""
     import cv2
@@ -158,6 +160,9 @@ def record_dataset(
             warn(f"could not encode frame {counter}; not saved")
             continue
         write_bytes_atomic(root / name, png.tobytes())
+        if camera_yaml is None and hfov_deg is not None and run.saved == 0:
+            camera = CameraModel.from_fov(frame.shape[1], frame.shape[0], hfov_deg)
+            write_bytes_atomic(root / CAMERA_NAME, camera_info_yaml(camera).encode())
         taken.add(name)
         run.saved += 1
         entries.append(DatasetEntry(name, root / name, heading, x, y))
