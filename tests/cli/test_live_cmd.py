@@ -70,3 +70,13 @@ def test_live_record_with_hfov_writes_the_camera_and_refuses_both(video, tmp_pat
     cam = small_map_dataset / "camera.yaml"
     code, _, err = run(capsys, "live", "--source", str(video), "--record", str(out), "--hfov", "70", "--camera", str(cam))
     assert_user_error(code, err, "--camera YAML or --hfov DEG, not both")
+
+
+def test_live_web_serves_while_the_video_plays_and_refuses_a_bad_port(built_map, video, capsys, tmp_path):
+    assert main(["live", "--source", str(video), "--map", str(built_map), "--web", "0"]) == 0
+    captured = capsys.readouterr()
+    assert "live view: http://127.0.0.1:" in captured.err and len(captured.out.strip().splitlines()) == 5
+    code, _, err = run(capsys, "live", "--source", str(video), "--map", str(built_map), "--web", "70000")
+    assert_user_error(code, err, "--web 70000 is not a port")
+    code, _, err = run(capsys, "live", "--source", str(video), "--record", str(tmp_path / "r"), "--web")
+    assert_user_error(code, err, "--web shows the compass", "--map")

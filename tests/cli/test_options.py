@@ -28,6 +28,9 @@ def test_literal_choices_equal_the_library_constants() -> None:
     assert tuple(options.UAV_SCENARIOS) == tuple(SCENARIOS)
     assert tuple(options.UAV_LIGHTS) == tuple(LIGHT_NAMES)
     assert options.NODE_NAME == NODE_NAME
+    from viscompass.io.live_web import DEFAULT_WEB_PORT
+
+    assert options.DEFAULT_WEB_PORT == DEFAULT_WEB_PORT
 
 
 HEAVY = ("numpy", "cv2", "sklearn", "scipy", "tqdm", "matplotlib", "rosbags", "cyclonedds", "yaml")

@@ -49,9 +49,13 @@ def _run(args: list[str]) -> subprocess.CompletedProcess[str]:
     return subprocess.run([chromium(), *FLAGS, *args], capture_output=True, text=True, timeout=TIMEOUT_S, check=False)
 
 
-def screenshot(page: Path, out: Path, width: int, height: int) -> Path:
-    """A ``width`` x ``height`` PNG screenshot of the local file ``page``."""
-    proc = _run([f"--window-size={width},{height}", f"--screenshot={out}", page.resolve().as_uri()])
+def screenshot(page: Path | str, out: Path, width: int, height: int, wait_ms: int = 0) -> Path:
+    """A ``width`` x ``height`` PNG screenshot of the local file ``page`` or a ``http://127.0.0.1`` URL,
+    after ``wait_ms`` of the page's own scripts (virtual time)."""
+    target = page if isinstance(page, str) else page.resolve().as_uri()
+    assert target.startswith(("file://", "http://127.0.0.1:")), target
+    wait = [f"--virtual-time-budget={wait_ms}"] if wait_ms else []
+    proc = _run([f"--window-size={width},{height}", *wait, f"--screenshot={out}", target])
     assert out.is_file(), proc.stderr[-2000:]
     return out
 

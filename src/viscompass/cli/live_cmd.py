@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 from ..errors import ViscompassError
 from .builders import compass_from_args
 from .common import CliContext
-from .options import add_camera_options, add_compass_options, positive_int
+from .options import DEFAULT_WEB_PORT, add_camera_options, add_compass_options, positive_int
 
 if TYPE_CHECKING:
     from ..io.sources import FrameSource
@@ -30,6 +30,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     mode.add_argument("--map", type=Path, metavar="MAP", help="print heading and confidence per frame")
     mode.add_argument("--record", type=Path, metavar="DIR", help="save frames at headings typed on the keyboard")
     parser.add_argument(
+        "--web",
+        nargs="?",
+        const=DEFAULT_WEB_PORT,
+        type=int,
+        metavar="PORT",
+        help="with --map: serve a live page on http://127.0.0.1:PORT/ (default 8765; 0 picks a free port)",
+    )
+    parser.add_argument(
         "--max-frames", type=positive_int, metavar="N", help="stop after N frames (recording: after saving N in this session)"
     )
     add_compass_options(parser)
@@ -40,6 +48,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 def cmd_live(args: argparse.Namespace, ctx: CliContext) -> int:
     from ..io.sources import FrameSource
 
+    if args.web is not None and args.map is None:
+        raise ViscompassError("--web shows the compass: give it with --map MAP")
+    if args.web is not None and not 0 <= args.web <= 65535:
+        raise ViscompassError(f"--web {args.web} is not a port: give 1..65535 (or 0 for a free one)")
     with FrameSource(args.source) as source:
         if args.map is not None:
             return _run_compass(args, ctx, source)
@@ -50,9 +62,21 @@ def _run_compass(args: argparse.Namespace, ctx: CliContext, source: FrameSource)
     from ..io.live import LIVE_HEADER, format_live_row, live_predictions
 
     compass = compass_from_args(args)
-    print(LIVE_HEADER, flush=True)
-    for row in live_predictions(compass, source, max_frames=args.max_frames, warn=ctx.warn):
-        print(format_live_row(row), flush=True)
+    view = None
+    if args.web is not None:
+        from ..io.live_web import LiveView
+
+        view = LiveView(args.web).start()
+        ctx.info(f"live view: {view.url} (this computer only; Ctrl-C stops)")
+    try:
+        print(LIVE_HEADER, flush=True)
+        for row in live_predictions(compass, source, max_frames=args.max_frames, warn=ctx.warn):
+            print(format_live_row(row), flush=True)
+            if view is not None:
+                view.update(row)
+    finally:
+        if view is not None:
+            view.close()
     return 0
 
 

@@ -33,6 +33,8 @@ UAV_SCENARIOS = ("ScSe", "ScDe", "RcSe", "RcDe")
 UAV_LIGHTS = ("bright", "medium", "dark")
 #: :data:`viscompass.ros.params.NODE_NAME`
 NODE_NAME = "visual_compass"
+#: ``live --web`` without a port (viscompass.io.live_web.DEFAULT_WEB_PORT).
+DEFAULT_WEB_PORT = 8765
 
 
 # ------------------------------------------------------------------ argparse types

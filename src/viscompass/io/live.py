@@ -10,8 +10,11 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
 
 from ..absolute.compass import AbsoluteCompass, Prediction
 from ..atomic import write_bytes_atomic
@@ -39,6 +42,7 @@ class LiveRow:
     frame: int
     t: float
     prediction: Prediction | None
+    image: NDArray[np.uint8] | None = field(default=None, repr=False, compare=False)  # the frame, for a live view
 
 
 def format_live_row(row: LiveRow) -> str:
@@ -72,7 +76,7 @@ def live_predictions(
             if warn is not None:
                 warn(f"frame {frame_no}: {exc}")
             prediction = None
-        yield LiveRow(frame_no, t, prediction)
+        yield LiveRow(frame_no, t, prediction, frame)
         frame_no += 1
         if max_frames is not None and frame_no >= max_frames:
             break

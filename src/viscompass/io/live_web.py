@@ -1,0 +1,216 @@
+"""A local live view of the compass in a browser: ``viscompass live --web [PORT]``.
+
+:class:`LiveView` serves, on ``127.0.0.1`` by default, one page that shows the current frame
+with its matched features, the heading on a dial with its uncertainty (a wedge of +-2 standard
+deviations), and the confidence and P(facing the opponent half) over the last minute. The page
+polls ``/state.json`` and ``/frame.jpg``; nothing else is served. The server runs in a daemon
+thread and stops with :meth:`LiveView.close`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+from collections import deque
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from .live import LiveRow
+
+#: The port of ``live --web`` without a number.
+DEFAULT_WEB_PORT = 8765
+#: Seconds of confidence and field side history the page plots.
+HISTORY_S = 60.0
+
+PAGE = """<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>viscompass live</title>
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<style>
+body { font-family: system-ui, sans-serif; margin: 1em; color: #222; background: #fafafa; }
+main { display: flex; flex-wrap: wrap; gap: 1em; align-items: flex-start; }
+section { background: #fff; border: 1px solid #ddd; border-radius: 6px; padding: 0.6em; }
+#frame { max-width: 640px; width: 100%; display: block; }
+#readout { font-size: 1.1em; margin: 0.3em 0; }
+.legend span { margin-right: 1em; }
+</style></head><body>
+<h1>viscompass live</h1>
+<main>
+<section><img id="frame" alt="the current frame with its matched features" src="frame.jpg">
+<div class="legend">circles: matched features, filled where they agree with the answer</div></section>
+<section><svg id="dial" width="260" height="260" viewBox="-130 -130 260 260" role="img" aria-label="heading dial">
+<circle r="110" fill="#fff" stroke="#333" stroke-width="2"/>
+<text x="0" y="-92" text-anchor="middle" font-size="13">0° opponent goal</text>
+<text x="-100" y="5" text-anchor="start" font-size="13">90°</text>
+<text x="0" y="104" text-anchor="middle" font-size="13">180°</text>
+<text x="100" y="5" text-anchor="end" font-size="13">270°</text>
+<path id="wedge" fill="#1f77b4" fill-opacity="0.25" d=""/>
+<line id="needle" x1="0" y1="0" x2="0" y2="-85" stroke="#d62728" stroke-width="5" stroke-linecap="round"/>
+<circle r="6" fill="#333"/></svg>
+<div id="readout">waiting for the first frame</div>
+<div class="legend"><span style="color:#d62728">needle: heading</span>
+<span style="color:#1f77b4">wedge: ±2 std</span></div></section>
+<section><svg id="history" width="420" height="200" viewBox="0 0 420 200" role="img" aria-label="the last minute">
+<rect x="30" y="10" width="380" height="160" fill="#fff" stroke="#ccc"/>
+<text x="26" y="16" text-anchor="end" font-size="11">1</text><text x="26" y="172" text-anchor="end" font-size="11">0</text>
+<text x="220" y="192" text-anchor="middle" font-size="11">the last minute (s)</text>
+<polyline id="conf" fill="none" stroke="#2ca02c" stroke-width="2" points=""/>
+<polyline id="side" fill="none" stroke="#9467bd" stroke-width="2" points=""/></svg>
+<div class="legend"><span style="color:#2ca02c">confidence</span>
+<span style="color:#9467bd">P(facing the opponent half)</span></div></section>
+</main>
+<script>
+const deg = Math.PI / 180;
+function point(a, r) { return [(-Math.sin(a * deg) * r).toFixed(1), (-Math.cos(a * deg) * r).toFixed(1)]; }
+function draw(s) {
+  document.getElementById('frame').src = 'frame.jpg?n=' + s.frame;
+  const out = document.getElementById('readout');
+  if (s.heading_deg === null) { out.textContent = 'frame ' + s.frame + ': no answer'; }
+  else {
+    out.textContent = 'heading ' + s.heading_deg.toFixed(1) + '° ± ' + s.std_deg.toFixed(1) + '°, confidence '
+      + s.confidence.toFixed(2) + ', P(opponent half) ' + s.p_opponent_half.toFixed(2);
+    const [x, y] = point(s.heading_deg, 85);
+    const needle = document.getElementById('needle');
+    needle.setAttribute('x2', x); needle.setAttribute('y2', y);
+    const w = Math.min(2 * s.std_deg, 179);
+    const [ax, ay] = point(s.heading_deg - w, 100), [bx, by] = point(s.heading_deg + w, 100);
+    document.getElementById('wedge').setAttribute('d',
+      `M0,0 L${ax},${ay} A100,100 0 ${w > 90 ? 1 : 0} 0 ${bx},${by} Z`);
+  }
+  const t1 = s.t, plot = (key) => s.history.map(h => (30 + 380 * (1 - (t1 - h.t) / 60)).toFixed(1) + ','
+    + (170 - 160 * h[key]).toFixed(1)).join(' ');
+  document.getElementById('conf').setAttribute('points', plot('confidence'));
+  document.getElementById('side').setAttribute('points', plot('p_opponent_half'));
+}
+async function poll() {
+  try { const r = await fetch('state.json', {cache: 'no-store'}); if (r.ok) { const s = await r.json(); if (s) draw(s); } }
+  catch (e) {}
+  setTimeout(poll, 250);
+}
+poll();
+</script></body></html>
+"""
+
+
+def draw_matches(image: NDArray[np.uint8], row: LiveRow) -> NDArray[np.uint8]:
+    """A BGR copy of ``image`` with the prediction's matched features (filled: within 5 degrees of the answer)."""
+    canvas = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR) if image.ndim == 2 else image.copy()
+    p = row.prediction
+    if p is None:
+        return np.asarray(canvas, dtype=np.uint8)
+    for (x, y), vote in zip(p.points, p.votes):
+        agrees = p.heading is not None and abs((float(vote) - p.heading + math.pi) % (2 * math.pi) - math.pi) < math.radians(5)
+        cv2.circle(canvas, (int(round(x)), int(round(y))), 5, (40, 200, 255), -1 if agrees else 1, cv2.LINE_AA)
+    return np.asarray(canvas, dtype=np.uint8)
+
+
+class LiveView:
+    """The live page's state and its HTTP server (see the module's docstring).
+
+    Parameters
+    ----------
+    port : int
+        TCP port; 0 picks a free one (see :attr:`url`).
+    host : str
+        The address to bind, ``127.0.0.1`` (this computer only) unless asked otherwise.
+    history_s : float
+        Seconds of history the page plots.
+    """
+
+    def __init__(self, port: int = DEFAULT_WEB_PORT, host: str = "127.0.0.1", history_s: float = HISTORY_S) -> None:
+        self.history_s = history_s
+        self._lock = threading.Lock()
+        self._state: dict[str, Any] | None = None
+        self._jpeg = b""
+        self._history: deque[dict[str, float]] = deque()
+        self.requests = 0
+        self._server = ThreadingHTTPServer((host, port), self._handler())
+        self._server.daemon_threads = True
+        self._thread = threading.Thread(target=self._server.serve_forever, name="viscompass-live-web", daemon=True)
+
+    @property
+    def url(self) -> str:
+        """The page's address."""
+        host, port = self._server.server_address[:2]
+        return f"http://{host!s}:{port}/"
+
+    def start(self) -> LiveView:
+        """Serve in a daemon thread; returns the view."""
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        """Stop serving and release the port."""
+        if self._thread.is_alive():
+            self._server.shutdown()
+        self._server.server_close()
+
+    def __enter__(self) -> LiveView:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def update(self, row: LiveRow) -> None:
+        """Show ``row`` (its frame with the matched features, when it carries one) on the page."""
+        ok, jpeg = False, None
+        if row.image is not None:
+            ok, jpeg = cv2.imencode(".jpg", draw_matches(row.image, row), [cv2.IMWRITE_JPEG_QUALITY, 80])
+        p = row.prediction
+        answered = p is not None and p.heading_deg is not None
+        state: dict[str, Any] = {
+            "frame": row.frame,
+            "t": row.t,
+            "heading_deg": p.heading_deg if answered and p is not None else None,
+            "std_deg": math.degrees(p.estimate.heading_std) if answered and p is not None else None,
+            "confidence": p.confidence if p is not None else 0.0,
+            "p_opponent_half": p.estimate.p_opponent_half if p is not None else 0.5,
+        }
+        with self._lock:
+            self._history.append({k: state[k] for k in ("t", "confidence", "p_opponent_half")})
+            while self._history and self._history[0]["t"] < row.t - self.history_s:
+                self._history.popleft()
+            state["history"] = list(self._history)
+            self._state = state
+            if ok and jpeg is not None:
+                self._jpeg = jpeg.tobytes()
+
+    def state(self) -> dict[str, Any] | None:
+        """What ``/state.json`` serves: the newest frame's answer and the history (``None`` before the first)."""
+        with self._lock:
+            return None if self._state is None else dict(self._state)
+
+    def _handler(self) -> type[BaseHTTPRequestHandler]:
+        view = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def do_GET(self) -> None:  # noqa: N802 - the http.server name
+                view.requests += 1
+                path = self.path.split("?", 1)[0]
+                if path in ("/", "/index.html"):
+                    self._send(200, "text/html; charset=utf-8", PAGE.encode())
+                elif path == "/state.json":
+                    self._send(200, "application/json", json.dumps(view.state()).encode())
+                elif path == "/frame.jpg" and view._jpeg:
+                    with view._lock:
+                        body = view._jpeg
+                    self._send(200, "image/jpeg", body)
+                else:
+                    self._send(404, "text/plain", b"not found\n")
+
+            def _send(self, code: int, kind: str, body: bytes) -> None:
+                self.send_response(code)
+                self.send_header("Content-Type", kind)
+                self.send_header("Content-Length", str(len(body)))
+                self.send_header("Cache-Control", "no-store")
+                self.end_headers()
+                self.wfile.write(body)
+
+            def log_message(self, format: str, *args: Any) -> None:  # noqa: A002 - quiet: no line per request
+                return
+
+        return Handler
