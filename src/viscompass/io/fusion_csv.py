@@ -25,7 +25,7 @@ FUSED_COLUMNS = ("t", "heading_deg", "heading_std_deg", "flip_probability", "yaw
 
 
 def _rows(path: Path, what: str, required: tuple[str, ...]) -> tuple[list[str], list[tuple[int, dict[str, str]]]]:
-    return read_csv_rows(path, f"{what} file", required, "see the README for the layout")
+    return read_csv_rows(path, f"{what} file", required, "see 'Fusion CSVs' in docs/formats.md for the layout")
 
 
 def _number(row: dict[str, str], key: str, path: Path, line: int, what: str) -> float:
