@@ -28,3 +28,5 @@ def test_ros_node_bad_input(capsys, tmp_path, monkeypatch) -> None:
     assert_user_error(code, err, "max_rate must be >= 0", "finite")
     code, _, err = run(capsys, "ros-node", "--map", str(tmp_path / "none.vcmap"), "--fuse", "--transport", "rclpy")
     assert_user_error(code, err, "--transport dds only")
+    code, _, err = run(capsys, "ros-node", "--map", str(tmp_path / "none.vcmap"), "--ros-args", "-p", "max_rate:=5.0")
+    assert_user_error(code, err, "--ros-args is read by --transport rclpy only")

@@ -51,6 +51,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--transport", choices=("dds", "rclpy"), default="dds", help="dds (cyclonedds, default) or rclpy")
     parser.add_argument("--max-frames", type=int, metavar="N", help="stop after N frames (tests, benchmarks)")
     parser.add_argument("--stats", type=Path, metavar="JSON", help="write the frame counts and latencies here at exit")
+    parser.add_argument(
+        "--ros-args",
+        nargs=argparse.REMAINDER,
+        metavar="ARG",
+        help="with --transport rclpy, the rest of the line goes to rclpy as ROS arguments "
+        "(-p name:=value, --params-file F, -r __node:=N); put it last",
+    )
     add_compass_options(parser)
     add_camera_options(parser)
     add_keep_duplicates(parser)
@@ -105,6 +112,8 @@ def cmd_ros_node(args: argparse.Namespace, ctx: CliContext) -> int:
         raise ViscompassError("give --map MAP, --relative or --record MAP (or 'map:' in the parameters file)")
     if args.transport == "rclpy" and params.fusing:
         raise ViscompassError("the fused heading (--fuse, --imu-topic) is published by --transport dds only; drop one of them")
+    if args.ros_args is not None and (args.transport != "rclpy" or args.record is not None):
+        raise ViscompassError("--ros-args is read by --transport rclpy only; with dds use --params-file and --domain-id")
     domain = domain_id(args.domain_id)
     stop = threading.Event()
     if args.record is not None:
@@ -124,7 +133,7 @@ def cmd_ros_node(args: argparse.Namespace, ctx: CliContext) -> int:
         from ..ros.rclpy_node import run_rclpy_node
 
         with _stop_on_signals(stop):
-            run_rclpy_node(node, params, args.node_name, stop, args.max_frames)
+            run_rclpy_node(node, params, args.node_name, stop, args.max_frames, domain_id=domain, ros_args=args.ros_args or ())
     else:
         dds = _dds()
         with _stop_on_signals(stop):

@@ -6,24 +6,34 @@ no ROS installation on this side. QoS follows ROS 2's profiles: images and ``cam
 with the *sensor data* profile (best effort, keep last 5, volatile; matches reliable and
 best-effort publishers), outputs and commands with the *default* profile (reliable, keep last
 10, volatile).
+
+**Configuration.** Every participant's Cyclone DDS configuration is :data:`FASTDDS_COMPATIBILITY`
+followed by ``$CYCLONEDDS_URI`` (files or XML fragments; the later ones win). The fragment makes
+Cyclone DDS ignore the XTypes type information of Fast DDS participants (vendor id 1.15): Fast
+DDS 3 (ROS 2 Kilted) announces type objects for types with a header or a sequence that
+Cyclone's assignability check refuses, so without it no ``Image``, ``CameraInfo`` or
+``PoseWithCovarianceStamped`` is exchanged with ``rmw_fastrtps_cpp`` nodes, silently. Matching
+then relies on the type names, as in ROS 2 before XTypes. The option needs cyclonedds 11.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
-from cyclonedds.core import Listener, Policy, Qos
-from cyclonedds.domain import DomainParticipant
+from cyclonedds.core import DDSException, Listener, Policy, Qos
+from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.internal import InvalidSample
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
+from ..errors import ViscompassError
 from . import messages as m
 from .node import CompassNode, NodeOutput, Recorder
 from .params import NodeParams
@@ -42,6 +52,42 @@ STATIC_QOS = Qos(
     Policy.History.KeepLast(100),
     Policy.Durability.TransientLocal,
 )
+
+
+#: Cyclone DDS configuration put before the user's: ignore Fast DDS's XTypes type information.
+FASTDDS_COMPATIBILITY = (
+    "<CycloneDDS><Domain Id='any'><Compatibility><IgnoreTypeInformation>1.15</IgnoreTypeInformation>"
+    "</Compatibility></Domain></CycloneDDS>"
+)
+
+_domains: dict[int, Domain] = {}  # kept alive: a domain lives as long as its handle
+_DOMAIN_EXISTS = -4  # DDS_RETCODE_PRECONDITION_NOT_MET: the process has that domain already
+_domains_lock = threading.Lock()
+
+
+def cyclone_config(environ: Mapping[str, str] = os.environ) -> str:
+    """The Cyclone DDS configuration of the node's participants: :data:`FASTDDS_COMPATIBILITY`,
+    then ``CYCLONEDDS_URI`` (a comma-separated list of files and XML fragments), which overrides it."""
+    user = environ.get("CYCLONEDDS_URI", "").strip()
+    return f"{FASTDDS_COMPATIBILITY},{user}" if user else FASTDDS_COMPATIBILITY
+
+
+def participant(domain_id: int, environ: Mapping[str, str] = os.environ) -> DomainParticipant:
+    """A participant on ``domain_id`` with :func:`cyclone_config`. The domain is configured once
+    per process, by its first participant (one that the application created before keeps its
+    configuration); a configuration Cyclone DDS refuses is a user error."""
+    with _domains_lock:
+        if domain_id not in _domains:
+            config = cyclone_config(environ)
+            try:
+                _domains[domain_id] = Domain(domain_id, config)
+            except DDSException as exc:
+                if exc.code == _DOMAIN_EXISTS:
+                    return DomainParticipant(domain_id)
+                raise ViscompassError(
+                    f"Cyclone DDS refused its configuration for domain {domain_id} ({exc}); check CYCLONEDDS_URI={config!r}"
+                ) from None
+        return DomainParticipant(domain_id)
 
 
 def _header(stamp_ns: int, frame_id: str) -> m.Header:
@@ -93,7 +139,7 @@ class DdsTransport:
     """One DDS participant holding the node's readers and writers."""
 
     def __init__(self, domain_id: int, warn: Callable[[str], None]):
-        self.participant = DomainParticipant(domain_id)
+        self.participant = participant(domain_id)
         self.warn = warn
         self.errors = 0
         self.subs = _Subscriptions(self.participant, self._on_error)

@@ -19,14 +19,21 @@ from .params import NodeParams
 from .rosmsg import image_fields, ns_to_stamp, stamp_to_ns, yaw_from_quaternion
 
 
+#: Socket buffers for large images: with the kernel's default (about 200 KiB) a 640x480 frame
+#: stream loses frames over UDP. The kernel caps the size at ``net.core.rmem_max``/``wmem_max``.
+SOCKET_BUFFER_BYTES = 4 << 20
+
+
 def loopback_config(path: str | Path) -> Path:
     """Write a Cyclone DDS configuration that stays on the loopback interface (unicast
-    discovery on 127.0.0.1, no multicast); point ``CYCLONEDDS_URI`` at it."""
+    discovery on 127.0.0.1, no multicast; :data:`SOCKET_BUFFER_BYTES` of receive buffer where the
+    kernel allows it); point ``CYCLONEDDS_URI`` at it."""
     path = Path(path)
     path.write_text(
         "<CycloneDDS><Domain id='any'><General><Interfaces><NetworkInterface name='lo'/></Interfaces>"
         "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
         "<MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer address='127.0.0.1'/></Peers></Discovery>"
+        f"<Internal><SocketReceiveBufferSize max='{SOCKET_BUFFER_BYTES}B'/></Internal>"
         "</Domain></CycloneDDS>\n",
         encoding="utf-8",
     )

@@ -2,11 +2,17 @@
 :class:`viscompass.ros.node.CompassNode`, with the same topics, QoS and parameters as the DDS
 transport, except the fused heading (``fuse``/``imu_topic``), which only the DDS transport
 publishes. The node's parameters are declared, so ``--ros-args --params-file`` works too.
+
+rclpy installs no signal handlers here: the caller's SIGINT/SIGTERM handling (``ros-node``
+sets ``stop``) shuts the node down cleanly, where rclpy's own handlers would raise
+``ExternalShutdownException`` out of the executor. The domain id is passed to ``rclpy.init``,
+so ``--domain-id`` wins over ``ROS_DOMAIN_ID``.
 """
 
 from __future__ import annotations
 
 import threading
+from collections.abc import Sequence
 from dataclasses import fields
 from typing import Any
 
@@ -16,14 +22,39 @@ from .params import NodeParams, with_overrides
 
 
 def run_rclpy_node(
-    node: CompassNode, params: NodeParams, name: str, stop: threading.Event, max_frames: int | None = None
+    node: CompassNode,
+    params: NodeParams,
+    name: str,
+    stop: threading.Event,
+    max_frames: int | None = None,
+    *,
+    domain_id: int | None = None,
+    ros_args: Sequence[str] = (),
 ) -> None:
-    """Spin an rclpy node around ``node`` until ``stop`` is set (or rclpy shuts down)."""
+    """Spin an rclpy node around ``node`` until ``stop`` is set (or rclpy shuts down).
+
+    Parameters
+    ----------
+    node, params, name
+        The node logic, its parameters and the ROS node name.
+    stop
+        Set it to stop; it is set when rclpy shuts down.
+    max_frames
+        Stop after this many frames (processed or bad).
+    domain_id
+        The ROS domain id (``None``: ``ROS_DOMAIN_ID``, else 0).
+    ros_args
+        ROS arguments, as after ``--ros-args`` (``-p name:=value``, ``--params-file F``, ``-r __node:=N``).
+
+    Where an rclpy context is already running (an application that embeds the node), it is
+    used as it is, and ``domain_id`` and ``ros_args`` are refused.
+    """
     try:
         import rclpy
         from geometry_msgs.msg import PoseWithCovarianceStamped
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, qos_profile_sensor_data
+        from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import CameraInfo, CompressedImage, Image
         from std_msgs.msg import Bool, Float32
     except ImportError as exc:
@@ -31,7 +62,13 @@ def run_rclpy_node(
 
     owns_context = not rclpy.ok()  # an application that already runs rclpy keeps its context
     if owns_context:
-        rclpy.init()
+        args = ["viscompass", "--ros-args", *ros_args] if ros_args else None
+        try:
+            rclpy.init(args=args, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        except Exception as exc:  # noqa: BLE001 - rcl refuses malformed --ros-args with its own exception types
+            raise ViscompassError(f"rclpy refused to start ({type(exc).__name__}: {exc}); check --ros-args") from None
+    elif domain_id is not None or ros_args:
+        raise ViscompassError("rclpy is already initialised in this process: give the domain id and ROS arguments there")
     ros = rclpy.create_node(name)
     declared = {f.name: getattr(params, f.name) for f in fields(params)}
     for key, value in declared.items():
