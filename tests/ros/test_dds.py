@@ -2,7 +2,8 @@
 
 The test plays a camera driver: it publishes rendered frames on ``image_raw`` (sensor-data
 QoS) with ``camera_info``, and receives the node's pose, confidence and field side. Each run
-uses its own domain id and topic prefix, and a loopback-only configuration, so it never
+uses its own domain id and topic prefix, on the loopback network of ``loopback_network`` (a
+network namespace of its own where allowed, loopback-only configurations always), so it never
 talks to another run or the network.
 """
 
@@ -24,7 +25,7 @@ from viscompass.absolute import load_map, save_map
 from viscompass.ros import NodeParams
 from viscompass.ros import messages as m
 from viscompass.ros.dds import DdsTransport
-from viscompass.ros.dds_camera import CameraDriver, CompassListener, image_message, loopback_config
+from viscompass.ros.dds_camera import CameraDriver, CompassListener, image_message
 from viscompass.ros.pose import UNKNOWN_VARIANCE
 from viscompass.synthetic.panorama import render_view
 
@@ -37,15 +38,9 @@ def _domain() -> int:
 
 
 @pytest.fixture(scope="module")
-def dds_env(tmp_path_factory):
-    root = tmp_path_factory.mktemp("dds")
-    old = os.environ.get("CYCLONEDDS_URI")
-    os.environ["CYCLONEDDS_URI"] = loopback_config(root / "cyclonedds.xml").as_uri()
-    yield root, _domain(), f"/vc{os.getpid()}"
-    if old is None:
-        os.environ.pop("CYCLONEDDS_URI", None)
-    else:
-        os.environ["CYCLONEDDS_URI"] = old
+def dds_env(tmp_path_factory, loopback_network):
+    """A work folder, a domain and a topic prefix; the network is loopback only (tests/ros/conftest.py)."""
+    yield tmp_path_factory.mktemp("dds"), _domain(), f"/vc{os.getpid()}"
 
 
 def _write_params(path: Path, prefix: str, **extra: object) -> NodeParams:

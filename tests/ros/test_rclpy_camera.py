@@ -6,8 +6,10 @@ namespace where allowed, loopback-only configurations for both vendors always): 
 the rclpy peer (:mod:`viscompass.ros.rclpy_camera`), which publishes rendered frames raw or
 compressed, under the sensor-data QoS then the reliable one, sets the second-half flag for the
 last third, and records what the node publishes and the ROS graph. Every answer is checked
-against the compass run here on the same frames (what ``predict`` computes). Both processes
-have hard timeouts and are stopped (SIGTERM, as a launch system does) and reaped.
+against the compass run here on the same frames (what ``predict`` computes). The four runs
+(dds/rclpy x raw/compressed) go side by side, on their own domains and topics; every process
+has a hard timeout, the nodes are stopped by a signal (SIGTERM as a launch system sends, SIGINT
+as Ctrl-C does) and must exit 0 with their stats, and all are reaped.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import subprocess
 import sys
 import time
 import xml.etree.ElementTree as ET
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -33,13 +36,14 @@ from viscompass.ros.rclpy_camera import PeerSpec, fastdds_loopback_profile
 from viscompass.synthetic.panorama import render_view
 
 HAVE_RCLPY = importlib.util.find_spec("rclpy") is not None
-needs_rclpy = pytest.mark.skipif(
-    not HAVE_RCLPY,
-    reason="rclpy is not importable: the ROS 2 Kilted wheels are not installed here "
-    "(pip install -e '.[kilted]'; wheels exist for Linux, CPython 3.10-3.12)",
+RCLPY_MISSING = (
+    "rclpy is not importable: the ROS 2 Kilted wheels are not installed here "
+    "(pip install -e '.[kilted]'; wheels exist for Linux, CPython 3.10-3.12)"
 )
+needs_rclpy = pytest.mark.skipif(not HAVE_RCLPY, reason=RCLPY_MISSING)
+RCLPY_NODE = "vc_compass_rclpy"  # the rclpy node's name, given by --ros-args -r __node:=
+STARTUP_S = 60.0
 HEADINGS = [7.0 + 29.0 * i for i in range(12)]  # 12 frames: 4 sensor-data, 4 reliable, 4 in the second half
-NODE_TIMEOUT_S = 120.0
 
 
 def test_fastdds_profile_binds_and_sends_on_loopback_only(tmp_path) -> None:
@@ -103,12 +107,41 @@ def _reap(proc: subprocess.Popen, sig: int, timeout: float) -> int:
     return proc.returncode
 
 
-def _run(interop, loopback_network, transport: str, compressed: bool) -> tuple[dict, dict, PeerSpec]:
+@dataclass
+class Run:
+    """One node and its rclpy peer, started together."""
+
+    transport: str
+    compressed: bool
+    spec: PeerSpec
+    work: Path
+    node: subprocess.Popen
+    peer: subprocess.Popen
+    stop_signal: int
+
+    def finish(self, deadline: float) -> tuple[dict, dict]:
+        """Wait for the peer (until ``deadline``, monotonic), stop the node; the results."""
+        try:
+            peer_code = self.peer.wait(max(1.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            peer_code = _reap(self.peer, signal.SIGKILL, 5)
+        finally:
+            node_code = _reap(self.node, self.stop_signal, 20)
+            _reap(self.peer, signal.SIGKILL, 5)
+        logs = f"node:\n{(self.work / 'node.log').read_text()}\npeer:\n{(self.work / 'peer.log').read_text()}"
+        assert peer_code == 0, f"the peer failed ({peer_code}); {logs}"
+        assert node_code == 0, f"the node did not stop cleanly on {signal.Signals(self.stop_signal).name} ({node_code}); {logs}"
+        return json.loads(Path(self.spec.out).read_text()), json.loads((self.work / "stats.json").read_text())
+
+
+def _start(interop, loopback_network, transport: str, compressed: bool, domain: int) -> Run:
+    """Start the node and the peer. The rclpy node also gets ``--domain-id`` against another
+    ``ROS_DOMAIN_ID`` in its environment (the peer is on the given one), ``--ros-args`` (the
+    compressed parameter, a node name) and SIGINT, the DDS node SIGTERM."""
     root, map_path, frames, _ = interop
     tag = f"{transport}{'_jpeg' if compressed else '_raw'}"
     work = root / tag
     work.mkdir()
-    domain = 100 + (os.getpid() + hash(tag)) % 100
     prefix = f"/vc{os.getpid()}/{tag}"
     topics = _params_file(work / "params.yaml", prefix)
     camera = load_map(map_path).cameras[0]
@@ -119,46 +152,59 @@ def _run(interop, loopback_network, transport: str, compressed: bool) -> tuple[d
         compressed=compressed,
         camera_info={"width": camera.width, "height": camera.height, "k": [float(v) for v in camera.matrix]},
         second_half_from=8,
-        startup_s=60.0,
-        total_s=90.0,
+        startup_s=STARTUP_S,
+        total_s=STARTUP_S + 30.0,
         **topics,
     )
-    env = loopback_network.environ(domain)
-    node_args = ["ros-node", "--map", str(map_path), "--params-file", str(work / "params.yaml"), "--transport", transport]
-    node_args += ["--stats", str(work / "stats.json")]
-    if compressed:
-        node_args += ["--ros-args", "-p", "compressed:=true"] if transport == "rclpy" else []
-        if transport == "dds":
-            with (work / "params.yaml").open("a") as handle:
-                handle.write("    compressed: true\n")
-    node_log, peer_log = (work / "node.log").open("w"), (work / "peer.log").open("w")
-    node = subprocess.Popen([sys.executable, "-m", "viscompass.cli", *node_args], env=env, stdout=node_log, stderr=subprocess.STDOUT)
-    peer = subprocess.Popen(
-        [sys.executable, "-m", "viscompass.ros.rclpy_camera", str(spec.save(work / "spec.json"))],
-        env=env,
-        stdout=peer_log,
-        stderr=subprocess.STDOUT,
-    )
-    try:
-        peer_code = peer.wait(NODE_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        peer_code = _reap(peer, signal.SIGKILL, 5)
-    finally:
-        node_code = _reap(node, signal.SIGTERM, 20)
-        _reap(peer, signal.SIGKILL, 5)
-        node_log.close()
-        peer_log.close()
-    logs = f"node:\n{(work / 'node.log').read_text()}\npeer:\n{(work / 'peer.log').read_text()}"
-    assert peer_code == 0, f"the peer failed ({peer_code}); {logs}"
-    assert node_code == 0, f"the node did not stop cleanly on SIGTERM ({node_code}); {logs}"
-    return json.loads(Path(spec.out).read_text()), json.loads((work / "stats.json").read_text()), spec
+    node_env = loopback_network.environ(domain)
+    args = ["ros-node", "--map", str(map_path), "--params-file", str(work / "params.yaml"), "--transport", transport]
+    args += ["--stats", str(work / "stats.json")]
+    if transport == "rclpy":
+        node_env["ROS_DOMAIN_ID"] = str(domain + 1)
+        args += ["--domain-id", str(domain), "--ros-args", "-r", f"__node:={RCLPY_NODE}"]
+        args += ["-p", "compressed:=true"] if compressed else []
+    elif compressed:
+        with (work / "params.yaml").open("a") as handle:
+            handle.write("    compressed: true\n")
+    with (work / "node.log").open("w") as node_log, (work / "peer.log").open("w") as peer_log:
+        node = subprocess.Popen(
+            [sys.executable, "-m", "viscompass.cli", *args], env=node_env, stdout=node_log, stderr=subprocess.STDOUT
+        )
+        peer = subprocess.Popen(
+            [sys.executable, "-m", "viscompass.ros.rclpy_camera", str(spec.save(work / "spec.json"))],
+            env=loopback_network.environ(domain),
+            stdout=peer_log,
+            stderr=subprocess.STDOUT,
+        )
+    return Run(transport, compressed, spec, work, node, peer, signal.SIGINT if transport == "rclpy" else signal.SIGTERM)
+
+
+@pytest.fixture(scope="module")
+def runs(interop, loopback_network):
+    """The four runs (dds/rclpy x raw/compressed), side by side on separate domains and topics."""
+    if not HAVE_RCLPY:
+        pytest.skip(RCLPY_MISSING)
+    base = 100 + os.getpid() % 50
+    started = [
+        _start(interop, loopback_network, t, c, base + 2 * i)
+        for i, (t, c) in enumerate((t, c) for t in ("dds", "rclpy") for c in (False, True))
+    ]
+    deadline = time.monotonic() + STARTUP_S + 40.0
+    results, failures = {}, []
+    for run in started:
+        try:
+            results[run.transport, run.compressed] = (*run.finish(deadline), run.spec)
+        except AssertionError as exc:
+            failures.append(str(exc))
+    assert not failures, "\n".join(failures)
+    return results
 
 
 @needs_rclpy
 @pytest.mark.parametrize("transport", ["dds", "rclpy"])
 @pytest.mark.parametrize("compressed", [False, True], ids=["raw", "compressed"])
-def test_node_against_rclpy_over_fastdds(interop, loopback_network, transport, compressed) -> None:
-    result, stats, spec = _run(interop, loopback_network, transport, compressed)
+def test_node_against_rclpy_over_fastdds(interop, runs, transport, compressed) -> None:
+    result, stats, spec = runs[transport, compressed]
     expected = interop[3][compressed]
     index = {s["stamp_ns"]: s["index"] for s in result["sent"]}
     qos_of = {s["stamp_ns"]: s["qos"] for s in result["sent"]}
@@ -205,49 +251,7 @@ def _check_graph(graph: dict, spec: PeerSpec, transport: str) -> None:
     (flag_sub,) = [e for e in graph["subscriptions"][spec.second_half_topic] if e["node"] not in peers]
     assert flag_sub["reliability"] == "reliable"
     if transport == "rclpy":
-        assert "/visual_compass" in graph["nodes"] and pose_pub["node"] == "visual_compass"
+        # --domain-id won over ROS_DOMAIN_ID (the peer is on the given domain), --ros-args renamed the node
+        assert f"/{RCLPY_NODE}" in graph["nodes"] and pose_pub["node"] == RCLPY_NODE
     else:  # plain DDS publishes no ROS graph information: the endpoints are there, the node is not listed
         assert "/visual_compass" not in graph["nodes"] and pose_pub["node"] == "_CREATED_BY_BARE_DDS_APP_"
-
-
-@needs_rclpy
-def test_rclpy_transport_takes_the_domain_id_over_the_environment(interop, loopback_network) -> None:
-    """``--domain-id`` wins over ``ROS_DOMAIN_ID``: a node started with another id in its
-    environment is seen on the given domain only."""
-    root, map_path, _, _ = interop
-    work = root / "domain"
-    work.mkdir()
-    domain = 200 + os.getpid() % 30
-    topics = _params_file(work / "params.yaml", f"/vc{os.getpid()}/domain")
-    env = loopback_network.environ(domain + 1)  # the node's environment says another domain
-    node = subprocess.Popen(
-        [sys.executable, "-m", "viscompass.cli", "ros-node", "--map", str(map_path), "--params-file", str(work / "params.yaml")]
-        + ["--transport", "rclpy", "--domain-id", str(domain), "--ros-args", "-r", "__node:=vc_domain_test"],
-        env=env,
-        stdout=(work / "node.log").open("w"),
-        stderr=subprocess.STDOUT,
-    )
-    probe = (
-        "import sys, time, rclpy\n"
-        "rclpy.init(domain_id=int(sys.argv[1]))\n"
-        "n = rclpy.create_node('vc_probe')\n"
-        "deadline = time.monotonic() + float(sys.argv[3])\n"
-        "while time.monotonic() < deadline and n.count_publishers(sys.argv[2]) == 0:\n"
-        "    rclpy.spin_once(n, timeout_sec=0.1)\n"
-        "print(n.count_publishers(sys.argv[2]), sorted(n.get_node_names()))\n"
-    )
-    try:
-        seen = subprocess.run(
-            [sys.executable, "-c", probe, str(domain), topics["pose_topic"], "60"], env=env, capture_output=True, text=True, timeout=90
-        )
-        other = subprocess.run(
-            [sys.executable, "-c", probe, str(domain + 1), topics["pose_topic"], "2"], env=env, capture_output=True, text=True, timeout=30
-        )
-    finally:
-        time.sleep(0.2)
-        code = _reap(node, signal.SIGINT, 20)
-    log = (work / "node.log").read_text()
-    assert seen.stdout.startswith("1 ") and "vc_domain_test" in seen.stdout, (seen.stdout, seen.stderr, log)
-    assert other.stdout.startswith("0 "), (other.stdout, log)
-    assert code == 0, f"SIGINT: exit {code}\n{log}"  # rclpy's own handlers are off: a clean stop with its stats
-    assert "received 0" in log

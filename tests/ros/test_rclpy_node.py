@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import threading
 import time
 
@@ -11,9 +12,10 @@ import pytest
 rclpy = pytest.importorskip("rclpy", reason="rclpy is not importable here (no ROS 2 installation); the DDS tests cover the node")
 
 
-def test_rclpy_node_publishes_the_heading(panorama, small_camera) -> None:  # pragma: no cover - needs ROS 2
+def test_rclpy_node_publishes_the_heading(loopback_network, panorama, small_camera) -> None:  # pragma: no cover - needs ROS 2
     from geometry_msgs.msg import PoseWithCovarianceStamped
     from rclpy.qos import qos_profile_sensor_data
+    from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import Image
 
     from tests.support.maps import make_map
@@ -26,7 +28,8 @@ def test_rclpy_node_publishes_the_heading(panorama, small_camera) -> None:  # pr
     fmap = make_map(panorama, small_camera, [22.5 * i for i in range(16)])
     params = NodeParams(image_topic="/vc_rclpy_test/image_raw", pose_topic="/vc_rclpy_test/pose")
     node = CompassNode(MapHeadingSource(AbsoluteCompass(fmap)), params)
-    rclpy.init()  # in the main thread, where rclpy installs its signal handlers
+    # an application's own context: the node uses it as it is; no rclpy signal handlers in pytest
+    rclpy.init(domain_id=150 + os.getpid() % 50, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     worker = threading.Thread(target=run_rclpy_node, args=(node, params, "visual_compass_test", stop), daemon=True)
     worker.start()
