@@ -18,6 +18,7 @@ import importlib.util
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -58,6 +59,36 @@ def test_fastdds_profile_binds_and_sends_on_loopback_only(tmp_path) -> None:
     addresses = {a.text for a in rtps.iter("{http://www.eprosima.com}address")}
     assert addresses == {"127.0.0.1"}  # initial peers, metatraffic and user unicast locators
     assert rtps.find(".//f:metatrafficMulticastLocatorList", ns) is None
+
+
+def _can_unshare() -> bool:
+    return (
+        sys.platform == "linux" and os.geteuid() == 0 and shutil.which("unshare") is not None and shutil.which("ip") is not None
+    )
+
+
+@needs_rclpy
+@pytest.mark.skipif(not _can_unshare(), reason="needs root, unshare and ip (a network namespace with a veth pair)")
+def test_the_loopback_configurations_send_nothing_to_another_interface() -> None:
+    """In a namespace with a second interface (the default route, multicast-capable), Cyclone
+    DDS and Fast DDS exchange images with the loopback configurations and send no packet on that
+    interface; with their default configurations they do (the control: the check can fail)."""
+    command = ["unshare", "-n", sys.executable, "-m", "tests.support.leakcheck"]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parents[2]), os.environ.get("PYTHONPATH", "")])}
+    procs = {
+        mode: subprocess.Popen([*command, mode], env=env, stdout=subprocess.PIPE, text=True) for mode in ("confined", "default")
+    }
+    out = {}
+    for mode, proc in procs.items():
+        try:
+            stdout, _ = proc.communicate(timeout=90)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            stdout, _ = proc.communicate()
+        assert proc.returncode == 0, (mode, stdout)
+        out[mode] = json.loads(stdout.strip().splitlines()[-1])
+    assert out["confined"]["images_received"] > 0 and out["confined"]["veth_tx_packets"] == 0, out
+    assert out["default"]["veth_tx_packets"] > 0, out
 
 
 @pytest.fixture(scope="module")
