@@ -238,14 +238,15 @@ def _load_frames(spec: PeerSpec) -> list[tuple[bytes, Any]]:
     import cv2
     import numpy as np
 
-    frames = []
+    loaded: dict[str, tuple[bytes, Any]] = {}  # a file named again (a stream that loops) is read once
     for name in spec.frames:
-        data = Path(name).read_bytes()
-        image = None if spec.compressed else cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
-        if not spec.compressed and image is None:
-            raise ViscompassError(f"cannot decode {name}")
-        frames.append((data, image))
-    return frames
+        if name not in loaded:
+            data = Path(name).read_bytes()
+            image = None if spec.compressed else cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+            if not spec.compressed and image is None:
+                raise ViscompassError(f"cannot decode {name}")
+            loaded[name] = (data, image)
+    return [loaded[name] for name in spec.frames]
 
 
 def run_peer(spec: PeerSpec) -> dict[str, Any]:
