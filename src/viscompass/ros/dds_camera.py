@@ -16,11 +16,8 @@ from ..camera import CameraModel
 from . import messages as m
 from .dds import DEFAULT_QOS, SENSOR_DATA_QOS, DdsTransport
 from .params import NodeParams
+from .rclpy_camera import SOCKET_BUFFER_BYTES
 from .rosmsg import image_fields, ns_to_stamp, stamp_to_ns, yaw_from_quaternion
-
-#: Socket buffers for large images: with the kernel's default (about 200 KiB) a 640x480 frame
-#: stream loses frames over UDP. The kernel caps the size at ``net.core.rmem_max``/``wmem_max``.
-SOCKET_BUFFER_BYTES = 4 << 20
 
 
 def loopback_config(path: str | Path) -> Path:

@@ -1,7 +1,8 @@
 """A camera driver and a compass listener as ``rclpy`` nodes: the node's counterpart on a real
 ROS 2 stack (e.g. the Kilted wheels of the ``kilted`` extra, ``rmw_fastrtps_cpp``), as
 :mod:`viscompass.ros.dds_camera` is on Cyclone DDS. For the interoperability tests, benchmarks
-and trying the node against ROS 2.
+and trying the node against ROS 2. Importing it imports no middleware (rclpy is imported
+where it is used; no cyclonedds).
 
 Run it as ``python -m viscompass.ros.rclpy_camera SPEC.json``: it publishes the frames the
 :class:`PeerSpec` names (``sensor_msgs/Image`` bgr8 from any image file, or the file's bytes as
@@ -28,7 +29,11 @@ from typing import Any
 
 from ..atomic import write_bytes_atomic
 from ..errors import ViscompassError
-from .dds_camera import SOCKET_BUFFER_BYTES
+
+#: Socket buffers for large images (both vendors' loopback configurations): with the kernel's
+#: default (about 200 KiB) a 640x480 stream loses frames over UDP. The kernel caps them at
+#: ``net.core.rmem_max`` / ``wmem_max``.
+SOCKET_BUFFER_BYTES = 4 << 20
 
 #: Publisher QoS kinds of the images: ROS 2's sensor-data profile (best effort, keep last 5) or
 #: its default profile (reliable, keep last 10).
