@@ -237,16 +237,18 @@ def runs(interop, loopback_network):
 def test_node_against_rclpy_over_fastdds(interop, runs, transport, compressed) -> None:
     result, stats, spec = runs[transport, compressed]
     expected = interop[3][compressed]
-    index = {s["stamp_ns"]: s["index"] for s in result["sent"]}
+    index = {s["stamp_ns"]: s["index"] for s in result["sent"]}  # a frame resent after resend_s has two stamps
     qos_of = {s["stamp_ns"]: s["qos"] for s in result["sent"]}
-    poses = {index[p["stamp_ns"]]: p for p in result["poses"] if p["stamp_ns"] in index}
-    assert len(poses) == len(result["poses"]), "a pose with a stamp that was not sent"
+    assert all(p["stamp_ns"] in index for p in result["poses"]), "a pose with a stamp that was not sent"
     answered = [i for i, e in enumerate(expected) if e.heading is not None]
     assert len(answered) >= 10, "the compass answers most frames here"
-    assert len([i for i in answered if i in poses]) >= 0.99 * len(answered), (sorted(poses), answered)
+    with_pose = {index[p["stamp_ns"]] for p in result["poses"]}
+    assert len(with_pose & set(answered)) >= 0.99 * len(answered), (sorted(with_pose), answered)
     assert {qos_of[p["stamp_ns"]] for p in result["poses"]} == {"sensor_data", "reliable"}
-    for i in answered:
-        pose, estimate = poses[i], expected[i]
+    for pose in result["poses"]:
+        i = index[pose["stamp_ns"]]
+        estimate = expected[i]
+        assert estimate.heading is not None, f"a pose for frame {i}, which predict does not answer"
         flip = math.pi if i >= spec.second_half_from else 0.0
         assert abs(math.remainder(pose["yaw"] - estimate.heading - flip, 2 * math.pi)) <= 1e-6, (i, pose["yaw"], estimate)
         assert pose["frame_id"] == "map"

@@ -288,7 +288,8 @@ def _send(peer: _Peer, spec: PeerSpec, frames: list[tuple[bytes, Any]], qos: lis
     period = 1.0 / spec.rate_hz if spec.rate_hz > 0 else 0.0
     next_t = time.monotonic()
     for index, ((data, image), kind) in enumerate(zip(frames, qos)):
-        if index == spec.second_half_from:
+        if index == spec.second_half_from:  # every frame sent so far answered first (resent ones too), then the flag
+            peer.spin_until(lambda: len(peer.confidences) >= len(result["sent"]), 3 * spec.resend_s)
             peer.flag_pub.publish(peer.Bool(data=True))
             peer.spin_until(lambda: False, spec.settle_s)
         while time.monotonic() - started < spec.total_s:
