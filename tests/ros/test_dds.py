@@ -323,3 +323,24 @@ def test_recording_mode_builds_a_map_on_triggers(dds_env, panorama, small_camera
     fmap = load_map(out)
     assert sorted(round(math.degrees(i.heading), 3) for i in fmap.images) == [0.0, 90.0, 200.0, 300.0]
     assert fmap.cameras[0].source == "camera_info"
+
+
+def test_the_cyclone_configuration_puts_the_fast_dds_compatibility_before_the_users() -> None:
+    from viscompass.ros.dds import FASTDDS_COMPATIBILITY, cyclone_config
+
+    assert "<IgnoreTypeInformation>1.15</IgnoreTypeInformation>" in FASTDDS_COMPATIBILITY  # eProsima's vendor id
+    assert cyclone_config({}) == FASTDDS_COMPATIBILITY
+    assert cyclone_config({"CYCLONEDDS_URI": " file:///etc/dds.xml "}) == f"{FASTDDS_COMPATIBILITY},file:///etc/dds.xml"
+
+
+def test_a_configuration_cyclone_refuses_is_a_user_error_and_an_existing_domain_is_used(loopback_network) -> None:
+    from cyclonedds.domain import DomainParticipant
+
+    from viscompass.errors import ViscompassError
+    from viscompass.ros.dds import participant
+
+    bad = {"CYCLONEDDS_URI": "<CycloneDDS><Domain Id='any'><Bogus>1</Bogus></Domain></CycloneDDS>"}
+    with pytest.raises(ViscompassError, match="Cyclone DDS refused its configuration for domain 229.*Bogus"):
+        participant(229, bad)
+    first = DomainParticipant(230)  # the application made the domain before: its configuration stays
+    assert participant(230, bad).guid != first.guid

@@ -58,3 +58,26 @@ def test_rclpy_node_publishes_the_heading(loopback_network, panorama, small_came
     client.destroy_node()
     rclpy.shutdown()
     assert got and abs(math.degrees(math.remainder(got[0] - math.radians(60.0), 2 * math.pi))) < 1.5
+
+
+def test_ros_arguments_rclpy_refuses_are_a_user_error(
+    loopback_network, panorama, small_camera
+) -> None:  # pragma: no cover - needs ROS 2
+    from tests.support.maps import make_map
+    from viscompass.absolute import AbsoluteCompass
+    from viscompass.errors import ViscompassError
+    from viscompass.ros import CompassNode, MapHeadingSource, NodeParams
+    from viscompass.ros.rclpy_node import run_rclpy_node
+
+    node = CompassNode(MapHeadingSource(AbsoluteCompass(make_map(panorama, small_camera, [0.0, 90.0]))), NodeParams())
+    with pytest.raises(ViscompassError, match="rclpy refused to start.*--ros-args"):
+        run_rclpy_node(node, NodeParams(), "visual_compass", threading.Event(), ros_args=["-p", "not a parameter"])
+    assert not rclpy.ok()
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(domain_id=150 + os.getpid() % 50, signal_handler_options=SignalHandlerOptions.NO)
+    try:  # an application's running context is used as it is: a domain id for it is refused, not ignored
+        with pytest.raises(ViscompassError, match="already initialised"):
+            run_rclpy_node(node, NodeParams(), "visual_compass", threading.Event(), domain_id=3)
+    finally:
+        rclpy.shutdown()
