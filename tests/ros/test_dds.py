@@ -2,7 +2,8 @@
 
 The test plays a camera driver: it publishes rendered frames on ``image_raw`` (sensor-data
 QoS) with ``camera_info``, and receives the node's pose, confidence and field side. Each run
-uses its own domain id and topic prefix, and a loopback-only configuration, so it never
+uses its own domain id and topic prefix, on the loopback network of ``loopback_network`` (a
+network namespace of its own where allowed, loopback-only configurations always), so it never
 talks to another run or the network.
 """
 
@@ -24,7 +25,7 @@ from viscompass.absolute import load_map, save_map
 from viscompass.ros import NodeParams
 from viscompass.ros import messages as m
 from viscompass.ros.dds import DdsTransport
-from viscompass.ros.dds_camera import CameraDriver, CompassListener, image_message, loopback_config
+from viscompass.ros.dds_camera import CameraDriver, CompassListener, image_message
 from viscompass.ros.pose import UNKNOWN_VARIANCE
 from viscompass.synthetic.panorama import render_view
 
@@ -37,15 +38,9 @@ def _domain() -> int:
 
 
 @pytest.fixture(scope="module")
-def dds_env(tmp_path_factory):
-    root = tmp_path_factory.mktemp("dds")
-    old = os.environ.get("CYCLONEDDS_URI")
-    os.environ["CYCLONEDDS_URI"] = loopback_config(root / "cyclonedds.xml").as_uri()
-    yield root, _domain(), f"/vc{os.getpid()}"
-    if old is None:
-        os.environ.pop("CYCLONEDDS_URI", None)
-    else:
-        os.environ["CYCLONEDDS_URI"] = old
+def dds_env(tmp_path_factory, loopback_network):
+    """A work folder, a domain and a topic prefix; the network is loopback only (tests/ros/conftest.py)."""
+    yield tmp_path_factory.mktemp("dds"), _domain(), f"/vc{os.getpid()}"
 
 
 def _write_params(path: Path, prefix: str, **extra: object) -> NodeParams:
@@ -328,3 +323,24 @@ def test_recording_mode_builds_a_map_on_triggers(dds_env, panorama, small_camera
     fmap = load_map(out)
     assert sorted(round(math.degrees(i.heading), 3) for i in fmap.images) == [0.0, 90.0, 200.0, 300.0]
     assert fmap.cameras[0].source == "camera_info"
+
+
+def test_the_cyclone_configuration_puts_the_fast_dds_compatibility_before_the_users() -> None:
+    from viscompass.ros.dds import FASTDDS_COMPATIBILITY, cyclone_config
+
+    assert "<IgnoreTypeInformation>1.15</IgnoreTypeInformation>" in FASTDDS_COMPATIBILITY  # eProsima's vendor id
+    assert cyclone_config({}) == FASTDDS_COMPATIBILITY
+    assert cyclone_config({"CYCLONEDDS_URI": " file:///etc/dds.xml "}) == f"{FASTDDS_COMPATIBILITY},file:///etc/dds.xml"
+
+
+def test_a_configuration_cyclone_refuses_is_a_user_error_and_an_existing_domain_is_used(loopback_network) -> None:
+    from cyclonedds.domain import DomainParticipant
+
+    from viscompass.errors import ViscompassError
+    from viscompass.ros.dds import participant
+
+    bad = {"CYCLONEDDS_URI": "<CycloneDDS><Domain Id='any'><Bogus>1</Bogus></Domain></CycloneDDS>"}
+    with pytest.raises(ViscompassError, match="Cyclone DDS refused its configuration for domain 229.*Bogus"):
+        participant(229, bad)
+    first = DomainParticipant(230)  # the application made the domain before: its configuration stays
+    assert participant(230, bad).guid != first.guid
