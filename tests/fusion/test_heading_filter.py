@@ -175,3 +175,42 @@ def test_non_finite_inputs_are_refused_not_silently_resetting_the_belief():
     after = online.fix(0.2, 0.7, math.nan, 2 * DEG)  # a NaN confidence: no answer, the belief stays
     assert before is not None and after is not None
     assert err_deg(after.heading, 30 * DEG) < 1.0 and after.flip_probability < 0.05
+
+
+def test_gyro_samples_at_once_equal_one_by_one():
+    rng = np.random.default_rng(3)
+    times = np.cumsum(rng.uniform(0.004, 0.006, 400))
+    rates = rng.normal(0.2, 0.05, 400)
+    one, many = HeadingFilter(t0=0.0, heading=1.0, std=DEG), HeadingFilter(t0=0.0, heading=1.0, std=DEG)
+    for k in range(0, 400, 7):  # a fix every 7 samples, as at 200 Hz IMU / 30 Hz camera
+        for t, r in zip(times[k : k + 7], rates[k : k + 7]):
+            one.gyro(t, r)
+        many.gyro_samples(times[k : k + 7], rates[k : k + 7])
+        fix_t = times[min(k + 7, 399)]
+        one.fix(fix_t, 1.0 + 0.2 * fix_t, 0.8, 2 * DEG)
+        many.fix(fix_t, 1.0 + 0.2 * fix_t, 0.8, 2 * DEG)
+    np.testing.assert_allclose(many.p, one.p, rtol=1e-9, atol=1e-15)
+    with pytest.raises(ValueError, match="time order"):
+        many.gyro_samples(np.array([0.0]), np.array([0.0]))
+    with pytest.raises(ValueError, match="non-finite"):
+        many.gyro_samples(np.array([times[-1] + 1]), np.array([math.nan]))
+
+
+def test_the_bias_walk_accumulates_over_short_steps():
+    """Per frame the walk is ~1e-4 bins^2; summed over a minute it must show (a sampled kernel rounded it away)."""
+    s = FilterSettings(bias_prior_std=0.05 * DEG, bias_walk=0.02 * DEG, kidnap_rate=0.0)
+    f = HeadingFilter(s, heading=0.0, std=DEG)
+    before = f.belief().bias_std
+    for k in range(1, 1801):  # 60 s of gyro samples at 30 Hz, each propagated as a frame would
+        f.gyro(k / 30, 0.0)
+        f.propagate(k / 30)
+    after = f.belief().bias_std
+    assert math.degrees(math.sqrt(after**2 - before**2)) == pytest.approx(0.02 * math.sqrt(60), rel=0.1)
+
+
+def test_phase_ramps_match_the_exponential():
+    from viscompass.fusion.heading_filter import phase_ramps
+
+    shifts = np.array([0.0, 1e-3, -7.5, 123.4])
+    np.testing.assert_allclose(phase_ramps(shifts, 361), np.exp(-1j * np.outer(shifts, np.arange(361))), atol=1e-11)
+    assert phase_ramps(shifts, 1).tolist() == [[1.0]] * 4

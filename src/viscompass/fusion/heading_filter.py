@@ -34,6 +34,9 @@ from numpy.typing import NDArray
 from ..geometry import MAD_TO_SIGMA, angle_diff, wrap_2pi
 from .likelihood import fix_likelihood, wrapped_normal
 
+#: The bias random walk is applied to the grid once it amounts to this many bins^2 (see ``_diffuse_bias``).
+BIAS_DIFFUSION_STEP = 0.05
+
 
 @dataclass(frozen=True)
 class FilterSettings:
@@ -122,6 +125,7 @@ class HeadingFilter:
         self._turned = 0.0  # |gyro rotation| since the last fix (rad)
         self._residuals: collections.deque[float] = collections.deque(maxlen=settings.innovation_window)
         self._last_relative_t: float | None = None
+        self._bias_variance = 0.0  # bias random walk not applied yet, (rad/s)^2
 
     # ------------------------------------------------------------------ motion
     def gyro(self, t: float, rate: float) -> None:
@@ -129,6 +133,36 @@ class HeadingFilter:
         _require_finite(t=t, rate=rate)
         self._advance_gyro(t)
         self._rate = float(rate)
+        self._uses_gyro = True
+
+    def gyro_samples(self, times: NDArray[np.floating], rates: NDArray[np.floating]) -> None:
+        """Gyro z samples in time order (s, rad/s), as many calls of :meth:`gyro` but in a few
+        array operations: each rate held until the next sample, ``integral = sum(rate_i dt_i)``.
+
+        Raises ``ValueError`` for a non-finite value or samples out of time order, before any
+        is taken in.
+        """
+        t = np.asarray(times, dtype=np.float64).reshape(-1)
+        r = np.asarray(rates, dtype=np.float64).reshape(-1)
+        if t.size != r.size:
+            raise ValueError(f"{t.size} gyro times but {r.size} rates")
+        if t.size == 0:
+            return
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(r))):
+            raise ValueError("non-finite time or rate given to the heading filter")
+        if np.any(np.diff(t) < -1e-9) or t[0] < self.time - 1e-9:
+            raise ValueError(f"gyro samples from t={t[0]} are not in time order after the filter time {self.time}")
+        self._advance_gyro(float(t[0]))  # the held rate up to the first sample
+        dt = np.maximum(np.diff(t), 0.0)
+        if dt.size:
+            held = r[:-1]
+            self._gyro_angle += float(held @ dt)
+            self._turned += float(np.abs(held) @ dt)
+            a, T = self._relative_gyro
+            span = float(dt.sum())
+            self._relative_gyro = (a + float(held @ dt), T + span)
+            self._gyro_time = max(float(t[-1]) - self.t, self._gyro_time)  # the last stamp exactly, as gyro() keeps it
+        self._rate = float(r[-1])
         self._uses_gyro = True
 
     def _advance_gyro(self, t: float) -> None:
@@ -152,7 +186,8 @@ class HeadingFilter:
         if self._uses_gyro:
             shifts = self._gyro_angle - self.biases * T
             self._shift(shifts, self.settings.gyro_noise_density**2 * T)
-            self._diffuse_bias(self.settings.bias_walk**2 * T)
+            self._bias_variance += self.settings.bias_walk**2 * T
+            self._diffuse_bias()
         else:  # no motion input over (part of) the interval: the heading may have wandered
             unseen = T - self._relative_cover(self.t, self.t + T)
             if unseen > 0:
@@ -275,28 +310,52 @@ class HeadingFilter:
         variance = float(marginal @ delta**2)  # second moment of the whole belief about the heading
         bias_marginal = self.p.sum(axis=1)
         bias = float(bias_marginal @ self.biases)
-        bias_std = float(np.sqrt(max(bias_marginal @ (self.biases - bias) ** 2, 0.0)))
+        spread = max(bias_marginal @ (self.biases - bias) ** 2, 0.0)
+        bias_std = float(np.sqrt(spread + self._bias_variance))  # with the walk not applied to the grid yet
         return HeadingBelief(self.t, heading, std, flip, variance, bias, bias_std)
 
     # ------------------------------------------------------------------ internals
     def _shift(self, shifts: NDArray, variance: float) -> None:
+        """Shift bias row ``i`` by ``shifts[i]`` (rad) and blur every row by ``variance`` (rad^2):
+        ``P_i(k) *= exp(-1j k shift_i) exp(-variance k^2 / 2)`` on the rows' spectra."""
         spectrum = np.fft.rfft(self.p, axis=1)
-        spectrum *= np.exp(-1j * np.outer(shifts, self._k)) * np.exp(-0.5 * variance * self._k**2)[None, :]
+        blur = np.exp(-0.5 * variance * self._k**2)[None, :]
+        spectrum *= phase_ramps(np.asarray(shifts, dtype=np.float64), self._k.size) * blur
         self.p = np.fft.irfft(spectrum, n=self.settings.bins, axis=1)
         np.clip(self.p, 0.0, None, out=self.p)
         self._normalise()
 
-    def _diffuse_bias(self, variance: float) -> None:
-        step = self.biases[1] - self.biases[0] if self.biases.size > 1 else 1.0
-        sigma = math.sqrt(variance) / step
-        if sigma < 1e-3:
+    def _diffuse_bias(self) -> None:
+        """Diffuse the bias rows by the pending bias random walk (``bias_walk^2 T``, (rad/s)^2):
+        the heat equation on the bias grid.
+
+        Explicit steps ``p_i += (s/2) (p_{i+1} - 2 p_i + p_{i-1})``, ``s = variance / step^2 <= 1``
+        per step, each adding exactly ``s`` bins^2 of variance to every row away from the edges
+        (reflecting edges keep the mass). Unlike a sampled Gaussian kernel, this does not round a
+        sub-bin diffusion (``bias_walk^2 T`` is ~1e-4 bin^2 per frame) away to nothing, and it is
+        a few array operations on slices rather than a (bias x bias) matrix product, whose BLAS
+        threads stalled the node's frame on a busy machine (tens of ms for 41 x 720 cells). The
+        walk is applied once it amounts to :data:`BIAS_DIFFUSION_STEP` bins^2 (every ~15 s with
+        the defaults; diffusion commutes with the fixes, and nearly with the shifts at this size).
+        """
+        variance = self._bias_variance
+        if self.biases.size < 2 or not variance > 0:
             return
-        offsets = np.arange(-self.biases.size + 1, self.biases.size)
-        kernel = np.exp(-0.5 * (offsets / sigma) ** 2)
-        idx = np.arange(self.biases.size)
-        matrix = kernel[(idx[:, None] - idx[None, :]) + self.biases.size - 1]
-        matrix /= matrix.sum(axis=0, keepdims=True)
-        self.p = matrix @ self.p
+        step = float(self.biases[1] - self.biases[0])
+        if variance / step**2 < BIAS_DIFFUSION_STEP:
+            return
+        self._bias_variance = 0.0
+        total = variance / step**2  # bins^2
+        n = max(1, math.ceil(total))
+        s = total / n
+        p = self.p
+        for _ in range(n):
+            lap = np.empty_like(p)
+            lap[1:-1] = p[2:] - 2.0 * p[1:-1] + p[:-2]
+            lap[0] = p[1] - p[0]  # reflecting edges: what leaves the grid comes back
+            lap[-1] = p[-2] - p[-1]
+            p = p + (0.5 * s) * lap
+        self.p = p
 
     def _kidnap_mix(self, share: float) -> None:
         share = min(max(share, 0.0), 1.0)
@@ -310,6 +369,27 @@ class HeadingFilter:
             self.p = np.full_like(self.p, 1.0 / self.p.size)
         else:
             self.p /= total
+
+
+def phase_ramps(shifts: NDArray[np.float64], modes: int) -> NDArray[np.complex128]:
+    """``exp(-1j k shift)`` for ``k = 0 .. modes - 1`` and every shift: shape (len(shifts), modes).
+
+    Built as the powers ``z^k`` of ``z = exp(-1j shift)`` (a cumulative product), about seven
+    times faster than the complex exponential of the whole (shifts x modes) table; each factor
+    has modulus 1 to rounding, so the error after ``k`` products is ~``k`` ulp (1e-13 at k = 360).
+
+    Examples
+    --------
+    >>> r = phase_ramps(np.array([0.5, -2.0]), 361)
+    >>> bool(np.allclose(r, np.exp(-1j * np.outer([0.5, -2.0], np.arange(361))), atol=1e-12))
+    True
+    """
+    out = np.empty((shifts.size, modes), dtype=np.complex128)
+    out[:, 0] = 1.0
+    if modes > 1:
+        z = np.exp(-1j * shifts)
+        np.cumprod(np.broadcast_to(z[:, None], (shifts.size, modes - 1)), axis=1, out=out[:, 1:])
+    return out
 
 
 def _half_circle_moments(headings: NDArray, density: NDArray, centre: float) -> tuple[float, float, float]:

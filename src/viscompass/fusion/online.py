@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+from numpy.typing import NDArray
+
 from .heading_filter import FilterSettings, HeadingBelief, HeadingFilter
 
 
@@ -28,6 +31,28 @@ class OnlineFusion:
         f = self._ready(t)
         if f is not None and math.isfinite(rate):
             f.gyro(t, rate)
+
+    def gyro_samples(self, times: NDArray[np.floating], rates: NDArray[np.floating]) -> None:
+        """Many z rates at once (``times`` increasing, s; ``rates`` rad/s), e.g. the IMU samples
+        buffered since the last frame: :meth:`HeadingFilter.gyro_samples`, one array step.
+
+        Samples older than the filter's time are dropped and counted in ``late``, and so are
+        non-finite ones (as :meth:`gyro` skips them).
+        """
+        t = np.asarray(times, dtype=np.float64).reshape(-1)
+        r = np.asarray(rates, dtype=np.float64).reshape(-1)
+        keep = np.isfinite(t) & np.isfinite(r)
+        if self.filter is None and np.any(keep):
+            self.filter = HeadingFilter(self.settings, t0=float(t[keep][0]))
+        if self.filter is None:
+            return
+        fresh = keep & (t >= self.filter.time - 1e-9)
+        self.late += int(np.sum(keep & ~fresh))
+        t, r = t[fresh], r[fresh]
+        if t.size > 1 and np.any(np.diff(t) < 0):  # arrival order that is not time order: sort, as a stream would be
+            order = np.argsort(t, kind="stable")
+            t, r = t[order], r[order]
+        self.filter.gyro_samples(t, r)
 
     def rotate(self, angle: float) -> None:
         """Turn the belief by ``angle`` (rad): the second half's 180 degrees."""

@@ -216,8 +216,9 @@ class CompassNode:
                 samples.append(self._imu.popleft())
             fell, self._falls = self._falls > 0, 0
             turn, self._pending_turn = self._pending_turn, 0.0
-        for sample in samples:
-            fusion.gyro(*sample)
+        if samples:
+            stamps, rates = np.asarray(samples, dtype=np.float64).reshape(-1, 2).T
+            fusion.gyro_samples(stamps, rates)
         if turn:
             fusion.rotate(turn)
         if fell:
