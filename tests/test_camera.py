@@ -3,6 +3,8 @@ import os
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from viscompass.camera import CameraModel, CameraMount
 from viscompass.errors import CameraModelError
@@ -180,3 +182,24 @@ def test_skew_is_inverted_with_and_without_distortion(distortion):
     if distortion and max(abs(d) for d in distortion) < 1e-6:
         skew_only = dataclasses.replace(camera, distortion=())
         np.testing.assert_allclose(camera.bearings(pixels)[0], skew_only.bearings(pixels)[0], atol=1e-6)
+
+
+@given(
+    st.floats(-3.1, 3.1),
+    st.floats(-1.5, 1.5),
+    st.floats(-3.1, 3.1),
+)
+@settings(max_examples=50, deadline=None)
+def test_a_mount_comes_back_from_its_rotation_and_its_optical_rotation(yaw: float, pitch: float, roll: float) -> None:
+    mount = CameraMount(yaw, pitch, roll)
+    for back in (
+        CameraMount.from_rotation(mount.rotation()),
+        CameraMount.from_optical_rotation(CameraModel.from_fov(64, 48, 60.0, mount).optical_to_base()),
+    ):
+        np.testing.assert_allclose(back.rotation(), mount.rotation(), atol=1e-9)
+        assert back.pitch == pytest.approx(pitch, abs=1e-9)
+
+
+def test_a_mount_at_gimbal_lock_keeps_its_rotation() -> None:
+    mount = CameraMount(0.4, math.pi / 2, 0.0)
+    np.testing.assert_allclose(CameraMount.from_rotation(mount.rotation()).rotation(), mount.rotation(), atol=1e-9)

@@ -49,6 +49,40 @@ class CameraMount:
         """``R = Rz(yaw) Ry(pitch) Rx(roll)``: camera-body vectors to base-frame vectors."""
         return rotation_zyx(self.yaw, self.pitch, self.roll)
 
+    @classmethod
+    def from_rotation(cls, rotation: NDArray[np.floating]) -> CameraMount:
+        """The mount of a camera-body-to-base rotation ``R`` (inverse of :meth:`rotation`).
+
+        ``yaw = atan2(R10, R00)``, ``pitch = asin(-R20)``, ``roll = atan2(R21, R22)``: the
+        intrinsic Z-Y'-X'' angles of ``R = Rz(yaw) Ry(pitch) Rx(roll)``; at pitch +-90 degrees
+        (gimbal lock) the roll is folded into the yaw.
+
+        Examples
+        --------
+        >>> m = CameraMount.from_rotation(rotation_zyx(0.5, 0.3, -0.2))
+        >>> [round(v, 12) for v in (m.yaw, m.pitch, m.roll)]
+        [0.5, 0.3, -0.2]
+        """
+        r = np.asarray(rotation, dtype=np.float64).reshape(3, 3)
+        pitch = math.asin(max(-1.0, min(1.0, -float(r[2, 0]))))
+        if abs(float(r[2, 0])) < 1.0 - 1e-12:
+            return cls(math.atan2(float(r[1, 0]), float(r[0, 0])), pitch, math.atan2(float(r[2, 1]), float(r[2, 2])))
+        return cls(math.atan2(-float(r[0, 1]), float(r[1, 1])), pitch, 0.0)
+
+    @classmethod
+    def from_optical_rotation(cls, rotation: NDArray[np.floating]) -> CameraMount:
+        """The mount of an *optical*-frame-to-base rotation, e.g. the tf transform ``base_link``
+        <- the image's ``frame_id`` (an optical frame: x right, y down, z forward, REP 103):
+        ``R_base_body = R_base_optical @ optical_to_body^T``.
+
+        Examples
+        --------
+        >>> level = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])  # z forward -> x forward
+        >>> CameraMount.from_optical_rotation(level) == CameraMount(0.0, 0.0, 0.0)
+        True
+        """
+        return cls.from_rotation(np.asarray(rotation, dtype=np.float64).reshape(3, 3) @ _OPTICAL_TO_BODY.T)
+
 
 def rotation_zyx(yaw: float, pitch: float, roll: float) -> NDArray[np.float64]:
     """Rotation matrix ``Rz(yaw) @ Ry(pitch) @ Rx(roll)`` (intrinsic Z-Y'-X'').

@@ -11,12 +11,13 @@ import pytest
 
 from tests.support.bags import T0, Frame, headings_deg, rendered_frames, write_bag
 from viscompass.absolute import AbsoluteCompass
-from viscompass.camera import CameraModel
+from viscompass.camera import CameraModel, CameraMount
 from viscompass.errors import BagError, ViscompassError
 from viscompass.features import create_detector
 from viscompass.geometry import angle_diff
 from viscompass.ros import MapHeadingSource, MapOptions, bags, build_bag_map, relative_source
 from viscompass.ros.bag_run import RunOptions, check_run, output_kind, run_bag
+from viscompass.synthetic.panorama import render_view
 
 TOPIC = "/camera/image_raw"
 HEADINGS = headings_deg(8, step=45.0)
@@ -113,3 +114,34 @@ def test_relative_run_writes_the_yaw_columns(tmp_path, bag) -> None:
     stats = run_bag(bag, tmp_path / "rel.csv", relative_source("phase"), options=RunOptions(TOPIC))
     rows = read_csv(tmp_path / "rel.csv")
     assert stats.frames == 8 and stats.bad == 1 and list(rows[0]) == ["frame", "t", "yaw_deg", "confidence", "yaw_std_deg"]
+
+
+def test_a_moving_head_publishes_the_base_heading_and_skips_frames_without_tf(tmp_path, panorama, camera, source) -> None:
+    """Frames from a head panning +-40 and tilting 0-15 degrees, its transforms in /tf."""
+    base = [10.0, 60.0, 100.0, 150.0, 200.0, 250.0, 300.0, 340.0]
+    head = [(math.radians(p), math.radians(t)) for p, t in zip([40, -40, 25, -25, 0, 40, -30, 15], [0, 15, 5, 10, 15, 0, 8, 12])]
+    frames = [
+        Frame(0.5 * i, render_view(panorama, camera.with_mount(CameraMount(pan, tilt)), math.radians(h)), math.radians(h))
+        for i, (h, (pan, tilt)) in enumerate(zip(base, head))
+    ]
+    bag = write_bag(tmp_path / "head.mcap", frames, camera, fmt="mcap", head=head, head_gap=(2.6, 3.4))  # frame 6 at 3.0 s
+    warnings: list[str] = []
+    options = RunOptions(TOPIC, mount_from_tf=True, base_frame="base_link")
+    stats = run_bag(bag, tmp_path / "head.csv", source, options=options, warn=warnings.append)
+    assert (stats.frames, stats.no_tf, stats.bad) == (8, 1, 1)
+    assert "no tf base_link <- camera_optical_frame within 0.1 s" in warnings[0]
+    rows = read_csv(tmp_path / "head.csv")
+    assert rows[6]["heading_deg"] == ""
+    errors = [
+        abs(math.degrees(float(angle_diff(math.radians(float(r["heading_deg"])), math.radians(h)))))
+        for r, h in zip(rows, base)
+        if r["heading_deg"]
+    ]
+    assert len(errors) == 7 and max(errors) < 3.0
+    static = run_bag(bag, tmp_path / "static.csv", source, options=RunOptions(TOPIC))  # the one static mount: off by the pan
+    rows = read_csv(tmp_path / "static.csv")
+    assert static.no_tf == 0
+    off = [
+        abs(math.degrees(float(angle_diff(math.radians(float(rows[i]["heading_deg"])), math.radians(base[i]))))) for i in (0, 1)
+    ]
+    assert min(off) > 30.0

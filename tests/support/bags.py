@@ -51,10 +51,16 @@ def write_bag(
     odom: bool = True,
     imu_bias: float | None = None,
     priors: list[tuple[float, float, float, float]] | None = None,
+    head: list[tuple[float, float]] | None = None,
+    head_gap: tuple[float, float] | None = None,
 ) -> Path:
     """Write a bag: frames on ``image_topic``, ``camera_info`` beside it, ``/tf`` (odom ->
     base_link at 50 Hz over the frames' span), ``/tf_static`` and ``/odom``; ``priors``
-    ``(t, x, y, variance)`` as ``PoseWithCovarianceStamped`` on ``/localization/pose``."""
+    ``(t, x, y, variance)`` as ``PoseWithCovarianceStamped`` on ``/localization/pose``.
+
+    ``head``: per frame the head's ``(pan, tilt)`` (rad), interpolated onto ``/tf`` at 50 Hz as
+    base_link -> head_pan (yaw) -> head_tilt (pitch), with ``/tf_static`` head_tilt ->
+    camera_optical_frame; none of the head's transforms in ``head_gap`` ``(t0, t1)``."""
     ros1 = fmt == "ros1"
     store = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
     if "tf2_msgs/msg/TFMessage" not in store.types:  # the noetic store lacks tf2_msgs
@@ -103,14 +109,31 @@ def write_bag(
             qx, qy, qz, qw = quaternion_from_yaw(yaw)
             q = T["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw)
             if tf:
-                tr = T["geometry_msgs/msg/TransformStamped"](
-                    header=_header(store, t, "odom", ros1),
-                    child_frame_id="base_link",
-                    transform=T["geometry_msgs/msg/Transform"](
-                        translation=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0), rotation=q
-                    ),
-                )
-                messages.append((t, "/tf", T["tf2_msgs/msg/TFMessage"](transforms=[tr]), "tf2_msgs/msg/TFMessage"))
+                trs = [_transform(store, t, "odom", "base_link", q, ros1)]
+                if head is not None and not (head_gap is not None and head_gap[0] <= t <= head_gap[1]):
+                    pan = float(np.interp(t, ft, [h[0] for h in head]))
+                    tilt = float(np.interp(t, ft, [h[1] for h in head]))
+                    trs.append(
+                        _transform(
+                            store,
+                            t,
+                            "base_link",
+                            "head_pan",
+                            _quat(store, (0.0, 0.0, math.sin(pan / 2), math.cos(pan / 2))),
+                            ros1,
+                        )
+                    )
+                    trs.append(
+                        _transform(
+                            store,
+                            t,
+                            "head_pan",
+                            "head_tilt",
+                            _quat(store, (0.0, math.sin(tilt / 2), 0.0, math.cos(tilt / 2))),
+                            ros1,
+                        )
+                    )
+                messages.append((t, "/tf", T["tf2_msgs/msg/TFMessage"](transforms=trs), "tf2_msgs/msg/TFMessage"))
             if odom:
                 pose = T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0), orientation=q)
                 zero = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
@@ -123,6 +146,10 @@ def write_bag(
                     ),
                 )
                 messages.append((t, "/odom", msg, "nav_msgs/msg/Odometry"))
+    if frames and head is not None:  # the optical frame in the camera body (x right, y down, z forward): REP 103
+        optical = _quat(store, (-0.5, 0.5, -0.5, 0.5))
+        tr = _transform(store, frames[0].t - 0.1, "head_tilt", "camera_optical_frame", optical, ros1)
+        messages.append((frames[0].t - 0.1, "/tf_static", T["tf2_msgs/msg/TFMessage"](transforms=[tr]), "tf2_msgs/msg/TFMessage"))
     if frames and imu_bias is not None:  # sensor_msgs/Imu at 100 Hz: the true z rate + a bias (rad/s)
         ft = np.array([f.t for f in frames])
         fh = np.unwrap(np.array([f.heading for f in frames]))
@@ -159,6 +186,20 @@ def write_bag(
                 conns[topic] = writer.add_connection(topic, typ, typestore=store)
             writer.write(conns[topic], int(round((T0 + t) * 1e9)), ser(msg, typ))
     return path
+
+
+def _quat(store, xyzw: tuple[float, float, float, float]):
+    x, y, z, w = xyzw
+    return store.types["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w)
+
+
+def _transform(store, t: float, parent: str, child: str, q, ros1: bool):
+    T = store.types
+    return T["geometry_msgs/msg/TransformStamped"](
+        header=_header(store, t, parent, ros1),
+        child_frame_id=child,
+        transform=T["geometry_msgs/msg/Transform"](translation=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0), rotation=q),
+    )
 
 
 def camera_info_msg(store, camera: CameraModel, t: float, ros1: bool):

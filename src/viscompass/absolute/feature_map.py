@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import __version__
-from ..camera import CameraModel
+from ..camera import CameraModel, CameraMount
 from ..errors import MapMismatchError, ViscompassError
 from ..features import FeatureDetector, Features
 from ..geometry import wrap_2pi
@@ -214,13 +214,19 @@ def now_iso() -> str:
 
 @dataclass(frozen=True)
 class MapView:
-    """An image to put into a map: pixels (or a loader), heading and position."""
+    """An image to put into a map: pixels (or a loader), heading and position.
+
+    ``attitude`` is the camera's ``(pitch, roll)`` (rad) for this image when it differs from
+    the mount's (a moving head, a dataset's ``pitch_deg,roll_deg`` columns); it replaces the
+    mount's pitch and roll, and ``heading`` is then the camera's (the base's plus any pan).
+    """
 
     file: str
     heading: float  # rad
     load: Callable[[], NDArray[np.uint8]]
     x: float | None = None
     y: float | None = None
+    attitude: tuple[float, float] | None = None
 
 
 def features_to_map_arrays(
@@ -253,7 +259,8 @@ def build_feature_map(
         try:
             image = view.load()
             feats = detector.detect(image, mask)  # validates the image first
-            cam = camera.scaled_to(image.shape[1], image.shape[0])
+            cam = camera if view.attitude is None else camera.with_mount(CameraMount(camera.mount.yaw, *view.attitude))
+            cam = cam.scaled_to(image.shape[1], image.shape[0])
         except ViscompassError as exc:
             if on_skip is None:
                 raise

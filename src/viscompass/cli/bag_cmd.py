@@ -14,6 +14,7 @@ from .options import (
     add_camera_options,
     add_compass_options,
     add_detector_options,
+    add_head_tf_options,
     add_keep_duplicates,
     add_source_options,
     parse_position,
@@ -70,6 +71,7 @@ def _register_map(bsub: argparse._SubParsersAction) -> None:
     add_detector_options(build)
     add_keep_duplicates(build)
     add_camera_options(build)
+    add_head_tf_options(build)
     build.set_defaults(func=cmd_map)
 
 
@@ -113,6 +115,7 @@ def _register_run(bsub: argparse._SubParsersAction) -> None:
     add_camera_info_option(run)
     add_compass_options(run)
     add_camera_options(run)
+    add_head_tf_options(run)
     run.set_defaults(func=cmd_run)
 
 
@@ -178,6 +181,9 @@ def cmd_map(args: argparse.Namespace, ctx: CliContext) -> int:
         camera_info_topic=args.camera_info_topic,
         mount=mount_from_args(args),
         compact=not args.keep_duplicates,
+        mount_from_tf=args.mount_from_tf,
+        base_frame=args.base_frame,
+        tf_max_gap=args.tf_max_gap,
     )
     detector = detector_from_args(args)
     explicit = args.camera is not None or args.hfov is not None
@@ -224,6 +230,9 @@ def cmd_run(args: argparse.Namespace, ctx: CliContext) -> int:
         bag_camera=args.camera is None and args.hfov is None,  # else the compass has the camera of the options
         camera_info_topic=args.camera_info_topic,
         mount=mount_from_args(args),
+        mount_from_tf=args.mount_from_tf,
+        base_frame=args.base_frame,
+        tf_max_gap=args.tf_max_gap,
     )
     check_run(out, options, args.relative)
     source = heading_source_from_args(args)
@@ -233,6 +242,7 @@ def cmd_run(args: argparse.Namespace, ctx: CliContext) -> int:
     ctx.info(
         f"wrote {out}: {stats.frames} frames, {stats.answered} with a heading, {stats.bad} unusable"
         + (f", {stats.with_prior} with a position prior" if args.prior_topic else "")
+        + (f", {stats.no_tf} without their camera transform" if args.mount_from_tf else "")
         + "; "
         f"{stats.frames / total:.1f} frames/s ({stats.compass_s / total:.0%} in the compass)"
     )

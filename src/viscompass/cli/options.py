@@ -166,3 +166,23 @@ def add_camera_info_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--camera-info-topic", metavar="T", help="CameraInfo topic (default: beside the image topic, else the only one)"
     )
+
+
+def add_head_tf_options(parser: argparse.ArgumentParser) -> None:
+    """A camera on a moving head: the mount per frame from the bag's /tf (``bag map``, ``bag run``)."""
+    group = parser.add_argument_group("a camera on a moving head (pan and tilt in /tf)")
+    group.add_argument(
+        "--mount-from-tf",
+        action="store_true",
+        help="each frame's camera mount from /tf and /tf_static: BASE <- the image's frame_id at its stamp (replaces --mount)",
+    )
+    group.add_argument(
+        "--base-frame", metavar="FRAME", help="the robot's base frame of the mount (default base_footprint, else base_link)"
+    )
+    group.add_argument(
+        "--tf-max-gap",
+        type=positive_float,
+        default=0.1,
+        metavar="S",
+        help="skip a frame further than S seconds from every sample of a moving tf edge (default 0.1)",
+    )

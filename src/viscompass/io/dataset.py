@@ -158,9 +158,25 @@ def _number(value: float | None) -> str:
 
 
 def map_views(dataset: Dataset) -> list[MapView]:
-    """The dataset's images as map views (heading in radians, position when given), read lazily."""
+    """The dataset's images as map views (heading in radians, position when given), read lazily.
 
-    return [MapView(e.file, math.radians(e.heading_deg or 0.0), partial(read_image, e.path), e.x, e.y) for e in dataset.entries]
+    Optional ``pitch_deg,roll_deg`` columns give the camera's attitude per image (pitch > 0 looks
+    down, roll > 0 puts the right side down; a recording on a moving head writes them): they
+    replace the mount's pitch and roll for that image, and its ``heading_deg`` is the camera's.
+    An empty value of one of them is 0 when the other is given.
+    """
+    views = []
+    for e in dataset.entries:
+        where = f"{dataset.root / INDEX_NAME} row {e.file}"
+        pitch = _optional_float(e.extra.get("pitch_deg"), "pitch_deg", where)
+        roll = _optional_float(e.extra.get("roll_deg"), "roll_deg", where)
+        attitude = None
+        if pitch is not None or roll is not None:
+            if not (-90.0 <= (pitch or 0.0) <= 90.0 and -180.0 <= (roll or 0.0) <= 180.0):
+                raise DatasetError(f"{where}: pitch_deg must be in [-90, 90] and roll_deg in [-180, 180]")
+            attitude = (math.radians(pitch or 0.0), math.radians(roll or 0.0))
+        views.append(MapView(e.file, math.radians(e.heading_deg or 0.0), partial(read_image, e.path), e.x, e.y, attitude))
+    return views
 
 
 def first_image_size(dataset: Dataset) -> tuple[int, int]:

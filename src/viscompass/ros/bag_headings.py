@@ -1,5 +1,6 @@
 """The robot's heading at each frame of a bag, for ``bag map --heading-from``: tf, an
-odometry or pose topic, or a CSV ``t,heading_deg``."""
+odometry or pose topic, or a CSV ``t,heading_deg``; and the camera's mount at each frame from
+the bag's tf (:class:`BagMounts`, a camera on a moving head)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ..camera import CameraMount
 from ..errors import BagError, ViscompassError
 from ..geometry import wrap_2pi
 from ..io.csv_rows import read_csv_rows
@@ -97,7 +99,7 @@ def read_heading_csv(path: Path, max_gap: float) -> SampledTrack:
 OnDamage = Callable[[DamagedBagError], None]
 
 
-def _tf_buffer(reader: Any, max_gap: float, on_damage: OnDamage | None = None) -> tuple[TfBuffer, int]:
+def tf_buffer(reader: Any, max_gap: float, on_damage: OnDamage | None = None) -> tuple[TfBuffer, int]:
     """The bag's tf tree and the number of tf messages that could not be read."""
     tf = TfBuffer(max_gap)
     skipped = 0
@@ -124,7 +126,7 @@ def heading_track(reader: Any, spec: str, max_gap: float = 0.25, on_damage: OnDa
     if spec == "tf" or spec.startswith("tf:"):
         if not any(c.msgtype == TF_TYPE for c in reader.connections):
             raise BagError(f"the bag has no /tf topic for --heading-from {spec}; use an odometry topic or a CSV")
-        tf, skipped = _tf_buffer(reader, max_gap, on_damage)
+        tf, skipped = tf_buffer(reader, max_gap, on_damage)
         parts = spec.split(":")
         if len(parts) == 3 and all(parts[1:]):
             parent, child = parts[1], parts[2]
@@ -155,3 +157,35 @@ def heading_track(reader: Any, spec: str, max_gap: float = 0.25, on_damage: OnDa
     if not times:
         raise BagError(f"topic {spec} holds no usable orientation ({unusable} messages malformed or with a zero quaternion)")
     return SampledTrack(times, headings, max_gap, f"topic {spec}", skipped=unusable)
+
+
+class BagMounts:
+    """The camera's mount at each frame of a bag: the tf rotation of the frame's ``frame_id``
+    (an optical frame) in ``base_frame`` at the frame's stamp, each moving edge within
+    ``max_gap`` of a sample (``/tf`` and ``/tf_static`` of the whole bag, read first).
+
+    ``base_frame`` ``None`` picks ``base_footprint``, else ``base_link``. Raises
+    :class:`BagError` for a bag without ``/tf``.
+    """
+
+    def __init__(self, reader: Any, base_frame: str | None, max_gap: float, on_damage: OnDamage | None = None):
+        if not any(c.msgtype == TF_TYPE for c in reader.connections):
+            raise BagError("the bag has no /tf topic for --mount-from-tf; record /tf and /tf_static with the images")
+        self.tf, self.skipped = tf_buffer(reader, max_gap, on_damage)
+        self.base = base_frame or next((f for f in ("base_footprint", "base_link") if self.tf.has_frame(f)), "base_footprint")
+        self.max_gap = max_gap
+
+    def at(self, frame_id: str, t: float) -> tuple[CameraMount | None, str]:
+        """The mount of an image of ``frame_id`` at ``t`` (s), or ``None`` and why not."""
+        if not frame_id:
+            return None, "the image has no frame_id, so no camera transform"
+        try:
+            mount = self.tf.mount(self.base, frame_id, t)
+        except ViscompassError as exc:
+            return None, f"{exc}; give --base-frame"
+        if mount is None:
+            return (
+                None,
+                f"no tf {self.base} <- {frame_id} within {self.max_gap} s (stale or missing); raise --tf-max-gap or record /tf",
+            )
+        return mount, ""

@@ -42,6 +42,11 @@ class MapOptions:
     camera_info_topic: str | None = None
     mount: CameraMount | None = None
     compact: bool = True
+    #: a camera on a moving head: each frame's mount from the bag's tf (``base_frame`` <- the
+    #: image's frame_id; ``None``: base_footprint or base_link), within ``tf_max_gap`` s
+    mount_from_tf: bool = False
+    base_frame: str | None = None
+    tf_max_gap: float = 0.1
 
     def __post_init__(self) -> None:
         if self.step_deg < 0:
@@ -51,8 +56,9 @@ class MapOptions:
 @dataclass(frozen=True)
 class KeptFrame:
     name: str  # topic#index@t
-    heading: float  # rad
+    heading: float  # rad: the camera's (the base's plus the head's pan, with a mount from tf)
     image: Any
+    attitude: tuple[float, float] | None = None  # the camera's (pitch, roll), rad, with a mount from tf
 
 
 @dataclass(frozen=True)
@@ -67,9 +73,18 @@ class BagMap:
 
 
 def select_frames(
-    frames: Iterable[bags.BagFrame], track: HeadingTrack, options: MapOptions, warn: Callable[[str], None]
+    frames: Iterable[bags.BagFrame],
+    track: HeadingTrack,
+    options: MapOptions,
+    warn: Callable[[str], None],
+    mounts: bag_headings.BagMounts | None = None,
 ) -> tuple[list[KeptFrame], int]:
-    """The frames to map (see the module) and how many were skipped (each reported to ``warn``)."""
+    """The frames to map (see the module) and how many were skipped (each reported to ``warn``).
+
+    With ``mounts`` each frame's camera attitude comes from tf: the kept frame's heading is the
+    camera's (``base heading + mount yaw``) and its attitude the mount's pitch and roll, so
+    ``Rz(heading) Ry(pitch) Rx(roll)`` is the camera's rotation in the field either way.
+    """
     kept: list[KeptFrame] = []
     skipped = 0
     step = math.radians(options.step_deg)
@@ -86,9 +101,17 @@ def select_frames(
                 f"{options.max_gap} s; record the heading source or raise --max-gap"
             )
             continue
+        attitude = None
+        if mounts is not None:
+            mount, why = mounts.at(frame.frame_id, frame.t)
+            if mount is None:
+                skipped += 1
+                warn(f"frame {frame.index} (t={frame.t:.3f} s): {why}")
+                continue
+            heading, attitude = heading + mount.yaw, (mount.pitch, mount.roll)
         if options.step_deg > 0 and any(abs(float(angle_diff(heading, k.heading))) < step for k in kept):
             continue
-        kept.append(KeptFrame(f"{options.image_topic}#{frame.index}@{frame.t:.6f}", heading, frame.image))
+        kept.append(KeptFrame(f"{options.image_topic}#{frame.index}@{frame.t:.6f}", heading, frame.image, attitude))
     return kept, skipped
 
 
@@ -111,11 +134,12 @@ def build_bag_map(
         track = bag_headings.heading_track(reader, options.heading_from, options.max_gap, damage.append)
         if track.skipped:
             warn(f"{track.skipped} messages of {track.description} could not be read or hold no orientation; skipped")
+        mounts = bag_headings.BagMounts(reader, options.base_frame, options.tf_max_gap) if options.mount_from_tf else None
         camera = None if camera_for_size is not None else _bag_camera(reader, options, info)
         frames: Iterable[bags.BagFrame] = bags.iter_frames(reader, options.image_topic, damage.append)
         if progress is not None:
             frames = progress(frames, "bag frames", topic.msgcount)
-        kept, skipped = select_frames(frames, track, options, warn)
+        kept, skipped = select_frames(frames, track, options, warn, mounts)
     if not kept:
         why = f"; {damage[0]}" if damage else "; see the warnings above"
         raise BagError(f"no frame of {options.image_topic} has an image and a heading{why}")
@@ -123,7 +147,7 @@ def build_bag_map(
         assert camera_for_size is not None
         camera = camera_for_size((kept[0].image.shape[1], kept[0].image.shape[0]))
     x, y = (options.position[0], options.position[1]) if options.position else (None, None)
-    views = [MapView(k.name, k.heading, _loader(k.image), x, y) for k in kept]
+    views = [MapView(k.name, k.heading, _loader(k.image), x, y, k.attitude) for k in kept]
     fmap = build_feature_map(views, detector, camera, source=str(Path(bag).resolve()))
     damaged = str(min(damage, key=lambda d: d.after)) if damage else ""
     return BagMap(finished_map(fmap, compact=options.compact), len(kept), skipped, track.skipped, damaged)

@@ -8,6 +8,7 @@ through ``warn`` and (with fusion) fused as a no-answer fix.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -18,7 +19,7 @@ from ..camera import CameraModel, CameraMount
 from ..errors import BagError, ViscompassError
 from ..fusion.online import OnlineFusion
 from ..progress import Progress
-from . import bag_writer, bags
+from . import bag_headings, bag_writer, bags
 from .bag_sinks import CsvSink, FrameSink, TumSink
 from .frame_step import FrameStep, frame_step
 from .heading_sources import HeadingSource, MapHeadingSource
@@ -51,6 +52,11 @@ class RunOptions:
     bag_camera: bool = True
     camera_info_topic: str | None = None
     mount: CameraMount | None = None
+    #: a camera on a moving head: the mount per frame from the bag's tf (``base_frame`` <- the
+    #: image's frame_id at its stamp; ``None``: base_footprint or base_link), within ``tf_max_gap`` s
+    mount_from_tf: bool = False
+    base_frame: str | None = None
+    tf_max_gap: float = 0.1
 
     @property
     def fusing(self) -> bool:
@@ -64,6 +70,7 @@ class RunStats:
     bad: int = 0
     with_prior: int = 0
     skipped_messages: int = 0  # messages of other topics that could not be copied
+    no_tf: int = 0  # with mount_from_tf: frames without their camera transform (no answer, counted in bad too)
     damaged: str = ""  # why the bag could not be read to its end (what came before was run)
     compass_s: float = 0.0
     total_s: float = 0.0
@@ -83,6 +90,10 @@ def check_run(output: Path, options: RunOptions, relative: bool) -> None:
         raise ViscompassError(
             "--fuse needs absolute fixes: use it with --map (fuse a relative track with viscompass fuse --relative)"
         )
+    if options.mount_from_tf and relative:
+        raise ViscompassError("--mount-from-tf needs --map: the relative compass has no camera mount")
+    if not 0 < options.tf_max_gap < math.inf:
+        raise ViscompassError(f"--tf-max-gap must be > 0 seconds, got {options.tf_max_gap}")
     if options.prior_topic and relative:
         raise ViscompassError("--prior-topic needs --map: the relative compass has no field position")
 
@@ -148,6 +159,9 @@ class _Pass:
         if options.prior_topic:
             self.prior = bags.require_topic(reader, options.prior_topic, (bags.POSE_COV_TYPE,), "position prior")
         self.fusion = OnlineFusion() if options.fusing else None
+        self.mounts = None
+        if options.mount_from_tf:
+            self.mounts = bag_headings.BagMounts(reader, options.base_frame, options.tf_max_gap, self._damaged)
         self.camera: CameraModel | None = None
         self.stats = RunStats()
         self.latest_prior: PositionPrior | None = None
@@ -226,6 +240,13 @@ class _Pass:
             self.stats.bad += 1
             self.warn(frame.error)
             return frame_step(self.source, None, t=frame.t, **kwargs)
+        if self.mounts is not None:
+            kwargs["mount"], why = self.mounts.at(frame.frame_id, frame.t)
+            if kwargs["mount"] is None:
+                self.stats.bad += 1
+                self.stats.no_tf += 1
+                self.warn(f"frame {frame.index}: {why}; no answer")
+                return frame_step(self.source, None, t=frame.t, **kwargs)
         t0 = time.perf_counter()
         try:
             near = None if self.latest_prior is None else self.latest_prior.near(stamp_ns, self.options.max_prior_age)

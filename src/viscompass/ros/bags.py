@@ -206,6 +206,7 @@ class BagFrame:
     stamp_ns: int
     image: np.ndarray | None
     error: str = ""
+    frame_id: str = ""  # the header's (the camera's optical frame)
 
     @property
     def t(self) -> float:
@@ -286,7 +287,7 @@ def decode_frame(reader: Any, msgtype: str, index: int, log_ns: int, raw: bytes)
         fast = reader.is2 and msgtype == "sensor_msgs/msg/Image"
         msg = parse_image_cdr(raw) if fast else reader.deserialize(raw, msgtype)
         stamp = stamp_to_ns(msg.header.stamp)
-        return BagFrame(index, int(log_ns), stamp, image_from_msg(msg, f"frame {index}"))
+        return BagFrame(index, int(log_ns), stamp, image_from_msg(msg, f"frame {index}"), frame_id=str(msg.header.frame_id))
     except ViscompassError as exc:
         return BagFrame(index, int(log_ns), stamp, None, str(exc))
     except Exception as exc:  # noqa: BLE001 - a message that does not deserialise

@@ -144,6 +144,10 @@ def run_compass_node(
         dds.subs.add(params.fall_topic, m.Empty, DEFAULT_QOS, lambda _msg, _r: node.fall())
         fused_writer = dds.writer(params.fused_pose_topic, m.PoseWithCovarianceStamped)
         flip_writer = dds.writer(params.flip_topic, m.Float32)
+    if node.tf is not None:
+        tf = node.tf
+        dds.subs.add("/tf", m.TFMessage, DEFAULT_QOS, lambda msg, _r: tf.add_message(msg))
+        dds.subs.add("/tf_static", m.TFMessage, STATIC_QOS, lambda msg, _r: tf.add_message(msg, static=True))
     pose_writer = dds.writer(params.pose_topic, m.PoseWithCovarianceStamped)
     confidence_writer = dds.writer(params.confidence_topic, m.Float32)
     side_writer = None if node.source.relative else dds.writer(params.field_side_topic, m.Float32)

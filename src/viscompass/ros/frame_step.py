@@ -11,10 +11,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from ..camera import CameraModel
+from ..camera import CameraModel, CameraMount
 from ..fusion.heading_filter import HeadingBelief
 from ..fusion.online import OnlineFusion
-from .heading_sources import HeadingReading, HeadingSource
+from .heading_sources import HeadingReading, HeadingSource, MapHeadingSource
 from .pose import PoseFields, flipped, fused_pose_fields, pose_fields
 
 
@@ -56,6 +56,7 @@ def frame_step(
     fusion: OnlineFusion | None = None,
     fusion_t: float | None = None,
     before_fix: Callable[[OnlineFusion, float], None] | None = None,
+    mount: CameraMount | None = None,
 ) -> FrameStep:
     """Run one frame: ``prior`` -> ``source.read`` -> flip -> pose fields -> gate -> fusion fix.
 
@@ -63,7 +64,13 @@ def frame_step(
     no-answer fix. ``t`` is the source's time, ``stamp_ns`` the pose's stamp; the fix is made
     at ``fusion_t`` (no fix when it is ``None``), after ``before_fix(fusion, fusion_t)`` (e.g.
     buffered IMU samples). Errors of the source (``ViscompassError``) propagate, before any fix.
+
+    ``mount`` is this frame's camera mount (a moving head: the tf transform base <- the image's
+    optical frame at its stamp, :meth:`viscompass.ros.tf.TfBuffer.mount`); it replaces the
+    camera's static one, so the bearings -- and the heading -- are the base's.
     """
+    if mount is not None:
+        camera = with_mount(source, camera, mount)
     reading = None if image is None else source.read(image, t, camera, prior)
     if reading is not None and flip:
         reading = flipped(reading)
@@ -80,3 +87,11 @@ def frame_step(
         belief = fusion.fix(fusion_t, reading.angle, reading.confidence, reading.angle_std)
     fused_pose = None if belief is None else fused_pose_fields(belief, stamp_ns, frame_id)
     return FrameStep(reading, pose, belief, fused_pose)
+
+
+def with_mount(source: HeadingSource, camera: CameraModel | None, mount: CameraMount) -> CameraModel | None:
+    """``camera`` (default: the map compass's own) with ``mount``; ``None`` for a source without
+    a camera model (the relative compass)."""
+    if camera is None and isinstance(source, MapHeadingSource):
+        camera = source.compass.camera
+    return None if camera is None else camera.with_mount(mount)

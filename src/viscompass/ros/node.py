@@ -13,6 +13,12 @@
   on different threads; samples older than the filter's time are dropped and counted
   (``imu_late``). A fall message makes the heading unknown; the second-half flag turns the
   belief by 180 degrees with the fixes.
+- **A moving head** (``mount_from_tf``): the camera's mount per frame is the tf rotation of the
+  image's ``frame_id`` (an optical frame) in ``base_frame`` at the frame's stamp, looked up
+  when the frame is processed (:meth:`viscompass.ros.tf.TfBuffer.mount`): the bearings carry
+  the head's pan and tilt and the published heading is the base's. A frame whose transform is
+  missing, or further than ``tf_max_gap`` from every sample of a moving edge, is counted
+  (``no_tf``) and skipped, never answered with a wrong mount.
 - **Position prior** (``position_prior_topic``, absolute compass): the newest
   ``PoseWithCovarianceStamped`` of a localisation filter constrains the compass's pose solution
   (two landmarks then suffice) for frames stamped within ``max_prior_age`` of it. It is in the
@@ -84,6 +90,7 @@ class NodeStats:
     imu_late: int = 0  # IMU samples (or fixes) older than the heading filter's time, dropped
     prior_used: int = 0  # frames estimated with a position prior
     publish_failed: int = 0  # outputs whose publishing raised (counted in bad too)
+    no_tf: int = 0  # with mount_from_tf: frames skipped as their camera transform was missing or stale
     latencies: collections.deque[float] = field(default_factory=lambda: collections.deque(maxlen=100_000))
     #: per published frame: (waiting for the worker, decode + compass, publishing), seconds
     stages: collections.deque[tuple[float, float, float]] = field(default_factory=lambda: collections.deque(maxlen=100_000))
@@ -91,7 +98,18 @@ class NodeStats:
     def summary(self) -> dict[str, Any]:
         out: dict[str, Any] = {
             k: getattr(self, k)
-            for k in ("received", "processed", "published", "dropped", "stale", "bad", "imu_late", "prior_used", "publish_failed")
+            for k in (
+                "received",
+                "processed",
+                "published",
+                "dropped",
+                "stale",
+                "bad",
+                "imu_late",
+                "prior_used",
+                "publish_failed",
+                "no_tf",
+            )
         }
         lat = np.asarray(self.latencies, dtype=np.float64) * 1e3
         if lat.size:
@@ -139,6 +157,8 @@ class CompassNode:
         self._pending_turn = 0.0
         self._prior: PositionPrior | None = None
         self._prior_lock = threading.Lock()
+        #: with ``mount_from_tf``: /tf and /tf_static, a few seconds of history
+        self.tf = TfBuffer(max_gap=params.tf_max_gap, history=10.0) if params.mount_from_tf else None
 
     # ----------------------------------------------------------------- transport side
     def offer(self, msg: Any, received: float | None = None) -> None:
@@ -264,6 +284,11 @@ class CompassNode:
         """Decode and estimate one frame; ``None`` (counted as bad) when it cannot be used."""
         # the filter runs on header stamps, the IMU's clock: an unstamped frame is not fused
         fusion_t = frame.stamp_ns * 1e-9 if frame.stamp_ns else None
+        mount = None
+        if self.tf is not None:
+            mount = self._mount_for(frame)
+            if mount is None:
+                return None
         try:
             image = image_from_msg(frame.msg)
             t = frame.stamp_ns * 1e-9 if frame.stamp_ns else frame.received  # the camera's clock when it stamps
@@ -281,6 +306,7 @@ class CompassNode:
                 fusion=self.fusion,
                 fusion_t=fusion_t,
                 before_fix=self._before_fix,
+                mount=mount,
             )
         except ViscompassError as exc:
             self._report_bad(re.sub(r"[0-9]+", "#", str(exc)), str(exc))
@@ -299,6 +325,36 @@ class CompassNode:
         return NodeOutput(
             step.pose, reading.confidence, reading.p_opponent_half, frame.received, reading, step.belief, step.fused_pose
         )
+
+    def _mount_for(self, frame: Frame) -> CameraMount | None:
+        """The frame's camera mount from tf (``base_frame`` <- its ``frame_id`` at its stamp);
+        ``None`` (counted as ``no_tf``, warned once per kind) when it cannot be had."""
+        assert self.tf is not None
+        base = self.params.base_frame
+        try:
+            optical = str(frame.msg.header.frame_id)
+        except AttributeError:
+            optical = ""
+        why = ""
+        if not frame.stamp_ns or not optical:
+            why = "an image without a header stamp and frame_id has no camera transform"
+        else:
+            try:
+                mount = self.tf.mount(base, optical, frame.stamp_ns * 1e-9)
+            except ViscompassError as exc:
+                mount, why = None, f"{exc}; publish the camera's tf chain (robot_state_publisher) or set base_frame"
+            if mount is not None:
+                return mount
+            why = why or (
+                f"no tf {base} <- {optical} within tf_max_gap {self.params.tf_max_gap} s of the frame's stamp "
+                "(stale or missing); check that /tf is published at the camera's rate and the clocks agree"
+            )
+        self.stats.no_tf += 1
+        kind = "no_tf: " + re.sub(r"[0-9]+", "#", why.split(";")[0])
+        if kind not in self._bad_kinds:
+            self._bad_kinds.add(kind)
+            self.warn(f"frame skipped: {why} (further frames like it are only counted)")
+        return None
 
     def published(self, output: NodeOutput, taken: float | None = None, processed: float | None = None) -> None:
         """Record that ``output`` went out now (for the latency figures); ``taken`` and
@@ -332,7 +388,7 @@ class CompassNode:
                     self._report_bad("publish", f"publishing failed ({type(exc).__name__}: {exc})")
                 else:
                     self.published(output, taken, processed)
-            if max_frames is not None and self.stats.processed + self.stats.bad >= max_frames:
+            if max_frames is not None and self.stats.processed + self.stats.bad + self.stats.no_tf >= max_frames:
                 stop.set()
 
 
@@ -345,6 +401,9 @@ class Recorder:
 
     The heading is given (rad) or taken from tf (``heading_frame`` -> ``base_frame`` at the
     frame's stamp); a non-finite one is refused, and so is every frame beyond ``max_captures``.
+    With ``mount_from_tf`` each capture keeps its camera's attitude (tf ``base_frame`` <- the
+    image's ``frame_id`` at its stamp): it is mapped at the camera's heading (the base's plus the
+    head's pan) with its own pitch and roll, and a frame without that transform is refused.
     With ``captures_dir`` every capture is also written there as a dataset folder (its PNG,
     ``index.csv`` rewritten atomically, ``camera.yaml`` once a camera is known), which
     ``viscompass map build`` reads: a crash before :meth:`build` makes the map loses nothing.
@@ -375,6 +434,8 @@ class Recorder:
         self._latest: Frame | None = None
         self._lock = threading.Lock()
         self.captured: list[tuple[str, float, np.ndarray]] = []
+        #: per capture, with ``mount_from_tf``: the camera's (pitch, roll), rad; ``captured`` then holds the camera's heading
+        self.attitudes: list[tuple[float, float] | None] = []
 
     def offer(self, msg: Any, received: float | None = None) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
@@ -421,13 +482,36 @@ class Recorder:
                     f"frame not captured: the tf heading {self.params.heading_frame} -> {self.params.base_frame} is not finite"
                 )
                 return False
+        attitude = None
+        if self.params.mount_from_tf:
+            mount = self._mount(frame)
+            if mount is None:
+                return False
+            heading, attitude = heading + mount.yaw, (mount.pitch, mount.roll)
         heading = float(heading) % (2.0 * math.pi)
         self.captured.append((f"capture_{len(self.captured):04d}", heading, image))
+        self.attitudes.append(attitude)
         if self.captures_dir is not None:
             self._save_capture(self.captures_dir, *self.captured[-1])
         if len(self.captured) == self.max_captures:
             self.warn(f"{self.max_captures} frames captured, the maximum: further captures are refused; press q to save")
         return True
+
+    def _mount(self, frame: Frame) -> CameraMount | None:
+        """The captured frame's camera mount from tf (``None``, warned, when there is none)."""
+        optical = str(getattr(frame.msg.header, "frame_id", ""))
+        base = self.params.base_frame
+        try:
+            mount = self.tf.mount(base, optical, frame.stamp_ns * 1e-9, self.params.tf_max_gap) if optical else None
+        except ViscompassError as exc:
+            self.warn(f"frame not captured: {exc}")
+            return None
+        if mount is None:
+            self.warn(
+                f"frame not captured: no tf {base} <- {optical or '(the image has no frame_id)'} within "
+                f"{self.params.tf_max_gap} s of the frame's stamp; the head's transform is needed with mount_from_tf"
+            )
+        return mount
 
     def _save_capture(self, root: Path, name: str, heading: float, image: np.ndarray) -> None:
         """Add the capture to the dataset folder ``root``; a failure leaves it in memory only (warned)."""
@@ -437,7 +521,13 @@ class Recorder:
                 raise ViscompassError("it cannot be encoded as PNG")
             root.mkdir(parents=True, exist_ok=True)
             write_bytes_atomic(root / f"{name}.png", png.tobytes())
-            self._entries.append(DatasetEntry(f"{name}.png", root / f"{name}.png", math.degrees(heading)))
+            attitude = self.attitudes[-1]
+            extra = (
+                {}
+                if attitude is None
+                else {"pitch_deg": f"{math.degrees(attitude[0]):.6f}", "roll_deg": f"{math.degrees(attitude[1]):.6f}"}
+            )
+            self._entries.append(DatasetEntry(f"{name}.png", root / f"{name}.png", math.degrees(heading), extra=extra))
             write_index(root, self._entries)
             camera = self._camera(self.captured[0][2])
             text = None if camera is None else camera_info_yaml(camera)
@@ -464,6 +554,8 @@ class Recorder:
         camera = self._camera(self.captured[0][2])
         if camera is None:
             raise ViscompassError("no camera: publish camera_info, or give --camera YAML or --hfov DEG")
-        views = [MapView(name, h, partial(np.asarray, img)) for name, h, img in self.captured]
+        views = [
+            MapView(name, h, partial(np.asarray, img), attitude=a) for (name, h, img), a in zip(self.captured, self.attitudes)
+        ]
         detector = create_detector(self.params.detector, self.params.features)
         return build_feature_map(views, detector, camera, source="viscompass ros-node --record")

@@ -51,11 +51,15 @@ class NodeParams:
     fall_topic: str = "/visual_compass/fall"  # std_msgs/Empty: the robot fell, heading unknown
     fused_pose_topic: str = FUSED_POSE_TOPIC
     flip_topic: str = FLIP_TOPIC
+    # a camera on a moving head (absolute compass): the camera's mount per frame from /tf and
+    # /tf_static, base_frame <- the image's frame_id at its stamp; a frame without it is skipped
+    mount_from_tf: bool = False
+    tf_max_gap: float = 0.1  # s; the longest time from a frame's stamp to a sample of each moving tf edge
     # recording mode
     capture_topic: str = "/visual_compass/capture"  # std_msgs/Empty: capture with the heading from tf
     capture_heading_topic: str = "/visual_compass/capture_heading"  # std_msgs/Float64: capture at this heading (rad)
     heading_frame: str = "odom"  # tf frame the recorded heading is measured in
-    base_frame: str = "base_link"
+    base_frame: str = "base_link"  # the robot's base: the recorded heading's and, with mount_from_tf, the mount's frame
     detector: str = "orb"
     features: int = 1000
 
@@ -72,6 +76,10 @@ class NodeParams:
             raise ViscompassError(f"max_rate must be >= 0 and max_age > 0, both finite (got {self.max_rate}, {self.max_age})")
         if not self.max_prior_age > 0:
             raise ViscompassError(f"max_prior_age must be > 0 seconds, got {self.max_prior_age}")
+        if not 0 < self.tf_max_gap < math.inf:
+            raise ViscompassError(f"tf_max_gap must be > 0 seconds and finite, got {self.tf_max_gap}")
+        if self.mount_from_tf and self.relative:
+            raise ViscompassError("mount_from_tf needs the absolute compass (--map); the relative compass has no camera mount")
         if not 0.0 <= self.min_confidence <= 1.0:  # NaN fails too
             raise ViscompassError(f"min_confidence must be in [0, 1], got {self.min_confidence}")
         return self
