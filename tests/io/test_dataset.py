@@ -120,3 +120,14 @@ def test_index_field_over_the_csv_limit_is_refused(tmp_path):
     (tmp_path / "index.csv").write_text("file,heading_deg\na.png," + "1" * 200_000 + "\n")
     with pytest.raises(DatasetError):
         load_dataset(tmp_path)
+
+
+def test_pitch_and_roll_columns_are_the_views_attitude(tmp_path) -> None:
+    from viscompass.io.dataset import map_views
+
+    (tmp_path / "index.csv").write_text("file,heading_deg,pitch_deg,roll_deg\na.png,10,20,\nb.png,30,,\n")
+    views = map_views(load_dataset(tmp_path))
+    assert views[0].attitude == pytest.approx((math.radians(20), 0.0)) and views[1].attitude is None
+    (tmp_path / "index.csv").write_text("file,heading_deg,pitch_deg,roll_deg\na.png,10,95,0\n")
+    with pytest.raises(DatasetError, match="pitch_deg must be in"):
+        map_views(load_dataset(tmp_path))

@@ -101,3 +101,30 @@ def test_without_camera_info_the_camera_comes_from_the_callback(tmp_path, frames
     )
     assert sizes == [(320, 240)] and result.frames == 3
     assert result.fmap.cameras[0].hfov_deg == pytest.approx(60.0)
+
+
+def test_a_map_from_a_moving_head_keeps_each_frames_attitude(tmp_path, panorama) -> None:
+    from viscompass.absolute import AbsoluteCompass
+    from viscompass.camera import CameraMount
+    from viscompass.geometry import angle_diff
+    from viscompass.synthetic.panorama import render_view
+
+    camera = CameraModel.from_fov(200, 150, 70.0)
+    base = [45.0 * i for i in range(8)]
+    head = [(math.radians(30.0 if i % 2 else -30.0), math.radians(5.0 * (i % 4))) for i in range(8)]
+    frames = [
+        Frame(0.5 * i, render_view(panorama, camera.with_mount(CameraMount(*hd)), math.radians(h)), math.radians(h))
+        for i, (h, hd) in enumerate(zip(base, head))
+    ]
+    bag = write_bag(tmp_path / "head.mcap", frames, camera, fmt="mcap", head=head, head_gap=(2.9, 3.1))  # frame 6 at 3.0 s
+    warnings: list[str] = []
+    options = MapOptions(TOPIC, "tf", step_deg=0, mount_from_tf=True, base_frame="base_link")
+    result = build_bag_map(bag, create_detector("orb", 500), options=options, warn=warnings.append)
+    assert (result.frames, result.skipped) == (7, 1) and "frame 6" in warnings[0]
+    camera_headings = [math.degrees(i.heading) for i in result.fmap.images[:3]]
+    assert camera_headings == pytest.approx([(b + math.degrees(hd[0])) % 360 for b, hd in zip(base[:3], head[:3])], abs=1e-6)
+    pitches = sorted({round(math.degrees(c.mount.pitch), 6) for c in result.fmap.cameras})
+    assert pitches == [0.0, 5.0, 10.0, 15.0]
+    compass = AbsoluteCompass(result.fmap, camera=camera)  # a level, unpanned query at a heading between the frames
+    p = compass.predict(render_view(panorama, camera, math.radians(100.0)))
+    assert abs(math.degrees(float(angle_diff(p.heading, math.radians(100.0))))) < 2.0

@@ -320,3 +320,81 @@ def test_recorder_captures_are_capped(panorama, small_camera) -> None:
     assert warnings == ["2 frames captured, the maximum: further captures are refused; press q to save"]
     assert not rec.capture(0.3) and len(rec.captured) == 2
     assert "maximum of 2 frames" in warnings[-1]
+
+
+class MountSource(FakeSource):
+    """Records the camera mount each frame was estimated with."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.mounts: list = []
+
+    def read(self, image, t, camera=None, position_prior=None) -> HeadingReading:
+        self.mounts.append(None if camera is None else camera.mount)
+        return super().read(image, t, camera, position_prior)
+
+
+def _head_tf(tf, times: list[float], pans_deg: list[float], tilt_deg: float) -> None:
+    for t, pan in zip(times, pans_deg):
+        tf.add("base_footprint", "head_pan", t, (0.0, 0.0, math.sin(math.radians(pan) / 2), math.cos(math.radians(pan) / 2)))
+        tf.add("head_pan", "head_tilt", t, (0.0, math.sin(math.radians(tilt_deg) / 2), 0.0, math.cos(math.radians(tilt_deg) / 2)))
+    tf.add("head_tilt", "camera_optical_frame", 0.0, (-0.5, 0.5, -0.5, 0.5), static=True)
+
+
+def test_a_moving_head_gives_each_frame_its_mount_and_frames_without_tf_are_skipped() -> None:
+    from viscompass.camera import CameraModel
+
+    source, warnings = MountSource(), []
+    node = CompassNode(source, NodeParams(mount_from_tf=True, base_frame="base_footprint"), clock=Clock(), warn=warnings.append)
+    node.camera = CameraModel.from_fov(32, 32, 60.0)  # as from camera_info
+    assert node.tf is not None
+    _head_tf(node.tf, [4.9, 5.0, 5.1], [-50.0, -40.0, -30.0], 20.0)
+    out = node.process(node_frame(node, image_msg(10, (5, 50_000_000))))  # halfway between the samples at 5.0 and 5.1
+    assert out is not None
+    mount = source.mounts[-1]
+    assert (math.degrees(mount.yaw), math.degrees(mount.pitch)) == pytest.approx((-35.0, 20.0), abs=1e-9)
+    assert node.process(node_frame(node, image_msg(10, (5, 500_000_000)))) is None  # 0.4 s after the newest transform
+    assert node.process(node_frame(node, image_msg(10, (5, 0), frame_id="other_camera"))) is None  # not in the tree
+    assert node.process(node_frame(node, image_msg(10, (0, 0)))) is None  # unstamped
+    assert (node.stats.no_tf, node.stats.processed, source.calls) == (3, 1, 1)
+    assert any("no tf base_footprint <- camera_optical_frame within tf_max_gap 0.1 s" in w for w in warnings)
+    assert any("no chain" in w for w in warnings)
+    assert node.stats.summary()["no_tf"] == 3
+
+
+def test_mount_from_tf_needs_the_absolute_compass() -> None:
+    with pytest.raises(ViscompassError, match="mount_from_tf needs the absolute compass"):
+        NodeParams(mount_from_tf=True, relative=True).validate()
+    with pytest.raises(ViscompassError, match="tf_max_gap"):
+        NodeParams(tf_max_gap=0.0).validate()
+
+
+def node_frame(node: CompassNode, msg) -> object:
+    node.offer(msg)
+    frame = node.take(0.0)
+    assert frame is not None
+    return frame
+
+
+def test_a_recording_on_a_moving_head_keeps_each_captures_attitude(tmp_path, panorama, small_camera) -> None:
+    from viscompass.camera import CameraMount
+    from viscompass.io.dataset import load_dataset, map_views
+    from viscompass.synthetic.panorama import render_view
+
+    params = NodeParams(mount_from_tf=True, base_frame="base_footprint", heading_frame="odom")
+    rec = Recorder(params, small_camera, captures_dir=tmp_path / "caps")
+    _head_tf(rec.tf, [9.9, 10.1], [30.0, 30.0], 10.0)
+    rec.tf.add("odom", "base_footprint", 9.9, (0.0, 0.0, math.sin(0.25), math.cos(0.25)))  # base heading 0.5 rad
+    rec.tf.add("odom", "base_footprint", 10.1, (0.0, 0.0, math.sin(0.25), math.cos(0.25)))
+    view = render_view(panorama, small_camera.with_mount(CameraMount(math.radians(30), math.radians(10))), 0.5)
+    rec.offer(image_message_of(view, (10, 0)))
+    assert rec.capture()
+    assert rec.captured[-1][1] == pytest.approx(0.5 + math.radians(30))  # the camera's heading
+    assert rec.attitudes[-1] == pytest.approx((math.radians(10), 0.0))
+    rec.offer(image_message_of(view, (12, 0)))  # the head's transforms end at 10.1 s
+    assert not rec.capture(0.0)
+    fmap = rec.build()
+    assert math.degrees(fmap.cameras[fmap.images[0].camera].mount.pitch) == pytest.approx(10.0)
+    views = map_views(load_dataset(tmp_path / "caps"))  # what map build reads again
+    assert views[0].attitude == pytest.approx((math.radians(10), 0.0))
+    assert views[0].heading == pytest.approx(0.5 + math.radians(30), abs=1e-8)

@@ -9,12 +9,15 @@ import numpy as np
 from viscompass.ros.rosmsg import image_fields
 
 
-def image_message_of(image: np.ndarray, stamp: tuple[int, int] = (5, 0), **changes) -> SimpleNamespace:
+def image_message_of(
+    image: np.ndarray, stamp: tuple[int, int] = (5, 0), frame_id: str = "camera_optical_frame", **changes
+) -> SimpleNamespace:
     """A ``sensor_msgs/Image``-like message of ``image`` stamped ``(sec, nanosec)``."""
     f = image_fields(image)
     fields = dict(height=f.height, width=f.width, encoding=f.encoding, is_bigendian=0, step=f.step, data=f.data.tobytes())
     fields.update(changes)
-    return SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=stamp[0], nanosec=stamp[1])), **fields)
+    header = SimpleNamespace(stamp=SimpleNamespace(sec=stamp[0], nanosec=stamp[1]), frame_id=frame_id)
+    return SimpleNamespace(header=header, **fields)
 
 
 def prior_msg(x: float, y: float, variance: float, stamp: tuple[int, int] = (5, 0)) -> SimpleNamespace:
