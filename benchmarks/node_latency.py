@@ -8,7 +8,11 @@ camera_info), and receives the poses. Reported:
 - **end to end**: the driver's header stamp -> pose received here (same clock);
 - **compass alone**: ``AbsoluteCompass.predict`` on the same frames, before and after.
 
-    python benchmarks/node_latency.py [--seconds 20] [--rate 30] [-o results/node_latency.json]
+Three node runs in one benchmark: without fusion, with fusion and a 200 Hz IMU
+(``sensor_msgs/Imu`` published beside the camera), and with ``--baseline-src`` the same with
+another tree's node (e.g. the base commit's ``src``).
+
+    python benchmarks/node_latency.py [--seconds 20] [--rate 30] [--baseline-src ../base/src] [-o results/node_latency.json]
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -55,18 +60,41 @@ def _alone(compass: AbsoluteCompass, images: list[np.ndarray]) -> list[float]:
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=20.0)
-    parser.add_argument("--rate", type=float, default=30.0, help="camera frame rate (Hz)")
-    parser.add_argument("-o", "--output", type=Path)
-    args = parser.parse_args(argv)
-    camera, fmap, images, headings = courtyard(60)
-    work = Path(tempfile.mkdtemp(prefix="vc_node_bench_"))
-    os.environ["CYCLONEDDS_URI"] = loopback_config(work / "cyclonedds.xml").as_uri()
-    domain = 1 + (os.getpid() * 13 + int(time.time())) % 200
-    map_path = work / "map.vcmap"
-    save_map(fmap, map_path)
+class ImuDriver:
+    """Publishes ``sensor_msgs/Imu`` at ``rate`` Hz (stamped now, a constant small z rate) in a thread."""
+
+    def __init__(self, dds, topic: str, rate: float) -> None:  # type: ignore[no-untyped-def]
+        from viscompass.ros import messages as m
+        from viscompass.ros.dds import SENSOR_DATA_QOS
+        from viscompass.ros.rosmsg import ns_to_stamp
+
+        self.writer = dds.writer(topic, m.Imu, SENSOR_DATA_QOS)
+        self.rate, self.sent = rate, 0
+        self._stop = threading.Event()
+
+        def run() -> None:
+            start = time.monotonic()
+            while not self._stop.is_set():
+                sec, nanosec = ns_to_stamp(time.time_ns())
+                self.writer.write(m.Imu(m.Header(m.Time(sec, nanosec), "imu_link"), angular_velocity=m.Vector3(0.0, 0.0, 0.01)))
+                self.sent += 1
+                self._stop.wait(max(0.0, start + self.sent / self.rate - time.monotonic()))
+
+        self.thread = threading.Thread(target=run, name="imu-driver", daemon=True)
+
+    def start(self) -> None:
+        self.thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self.thread.join(5.0)
+
+
+def run_node(src: Path, fusing: bool, args: argparse.Namespace, work: Path, map_path: Path, camera, images) -> dict:  # type: ignore[no-untyped-def]
+    """One node run (tree ``src``, with or without fusion): its stats and the end-to-end latency."""
+    from viscompass.ros.dds import DdsTransport
+
+    domain = 1 + (os.getpid() * 13 + int(time.time() * 10)) % 200
     prefix = f"/bench{os.getpid()}"
     params = NodeParams(
         image_topic=f"{prefix}/image_raw",
@@ -74,46 +102,37 @@ def main(argv: list[str] | None = None) -> int:
         pose_topic=f"{prefix}/pose",
         confidence_topic=f"{prefix}/confidence",
         field_side_topic=f"{prefix}/field_side",
+        imu_topic=f"{prefix}/imu" if fusing else "",
     )
+    keys = ("image_topic", "camera_info_topic", "pose_topic", "confidence_topic", "field_side_topic", "imu_topic")
     (work / "params.yaml").write_text(
-        "visual_compass:\n  ros__parameters:\n"
-        + "".join(
-            f"    {k}: {getattr(params, k)}\n"
-            for k in ("image_topic", "camera_info_topic", "pose_topic", "confidence_topic", "field_side_topic")
-        )
+        "visual_compass:\n  ros__parameters:\n" + "".join(f"    {k}: '{getattr(params, k)}'\n" for k in keys)
     )
-    compass = AbsoluteCompass(fmap)
-    compass.predict(images[0])
-    alone = _alone(compass, images)
-    from viscompass.ros.dds import DdsTransport
-
+    stats_path = work / f"stats_{domain}.json"
     log = (work / "node.log").open("w")
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "viscompass.cli",
-            "ros-node",
-            "--map",
-            str(map_path),
-            "--params-file",
-            str(work / "params.yaml"),
-            "--domain-id",
-            str(domain),
-            "--stats",
-            str(work / "stats.json"),
-        ],
-        stdout=log,
-        stderr=subprocess.STDOUT,
-    )
+    env = {**os.environ, "PYTHONPATH": str(src)}
+    command = [
+        sys.executable,
+        "-m",
+        "viscompass.cli",
+        "ros-node",
+        "--map",
+        str(map_path),
+        "--params-file",
+        str(work / "params.yaml"),
+    ]
+    command += ["--domain-id", str(domain), "--stats", str(stats_path)]
+    proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env)
     dds = DdsTransport(domain, print)
     driver, listener = CameraDriver(dds, params), CompassListener(dds, params)
+    imu = ImuDriver(dds, params.imu_topic, args.imu_rate) if fusing else None
     deadline = time.monotonic() + 60
     while not driver.matched():
         if time.monotonic() > deadline or proc.poll() is not None:
-            print((work / "node.log").read_text())
-            return 1
+            raise SystemExit((work / "node.log").read_text())
         time.sleep(0.05)
+    if imu is not None:
+        imu.start()
     for img in images[:10]:  # warm up the node
         driver.publish(img, camera)
         time.sleep(1 / args.rate)
@@ -127,31 +146,62 @@ def main(argv: list[str] | None = None) -> int:
         k += 1
         time.sleep(max(0.0, start + k / args.rate - time.monotonic()))
     time.sleep(1.0)
+    if imu is not None:
+        imu.stop()
     proc.send_signal(signal.SIGINT)
     proc.wait(30)
-    alone += _alone(compass, images)
-    stats = json.loads((work / "stats.json").read_text())
+    stats = json.loads(stats_path.read_text())
     sent_set = set(sent)
     poses = [p for p in listener.poses[first:] if p.stamp_ns in sent_set]
     e2e = [(p.received_ns - p.stamp_ns) * 1e-9 for p in poses]
-    if os.environ.get("VC_BENCH_TRACE"):
-        print("e2e ms in order:", [round(v * 1e3) for v in e2e])
-    result = {
+    return {
         "frames_sent": len(sent),
-        "camera_hz": args.rate,
-        "size": "640x480 bgr8",
-        "load_average_1_5_15": [round(v, 2) for v in os.getloadavg()],  # other jobs on this 2-core machine
         "answered": len(poses),
-        "answered_hz": round(len(poses) / args.seconds, 1),
-        "node": {k: stats[k] for k in ("received", "processed", "published", "dropped", "stale", "bad")},
+        "imu_sent": 0 if imu is None else imu.sent,
+        "fused_published": len(listener.fused) if fusing else 0,
+        "node": {k: stats.get(k) for k in ("received", "processed", "published", "dropped", "stale", "bad", "imu_late")},
         "node_latency": {"median_ms": stats.get("latency_ms_median"), "p99_ms": stats.get("latency_ms_p99")},
         "node_stages": {k: v for k, v in stats.items() if k.split("_")[0] in ("wait", "compass", "publish")},
         "end_to_end": _ms(e2e),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=20.0)
+    parser.add_argument("--rate", type=float, default=30.0, help="camera frame rate (Hz)")
+    parser.add_argument("--imu-rate", type=float, default=200.0, help="IMU rate (Hz) of the runs with fusion")
+    parser.add_argument("--baseline-src", type=Path, help="also run this tree's node with fusion (e.g. the base commit's src)")
+    parser.add_argument("-o", "--output", type=Path)
+    args = parser.parse_args(argv)
+    camera, fmap, images, headings = courtyard(60)
+    work = Path(tempfile.mkdtemp(prefix="vc_node_bench_"))
+    os.environ["CYCLONEDDS_URI"] = loopback_config(work / "cyclonedds.xml").as_uri()
+    map_path = work / "map.vcmap"
+    save_map(fmap, map_path)
+    compass = AbsoluteCompass(fmap)
+    compass.predict(images[0])
+    alone = _alone(compass, images)
+    runs = {
+        "no_fusion": run_node(REPO / "src", False, args, work, map_path, camera, images),
+        "fusion": run_node(REPO / "src", True, args, work, map_path, camera, images),
+    }
+    if args.baseline_src is not None:
+        runs["baseline_fusion"] = run_node(args.baseline_src.resolve(), True, args, work, map_path, camera, images)
+    alone += _alone(compass, images)
+    result: dict = {
+        "camera_hz": args.rate,
+        "imu_hz": args.imu_rate,
+        "seconds": args.seconds,
+        "size": "640x480 bgr8",
+        "load_average_1_5_15": [round(v, 2) for v in os.getloadavg()],  # other jobs on this 2-core machine
+        **runs,
         "compass_alone": _ms(alone),
     }
-    result["node_latency_over_compass_median"] = round(
-        result["node_latency"]["median_ms"] / result["compass_alone"]["median_ms"], 2
-    )
+    base = runs["no_fusion"]["node_latency"]["median_ms"]
+    for name in runs:
+        median = runs[name]["node_latency"]["median_ms"]
+        result[f"{name}_latency_median_over_no_fusion"] = round(median / base, 2) if median and base else None
     print(json.dumps(result, indent=2))
     if args.output:
         args.output.write_text(json.dumps(result, indent=2) + "\n")

@@ -1,0 +1,181 @@
+"""A camera on a moving head: the base heading from ``bag run --mount-from-tf`` vs a fixed head.
+
+Rendered hall frames (320x240, 70 deg) of a robot standing at random places near the centre
+and turning slowly, its head panning +-60 degrees (period 4 s) and tilting 0-30 degrees down
+(period 3.1 s), at 5 Hz; the head's transforms are in the bag's ``/tf`` at 50 Hz
+(``base_footprint -> head_pan -> head_tilt``, ``/tf_static`` ``head_tilt -> camera_optical_frame``).
+The same robot poses are rendered with the head held still (pan 0; tilt 0, and tilt 15 as a
+humanoid's resting head) and with the head only tilting (pan 0, the same tilts), each with the
+same tf chain. Each bag goes through ``run_bag`` with the
+five-position hall map (recorded with a level camera); reported per bag: the base heading's
+error (median, p90, deg) over the answered frames and the share answered. The moving-head bag
+is also run with the one static mount (no ``--mount-from-tf``), what the node did before.
+
+    python benchmarks/moving_head.py -o benchmarks/results/moving_head.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from viscompass.absolute import AbsoluteCompass
+from viscompass.camera import CameraModel, CameraMount
+from viscompass.evaluation.walk import hall_map
+from viscompass.ros import MapHeadingSource, RunOptions, run_bag
+from viscompass.ros.rosmsg import image_fields
+from viscompass.synthetic.hall.scene import FIVE_MAP_POSITIONS, HallScene
+
+T0 = 1_700_000_000.0
+TOPIC = "/camera/image_raw"
+
+
+def pan_at(t: float) -> float:
+    return math.radians(60.0) * math.sin(2 * math.pi * t / 4.0)
+
+
+def tilt_at(t: float) -> float:
+    return math.radians(15.0) * (1.0 - math.cos(2 * math.pi * t / 3.1))  # 0 .. 30 degrees down
+
+
+def write_bag(path: Path, camera: CameraModel, frames: list[tuple[float, np.ndarray]], head) -> None:  # type: ignore[no-untyped-def]
+    """Images, camera_info and the head's tf (``head(t) -> (pan, tilt)``) as a rosbag2 (mcap)."""
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    T = store.types
+
+    def stamp(t: float):  # type: ignore[no-untyped-def]
+        ns = int(round((T0 + t) * 1e9))
+        return T["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+    def transform(t: float, parent: str, child: str, q: tuple[float, float, float, float]):  # type: ignore[no-untyped-def]
+        return T["geometry_msgs/msg/TransformStamped"](
+            header=T["std_msgs/msg/Header"](stamp=stamp(t), frame_id=parent),
+            child_frame_id=child,
+            transform=T["geometry_msgs/msg/Transform"](
+                translation=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+                rotation=T["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3]),
+            ),
+        )
+
+    messages: list[tuple[float, str, object, str]] = []
+    k = camera.matrix
+    for t, image in frames:
+        f = image_fields(image)
+        header = T["std_msgs/msg/Header"](stamp=stamp(t), frame_id="camera_optical_frame")
+        msg = T["sensor_msgs/msg/Image"](
+            header=header, height=f.height, width=f.width, encoding=f.encoding, is_bigendian=0, step=f.step, data=f.data
+        )
+        messages.append((t, TOPIC, msg, "sensor_msgs/msg/Image"))
+        info = T["sensor_msgs/msg/CameraInfo"](
+            header=header,
+            height=camera.height,
+            width=camera.width,
+            distortion_model="plumb_bob",
+            d=np.zeros(5),
+            k=np.asarray(k, np.float64),
+            r=np.eye(3).ravel(),
+            p=np.array([k[0], k[1], k[2], 0.0, k[3], k[4], k[5], 0.0, 0.0, 0.0, 1.0, 0.0]),
+            binning_x=0,
+            binning_y=0,
+            roi=T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False),
+        )
+        messages.append((t, "/camera/camera_info", info, "sensor_msgs/msg/CameraInfo"))
+    for t in np.arange(frames[0][0] - 0.1, frames[-1][0] + 0.1, 0.02):
+        pan, tilt = head(float(t))
+        trs = [
+            transform(float(t), "base_footprint", "head_pan", (0.0, 0.0, math.sin(pan / 2), math.cos(pan / 2))),
+            transform(float(t), "head_pan", "head_tilt", (0.0, math.sin(tilt / 2), 0.0, math.cos(tilt / 2))),
+        ]
+        messages.append((float(t), "/tf", T["tf2_msgs/msg/TFMessage"](transforms=trs), "tf2_msgs/msg/TFMessage"))
+    static = transform(frames[0][0] - 0.1, "head_tilt", "camera_optical_frame", (-0.5, 0.5, -0.5, 0.5))
+    messages.append(
+        (frames[0][0] - 0.1, "/tf_static", T["tf2_msgs/msg/TFMessage"](transforms=[static]), "tf2_msgs/msg/TFMessage")
+    )
+    messages.sort(key=lambda m: m[0])
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conns: dict[str, object] = {}
+        for t, topic, msg, typ in messages:
+            if topic not in conns:
+                conns[topic] = writer.add_connection(topic, typ, typestore=store)
+            writer.write(conns[topic], int(round((T0 + t) * 1e9)), store.serialize_cdr(msg, typ))
+
+
+def errors(csv_path: Path, truth: np.ndarray) -> dict[str, float]:
+    with csv_path.open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    err = [
+        abs(math.degrees(math.remainder(math.radians(float(r["heading_deg"])) - h, 2 * math.pi)))
+        for r, h in zip(rows, truth)
+        if r["heading_deg"]
+    ]
+    e = np.asarray(err)
+    return {
+        "answered": round(len(err) / len(truth), 3),
+        "median_deg": round(float(np.median(e)), 2) if e.size else math.nan,
+        "p90_deg": round(float(np.percentile(e, 90)), 2) if e.size else math.nan,
+        "within_10_deg": round(float(np.mean(e <= 10.0)) * len(err) / len(truth), 3) if e.size else 0.0,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=120)
+    parser.add_argument("--seed", type=int, default=5)
+    parser.add_argument("-o", "--output", type=Path)
+    args = parser.parse_args(argv)
+    scene = HallScene()
+    camera = CameraModel.from_fov(320, 240, 70.0)
+    fmap = hall_map(scene, camera, FIVE_MAP_POSITIONS)
+    source = MapHeadingSource(AbsoluteCompass(fmap, camera=camera))
+    rng = np.random.default_rng(args.seed)
+    times = np.arange(args.frames) * 0.2
+    base = (rng.uniform(0, 2 * math.pi) + np.radians(20.0) * times) % (2 * math.pi)  # turning 20 deg/s
+    xy = rng.uniform([-2.0, -1.5], [2.0, 1.5], (args.frames, 2))
+    heads = {
+        "moving head (pan +-60, tilt 0-30), mount from tf": lambda t: (pan_at(t), tilt_at(t)),
+        "fixed head, tilt 0, mount from tf": lambda t: (0.0, 0.0),
+        "fixed head, tilt 15, mount from tf": lambda t: (0.0, math.radians(15.0)),
+        "tilting head (pan 0, tilt 0-30), mount from tf": lambda t: (0.0, tilt_at(t)),
+    }
+    work = Path(tempfile.mkdtemp(prefix="vc_head_"))
+    result: dict[str, object] = {"frames": args.frames, "size": "320x240, 70 deg", "map": "hall, five positions, level camera"}
+    bags = {}
+    for name, head in heads.items():
+        frames = []
+        for t, h, (x, y) in zip(times, base, xy):
+            pan, tilt = head(float(t))
+            frames.append((float(t), scene.render(camera.with_mount(CameraMount(pan, tilt)), float(x), float(y), float(h))))
+        bags[name] = work / f"bag{len(bags)}"
+        write_bag(bags[name], camera, frames, head)
+        out = work / f"run{len(bags)}.csv"
+        run_bag(bags[name], out, source, options=RunOptions(TOPIC, mount_from_tf=True))
+        result[name] = errors(out, base)
+    moving = next(iter(bags.values()))
+    out = work / "static.csv"
+    run_bag(moving, out, source, options=RunOptions(TOPIC))  # the one static mount, before this change
+    result["moving head, one static mount (no tf)"] = errors(out, base)
+    mv = result["moving head (pan +-60, tilt 0-30), mount from tf"]
+    assert isinstance(mv, dict)
+    for name in ("fixed head, tilt 0", "fixed head, tilt 15", "tilting head (pan 0, tilt 0-30)"):
+        fixed = next(v for k, v in result.items() if k.startswith(name))
+        assert isinstance(fixed, dict)
+        result[f"median moving / {name}"] = round(mv["median_deg"] / fixed["median_deg"], 2)
+    result["load_average_1_5_15"] = [round(v, 2) for v in os.getloadavg()]
+    print(json.dumps(result, indent=2))
+    if args.output:
+        args.output.write_text(json.dumps(result, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
