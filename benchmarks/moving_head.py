@@ -9,7 +9,9 @@ humanoid's resting head) and with the head only tilting (pan 0, the same tilts),
 same tf chain. Each bag goes through ``run_bag`` with the
 five-position hall map (recorded with a level camera); reported per bag: the base heading's
 error (median, p90, deg) over the answered frames and the share answered. The moving-head bag
-is also run with the one static mount (no ``--mount-from-tf``), what the node did before.
+is also run with the one static mount (no ``--mount-from-tf``), what the node did before, and
+the moving and level bags with a map that also holds views tilted 20 degrees down (what a map
+recorded while the head moves holds).
 
     python benchmarks/moving_head.py -o benchmarks/results/moving_head.json
 """
@@ -23,15 +25,17 @@ import math
 import os
 import sys
 import tempfile
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from viscompass.absolute import AbsoluteCompass
+from viscompass.absolute import AbsoluteCompass, MapView, build_feature_map, finished_map
 from viscompass.camera import CameraModel, CameraMount
 from viscompass.evaluation.walk import hall_map
+from viscompass.features import create_detector
 from viscompass.ros import MapHeadingSource, RunOptions, run_bag
 from viscompass.ros.rosmsg import image_fields
 from viscompass.synthetic.hall.scene import FIVE_MAP_POSITIONS, HallScene
@@ -164,6 +168,26 @@ def main(argv: list[str] | None = None) -> int:
     out = work / "static.csv"
     run_bag(moving, out, source, options=RunOptions(TOPIC))  # the one static mount, before this change
     result["moving head, one static mount (no tf)"] = errors(out, base)
+    # a map that also holds tilted views (as one recorded while the head moves): level and 20 deg down
+    tilted = [
+        MapView(
+            f"t{p}_{k}",
+            2 * math.pi * k / 16,
+            partial(scene.render, camera.with_mount(CameraMount(0.0, tilt)), x, y, 2 * math.pi * k / 16),
+            x,
+            y,
+            (tilt, 0.0),
+        )
+        for p, (x, y) in enumerate(FIVE_MAP_POSITIONS)
+        for k in range(16)
+        for tilt in (0.0, math.radians(20.0))
+    ]
+    tilted_map = finished_map(build_feature_map(tilted, create_detector("orb"), camera, source="hall, two tilts"))
+    tilted_source = MapHeadingSource(AbsoluteCompass(tilted_map, camera=camera))
+    for name in list(heads)[:2]:
+        out = work / f"tilted{len(result)}.csv"
+        run_bag(bags[name], out, tilted_source, options=RunOptions(TOPIC, mount_from_tf=True))
+        result[f"{name}; map with level and 20-deg-down views"] = errors(out, base)
     mv = result["moving head (pan +-60, tilt 0-30), mount from tf"]
     assert isinstance(mv, dict)
     for name in ("fixed head, tilt 0", "fixed head, tilt 15", "tilting head (pan 0, tilt 0-30)"):

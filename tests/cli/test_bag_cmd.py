@@ -429,3 +429,14 @@ def test_bag_info_on_a_damaged_bag_is_one_error_line(capsys, tmp_path) -> None:
     bag = damaged_copy(write_small_bag(tmp_path, "mcap"), tmp_path / "damaged", [("truncate", 300, 0)])
     code, _, err = run(capsys, "bag", "info", str(bag))
     assert_user_error(code, err, str(bag))
+
+
+def test_run_with_the_mount_from_tf_skips_frames_whose_camera_is_not_in_the_tree(capsys, bag_files, bag_map, bagdir) -> None:
+    out = bagdir / "head.csv"
+    code, text, err = run_bag(
+        capsys, str(bag_files["sqlite3"]), str(bag_map), str(out), "--mount-from-tf", "--tf-max-gap", "0.05"
+    )
+    assert code == 2
+    assert "tf has no chain from 'base_link' to 'camera_optical_frame'" in err and "give --base-frame" in err
+    assert f"{len(HEADINGS)} of {len(HEADINGS)} frames could not be used" in err
+    assert all(row["heading_deg"] == "" for row in csv.DictReader(out.open()))

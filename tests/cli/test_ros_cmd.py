@@ -28,3 +28,10 @@ def test_ros_node_bad_input(capsys, tmp_path, monkeypatch) -> None:
     assert_user_error(code, err, "max_rate must be >= 0", "finite")
     code, _, err = run(capsys, "ros-node", "--map", str(tmp_path / "none.vcmap"), "--fuse", "--transport", "rclpy")
     assert_user_error(code, err, "--transport dds only")
+
+
+def test_mount_from_tf_needs_the_dds_transport(capsys, tmp_path) -> None:
+    (tmp_path / "head.yaml").write_text("visual_compass:\n  ros__parameters:\n    mount_from_tf: true\n")
+    args = ("--map", str(tmp_path / "none.vcmap"), "--params-file", str(tmp_path / "head.yaml"), "--transport", "rclpy")
+    code, _, err = run(capsys, "ros-node", *args)
+    assert_user_error(code, err, "mount_from_tf", "--transport dds")
