@@ -181,7 +181,8 @@ def test_gyro_samples_at_once_equal_one_by_one():
     rng = np.random.default_rng(3)
     times = np.cumsum(rng.uniform(0.004, 0.006, 400))
     rates = rng.normal(0.2, 0.05, 400)
-    one, many = HeadingFilter(t0=0.0, heading=1.0, std=DEG), HeadingFilter(t0=0.0, heading=1.0, std=DEG)
+    small = FilterSettings(bins=90)
+    one, many = HeadingFilter(small, t0=0.0, heading=1.0, std=DEG), HeadingFilter(small, t0=0.0, heading=1.0, std=DEG)
     for k in range(0, 400, 7):  # a fix every 7 samples, as at 200 Hz IMU / 30 Hz camera
         for t, r in zip(times[k : k + 7], rates[k : k + 7]):
             one.gyro(t, r)
@@ -198,12 +199,12 @@ def test_gyro_samples_at_once_equal_one_by_one():
 
 def test_the_bias_walk_accumulates_over_short_steps():
     """Per frame the walk is ~1e-4 bins^2; summed over a minute it must show (a sampled kernel rounded it away)."""
-    s = FilterSettings(bias_prior_std=0.05 * DEG, bias_walk=0.02 * DEG, kidnap_rate=0.0)
+    s = FilterSettings(bins=90, bias_prior_std=0.05 * DEG, bias_walk=0.02 * DEG, kidnap_rate=0.0)
     f = HeadingFilter(s, heading=0.0, std=DEG)
     before = f.belief().bias_std
-    for k in range(1, 1801):  # 60 s of gyro samples at 30 Hz, each propagated as a frame would
-        f.gyro(k / 30, 0.0)
-        f.propagate(k / 30)
+    for k in range(1, 601):  # 60 s of gyro samples at 10 Hz, each propagated as a frame would (0.016 bins^2 each)
+        f.gyro(k / 10, 0.0)
+        f.propagate(k / 10)
     after = f.belief().bias_std
     assert math.degrees(math.sqrt(after**2 - before**2)) == pytest.approx(0.02 * math.sqrt(60), rel=0.1)
 

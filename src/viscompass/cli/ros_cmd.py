@@ -106,7 +106,7 @@ def cmd_ros_node(args: argparse.Namespace, ctx: CliContext) -> int:
     if args.transport == "rclpy" and params.fusing:
         raise ViscompassError("the fused heading (--fuse, --imu-topic) is published by --transport dds only; drop one of them")
     if args.transport == "rclpy" and params.mount_from_tf:
-        raise ViscompassError("mount_from_tf (the camera's mount from /tf) needs --transport dds; the rclpy layer does not read tf")
+        raise ViscompassError("mount_from_tf (the camera's mount from /tf) needs --transport dds; the rclpy layer reads no tf")
     domain = domain_id(args.domain_id)
     stop = threading.Event()
     if args.record is not None:
