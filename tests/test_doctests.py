@@ -21,6 +21,8 @@ MODULES = [
     "viscompass.relative.robust",
     "viscompass.relative.similarity",
     "viscompass.fusion.likelihood",
+    "viscompass.fusion.heading_filter",
+    "viscompass.ros.tf",
 ]
 
 
