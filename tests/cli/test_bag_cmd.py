@@ -451,3 +451,14 @@ def test_bag_map_on_a_damaged_bag_saves_a_map_of_the_frames_before_the_damage(ca
     headings = _map_headings(out)
     assert 3 <= len(headings) < len(HEADINGS)  # some views before the damage, none after it
     assert headings == sorted(round(h % 360.0, 3) for h in HEADINGS[: len(headings)])
+
+
+def test_run_with_the_mount_from_tf_skips_frames_whose_camera_is_not_in_the_tree(capsys, bag_files, bag_map, bagdir) -> None:
+    out = bagdir / "head.csv"
+    code, text, err = run_bag(
+        capsys, str(bag_files["sqlite3"]), str(bag_map), str(out), "--mount-from-tf", "--tf-max-gap", "0.05"
+    )
+    assert code == 2
+    assert "tf has no chain from 'base_link' to 'camera_optical_frame'" in err and "give --base-frame" in err
+    assert f"{len(HEADINGS)} of {len(HEADINGS)} frames could not be used" in err
+    assert all(row["heading_deg"] == "" for row in csv.DictReader(out.open()))

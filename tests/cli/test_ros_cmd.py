@@ -46,3 +46,10 @@ def test_ros_node_without_the_extra_prints_only_the_error(capsys, monkeypatch) -
     code, _, err = run(capsys, "ros-node", "--relative", "--transport", "rclpy")
     assert_user_error(code, err, "needs a sourced ROS 2 installation")
     assert "publishing" not in err
+
+
+def test_mount_from_tf_needs_the_dds_transport(capsys, tmp_path) -> None:
+    (tmp_path / "head.yaml").write_text("visual_compass:\n  ros__parameters:\n    mount_from_tf: true\n")
+    args = ("--map", str(tmp_path / "none.vcmap"), "--params-file", str(tmp_path / "head.yaml"), "--transport", "rclpy")
+    code, _, err = run(capsys, "ros-node", *args)
+    assert_user_error(code, err, "mount_from_tf", "--transport dds")
