@@ -55,3 +55,31 @@ def test_malformed_calibration_in_a_map_is_refused(orb_map):
     bad = replace(orb_map, calibration={"default": {"raw": [0, 1], "calibrated": [1, 0], "window_deg": 45, "n_samples": 3}})
     with pytest.raises(MapFormatError, match="inconsistent content"):
         map_from_bytes(map_to_bytes(bad))
+
+
+def test_a_raw_confidence_of_zero_stays_zero():
+    """In-map views alone: the worst of them are still mostly right, and the old curve lifted every
+    raw confidence near 0 to that (0.6 and more for a view of another scene)."""
+    raw = np.array([0.02, 0.03, 0.05, 0.1, 0.5, 0.8, 0.9, 0.95])
+    correct = np.array([True, True, False, True, True, True, True, True])
+    cal = fit_calibration(raw, correct, 45.0)
+    assert cal.raw[0] == 0.0 and cal.calibrated[0] == 0.0
+    assert cal(0.0) == 0.0 and cal(0.01) < cal(0.02)
+
+
+def test_weighted_negatives_pull_the_low_end_to_zero():
+    rng = np.random.default_rng(1)
+    inside = rng.uniform(0.0, 1.0, 200)
+    ok = rng.uniform(0, 1, 200) < 0.6 + 0.4 * inside  # the mapped scene: mostly right even at low raw
+    outside = rng.uniform(0.0, 0.08, 40)  # other scenes: all wrong, all low
+    raw = np.r_[inside, outside]
+    correct = np.r_[ok, np.zeros(40, bool)]
+    unweighted = fit_calibration(inside, ok, 45.0)
+    weighted = fit_calibration(raw, correct, 45.0, np.r_[np.ones(200), np.full(40, 5.0)])
+    assert unweighted(0.04) > 0.3
+    assert weighted(np.linspace(0.0, 0.07, 8)).max() <= 0.1
+    assert weighted(0.9) == pytest.approx(unweighted(0.9), abs=0.1)  # the in-map range keeps its curve
+    folds = cross_validated_confidence(
+        raw, correct, ["a"] * 100 + ["b"] * 100 + ["o"] * 40, 45.0, weights=np.r_[np.ones(200), np.full(40, 5.0)]
+    )
+    assert folds.shape == raw.shape and np.all((folds >= 0) & (folds <= 1))

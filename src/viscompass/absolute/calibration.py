@@ -5,6 +5,13 @@ probability. A localisation filter needs ``P(|error| <= window)``, so an evaluat
 mapping with isotonic regression (monotone, no shape assumed; Zadrozny & Elkan, KDD 2002) and
 stores it in the map as a piecewise-linear curve. Applying it needs only ``numpy.interp``, so
 the robot does not need scikit-learn.
+
+The curve passes through ``(0, 0)``: a raw confidence of 0 is no evidence, and no calibration
+turns it into some. Fitted on views of the mapped scene only, an isotonic curve's lowest knot
+is the accuracy of the worst in-map views and would lift every raw confidence near 0 to it;
+the evaluation therefore adds views of other scenes as negatives (correct = false), weighted
+by ``weights`` (``viscompass.evaluation`` gives them, together, the weight of the in-map views:
+a prior of one half that a view shows a scene the map does not hold).
 """
 
 from __future__ import annotations
@@ -72,32 +79,86 @@ class ConfidenceCalibration:
             raise ValueError(f"malformed calibration ({exc!r})") from None
 
 
-def fit_calibration(confidence: ArrayLike, correct: ArrayLike, window_deg: float) -> ConfidenceCalibration:
-    """Isotonic regression of ``correct`` on raw ``confidence`` (knots at 0 and 1 added)."""
+def fit_calibration(
+    confidence: ArrayLike, correct: ArrayLike, window_deg: float, weights: ArrayLike | None = None
+) -> ConfidenceCalibration:
+    """Isotonic regression of ``correct`` on raw ``confidence``, through ``(0, 0)``.
+
+    Parameters
+    ----------
+    confidence : array_like of float
+        Raw confidences in ``[0, 1]``, shape (N,).
+    correct : array_like of bool
+        Whether each answer lay within ``window_deg`` of the truth, shape (N,).
+    window_deg : float
+        The window (degrees) ``correct`` was judged with.
+    weights : array_like of float, optional
+        Non-negative sample weights, shape (N,) (default: all 1).
+
+    Returns
+    -------
+    ConfidenceCalibration
+        Knots from 0 (value 0: no evidence stays no evidence) to 1 (the last fitted value); a
+        step function (each fitted value holds up to the next knot), so a raw confidence above
+        every negative seen is not lifted part of the way to the next, higher value.
+
+    Raises
+    ------
+    ValueError
+        With fewer than two distinct confidence values.
+
+    Examples
+    --------
+    >>> cal = fit_calibration([0.2, 0.4, 0.6, 0.8], [False, True, True, True], 45.0)
+    >>> cal([0.0, 0.2, 0.39, 0.9]).round(3).tolist()
+    [0.0, 0.0, 0.0, 1.0]
+    """
     from sklearn.isotonic import IsotonicRegression
 
     x = np.asarray(confidence, dtype=np.float64)
     y = np.asarray(correct, dtype=np.float64)
     if x.size < 2 or np.unique(x).size < 2:
         raise ValueError("calibration needs at least two distinct confidence values")
-    model = IsotonicRegression(y_min=0.0, y_max=1.0, increasing=True, out_of_bounds="clip").fit(x, y)
+    w = None if weights is None else np.asarray(weights, dtype=np.float64)
+    model = IsotonicRegression(y_min=0.0, y_max=1.0, increasing=True, out_of_bounds="clip").fit(x, y, sample_weight=w)
     knots_x = np.asarray(model.X_thresholds_, dtype=np.float64)
     knots_y = np.asarray(model.y_thresholds_, dtype=np.float64)
     if knots_x[0] > 0.0:
-        knots_x, knots_y = np.r_[0.0, knots_x], np.r_[knots_y[0], knots_y]
+        knots_x, knots_y = np.r_[0.0, knots_x], np.r_[0.0, knots_y]
+    else:
+        knots_y = np.r_[0.0, knots_y[1:]]
     if knots_x[-1] < 1.0:
         knots_x, knots_y = np.r_[knots_x, 1.0], np.r_[knots_y, knots_y[-1]]
+    knots_x, knots_y = _steps(knots_x, knots_y)
     return ConfidenceCalibration(tuple(knots_x), tuple(np.clip(knots_y, 0, 1)), float(window_deg), int(x.size))
 
 
+def _steps(x: NDArray[np.float64], y: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The isotonic fit as the step function it is: between two fitted values the lower holds
+    up to the next knot (a knot just before it keeps it), instead of a linear ramp that lifts
+    a raw confidence just above every negative seen towards the in-map views' accuracy."""
+    rise = np.flatnonzero(np.diff(y) > 0) + 1  # knots where the value goes up
+    rise = rise[x[rise] - x[rise - 1] > 2e-9]
+    if rise.size == 0:
+        return x, y
+    return np.insert(x, rise, x[rise] - 1e-9), np.insert(y, rise, y[rise - 1])
+
+
 def cross_validated_confidence(
-    confidence: ArrayLike, correct: ArrayLike, groups: ArrayLike, window_deg: float, folds: int = 5
+    confidence: ArrayLike,
+    correct: ArrayLike,
+    groups: ArrayLike,
+    window_deg: float,
+    folds: int = 5,
+    weights: ArrayLike | None = None,
 ) -> NDArray[np.float64]:
-    """Out-of-fold calibrated confidences: each group (e.g. a field position) is calibrated
-    by a curve fitted without it, so the reported "after" figures are not fitted to themselves.
+    """Out-of-fold calibrated confidences: each group (e.g. a field position, or one other
+    scene) is calibrated by a curve fitted without it, so the reported "after" figures are not
+    fitted to themselves. ``weights`` are :func:`fit_calibration`'s.
     """
     x = np.asarray(confidence, dtype=np.float64)
     y = np.asarray(correct, dtype=bool)
+    w = np.ones_like(x) if weights is None else np.asarray(weights, dtype=np.float64)
     g = np.asarray(groups)
     unique = np.unique(g)
     rng = np.random.default_rng(0)
@@ -109,5 +170,5 @@ def cross_validated_confidence(
         if train.sum() < 2 or np.unique(x[train]).size < 2:
             out[test] = x[test]
             continue
-        out[test] = fit_calibration(x[train], y[train], window_deg)(x[test])
+        out[test] = fit_calibration(x[train], y[train], window_deg, w[train])(x[test])
     return out
