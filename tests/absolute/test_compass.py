@@ -167,3 +167,26 @@ def test_pose_replaces_votes_unless_near_degenerate_or_outvoted():
     assert pose_beats_votes(_pose_answer(160.0, 1.0, VERIFIED_INLIERS - 1, 0.3), votes)  # unverified but agrees
     assert not pose_beats_votes(_pose_answer(150.0, 8.0, 20, 0.5), votes)  # landmarks in a narrow cone
     assert pose_beats_votes(_pose_answer(150.0, 30.0, 3, 0.0), _votes(None, 0.0))  # no votes at all
+
+
+def test_views_of_other_scenes_and_noise_get_raw_confidence_near_zero(orb_map, small_camera):
+    """Chance matches of another scene agree no more than chance allows (estimators.chance_peak),
+    and one patch found at several pyramid levels counts once (colocation_weights)."""
+    from viscompass.synthetic.other_scenes import noise_views
+
+    compass = AbsoluteCompass(orb_map, CompassSettings(calibrated=False))
+    images = [v.image for v in noise_views(small_camera, 4, np.random.default_rng(2))]
+    for name in ("pmndrs-warehouse.png", "pmndrs-forest.png", "blender-city.png", "pmndrs-lobby.png"):
+        other = cv2.imread(str(shared("panoramas", name)))
+        images += [render_view(other, small_camera, h) for h in (0.5, 2.5, 4.5)]
+    confidences = [compass.predict(image).confidence for image in images]
+    assert max(confidences) <= 0.1, confidences
+
+
+def test_colocated_detections_count_once():
+    from viscompass.absolute.compass import colocation_weights, detections_cell
+
+    w = colocation_weights(np.array([[10.0, 10.0], [10.5, 10.2], [10.9, 10.9], [100.0, 5.0]]), 4.0)
+    assert w.tolist() == pytest.approx([1 / 3, 1 / 3, 1 / 3, 1.0])
+    assert colocation_weights(np.zeros((0, 2)), 4.0).shape == (0,)
+    assert detections_cell(CameraModel.from_fov(640, 480, 70.0)) == pytest.approx(8.0)

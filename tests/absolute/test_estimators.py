@@ -127,3 +127,33 @@ def test_roll_model_removes_the_tilt_bias_of_weighted_votes():
     assert abs(math.degrees(fixed.heading) - 70.0) < 0.05
     mode, _, residuals = robust_mode(votes, math.radians(5.0), prior=weights, slopes=np.tan(elevation))
     assert np.median(np.abs(residuals)) < math.radians(0.1)
+
+
+def test_chance_peak_is_the_poisson_count_chance_rarely_reaches():
+    from viscompass.absolute.estimators import chance_peak
+
+    window = math.radians(5.0)
+    assert chance_peak(np.zeros(0), window) == 0.0
+    assert chance_peak(np.ones(20), window) == 5.0
+    assert chance_peak(np.full(20, 0.5), window) == 2.5  # in the weights' units
+    # simulated: the highest count of uniform votes within +-5 degrees exceeds the floor rarely
+    rng = np.random.default_rng(0)
+    over = 0
+    for _ in range(300):
+        v = rng.uniform(0, 2 * math.pi, 20)
+        counts = (np.abs(angle_diff_all(v)) < window).sum(axis=1)
+        over += int(counts.max() >= chance_peak(np.ones(20), window))
+    assert over / 300 < 0.1
+
+
+def angle_diff_all(v):
+    d = v[:, None] - v[None, :]
+    return (d + math.pi) % (2 * math.pi) - math.pi
+
+
+def test_votes_of_chance_matches_give_no_confidence():
+    rng = np.random.default_rng(4)
+    confidences = [vote_estimate(rng.uniform(0, 2 * math.pi, int(rng.integers(5, 80)))).confidence for _ in range(200)]
+    assert np.mean(np.array(confidences) <= 0.1) >= 0.99
+    strong = vote_estimate(np.r_[np.radians(30.0 + rng.normal(0, 0.5, 40)), rng.uniform(0, 2 * math.pi, 40)])
+    assert strong.confidence > 0.9

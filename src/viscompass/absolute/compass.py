@@ -217,7 +217,9 @@ class AbsoluteCompass:
             estimate = seed_estimate(map_bearings, scale=self._seed_scale)
         else:
             votes = wrap_2pi(map_bearings - bearing[query])
-            weights = None if self._map_weights is None else self._map_weights[matched]
+            weights = colocation_weights(feats.points[query], detections_cell(self.camera))
+            if self._map_weights is not None:
+                weights = weights * self._map_weights[matched]
             estimate = vote_estimate(
                 votes,
                 window=self.settings.inlier_window,
@@ -290,7 +292,10 @@ class AbsoluteCompass:
         if estimate.heading is None:
             return math.inf
         ids = self._landmarks.ids[self._map_rows[matched]]
-        shift = self._recording.parallax_std(matched[ids >= 0], self._landmarks.xy[ids[ids >= 0]])
+        if np.any(ids >= 0):
+            shift = self._recording.parallax_std(matched[ids >= 0], self._landmarks.xy[ids[ids >= 0]])
+        else:  # no matched landmark tells how far the scene is: the map's typical distance does
+            shift = self._recording.typical_parallax_std(self._landmarks.xy)
         return math.hypot(estimate.heading_std, shift)
 
 
@@ -319,6 +324,41 @@ def elevation_weights(elevations: NDArray[np.floating], prior: tuple[float, floa
         raise ViscompassError(f"elevation prior {prior} needs low < high and a floor in [0, 1]")
     ramp = (np.degrees(np.asarray(elevations, dtype=np.float64)) - low) / (high - low)
     return np.clip(ramp, floor, 1.0)
+
+
+def detections_cell(camera: CameraModel) -> float:
+    """Side (px) of the cells within which detections count as one: 1% of the image diagonal."""
+    return max(2.0, 0.01 * math.hypot(camera.width, camera.height))
+
+
+def colocation_weights(points: NDArray[np.floating], cell: float) -> NDArray[np.float64]:
+    """Per-match weights ``1 / (matches in the same image cell)``: one corner found at several
+    pyramid levels, or by several descriptors, is one observation, not several. Chance matches
+    of another scene pile up exactly so (a textured patch matching one map patch), and without
+    this a single patch would pass for agreeing evidence.
+
+    Parameters
+    ----------
+    points : ndarray of float
+        Matched image points (px), shape (M, 2).
+    cell : float
+        Cell side (px).
+
+    Returns
+    -------
+    ndarray of float64
+        Shape (M,), in ``(0, 1]``; each occupied cell sums to 1.
+
+    Examples
+    --------
+    >>> colocation_weights(np.array([[10.0, 10.0], [11.0, 10.5], [50.0, 50.0]]), 8.0).tolist()
+    [0.5, 0.5, 1.0]
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if p.shape[0] == 0:
+        return np.zeros(0)
+    _, inverse, counts = np.unique(np.floor(p / cell).astype(np.int64), axis=0, return_inverse=True, return_counts=True)
+    return 1.0 / counts[inverse.ravel()].astype(np.float64)
 
 
 def calibrated_estimate(estimate: HeadingEstimate, confidence: float, votes: NDArray[np.float64]) -> HeadingEstimate:

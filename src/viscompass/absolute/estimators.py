@@ -341,14 +341,15 @@ def vote_estimate(
        degrees at the recording position, wide when parallax spreads the votes.
     3. *Where exactly*: a Tukey-biweight M-estimate of the mean direction with kernel ``w``.
 
-    ``confidence = (1 - exp(-(m - m_alt) / s)) * max(0, 1 - m_alt / m)`` where ``m`` is the
-    effective inlier count (the Tukey weights summed), ``m_alt`` the kernel density of the
-    strongest rival direction at least ``max(2 w, rival_distance)`` away, and
-    ``s = evidence_scale``. The first factor is Baumann et al.'s eq. (1) (section 3.2) applied to the inliers
-    the mode has *beyond* its rival; the second is near 1 when one direction dominates and near
-    0 when two directions (e.g. both goals) are equally supported. Chance matches from an
-    unknown scene pile up a few votes here and there, so their best and second-best peaks are
-    alike and the confidence stays low.
+    ``confidence = (1 - exp(-(m - max(m_alt, m_chance)) / s)) * max(0, 1 - m_alt / m)`` where
+    ``m`` is the effective inlier count (the Tukey weights summed), ``m_alt`` the kernel density
+    of the strongest rival direction at least ``max(2 w, rival_distance)`` away, ``m_chance``
+    the density a peak of chance matches reaches (:func:`chance_peak`) and
+    ``s = evidence_scale``. The first factor is Baumann et al.'s eq. (1) (section 3.2) applied
+    to the inliers the mode has *beyond* its rival and beyond chance; the second is near 1 when
+    one direction dominates and near 0 when two directions (e.g. both goals) are equally
+    supported. Chance matches from an unknown scene pile up a few votes here and there: their
+    best peak is no higher than chance allows, so the confidence stays ~0.
 
     ``weights`` are per-vote prior weights (the compass's elevation prior); ``slopes``, the
     ``tan`` of each feature's elevation in the current image, let step 3 model an unknown
@@ -393,7 +394,7 @@ def vote_estimate(
     --------
     >>> e = vote_estimate(np.radians([30.0, 30.5, 29.5, 30.2, 29.8, 31.0, 29.0, 30.0, 200.0]))
     >>> round(math.degrees(e.heading), 6), round(e.confidence, 3)
-    (30.0, 0.591)
+    (30.0, 0.409)
 
     Two equally supported opposite directions (a symmetric field) give no confidence:
 
@@ -427,7 +428,7 @@ def vote_estimate(
     far = np.abs(angle_diff(_CENTRES, mode)) >= max(2.0 * w, rival_distance)
     m_alt = float(density[far].max()) if np.any(far) else 0.0
     dominance = max(0.0, 1.0 - m_alt / m)
-    evidence = 1.0 - math.exp(-max(0.0, m - m_alt) / evidence_scale)
+    evidence = 1.0 - math.exp(-max(0.0, m - max(m_alt, chance_peak(prior, w))) / evidence_scale)
     confidence = float(evidence * dominance)
     spread_w = math.sqrt(float((final * r**2).sum()) / m)
     std = float(np.linalg.norm([spread_w / math.sqrt(m), std_floor, 0.5 * spread_w]))
@@ -440,6 +441,55 @@ def vote_estimate(
         p_opponent_half=field_side_probability(mode, std, confidence, v),
         estimator="default",
     )
+
+
+def chance_peak(weights: NDArray[np.float64], window: float, alpha: float = 0.05) -> float:
+    """How many votes chance matches pile up in their best window: the evidence floor.
+
+    Votes of matches that are not the scene's are uniform on the circle, so the number within
+    ``+-window`` of one direction is Poisson with mean ``lam = n p``, ``p = window / pi``, for
+    ``n = (sum w)^2 / sum(w^2)`` effective votes. The circle holds ``pi / window`` independent
+    windows; the floor is the smallest count ``q`` that chance exceeds in any of them with
+    probability at most ``alpha`` (Bonferroni: ``(pi / window) P(N >= q) <= alpha``), in the
+    units of the weights (``q sum(w) / n``). A kernel density counts each vote at most once, so
+    a peak no higher than ``q`` is no evidence of the scene.
+
+    Parameters
+    ----------
+    weights : ndarray of float64
+        The votes' prior weights, shape (N,).
+    window : float
+        Tukey kernel half-width (rad), in ``(0, pi)``.
+    alpha : float, optional
+        Chance (over the whole circle) that matches of another scene reach the floor.
+
+    Returns
+    -------
+    float
+        The floor, 0 without votes.
+
+    Examples
+    --------
+    >>> chance_peak(np.ones(20), math.radians(5.0))  # lam = 0.56: 5 agreeing votes are chance
+    5.0
+    >>> chance_peak(np.ones(200), math.radians(5.0))  # lam = 5.6
+    15.0
+    """
+    total = float(weights.sum())
+    squares = float((weights * weights).sum())
+    if total <= 0.0 or squares <= 0.0:
+        return 0.0
+    n = total * total / squares
+    lam = n * min(1.0, window / math.pi)
+    windows = max(1.0, math.pi / window)
+    term = math.exp(-lam)  # P(N = k), k = 0
+    tail = 1.0  # P(N >= k)
+    k = 0
+    while windows * tail > alpha and k < 10_000:
+        tail -= term
+        k += 1
+        term *= lam / k
+    return float(k * total / n)
 
 
 def field_side_probability(heading: float, heading_std: float, confidence: float, votes: ArrayLike) -> float:
