@@ -53,3 +53,13 @@ def test_parallax_std_is_the_shift_of_a_point_seen_from_sigma_away():
     std = rec.parallax_std(np.array([0, 1, 5]), landmarks)
     assert math.isclose(std, math.atan(1.0 / 5.0))  # the median; sigma = 1 m
     assert rec.parallax_std(np.array([], np.intp), np.zeros((0, 2))) == 0.0
+
+
+def test_typical_parallax_std_without_matched_landmarks_uses_the_whole_map():
+    fmap = _map([(0.0, 0.0), (2.0, 0.0), (0.0, 2.0), (2.0, 2.0)])
+    rec = RecordingPositions(fmap, np.arange(len(fmap)))
+    landmarks = np.array([[0.0, -1.0], [0.0, -5.0], [0.0, -10.0]])  # 1, 5, 10 m from the nearest position
+    assert math.isclose(rec.typical_parallax_std(landmarks), math.atan(1.0 / 5.0))
+    assert rec.typical_parallax_std(np.zeros((0, 2))) == 0.0
+    single = RecordingPositions(_map([(0.0, 0.0)]), np.arange(4))
+    assert single.typical_parallax_std(landmarks) == 0.0

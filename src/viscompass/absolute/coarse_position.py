@@ -67,6 +67,15 @@ class RecordingPositions:
         ranges = np.linalg.norm(landmarks[known] - self.xy[pos[known]], axis=1)
         return float(np.median(np.arctan(self.sigma / np.maximum(ranges, self.sigma))))
 
+    def typical_parallax_std(self, landmarks: NDArray[np.float64]) -> float:
+        """:meth:`parallax_std` for a view whose matches name no landmark: the median over
+        all of the map's landmarks (``landmarks`` (L, 2), metres) of ``atan(sigma / r)``, ``r``
+        the distance to the nearest recording position; 0 without landmarks."""
+        if len(self) < 2 or landmarks.shape[0] == 0:
+            return 0.0
+        ranges = np.linalg.norm(landmarks[:, None, :] - self.xy[None, :, :], axis=2).min(axis=1)
+        return float(np.median(np.arctan(self.sigma / np.maximum(ranges, self.sigma))))
+
     def coarse(
         self, matched: NDArray[np.intp], votes: NDArray[np.float64], heading: float, window: float, min_votes: int = 3
     ) -> tuple[float, float, float] | None:

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from .estimators import DEFAULT_STD_FLOOR
 from .feature_map import LandmarkTable
 from .planar import DegenerateGeometry, Pose, predicted_bearings, ransac_pose, refine_pose
 
@@ -33,6 +34,11 @@ BEARING_SIGMA = math.radians(0.5)
 INLIER_THRESHOLD = math.radians(2.0)
 EVIDENCE_SCALE = 3.0  # verifying inliers
 GEOMETRY_SCALE = math.radians(3.0)  # heading std at which the geometry factor is 1/e
+#: The map's landmarks were triangulated assuming a bearing error of 0.5 degree (the default of
+#: :func:`planar.triangulate`); the map's bearings carry the same model error as a view's
+#: (camera model, the recording camera's tilt: :data:`DEFAULT_STD_FLOOR`, 1 degree), so their
+#: covariances are widened by the squared ratio when a pose is solved.
+LANDMARK_COV_SCALE = (DEFAULT_STD_FLOOR / math.radians(0.5)) ** 2
 #: Inliers from which a pose outvotes disagreeing bearing votes whatever their confidence: the
 #: votes of a view away from the recording positions are biased by parallax, the pose is not.
 VERIFIED_INLIERS = 7
@@ -94,7 +100,7 @@ def solve_pose(
     >>> round(answer.pose.x, 6), round(answer.pose.y, 6), round(answer.pose.heading, 6)
     (0.5, 0.25, 0.3)
     >>> answer.landmarks_matched, round(answer.confidence, 3)
-    (5, 0.483)
+    (5, 0.421)
     """
     lo, hi = (table.xy.min(axis=0), table.xy.max(axis=0)) if area is None else (np.asarray(area[0]), np.asarray(area[1]))
 
@@ -128,13 +134,80 @@ def solve_pose(
     if not inside(x, y):
         return None
     dof = int(inl.sum()) - 3 + (2 if prior is not None else 0)
-    if dof > 0:
-        chi2 = float(np.sum((res[inl] / sigmas) ** 2))
-        cov = cov * max(1.0, chi2 / dof)
-    refined = Pose(x, y, h, cov, inliers)
+    everyone = res / _bearing_sigmas(xy, table.cov[lm_ids], x, y)
+    refined = Pose(x, y, h, honest_covariance(cov, res[inl] / sigmas, dof, everyone), inliers)
     extra = int(inliers.sum()) - minimal
     confidence = (1.0 - math.exp(-extra / EVIDENCE_SCALE)) * math.exp(-((refined.heading_std / GEOMETRY_SCALE) ** 2))
     return PoseAnswer(refined, float(confidence), int(b.size))
+
+
+#: Two-sided 95% quantiles of Student's t for 1..10 degrees of freedom (beyond: the normal's 1.96 + 2.5/dof).
+_T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228)
+
+
+def small_sample_factor(dof: int) -> float:
+    """How much wider a 95% interval is when the scale is estimated from ``dof`` residuals:
+    ``t_0.975(dof) / 1.96`` (Student's t), capped at 4 for no or one degree of freedom.
+
+    Examples
+    --------
+    >>> round(small_sample_factor(2), 3), round(small_sample_factor(40), 3)
+    (2.195, 1.032)
+    """
+    if dof <= 1:
+        return 4.0
+    t = _T975[dof - 1] if dof <= len(_T975) else 1.96 + 2.5 / dof
+    return min(4.0, t / 1.96)
+
+
+def honest_covariance(
+    cov: NDArray[np.float64], normalised: NDArray[np.float64], dof: int, matched: NDArray[np.float64] | None = None
+) -> NDArray[np.float64]:
+    """The pose covariance made to cover the real error, not only the assumed bearing noise.
+
+    1. *Scale*: the a-posteriori variance factor, the larger of the chi-square per degree of
+       freedom and a robust one, ``(1.4826 MAD)^2`` of the normalised residuals of *all*
+       matched landmarks (the inlier threshold truncates the inliers' residuals, so they alone
+       understate a noise as wide as the threshold; the MAD ignores up to half as outliers),
+       never below 1 (Hartley & Zisserman, *Multiple View
+       Geometry*, 2nd ed., section 5.2.3: the covariance of an estimate scales with the
+       estimated noise).
+    2. *Few inliers*: with the scale estimated from ``dof`` residuals, the interval widens by
+       Student's t (:func:`small_sample_factor`), squared here.
+    3. *Model error*: the heading variance gains the floor the bearing votes have
+       (:data:`~viscompass.absolute.estimators.DEFAULT_STD_FLOOR`): camera-model error and the
+       camera's unknown tilt shift every bearing alike, so they do not average away.
+
+    Narrow cones of bearings and far landmarks need no extra term: the Jacobian's normal matrix
+    already grows the covariance there.
+
+    Parameters
+    ----------
+    cov : ndarray of float64
+        Covariance of ``(x, y, heading)`` from the normal matrix, shape (3, 3).
+    normalised : ndarray of float64
+        The inliers' residuals divided by their sigmas, shape (K,).
+    dof : int
+        Degrees of freedom (inliers minus unknowns, plus the prior's two).
+    matched : ndarray of float64, optional
+        The normalised residuals of every matched landmark, shape (M,), for the MAD (default:
+        ``normalised``).
+
+    Returns
+    -------
+    ndarray of float64
+        Shape (3, 3).
+    """
+    r = np.abs(np.asarray(normalised, dtype=np.float64))
+    everyone = r if matched is None else np.abs(np.asarray(matched, dtype=np.float64))
+    factor = 1.0
+    if dof > 0 and r.size:
+        chi2 = float(np.sum(r * r)) / dof
+        robust = (1.4826 * float(np.median(everyone))) ** 2
+        factor = max(1.0, chi2, robust)
+    out = cov * factor * small_sample_factor(dof) ** 2
+    out[2, 2] += DEFAULT_STD_FLOOR**2
+    return out
 
 
 def _bearing_sigmas(xy: NDArray[np.float64], cov: NDArray[np.float64], x: float, y: float) -> NDArray[np.float64]:
@@ -142,4 +215,4 @@ def _bearing_sigmas(xy: NDArray[np.float64], cov: NDArray[np.float64], x: float,
     r2 = np.maximum(np.sum(d * d, axis=1), 1e-6)
     n = np.column_stack([-d[:, 1], d[:, 0]]) / np.sqrt(r2)[:, None]
     sideways = n[:, 0] ** 2 * cov[:, 0] + 2 * n[:, 0] * n[:, 1] * cov[:, 1] + n[:, 1] ** 2 * cov[:, 2]
-    return np.sqrt(BEARING_SIGMA**2 + sideways / r2)
+    return np.sqrt(BEARING_SIGMA**2 + LANDMARK_COV_SCALE * sideways / r2)
