@@ -67,6 +67,11 @@ def test_metrics_json_has_the_issue_fields(report):
     assert metrics["results"]["orb_seed"]["median_error_deg"] > r["median_error_deg"]
     assert r["calibration"]["window_deg"] == 45.0
     assert [p["threshold"] for p in r["operating_points"]] == [0.5, 0.7, 0.8, 0.9, 0.95]
+    # reliability in and out of the map; the courtyard is the map's own scene, so it is no negative
+    assert metrics["setup"]["other_scenes_in_the_map"] == ["panorama:blender-courtyard"]
+    outside = r["reliability"]["out_of_map"]
+    assert outside["n"] > 0 and outside["share_low_reported"] >= 0.99 and outside["share_low_raw"] >= 0.99
+    assert r["reliability"]["in_map"]["n"] == 16 and "Reliability in and out of the map" in (out / "report.html").read_text()
 
 
 def test_predictions_csv_and_calibrated_map(report, positioned_test_set, capsys):

@@ -12,8 +12,9 @@ from ..camera import CameraModel, CameraMount, camera_from_options
 from ..errors import ViscompassError
 from ..io.dataset import Dataset, first_image_size, load_dataset
 from ..progress import Progress
+from .out_of_map import calibrate_with_other_scenes, render_and_predict
 from .report import summary_table, write_report
-from .runner import Run, build_map, calibrate_run, run_detector, save_calibrated_map, score_run, timing_ms
+from .runner import Run, build_map, run_detector, save_calibrated_map, score_run, timing_ms
 
 
 @dataclass(frozen=True)
@@ -26,6 +27,9 @@ class EvalOptions:
     calibrate: bool = False
     arrow_heading_deg: float = 0.0
     field_size: tuple[float, float] | None = (9.0, 6.0)
+    #: predict views of other scenes (``evaluation.out_of_map``): negatives for the calibration,
+    #: and the out-of-map reliability of the report
+    other_scenes: bool = True
 
 
 def evaluate(
@@ -41,16 +45,21 @@ def evaluate(
     """Build a map per detector, predict the test set, score, calibrate, write the report."""
     runs: list[Run] = []
     maps: dict[str, Path] = {}
+    explained: list[str] = []  # other scenes a map turned out to contain
     for detector in options.detectors:
         fmap = build_map(map_set, detector, map_camera, options.features, lambda f, r: warn(f"map image {f}: {r}"))
         det_runs = run_detector(
             fmap, test_set, options.estimators, test_camera, progress, lambda f, r: warn(f"test image {f}: {r}")
         )
+        others = {}
+        if options.other_scenes:
+            others = render_and_predict(fmap, options.estimators, test_camera, explained.append)
         for run in det_runs:
             run.raw_scores = score_run(run, options.threshold, options.window_deg)
+            run.other_scenes = others.get(run.estimator, [])
             if options.calibrate:
                 try:
-                    calibrate_run(run, options.window_deg)
+                    calibrate_with_other_scenes(run, run.other_scenes, options.window_deg)
                 except ValueError as exc:  # too few or uniform confidences: keep the raw ones
                     warn(f"{detector}/{run.estimator}: not calibrated ({exc}); give a larger test set")
             run.scores = score_run(run, options.threshold, options.window_deg)
@@ -74,6 +83,8 @@ def evaluate(
         "threshold": options.threshold,
         "window_deg": options.window_deg,
         "calibrated": options.calibrate,
+        "other_scene_views": max((len(run.other_scenes) for run in runs), default=0),
+        "other_scenes_in_the_map": sorted(set(explained)),
         "camera": f"{test_camera.width}x{test_camera.height}, hfov {test_camera.hfov_deg:.1f} deg",
     }
     files = write_report(out, runs, setup, options.arrow_heading_deg, options.field_size)

@@ -15,6 +15,7 @@ from ..atomic import write_bytes_atomic
 from ..io.predictions import save_rows
 from . import plots
 from .metrics import operating_points
+from .out_of_map import reliability, reliability_html
 from .runner import Run, correct_mask, position_scores
 
 COLUMNS = (
@@ -79,6 +80,7 @@ def metrics_dict(runs: Sequence[Run], setup: dict[str, Any]) -> dict[str, Any]:
             "raw_confidence_scores": run.raw_scores.to_dict(),
             "calibration": run.calibration.to_dict() if run.calibration else None,
             "operating_points": _operating_points(run, float(setup["window_deg"])),
+            "reliability": reliability(run, float(setup["window_deg"])),
             **position_scores(run),
             **run.timing_ms,
         }
@@ -169,6 +171,7 @@ img {{ max-width: 900px; }}
 {setup["threshold"]} (shares of all test images, as in the seed paper's section 4.1).</p>
 <table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>
 {_operating_table(runs, float(setup["window_deg"]))}
+{reliability_html(runs, float(setup["window_deg"]))}
 {images}
 </body></html>
 """

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..absolute.calibration import ConfidenceCalibration, cross_validated_confidence, fit_calibration
+from ..absolute.calibration import ConfidenceCalibration
 from ..absolute.compass import AbsoluteCompass, CompassSettings
 from ..absolute.estimators import field_side_probability
 from ..absolute.feature_map import FeatureMap, build_feature_map
@@ -73,6 +73,8 @@ class Run:
     raw_scores: Scores | None = None
     scores: Scores | None = None
     timing_ms: dict[str, float] = field(default_factory=dict)
+    #: views of scenes not in the map (every heading wrong): the calibration's negatives
+    other_scenes: list[Record] = field(default_factory=list)
 
     @property
     def name(self) -> str:
@@ -169,19 +171,6 @@ def score_run(run: Run, threshold: float, window_deg: float) -> Scores:
         threshold,
         window_deg,
     )
-
-
-def calibrate_run(run: Run, window_deg: float) -> None:
-    """Fit the run's calibration on all records; replace its confidences by out-of-fold
-    calibrated ones (grouped by field position, or by image without positions)."""
-    raw = np.array([r.raw_confidence for r in run.records])
-    correct = correct_mask(run.records, window_deg)
-    groups = [f"{r.x},{r.y}" if r.x is not None else r.file for r in run.records]
-    run.calibration = fit_calibration(raw, correct, window_deg)
-    calibrated = cross_validated_confidence(raw, correct, groups, window_deg)
-    run.records = [
-        r if r.failed or r.heading_deg is None else replace(r, confidence=float(c)) for r, c in zip(run.records, calibrated)
-    ]
 
 
 def position_scores(run: Run) -> dict[str, float]:
