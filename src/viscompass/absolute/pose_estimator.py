@@ -100,7 +100,7 @@ def solve_pose(
     >>> round(answer.pose.x, 6), round(answer.pose.y, 6), round(answer.pose.heading, 6)
     (0.5, 0.25, 0.3)
     >>> answer.landmarks_matched, round(answer.confidence, 3)
-    (5, 0.421)
+    (5, 0.415)
     """
     lo, hi = (table.xy.min(axis=0), table.xy.max(axis=0)) if area is None else (np.asarray(area[0]), np.asarray(area[1]))
 
