@@ -7,7 +7,8 @@ Issue 13, parts 3 and 4. Two checkouts are measured in the same run, each in its
   (:func:`viscompass.evaluation.evaluate_folders` on a rendered five-position hall) and by the
   demo's path (:func:`viscompass.evaluation.run_demo`). Then images of *other* scenes are
   predicted with each calibrated map: views rendered from the shared panoramas (all but the
-  shipped courtyard, which the calibration may have used), the shared aerial photos (not the
+  shipped courtyard, which the calibration may have used, and those the hall's wall and board
+  textures are cropped from), the shared aerial photos (not the
   shipped one), the real strecha photographs, and noise frames of another seed than the
   calibration's. None of them is an image the calibration saw. Reported: the share with raw and
   with calibrated confidence <= 0.1 (target: >= 99%) and the highest.
@@ -48,8 +49,9 @@ def other_scene_images(shared: Path, width: int, height: int) -> list[tuple[str,
     rng = np.random.default_rng(1234)
     camera = CameraModel.from_fov(width, height, 70.0)
     out: list[tuple[str, Any]] = []
+    in_hall = hall_texture_sources()
     for pano in sorted((shared / "panoramas").glob("*")):
-        if pano.stem == "blender-courtyard":  # shipped: the calibration may have seen it
+        if pano.stem == "blender-courtyard" or pano.stem in in_hall:  # shipped, or the hall's own walls and boards
             continue
         image = cv2.imread(str(pano))
         for k in range(4):
@@ -71,6 +73,14 @@ def other_scene_images(shared: Path, width: int, height: int) -> list[tuple[str,
             noise = 128 + 50 * (noise - noise.mean()) / max(noise.std(), 1e-6)
         out.append((f"noise#{k}", np.clip(noise, 0, 255).astype(np.uint8)))
     return out
+
+
+def hall_texture_sources() -> set[str]:
+    """The panoramas the hall's wall and board textures are cropped from (not other scenes for a hall map)."""
+    import re
+
+    text = (Path(__file__).resolve().parents[1] / "src" / "viscompass" / "data" / "hall" / "SOURCES.md").read_text()
+    return set(re.findall(r"`((?:pmndrs|blender)-[a-z]+)\.png`", text))
 
 
 def out_of_map(map_path: Path, images: list[tuple[str, Any]]) -> dict[str, Any]:
