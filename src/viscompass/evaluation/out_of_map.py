@@ -49,7 +49,8 @@ def other_scene_records(
     """Predict every view of another scene with each estimator (raw confidences; truth ``nan``).
 
     Views of a panorama that the map explains (one constant offset, judged on the first
-    estimator's answers) are left out, and their source is passed to ``dropped``.
+    estimator's answers with a raw confidence above :data:`LOW_CONFIDENCE`) are left out, and
+    their source is passed to ``dropped``.
     """
     compasses = {e: AbsoluteCompass(fmap, CompassSettings(estimator=e, calibrated=False), camera=camera) for e in estimators}
     first = compasses[estimators[0]]
@@ -85,7 +86,8 @@ def other_scene_records(
     explained = set()
     for source in sorted({v.source for v in views if v.heading is not None}):
         own = [v for v in views if v.source == source]
-        answers = [by_name[v.name].heading_deg for v in own]
+        # only confident answers count: chance answers of a foreign scene agree now and then
+        answers = [by_name[v.name].heading_deg if by_name[v.name].raw_confidence > LOW_CONFIDENCE else None for v in own]
         if explains_scene([v.heading or 0.0 for v in own], [None if a is None else math.radians(a) for a in answers]):
             explained.add(source)
             dropped(source)
