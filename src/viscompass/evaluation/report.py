@@ -15,6 +15,7 @@ from ..atomic import write_bytes_atomic
 from ..io.predictions import save_rows
 from . import plots
 from .metrics import operating_points
+from .out_of_map import reliability, reliability_html
 from .runner import Run, correct_mask, position_scores
 
 #: The seed paper's result (Baumann et al., section 4.1: SIFT in a real RoboCup hall).
@@ -133,6 +134,7 @@ def metrics_dict(runs: Sequence[Run], setup: dict[str, Any]) -> dict[str, Any]:
             "raw_confidence_scores": run.raw_scores.to_dict(),
             "calibration": run.calibration.to_dict() if run.calibration else None,
             "operating_points": _operating_points(run, float(setup["window_deg"])),
+            "reliability": reliability(run, float(setup["window_deg"])),
             **position_scores(run),
             **run.timing_ms,
         }
@@ -259,6 +261,7 @@ def _sections(runs: Sequence[Run], setup: dict[str, Any], figures: list[tuple[st
     return [
         _summary_section(runs, setup),
         _operating_table(runs, float(setup["window_deg"])),
+        reliability_html(runs, float(setup["window_deg"])),
         _figures_section(figures),
         _setup_table(setup),
     ]
