@@ -8,7 +8,20 @@ from collections.abc import Sequence
 
 from .. import __version__
 from ..errors import ViscompassError
-from . import bag_cmd, bench_cmd, dataset_cmd, demo_cmd, eval_cmd, fuse_cmd, live_cmd, map_cmd, predict_cmd, ros_cmd, track_cmd
+from . import (
+    bag_cmd,
+    bench_cmd,
+    dataset_cmd,
+    demo_cmd,
+    eval_cmd,
+    fuse_cmd,
+    live_cmd,
+    map_cmd,
+    predict_cmd,
+    ros_cmd,
+    sweep_cmd,
+    track_cmd,
+)
 from .common import CliContext
 
 EXIT_USER_ERROR = 2
@@ -39,6 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     fuse_cmd.register(sub)
     bag_cmd.register(sub)
     ros_cmd.register(sub)
+    sweep_cmd.register(sub)
     return parser
 
 

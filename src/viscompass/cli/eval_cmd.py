@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 from ..errors import ViscompassError
 from .builders import mount_from_args, require_eval_extras
 from .common import CliContext
-from .options import DEFAULT_MAX_FEATURES, DETECTOR_NAMES, ESTIMATORS, add_camera_options
+from .options import DEFAULT_MAX_FEATURES, DETECTOR_NAMES, ESTIMATORS, add_camera_options, add_cluster_options, workers_arg
 
 if TYPE_CHECKING:
     from ..evaluation.protocol import EvalOptions
@@ -22,6 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="REPORT_DIR")
     add_eval_options(parser)
     add_camera_options(parser)
+    add_cluster_options(parser, "default: 0")
     parser.set_defaults(func=cmd_eval)
 
 
@@ -83,6 +84,8 @@ def cmd_eval(args: argparse.Namespace, ctx: CliContext) -> int:
         mount=mount_from_args(args),
         progress=ctx.progress_fn,
         warn=ctx.warn,
+        workers=workers_arg(args.workers),
+        scheduler=args.scheduler,
     )
     print(summary_table(result.runs))
     ctx.info(f"wrote {args.output / 'report.html'} and {len(result.files) - 1} more files")

@@ -166,3 +166,25 @@ def add_camera_info_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--camera-info-topic", metavar="T", help="CameraInfo topic (default: beside the image topic, else the only one)"
     )
+
+
+def add_cluster_options(parser: argparse.ArgumentParser, default_workers: str) -> None:
+    """``--workers N`` (a local Dask cluster; 0: in this process) and ``--scheduler ADDRESS``."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help=f"local Dask worker processes; 0 runs in this process ({default_workers})",
+    )
+    group.add_argument(
+        "--scheduler", default=None, metavar="ADDRESS", help="run on the Dask cluster at ADDRESS (tcp://host:8786)"
+    )
+
+
+def workers_arg(value: int | None) -> int | None:
+    """Check ``--workers``: ``None`` (the command's default) or an integer >= 0."""
+    if value is not None and value < 0:
+        raise ViscompassError(f"--workers {value}: give 0 (run in this process) or a number of worker processes")
+    return value

@@ -12,6 +12,7 @@ from ..camera import CameraModel, CameraMount, camera_from_options
 from ..errors import ViscompassError
 from ..io.dataset import Dataset, first_image_size, load_dataset
 from ..progress import Progress
+from .distributed import open_executor, run_detector_on
 from .report import summary_table, write_report
 from .runner import Run, build_map, calibrate_run, run_detector, save_calibrated_map, score_run, timing_ms
 
@@ -37,15 +38,27 @@ def evaluate(
     options: EvalOptions,
     progress: Progress,
     warn: Callable[[str], object],
+    executor: Any = None,
 ) -> tuple[list[Run], dict[str, Path]]:
-    """Build a map per detector, predict the test set, score, calibrate, write the report."""
+    """Build a map per detector, predict the test set, score, calibrate, write the report.
+
+    ``executor`` (from :func:`~viscompass.evaluation.distributed.open_executor`) predicts the test
+    set in tasks of a few hundred images on Dask workers; the records are the same as in process.
+    """
     runs: list[Run] = []
     maps: dict[str, Path] = {}
     for detector in options.detectors:
         fmap = build_map(map_set, detector, map_camera, options.features, lambda f, r: warn(f"map image {f}: {r}"))
-        det_runs = run_detector(
-            fmap, test_set, options.estimators, test_camera, progress, lambda f, r: warn(f"test image {f}: {r}")
-        )
+
+        def on_skip(file: str, reason: str) -> None:
+            warn(f"test image {file}: {reason}")
+
+        if executor is None:
+            det_runs = run_detector(fmap, test_set, options.estimators, test_camera, progress, on_skip)
+        else:
+            det_runs = run_detector_on(
+                executor, fmap, test_set, options.estimators, test_camera, progress=progress, on_skip=on_skip
+            )
         for run in det_runs:
             run.raw_scores = score_run(run, options.threshold, options.window_deg)
             if options.calibrate:
@@ -81,6 +94,19 @@ def evaluate(
     return runs, files
 
 
+def eval_cameras(
+    map_set: Dataset, test_set: Dataset, camera: Path | None, hfov_deg: float | None, mount: CameraMount | None
+) -> tuple[CameraModel, CameraModel]:
+    """The map and test cameras as ``viscompass eval`` chooses them (see :func:`evaluate_folders`)."""
+    image_size = first_image_size(map_set) if hfov_deg is not None else None
+    map_camera = camera_from_options(camera, hfov_deg, mount, fallback_yaml=map_set.camera_file, image_size=image_size)
+    if map_camera is None:
+        raise ViscompassError(f"no camera model: add {map_set.root}/camera.yaml, or pass --camera YAML")
+    if camera or hfov_deg:
+        return map_camera, map_camera
+    return map_camera, camera_from_options(None, None, mount, fallback_yaml=test_set.camera_file) or map_camera
+
+
 @dataclass
 class EvalRun:
     """The evaluated runs, the files written by name (the report, its data and the maps) and the number of warnings."""
@@ -101,6 +127,8 @@ def evaluate_folders(
     mount: CameraMount | None = None,
     progress: Progress | None = None,
     warn: Callable[[str], object] | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
 ) -> EvalRun:
     """:func:`evaluate` over two dataset folders, with their cameras chosen as ``viscompass eval`` does.
 
@@ -108,6 +136,9 @@ def evaluate_folders(
     first image), else the map set's own ``camera.yaml``, with ``mount``. The test camera is the map
     camera when ``camera`` or ``hfov_deg`` is given, else the test set's own ``camera.yaml``, else
     the map camera.
+
+    ``workers`` > 0 predicts on a local Dask cluster of that many processes, ``scheduler`` on the
+    Dask cluster at that address; neither (the default) or ``workers=0`` runs in this process.
     """
     options = options or EvalOptions()
     progress = progress or (lambda items, _desc, _total: items)
@@ -121,15 +152,12 @@ def evaluate_folders(
 
     map_set = load_dataset(map_dir)
     test_set = load_dataset(test_dir)
-    image_size = first_image_size(map_set) if hfov_deg is not None else None
-    map_camera = camera_from_options(camera, hfov_deg, mount, fallback_yaml=map_set.camera_file, image_size=image_size)
-    if map_camera is None:
-        raise ViscompassError(f"no camera model: add {map_dir}/camera.yaml, or pass --camera YAML")
-    if camera or hfov_deg:
-        test_camera = map_camera
+    map_camera, test_camera = eval_cameras(map_set, test_set, camera, hfov_deg, mount)
+    if not workers and scheduler is None:
+        runs, files = evaluate(map_set, test_set, map_camera, test_camera, out, options, progress, counted)
     else:
-        test_camera = camera_from_options(None, None, mount, fallback_yaml=test_set.camera_file) or map_camera
-    runs, files = evaluate(map_set, test_set, map_camera, test_camera, out, options, progress, counted)
+        with open_executor(workers, scheduler) as executor:
+            runs, files = evaluate(map_set, test_set, map_camera, test_camera, out, options, progress, counted, executor)
     return EvalRun(runs, files, count)
 
 

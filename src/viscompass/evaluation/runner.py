@@ -103,9 +103,15 @@ def run_detector(
     camera: CameraModel,
     progress: Progress = no_progress,
     on_skip: Callable[[str, str], object] = lambda file, reason: None,
+    settings: CompassSettings | None = None,
 ) -> list[Run]:
-    """Predict every test image with each estimator on shared detections."""
-    compasses = {e: AbsoluteCompass(fmap, CompassSettings(estimator=e, calibrated=False), camera=camera) for e in estimators}
+    """Predict every test image with each estimator on shared detections.
+
+    ``settings`` (ratio, horizon, matcher, ...) apply to every estimator; their ``estimator`` and
+    ``calibrated`` fields are replaced (raw confidences: the evaluation calibrates them itself).
+    """
+    base = settings or CompassSettings()
+    compasses = {e: AbsoluteCompass(fmap, replace(base, estimator=e, calibrated=False), camera=camera) for e in estimators}
     records: dict[str, list[Record]] = {e: [] for e in estimators}
     first = compasses[estimators[0]]
     for entry in progress(test.entries, f"eval {fmap.detector_name}", len(test.entries)):
