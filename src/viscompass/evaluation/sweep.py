@@ -382,7 +382,10 @@ def run_sweep(
             done[cell.id] = row
     result = SweepRun(rows=[], reused=[c.id for c in spec.cells if c.id in done])
     sweep = _Sweep(spec, out, result, done, warn)
-    pending = [c for c in spec.cells if c.id not in done]
+    for cell in spec.cells:
+        if cell.id in spec.problems:
+            sweep.fail(cell, spec.problems[cell.id])
+    pending = [c for c in spec.cells if c.id not in done and c.id not in spec.problems]
     out.mkdir(parents=True, exist_ok=True)
     if pending:
         with open_executor(workers, scheduler) as executor:

@@ -125,6 +125,8 @@ class SweepSpec:
     cells: list[Cell]
     chunk_frames: int = DEFAULT_CHUNK_FRAMES
     digests: dict[str, str] = field(default_factory=dict)
+    #: Cells whose inputs cannot be read (id -> reason): they fail, the others run.
+    problems: dict[str, str] = field(default_factory=dict)
 
 
 def _fail(origin: str, key: str, problem: str) -> ViscompassError:
@@ -320,10 +322,16 @@ def identify_cells(spec: SweepSpec) -> SweepSpec:
             digests[key] = dataset_digest(path) if kind == "dataset" else path_digest(path)
         return digests[key]
 
-    cells = []
+    cells, problems = [], {}
     for cell in spec.cells:
-        identity = {"format": CELL_FORMAT, "version": __version__, "kind": cell.kind, "settings": dict(cell.settings)}
-        identity["inputs"] = _input_state(spec, cell, digest)
+        identity: dict[str, Any] = {"format": CELL_FORMAT, "version": __version__, "kind": cell.kind, "settings": dict(cell.settings)}
+        problem = None
+        try:
+            identity["inputs"] = _input_state(spec, cell, digest)
+        except ViscompassError as exc:
+            identity["inputs"] = problem = str(exc)
         blob = json.dumps(identity, sort_keys=True).encode()
         cells.append(Cell(cell.kind, cell.source, cell.settings, hashlib.blake2b(blob, digest_size=8).hexdigest()))
-    return SweepSpec(spec.datasets, spec.sequences, cells, spec.chunk_frames, digests)
+        if problem is not None:
+            problems[cells[-1].id] = problem
+    return SweepSpec(spec.datasets, spec.sequences, cells, spec.chunk_frames, digests, problems)
