@@ -15,7 +15,11 @@ import pytest
 
 import viscompass
 from tests.support.sweeps import results, write_spec, write_test_set
+from viscompass.absolute import AbsoluteCompass
+from viscompass.absolute.mapfile import load_map
+from viscompass.errors import ViscompassError
 from viscompass.evaluation.distributed import InProcess, chunks, open_executor
+from viscompass.evaluation.predict_run import collect_inputs, predict_inputs
 from viscompass.evaluation.protocol import EvalOptions, evaluate_folders
 from viscompass.evaluation.sweep import run_sweep
 
@@ -111,6 +115,19 @@ def test_eval_on_the_cluster_gives_the_in_process_metrics(tmp_path, cluster, sma
     assert [r.scores for r in here.runs] == [r.scores for r in there.runs]
     for name in ("predictions_orb_default.csv", "predictions_orb_seed.csv"):
         assert (tmp_path / "here" / name).read_bytes() == (tmp_path / "there" / name).read_bytes()
+
+
+def test_predict_on_the_cluster_gives_the_in_process_rows(cluster, orb_map_file, sweep_inputs):
+    address, _ = cluster
+    compass = AbsoluteCompass(load_map(orb_map_file))
+    inputs = collect_inputs([str(sweep_inputs[0].parent / "test"), str(sweep_inputs[0].parent / "missing.png")])
+    here_warnings: list[str] = []
+    there_warnings: list[str] = []
+    here = predict_inputs(compass, inputs, warn=here_warnings.append)
+    there = predict_inputs(compass, inputs, warn=there_warnings.append, scheduler=address, chunk_frames=4)
+    assert there.rows == here.rows and there.failed == here.failed == 1 and there_warnings == here_warnings
+    with pytest.raises(ViscompassError, match="--debug-dir"):
+        predict_inputs(compass, inputs, scheduler=address, debug_dir=Path("dbg"))
 
 
 def test_a_worker_that_dies_has_its_tasks_rerun_on_the_other(tmp_path, cluster, sweep_inputs):

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 from .builders import compass_from_args
 from .common import CliContext
-from .options import add_camera_options, add_compass_options, parse_position
+from .options import add_camera_options, add_cluster_options, add_compass_options, parse_position, workers_arg
 
 if TYPE_CHECKING:
     from ..io.predictions import PredictionRow
@@ -35,6 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--debug-dir", type=Path, metavar="DIR", help="write images with the matched features drawn")
     add_camera_options(parser)
+    add_cluster_options(parser, "default: 0")
     parser.set_defaults(func=cmd_predict)
 
 
@@ -52,6 +53,8 @@ def cmd_predict(args: argparse.Namespace, ctx: CliContext) -> int:
             debug_dir=args.debug_dir,
             progress=ctx.progress_fn,
             warn=ctx.warn,
+            workers=workers_arg(args.workers),
+            scheduler=args.scheduler,
         )
     except PredictInterrupted as stop:  # keep the finished rows; main() still says "interrupted", exit 130
         _write(args, stop.run.rows)

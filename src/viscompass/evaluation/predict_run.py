@@ -13,15 +13,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..absolute.compass import AbsoluteCompass, Prediction
+from ..absolute.compass import AbsoluteCompass, CompassSettings, Prediction
+from ..absolute.feature_map import FeatureMap
 from ..atomic import write_bytes_atomic
 from ..camera import CameraModel
 from ..errors import ViscompassError
 from ..images import read_image
 from ..io.dataset import INDEX_NAME, load_dataset
 from ..io.predictions import PredictionRow
-from ..progress import Progress
+from ..progress import Progress, no_progress
 from .debug_images import draw_prediction
+from .distributed import DEFAULT_CHUNK_FRAMES, chunks, completed, open_executor
 
 
 @dataclass(frozen=True)
@@ -90,10 +92,24 @@ def predict_inputs(
     debug_dir: Path | None = None,
     progress: Progress | None = None,
     warn: Callable[[str], None] | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    chunk_frames: int = DEFAULT_CHUNK_FRAMES,
 ) -> PredictRun:
     """Predict every input; with ``folder_cameras`` a dataset folder's ``camera.yaml`` is its
-    images' camera (else the compass's)."""
+    images' camera (else the compass's).
+
+    ``workers`` > 0 predicts on a local Dask cluster of that many processes, ``scheduler`` on the
+    Dask cluster at that address, in tasks of ``chunk_frames`` inputs (the map sent to each worker
+    once); the rows are the same as in this process. Debug images are drawn in this process only.
+    """
     warn = warn or (lambda _m: None)
+    if workers or scheduler is not None:
+        if debug_dir:
+            raise ViscompassError("--debug-dir draws in this process; drop --workers/--scheduler to write debug images")
+        return _predict_on_cluster(
+            compass, inputs, position, folder_cameras, progress or no_progress, warn, workers, scheduler, chunk_frames
+        )
     cameras: dict[Path, CameraModel] = {}
     if debug_dir:
         debug_dir.mkdir(parents=True, exist_ok=True)
@@ -121,6 +137,60 @@ def predict_inputs(
                 )
     except KeyboardInterrupt as exc:
         raise PredictInterrupted(run) from exc
+    return run
+
+
+def predict_task(
+    parts: tuple[FeatureMap, CompassSettings, CameraModel | None, Any],
+    inputs: list[PredictInput],
+    position: tuple[float, float, float] | None,
+    folder_cameras: bool,
+) -> tuple[PredictRun, list[str]]:
+    """A task: :func:`predict_inputs` on a slice of the inputs with the compass rebuilt from its
+    parts (its descriptor index does not travel); returns the run and its warnings."""
+    fmap, settings, camera, mask = parts
+    warnings: list[str] = []
+    run = predict_inputs(
+        AbsoluteCompass(fmap, settings, camera=camera, mask=mask),
+        inputs,
+        position=position,
+        folder_cameras=folder_cameras,
+        warn=warnings.append,
+    )
+    return run, warnings
+
+
+def _predict_on_cluster(
+    compass: AbsoluteCompass,
+    inputs: list[PredictInput],
+    position: tuple[float, float, float] | None,
+    folder_cameras: bool,
+    progress: Progress,
+    warn: Callable[[str], None],
+    workers: int | None,
+    scheduler: str | None,
+    chunk_frames: int,
+) -> PredictRun:
+    parts = chunks(inputs, chunk_frames)
+    results: list[Any] = [None] * len(parts)
+    with open_executor(workers, scheduler) as executor:
+        shared = executor.scatter((compass.map, compass.settings, compass.camera, compass.mask), broadcast=False)
+        tasks = [executor.submit(predict_task, shared, list(p), position, folder_cameras, pure=False) for p in parts]
+        index = {task.key: i for i, task in enumerate(tasks)}
+
+        def frames() -> Any:
+            for task in completed(executor, tasks):
+                results[index[task.key]] = task.result()
+                yield from range(len(parts[index[task.key]]))
+
+        for _ in progress(frames(), "predict", len(inputs)):
+            pass
+    run = PredictRun()
+    for part, messages in results:
+        run.rows.extend(part.rows)
+        run.failed += part.failed
+        for message in messages:
+            warn(message)
     return run
 
 

@@ -49,7 +49,7 @@ def _number(low: float, high: float, integer: bool = False, low_open: bool = Fal
         if isinstance(value, bool) or not isinstance(value, kind) or not math.isfinite(value):
             raise ValueError("an integer" if integer else "a number")
         if value < low or value > high or (low_open and value == low):
-            raise ValueError(f"in {'(' if low_open else '['}{low:g}, {high:g}]")
+            raise ValueError(f"{'an integer' if integer else 'a number'} in {'(' if low_open else '['}{low:g}, {high:g}]")
         return value
 
     return check
@@ -324,7 +324,12 @@ def identify_cells(spec: SweepSpec) -> SweepSpec:
 
     cells, problems = [], {}
     for cell in spec.cells:
-        identity: dict[str, Any] = {"format": CELL_FORMAT, "version": __version__, "kind": cell.kind, "settings": dict(cell.settings)}
+        identity: dict[str, Any] = {
+            "format": CELL_FORMAT,
+            "version": __version__,
+            "kind": cell.kind,
+            "settings": dict(cell.settings),
+        }
         problem = None
         try:
             identity["inputs"] = _input_state(spec, cell, digest)
