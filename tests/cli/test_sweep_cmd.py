@@ -11,7 +11,7 @@ from tests.support.sweeps import results, write_spec, write_test_set
 @pytest.fixture(scope="module")
 def spec(tmp_path_factory, panorama, small_camera, small_map_dataset):
     root = tmp_path_factory.mktemp("sweepcli")
-    test_set = write_test_set(root / "test", panorama, small_camera, count=6)
+    test_set = write_test_set(root / "test", panorama, small_camera)
     return write_spec(root / "spec.yaml", small_map_dataset, test_set, extra="")
 
 
@@ -38,7 +38,7 @@ def test_a_bad_spec_is_one_error_line(tmp_path, capsys):
 
 
 def test_a_failed_cell_gives_exit_2_and_the_others_are_written(tmp_path, capsys, spec, small_map_dataset):
-    text = spec.read_text().replace("chunk_frames: 5", "chunk_frames: 5\ncells: [{features: 300}]")
+    text = spec.read_text().replace("chunk_frames: 3", "chunk_frames: 3\ncells: [{features: 300}]")
     text = text.replace(
         "datasets:\n", f"datasets:\n  - {{name: gone, map_set: {small_map_dataset}, test_set: {tmp_path / 'no'}}}\n"
     )

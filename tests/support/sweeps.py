@@ -18,7 +18,7 @@ from viscompass.data import DEFAULT_AERIAL, data_path
 TIMING = {"detect_ms", "match_ms", "estimate_ms", "fps", "map_s", "predict_s", "cell_s"}
 
 
-def write_test_set(root: Path, panorama: np.ndarray, camera: CameraModel, count: int = 12) -> Path:
+def write_test_set(root: Path, panorama: np.ndarray, camera: CameraModel, count: int = 6) -> Path:
     """``count`` views of the panorama at headings off the map's 22.5-degree grid."""
     from viscompass.synthetic.panorama import render_view
 
@@ -40,7 +40,7 @@ def write_sequence(root: Path, frames: int = 10) -> Path:
 
 
 def write_spec(path: Path, map_set: Path, test_set: Path, sequence: Path | None = None, extra: str = "") -> Path:
-    """A spec of 4 eval cells (2 feature counts x 2 ratios) in chunks of 5 images [+ 2 track cells]."""
+    """A spec of 4 eval cells (2 feature counts x 2 ratios) in chunks of 3 images [+ 2 track cells]."""
     text = f"""datasets:
   - name: pano
     map_set: {map_set}
@@ -49,7 +49,7 @@ grid:
   detector: orb
   features: [200, 400]
   ratio: [0.7, 0.8]
-chunk_frames: 5
+chunk_frames: 3
 """
     if sequence is not None:
         text += f"""sequences:

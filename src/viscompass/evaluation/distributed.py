@@ -17,6 +17,7 @@ one thread (:func:`single_threaded`), so N workers on N cores do not oversubscri
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import replace
@@ -99,16 +100,9 @@ def open_executor(workers: int | None = None, scheduler: str | None = None) -> I
         finally:
             client.close()
         return
-    cluster = LocalCluster(
-        n_workers=workers or default_workers(),
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-        worker_dashboard_address=None,
-        env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
-        silence_logs=40,  # logging.ERROR: the cluster's chatter stays off the terminal
-    )
+    with warnings.catch_warnings():  # its HTTP server (health checks; 127.0.0.1) takes another port when 8787 is taken
+        warnings.filterwarnings("ignore", message="Port 8787 is already in use")
+        cluster = _local_cluster(LocalCluster, workers or default_workers())
     try:
         client = Client(cluster, set_as_default=False)
         try:
@@ -118,6 +112,20 @@ def open_executor(workers: int | None = None, scheduler: str | None = None) -> I
             client.close()
     finally:
         cluster.close()
+
+
+def _local_cluster(factory: Any, workers: int) -> Any:
+    """A local cluster of ``workers`` processes, one thread each, on 127.0.0.1, without dashboards."""
+    return factory(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        worker_dashboard_address=None,
+        env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
+        silence_logs=40,  # logging.ERROR: the cluster's chatter stays off the terminal
+    )
 
 
 def single_threaded() -> None:
