@@ -60,3 +60,29 @@ def test_confidence_grows_with_support_and_falls_with_spread():
     many = fuse(YawMeasurement(0.0, 0.0002, 60, 1.0, "points"), None)
     vague = fuse(YawMeasurement(0.0, math.radians(2.0), 60, 1.0, "points"), None)
     assert 0.0 <= confidence(vague) < 0.05 < confidence(few) < confidence(many) <= 1.0
+
+
+def _tilted_view(points, yaw_deg, pitch_deg, f=700.0, centre=(319.5, 239.5)):
+    """Image points of a camera turned by ``yaw`` about its axis and pitched about image x (homography K R K^-1)."""
+    k = np.array([[f, 0, centre[0]], [0, f, centre[1]], [0, 0, 1.0]])
+    a, b = math.radians(yaw_deg), math.radians(pitch_deg)
+    rz = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1.0]])
+    rx = np.array([[1, 0, 0], [0, math.cos(b), -math.sin(b)], [0, math.sin(b), math.cos(b)]])
+    h = k @ rx @ rz @ np.linalg.inv(k)
+    p = np.column_stack([points, np.ones(len(points))]) @ h.T
+    return p[:, :2] / p[:, 2:]
+
+
+def test_point_yaw_reads_the_tilt_field_at_the_principal_point():
+    """Features on one side of the image and a 3-degree pitch: the included angles grow across the
+    image; fitted as a plane, the yaw at the principal point is unbiased (no focal length needed)."""
+    rng = np.random.default_rng(4)
+    k = np.column_stack([rng.uniform(420, 630, 40), rng.uniform(10, 470, 40)])  # right side only
+    c = _tilted_view(k, 5.0, 3.0)
+    plain = point_yaw(k, c, min_length=40.0)
+    tilted = point_yaw(k, c, min_length=40.0, centre=(319.5, 239.5))
+    assert plain is not None and tilted is not None
+    assert abs(math.degrees(plain.measurement.yaw) - 5.0) > 0.5  # the bias this removes (0.8 degrees)
+    assert math.degrees(tilted.measurement.yaw) == pytest.approx(5.0, abs=0.05)  # second-order terms remain
+    assert tilted.point_inliers.all()
+    assert abs(tilted.slope[0]) > 1e-5  # the field grows along x for a pitch about image x

@@ -13,13 +13,13 @@ their uncertainty; when they do not, the better-supported one is kept and the co
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .angles import pair_angles
-from .robust import RobustMean, robust_mean
+from .robust import RobustPlane, robust_mean, robust_plane
 
 FLOOR = math.radians(0.02)  # resolution floor of a single increment sample
 
@@ -37,10 +37,15 @@ class YawMeasurement:
 
 @dataclass(frozen=True)
 class PointYaw:
-    """The point-pair measurement and which global keypoints survived marginalisation."""
+    """The point-pair measurement, which global keypoints survived marginalisation, and the tilt field.
+
+    ``slope`` (2,) is how the included angle changes per pixel across the image (rad / px, see
+    :func:`point_yaw`); zero when no centre was given.
+    """
 
     measurement: YawMeasurement
     point_inliers: NDArray[np.bool_]
+    slope: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
 
 
 def line_yaw(increments: NDArray, weights: NDArray, min_lines: int = 2) -> YawMeasurement | None:
@@ -75,7 +80,13 @@ def line_yaw(increments: NDArray, weights: NDArray, min_lines: int = 2) -> YawMe
 
 
 def point_yaw(
-    keyframe_points: NDArray, current_points: NDArray, min_length: float, *, min_points: int = 3, max_pairs: int = 4000
+    keyframe_points: NDArray,
+    current_points: NDArray,
+    min_length: float,
+    *,
+    centre: tuple[float, float] | None = None,
+    min_points: int = 3,
+    max_pairs: int = 4000,
 ) -> PointYaw | None:
     """Yaw from the included angles of point-pair vectors, with unreliable points marginalised.
 
@@ -85,12 +96,25 @@ def point_yaw(
     the pair spread over sqrt(number of points): the pairs of N points carry only about N
     independent constraints.
 
+    *Tilt.* Section 3.1.1's "corresponding angles are equal" holds for a camera that only yaws.
+    When it also pitches or rolls by ``delta`` between keyframe and frame, the image moves by the
+    homography ``K R K^-1``, whose local rotation at ``(x, y)`` pixels from the principal point is
+    ``delta x / (2 f)`` (pitch) or ``delta y / (2 f)`` (roll) to first order: zero at the principal
+    point, but 0.2 degrees at 150 px for 3 degrees of tilt at ``f = 700`` px. A pair's included
+    angle is that rotation at its midpoint, so when the features sit on one side of the image
+    (texture on one side, a uniform field on the other) their mean is biased. With ``centre``
+    (the principal point, pixels) the angles are fitted as ``yaw + slope . (midpoint - centre)``
+    (:func:`~viscompass.relative.robust.robust_plane`) and the yaw is the value at the principal
+    point, which needs no focal length: the calibration-free property of the method stays.
+
     Parameters
     ----------
     keyframe_points, current_points : ndarray of float
         Matched global keypoints in pixels (x right, y down), reshaped to (N, 2) each.
     min_length : float
         Shortest pair vector (pixels) to use.
+    centre : tuple of float, optional
+        The principal point (pixels) of the keyframe; ``None`` fits a constant (no tilt model).
     min_points : int, optional
         Fewest points, and fewest surviving points, for an answer.
     max_pairs : int, optional
@@ -99,8 +123,8 @@ def point_yaw(
     Returns
     -------
     PointYaw or None
-        Yaw increment and standard deviation (rad), source ``"points"``, and the mask of the
-        points that survived.
+        Yaw increment and standard deviation (rad), source ``"points"``, the mask of the
+        points that survived and the fitted slope.
 
     Examples
     --------
@@ -117,7 +141,8 @@ def point_yaw(
     if n < min_points:
         return None
     angles, weights, i, j = pair_angles(k, c, min_length=min_length, max_pairs=max_pairs)
-    first = robust_mean(angles, weights, floor=FLOOR, min_count=min_points)
+    mid = 0.5 * (k[i] + k[j]) - (np.asarray(centre, dtype=np.float64) if centre is not None else 0.0)
+    first = _pair_fit(angles, mid, weights, centre is not None, min_points)
     if first is None:
         return None
     bad = np.bincount(i[~first.inliers], minlength=n) + np.bincount(j[~first.inliers], minlength=n)
@@ -126,7 +151,7 @@ def point_yaw(
     if keep_point.sum() < min_points:
         return None
     pair_kept = keep_point[i] & keep_point[j]
-    second: RobustMean | None = robust_mean(angles[pair_kept], weights[pair_kept], floor=FLOOR, min_count=min_points)
+    second = _pair_fit(angles[pair_kept], mid[pair_kept], weights[pair_kept], centre is not None, min_points)
     if second is None:
         return None
     inliers = np.zeros(n, dtype=bool)
@@ -135,8 +160,23 @@ def point_yaw(
     inliers[j[kept_pairs]] = True
     inliers &= keep_point
     count = int(inliers.sum())
-    std = max(second.spread / math.sqrt(max(count, 1)), FLOOR / 2)
-    return PointYaw(YawMeasurement(second.value, std, count, count / n, "points"), inliers)
+    # the pairs of N points carry about N constraints: the std is rescaled from pairs to points
+    std = max(second.std * math.sqrt(_effective_count(weights[pair_kept][second.inliers]) / max(count, 1)), FLOOR / 2)
+    return PointYaw(YawMeasurement(second.offset, std, count, count / n, "points"), inliers, second.slope)
+
+
+def _effective_count(weights: NDArray) -> float:
+    return float(weights.sum() ** 2 / max(float((weights**2).sum()), 1e-300))
+
+
+def _pair_fit(angles: NDArray, mid: NDArray, weights: NDArray, tilt: bool, min_count: int) -> RobustPlane | None:
+    """The robust plane of the pair angles over their midpoints, or a robust constant without ``tilt``."""
+    if tilt:
+        return robust_plane(angles, mid, weights, floor=FLOOR, min_count=min_count)
+    mean = robust_mean(angles, weights, floor=FLOOR, min_count=min_count)
+    if mean is None:
+        return None
+    return RobustPlane(mean.value, np.zeros(2), mean.std, mean.spread, mean.inliers)
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,7 @@ class PointLineSettings:
     min_pair_length: float = 0.08  # point pairs shorter than this fraction of the width are too imprecise
     min_features: int = 6
     current_line_scale: float = 0.5  # current-frame segments only gate the matches: detect them at half size (4x fewer pixels)
+    tilt: bool = True  # model the first-order rotation field of a pitch/roll change (see increments.point_yaw)
 
 
 @dataclass
@@ -78,11 +79,18 @@ class PointLineMethod:
             self.detector.detect(gray, self.settings.current_line_scale, refine=False),
             self.settings.matching,
         )
-        lines = line_yaw(pairs.yaw_increments(), pairs.weights()) if len(pairs) else None
         # feature fusion: the line midpoints join the clustered keypoints as global keypoints
         kf_points = np.concatenate([key.points[point_ok].astype(np.float64), pairs.keyframe_mid])
         cur_points = np.concatenate([point_cur[point_ok], pairs.current_mid])
-        points = point_yaw(kf_points, cur_points, self.settings.min_pair_length * gray.shape[1])
+        centre = ((gray.shape[1] - 1) / 2.0, (gray.shape[0] - 1) / 2.0)  # the principal point, assumed central
+        points = point_yaw(
+            kf_points, cur_points, self.settings.min_pair_length * gray.shape[1], centre=centre if self.settings.tilt else None
+        )
+        lines = None
+        if len(pairs):
+            # the tilt field the point pairs measured applies to the lines too (see point_yaw)
+            tilt = (pairs.keyframe_mid - centre) @ points.slope if points is not None else 0.0
+            lines = line_yaw(pairs.yaw_increments() - tilt, pairs.weights())
         fused = fuse(points.measurement if points else None, lines)
         if fused is None:
             return None

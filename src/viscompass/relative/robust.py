@@ -8,6 +8,7 @@ because it needs no tuning to the noise level and tolerates up to half the sampl
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -124,3 +125,132 @@ def robust_mean(
     sample_std = float(np.sqrt(np.average((v[keep] - centre) ** 2, weights=wk)))
     sample_std = max(sample_std, floor)
     return RobustMean(value=centre, std=sample_std / np.sqrt(n_eff), spread=sample_std, inliers=keep)
+
+
+@dataclass(frozen=True)
+class RobustPlane:
+    """A robust weighted fit ``value ~ offset + slope . position`` of small angles (rad).
+
+    Attributes
+    ----------
+    offset : the fitted value at position 0 (rad).
+    slope : (2,) change per pixel of x and y (rad / px).
+    std : standard deviation of ``offset`` (the sample spread over the root of the effective sample
+        count, inflated by how far position 0 lies from the weighted centroid of the samples).
+    spread : robust standard deviation of a single sample's residual.
+    inliers : (N,) bool, the samples kept.
+    """
+
+    offset: float
+    slope: NDArray[np.float64]
+    std: float
+    spread: float
+    inliers: NDArray[np.bool_]
+
+    @property
+    def count(self) -> int:
+        return int(self.inliers.sum())
+
+    @property
+    def inlier_ratio(self) -> float:
+        return float(self.inliers.mean()) if self.inliers.size else 0.0
+
+    def at(self, positions: NDArray) -> NDArray[np.float64]:
+        """The fitted value at ``positions`` (reshaped to (N, 2), pixels from the origin)."""
+        return self.offset + np.asarray(positions, dtype=np.float64).reshape(-1, 2) @ self.slope
+
+
+def robust_plane(
+    values: NDArray,
+    positions: NDArray,
+    weights: NDArray | None = None,
+    *,
+    k: float = 3.0,
+    floor: float = 1e-4,
+    min_count: int = 3,
+    slope_prior: float = 0.0,
+) -> RobustPlane | None:
+    """Median/MAD inlier selection around a weighted least-squares plane, refitted on the inliers.
+
+    The filtering of Liu et al., section 3.1.2 step (6), generalised from a constant to a
+    first-order field: a tilt of the camera between two frames adds a rotation to the image that
+    grows linearly across it (see :func:`viscompass.relative.increments.point_yaw`), so samples
+    from different parts of the image disagree by more than their noise and a constant's MAD
+    filter would discard the ones far from the middle. Three passes: a robust constant, then
+    twice a weighted plane fitted to the inliers and the inliers chosen again from its residuals.
+
+    Parameters
+    ----------
+    values : ndarray of float
+        Samples (rad, small angles), flattened to (N,).
+    positions : ndarray of float
+        Where each sample was taken, pixels from the point the offset is wanted at, (N, 2).
+    weights : ndarray of float, optional
+        Non-negative precision weights, shape (N,) (default: all 1).
+    k : float, optional
+        Inlier threshold in robust sigmas.
+    floor : float, optional
+        Smallest robust sigma and sample spread (rad).
+    min_count : int, optional
+        Fewest samples, and fewest inliers, for an answer.
+    slope_prior : float, optional
+        Ridge weight on the slope, as a share of the positions' weighted scatter: with 0 the slope
+        is unconstrained; larger values pull it towards 0 when the positions barely spread.
+
+    Returns
+    -------
+    RobustPlane or None
+        ``None`` when fewer than ``min_count`` samples remain or the positions do not determine a plane.
+
+    Examples
+    --------
+    >>> xy = np.array([[-100.0, 0.0], [100.0, 0.0], [0.0, -80.0], [0.0, 80.0], [50.0, 50.0], [-40.0, 60.0]])
+    >>> v = 0.01 + 1e-5 * xy[:, 0]
+    >>> v[4] = 0.5  # an outlier
+    >>> p = robust_plane(v, xy)
+    >>> round(p.offset, 9), (p.slope.round(9) + 0.0).tolist(), p.inliers.tolist()
+    (0.01, [1e-05, 0.0], [True, True, True, True, False, True])
+    """
+    v = np.asarray(values, dtype=np.float64).ravel()
+    xy = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+    w = np.ones_like(v) if weights is None else np.asarray(weights, dtype=np.float64).ravel()
+    start = robust_mean(v, w, k=k, floor=floor, min_count=min_count)
+    if start is None:
+        return None
+    keep = start.inliers
+    design = np.column_stack([np.ones_like(v), xy])
+    for _ in range(2):
+        solved = _weighted_plane(design, v, w, keep, slope_prior)
+        if solved is None:
+            return None
+        residual = np.abs(v - design @ solved[0])
+        spread = max(MAD_TO_SIGMA * float(np.median(residual[keep])), floor)
+        keep = residual <= k * spread
+        if keep.sum() < min_count:
+            return None
+    solved = _weighted_plane(design, v, w, keep, slope_prior)
+    if solved is None:
+        return None
+    coef, normal = solved
+    wk = w[keep]
+    sample_std = max(float(np.sqrt(np.average((v[keep] - design[keep] @ coef) ** 2, weights=wk))), floor)
+    # variance of the offset relative to that of a plain weighted mean: the extrapolation factor
+    inflation = float(np.linalg.inv(normal)[0, 0] * wk.sum())
+    n_eff = float(wk.sum() ** 2 / max(float((wk**2).sum()), 1e-300))
+    std = sample_std * math.sqrt(max(inflation, 1.0) / n_eff)
+    return RobustPlane(float(coef[0]), coef[1:].copy(), std, sample_std, keep)
+
+
+def _weighted_plane(
+    design: NDArray, values: NDArray, weights: NDArray, keep: NDArray[np.bool_], slope_prior: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """Weighted (ridge) least squares on the kept rows: coefficients and the normal matrix, or ``None`` if singular."""
+    wk = weights[keep]
+    xk = design[keep]
+    normal = (xk * wk[:, None]).T @ xk
+    if slope_prior > 0:
+        centred = xk[:, 1:] - np.average(xk[:, 1:], axis=0, weights=wk)
+        normal[1:, 1:] += slope_prior * np.eye(2) * float((wk[:, None] * centred**2).sum()) / 2.0
+    if not np.isfinite(normal).all() or np.linalg.cond(normal) > 1e12:
+        return None
+    return np.linalg.solve(normal, (xk * wk[:, None]).T @ values[keep]), normal
