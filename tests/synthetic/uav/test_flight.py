@@ -143,3 +143,29 @@ def test_turning_in_the_dark_blurs_more(photo):
     t = float(flights["dark"].trajectory.t[np.argmax(rate)])
     counts = {light: exposure_samples(flight, t) for light, flight in flights.items()}
     assert counts["bright"] == 1 and counts["dark"] >= 3
+
+
+def test_the_agile_profile_shakes_and_turns_harder_than_the_calm_one(photo):
+    calm = plan_uav_flight((1249, 1035), UavSequenceSpec("RcDe", seconds=10.0), GSD)
+    agile = plan_uav_flight((1249, 1035), UavSequenceSpec("RcDe", seconds=10.0, motion="agile"), GSD)
+    for flight, lo, hi in ((calm, 0.4, 1.0), (agile, 1.4, 3.0)):
+        tilt = np.degrees(np.abs(np.concatenate([flight.trajectory.pitch, flight.trajectory.roll])).max())
+        assert lo < tilt <= hi + 1e-9
+    rate = lambda f: np.degrees(np.abs(np.diff(f.trajectory.yaw) / np.diff(f.trajectory.t))).max()  # noqa: E731
+    assert rate(agile) > 1.4 * rate(calm)
+    assert agile.altitude < calm.altitude  # more drift and tilt: lower, so the footprint stays in the photo
+
+
+def test_consumer_sensor_frames_are_vignetted_and_named_apart(photo):
+    spec = UavSequenceSpec("ScSe", seconds=0.1, motion="agile", sensor="consumer")
+    assert spec.name == "ScSe-bright-agile-consumer"
+    frame = next(iter(render_uav_sequence(photo, spec, GSD))).image.astype(float)
+    plain = next(iter(render_uav_sequence(photo, UavSequenceSpec("ScSe", seconds=0.1, motion="agile"), GSD))).image.astype(float)
+    ratio = frame.mean(axis=2) / np.maximum(plain.mean(axis=2), 1.0)
+    assert np.median(ratio[:40, :40]) < 0.85 * np.median(ratio[220:260, 300:340])
+
+
+@pytest.mark.parametrize("field, value", [("motion", "wild"), ("sensor", "film")])
+def test_unknown_profiles_are_user_errors(field, value):
+    with pytest.raises(ViscompassError, match=f"unknown {field}"):
+        UavSequenceSpec(**{field: value})

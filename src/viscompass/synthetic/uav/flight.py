@@ -29,9 +29,9 @@ from ...camera import CameraModel
 from ...errors import ViscompassError
 from . import motion as uav_motion
 from .camera import UavPose, footprint, footprint_radius, ground_to_image, image_corners, photo_to_image
-from .motion import Trajectory
+from .motion import MOTIONS, MotionProfile, Trajectory
 from .scene import CloudShadows, Vehicle, draw_vehicles, make_clouds, make_vehicles
-from .sensor import LIGHTS, LightLevel, expose
+from .sensor import LIGHTS, SENSORS, LightLevel, SensorEffects, compress, expose, vignette
 
 #: Scenario name -> (rotating UAV, dynamic scene).
 SCENARIOS: dict[str, tuple[bool, bool]] = {
@@ -63,8 +63,14 @@ class UavSequenceSpec:
     altitude_m: float | None = None
     seed: int = 0
     motion_blur: bool = True
+    motion: str = "calm"
+    sensor: str = "clean"
 
     def __post_init__(self) -> None:
+        if self.motion not in MOTIONS:
+            raise ViscompassError(f"unknown motion profile {self.motion!r}; give one of {', '.join(MOTIONS)}")
+        if self.sensor not in SENSORS:
+            raise ViscompassError(f"unknown sensor profile {self.sensor!r}; give one of {', '.join(SENSORS)}")
         if self.scenario not in SCENARIOS:
             raise ViscompassError(f"unknown scenario {self.scenario!r}; give one of {', '.join(SCENARIOS)}")
         if self.light not in LIGHTS:
@@ -84,8 +90,17 @@ class UavSequenceSpec:
 
     @property
     def name(self) -> str:
-        """Folder name of the sequence, e.g. ``RcDe-dark``."""
-        return f"{self.scenario}-{self.light}"
+        """Folder name of the sequence, e.g. ``RcDe-dark`` (``RcDe-dark-agile-consumer`` off the defaults)."""
+        extra = "" if (self.motion, self.sensor) == ("calm", "clean") else f"-{self.motion}-{self.sensor}"
+        return f"{self.scenario}-{self.light}{extra}"
+
+    @property
+    def motion_profile(self) -> MotionProfile:
+        return MOTIONS[self.motion]
+
+    @property
+    def sensor_effects(self) -> SensorEffects:
+        return SENSORS[self.sensor]
 
     @property
     def rotating(self) -> bool:
@@ -143,22 +158,24 @@ class UavFlight:
         return yaw - yaw[0]
 
 
-def max_altitude(photo_size: tuple[int, int], gsd: float, camera: CameraModel) -> float:
-    """Highest altitude (m) at which any flight here keeps the footprint inside the photo.
+def max_altitude(photo_size: tuple[int, int], gsd: float, camera: CameraModel, profile: MotionProfile = MOTIONS["calm"]) -> float:
+    """Highest altitude (m) at which any flight of ``profile`` keeps the footprint inside the photo.
 
     A bound for every yaw: the footprint's circumscribed circle at the highest point of the
     flight, tilted by the largest roll/pitch, plus the largest drift, fits in the photo's
     shorter side.
     """
-    half_side = 0.5 * min(photo_size) * gsd - uav_motion.MAX_DRIFT_M - 2.0 * gsd
-    reach = (1.0 + uav_motion.MAX_CLIMB) * footprint_radius(camera, 1.5 * uav_motion.MAX_TILT)
+    half_side = 0.5 * min(photo_size) * gsd - profile.max_drift_m - 2.0 * gsd
+    reach = (1.0 + profile.climb) * footprint_radius(camera, 1.5 * profile.max_tilt)
     return max(half_side, 0.0) / reach
 
 
-def default_altitude(photo_size: tuple[int, int], gsd: float, camera: CameraModel) -> float:
+def default_altitude(
+    photo_size: tuple[int, int], gsd: float, camera: CameraModel, profile: MotionProfile = MOTIONS["calm"]
+) -> float:
     """Altitude (m) where an image pixel covers one photo pixel, or :func:`max_altitude` if lower."""
     native = gsd * camera.camera_matrix[0, 0]
-    highest = max_altitude(photo_size, gsd, camera)
+    highest = max_altitude(photo_size, gsd, camera, profile)
     if highest < 1.0:
         w, h = photo_size
         raise ViscompassError(
@@ -181,9 +198,10 @@ def plan_uav_flight(photo_size: tuple[int, int], spec: UavSequenceSpec, gsd: flo
     if not (math.isfinite(gsd) and gsd > 0):
         raise ViscompassError(f"ground sample distance {gsd} m/px is not positive; give --gsd > 0")
     camera = spec.camera()
-    altitude = spec.altitude_m if spec.altitude_m is not None else default_altitude(photo_size, gsd, camera)
+    profile = spec.motion_profile
+    altitude = spec.altitude_m if spec.altitude_m is not None else default_altitude(photo_size, gsd, camera, profile)
     fly = uav_motion.turn if spec.rotating else uav_motion.hover
-    trajectory = fly(spec.seconds, altitude, _rng(spec.seed, "turn" if spec.rotating else "hover"))
+    trajectory = fly(spec.seconds, altitude, _rng(spec.seed, "turn" if spec.rotating else "hover"), profile)
     flight = UavFlight(spec, camera, gsd, photo_size, altitude, trajectory, LIGHTS[spec.light])
     _check_footprint(flight)
     return flight
@@ -194,7 +212,8 @@ def _with_scene(flight: UavFlight, photo: NDArray[np.uint8]) -> UavFlight:
     if not flight.spec.dynamic:
         return flight
     rng = _rng(flight.spec.seed, "scene")
-    reach = flight.altitude * (1.0 + uav_motion.MAX_CLIMB) * footprint_radius(flight.camera, 0.05) + uav_motion.MAX_DRIFT_M
+    profile = flight.spec.motion_profile
+    reach = flight.altitude * (1.0 + profile.climb) * footprint_radius(flight.camera, 0.05) + profile.max_drift_m
     vehicles = make_vehicles(photo, flight.gsd, rng, reach)
     return replace(flight, vehicles=vehicles, clouds=make_clouds(rng))
 
@@ -205,7 +224,7 @@ def _check_footprint(flight: UavFlight) -> None:
         corners = footprint(flight.homography(float(t)), flight.camera)
         inside = np.isfinite(corners).all() and corners.min() >= 1.0 and (corners.max(axis=0) <= (w - 2.0, h - 2.0)).all()
         if not inside:
-            highest = max_altitude(flight.photo_size, flight.gsd, flight.camera)
+            highest = max_altitude(flight.photo_size, flight.gsd, flight.camera, flight.spec.motion_profile)
             raise ViscompassError(
                 f"at {flight.altitude:g} m the camera's view leaves the photo (frame {i}, t={t:.2f} s; the photo covers "
                 f"{w * flight.gsd:.0f}x{h * flight.gsd:.0f} m); give --altitude {math.floor(highest * 10) / 10:g} or lower, "
@@ -245,6 +264,9 @@ def _frames(photo: NDArray[np.uint8], flight: UavFlight) -> Iterator[UavFrame]:
     yaw0 = float(flight.trajectory.yaw_at(times[:1])[0])
     seeds = _rng(spec.seed, spec.scenario, spec.light, "noise").integers(0, 2**31 - 1, len(times))
     ground = photo.copy() if flight.vehicles else photo
+    effects = spec.sensor_effects
+    lens = vignette(size, effects.vignetting) if effects.vignetting > 0 else None
+    gain = 1.0 + uav_motion.wander(_rng(spec.seed, "exposure"), times, effects.exposure_wander, 0.05, 0.3)
     for i, t in enumerate(times):
         t = float(t)
         pose = flight.trajectory.pose(t)
@@ -252,8 +274,13 @@ def _frames(photo: NDArray[np.uint8], flight: UavFlight) -> Iterator[UavFrame]:
             np.copyto(ground, photo)
             draw_vehicles(ground, flight.vehicles, t)
         scene = _exposed_view(ground, flight, t, pose, size)
+        if effects.lens_sigma > 0:
+            scene = cast(NDArray[np.float32], cv2.GaussianBlur(scene, (0, 0), effects.lens_sigma))
         shade = None if flight.clouds is None else flight.clouds.render(ground_to_image(camera, pose), size, t)
-        image = expose(scene, flight.light, int(seeds[i]), shade)
+        if lens is not None or effects.exposure_wander > 0:
+            light = np.full((size[1], size[0]), gain[i], np.float32) if lens is None else lens * np.float32(gain[i])
+            shade = light if shade is None else cast(NDArray[np.float32], cv2.multiply(shade, light))
+        image = compress(expose(scene, flight.light, int(seeds[i]), shade), effects.jpeg_quality)
         yield UavFrame(i, t, image, pose.yaw - yaw0, pose)
 
 
