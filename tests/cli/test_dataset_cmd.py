@@ -124,3 +124,12 @@ def test_cli_render_hall(tmp_path):
     with pytest.raises(SystemExit) as stop:
         main(["-q", "dataset", "render-hall", str(out), "--test-headings", "sorted"])
     assert stop.value.code == 2
+
+
+def test_render_uav_with_the_agile_motion_and_consumer_sensor(tmp_path, photo_path):
+    argv = short(tmp_path, photo_path, "--scenario", "RcSe", "--light", "bright", "--motion", "agile", "--sensor", "consumer")
+    assert main(argv) == 0
+    root = tmp_path / "RcSe-bright-agile-consumer"
+    meta = json.loads((root / "sequence.json").read_text())
+    assert meta["spec"]["motion"] == "agile" and meta["spec"]["sensor"] == "consumer"
+    assert len(list((root / "frames").iterdir())) == 10

@@ -17,6 +17,8 @@ def test_literal_choices_equal_the_library_constants() -> None:
     from viscompass.ros.params import NODE_NAME
     from viscompass.synthetic.hall.scene import TEST_HEADINGS
     from viscompass.synthetic.uav.flight import LIGHT_NAMES, SCENARIOS
+    from viscompass.synthetic.uav.motion import MOTIONS
+    from viscompass.synthetic.uav.sensor import SENSORS
 
     assert tuple(options.DETECTOR_NAMES) == tuple(DETECTOR_NAMES)
     assert options.DEFAULT_MAX_FEATURES == DEFAULT_MAX_FEATURES
@@ -27,6 +29,8 @@ def test_literal_choices_equal_the_library_constants() -> None:
     assert tuple(options.TEST_HEADINGS) == tuple(TEST_HEADINGS)
     assert tuple(options.UAV_SCENARIOS) == tuple(SCENARIOS)
     assert tuple(options.UAV_LIGHTS) == tuple(LIGHT_NAMES)
+    assert tuple(options.UAV_MOTIONS) == tuple(MOTIONS)
+    assert tuple(options.UAV_SENSORS) == tuple(SENSORS)
     assert options.NODE_NAME == NODE_NAME
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..errors import ViscompassError
 from .common import CliContext
-from .options import TEST_HEADINGS, UAV_LIGHTS, UAV_SCENARIOS, parse_grid, parse_size
+from .options import TEST_HEADINGS, UAV_LIGHTS, UAV_MOTIONS, UAV_SCENARIOS, UAV_SENSORS, parse_grid, parse_size
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -71,6 +71,18 @@ def _register_uav(dsub: argparse._SubParsersAction) -> None:
     out.add_argument("--video", action="store_true", help="one lossless FFV1 sequence.mkv per sequence instead of PNG frames")
     out.add_argument("--jpg", action="store_true", help="JPEG frames (quality 95) instead of PNG: about 7x smaller")
     uav.add_argument("--no-blur", action="store_true", help="no motion blur while turning")
+    uav.add_argument(
+        "--motion",
+        choices=UAV_MOTIONS,
+        default="calm",
+        help="calm air (default) or agile: faster turns, 1.5-3 deg shake, more drift",
+    )
+    uav.add_argument(
+        "--sensor",
+        choices=UAV_SENSORS,
+        default="clean",
+        help="clean (default) or consumer: vignetting, soft lens, exposure wander, JPEG",
+    )
     uav.add_argument("--seed", type=int, default=0)
     uav.set_defaults(func=cmd_render_uav)
 
@@ -137,6 +149,8 @@ def cmd_render_uav(args: argparse.Namespace, ctx: CliContext) -> int:
         altitude=args.altitude,
         seed=args.seed,
         motion_blur=not args.no_blur,
+        motion=args.motion,
+        sensor=args.sensor,
         photo=args.photo,
         gsd=args.gsd,
         video=args.video,

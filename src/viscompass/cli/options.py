@@ -30,6 +30,10 @@ TEST_HEADINGS = ("fixed", "random")
 UAV_SCENARIOS = ("ScSe", "ScDe", "RcSe", "RcDe")
 #: :data:`viscompass.synthetic.uav.flight.LIGHT_NAMES`
 UAV_LIGHTS = ("bright", "medium", "dark")
+#: the keys of :data:`viscompass.synthetic.uav.motion.MOTIONS`
+UAV_MOTIONS = ("calm", "agile")
+#: the keys of :data:`viscompass.synthetic.uav.sensor.SENSORS`
+UAV_SENSORS = ("clean", "consumer")
 #: :data:`viscompass.ros.params.NODE_NAME`
 NODE_NAME = "visual_compass"
 

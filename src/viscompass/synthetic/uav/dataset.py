@@ -186,6 +186,8 @@ def render_uav_sequences(
     altitude: float | None = None,
     seed: int = 0,
     motion_blur: bool = True,
+    motion: str = "calm",
+    sensor: str = "clean",
     photo: Path | None = None,
     gsd: float | None = None,
     video: bool = False,
@@ -193,11 +195,12 @@ def render_uav_sequences(
     progress: Progress | None = None,
 ) -> list[UavSequenceSpec]:
     """Render every pair of ``scenarios`` and ``lights`` (default: all) from ``photo`` (see
-    :func:`aerial_photo`) into ``out_dir``; every flight's footprint is checked against the
+    :func:`aerial_photo`) into ``out_dir``, flown with the ``motion`` profile and seen through the
+    ``sensor`` profile (:class:`UavSequenceSpec`); every flight's footprint is checked against the
     photo before anything is written. Returns the specs, in the order written."""
 
     specs = [
-        UavSequenceSpec(scenario, light, seconds, fps, size, hfov_deg, altitude, seed, motion_blur=motion_blur)
+        UavSequenceSpec(scenario, light, seconds, fps, size, hfov_deg, altitude, seed, motion_blur, motion, sensor)
         for scenario in (SCENARIOS if scenarios is None else scenarios)
         for light in (LIGHT_NAMES if lights is None else lights)
     ]
