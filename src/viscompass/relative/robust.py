@@ -168,7 +168,6 @@ def robust_plane(
     k: float = 3.0,
     floor: float = 1e-4,
     min_count: int = 3,
-    slope_prior: float = 0.0,
 ) -> RobustPlane | None:
     """Median/MAD inlier selection around a weighted least-squares plane, refitted on the inliers.
 
@@ -176,8 +175,9 @@ def robust_plane(
     first-order field: a tilt of the camera between two frames adds a rotation to the image that
     grows linearly across it (see :func:`viscompass.relative.increments.point_yaw`), so samples
     from different parts of the image disagree by more than their noise and a constant's MAD
-    filter would discard the ones far from the middle. Three passes: a robust constant, then
-    twice a weighted plane fitted to the inliers and the inliers chosen again from its residuals.
+    filter would discard the ones far from the middle. Three passes: the inliers around the
+    weighted median, then twice a weighted plane fitted to the inliers and the inliers chosen
+    again from its residuals.
 
     Parameters
     ----------
@@ -193,9 +193,6 @@ def robust_plane(
         Smallest robust sigma and sample spread (rad).
     min_count : int, optional
         Fewest samples, and fewest inliers, for an answer.
-    slope_prior : float, optional
-        Ridge weight on the slope, as a share of the positions' weighted scatter: with 0 the slope
-        is unconstrained; larger values pull it towards 0 when the positions barely spread.
 
     Returns
     -------
@@ -214,13 +211,13 @@ def robust_plane(
     v = np.asarray(values, dtype=np.float64).ravel()
     xy = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
     w = np.ones_like(v) if weights is None else np.asarray(weights, dtype=np.float64).ravel()
-    start = robust_mean(v, w, k=k, floor=floor, min_count=min_count)
-    if start is None:
+    if v.size < min_count:
         return None
-    keep = start.inliers
+    residual = np.abs(v - weighted_median(v, w))
+    keep = residual <= k * max(MAD_TO_SIGMA * float(np.median(residual)), floor)
     design = np.column_stack([np.ones_like(v), xy])
     for _ in range(2):
-        solved = _weighted_plane(design, v, w, keep, slope_prior)
+        solved = _weighted_plane(design, v, w, keep)
         if solved is None:
             return None
         residual = np.abs(v - design @ solved[0])
@@ -228,7 +225,7 @@ def robust_plane(
         keep = residual <= k * spread
         if keep.sum() < min_count:
             return None
-    solved = _weighted_plane(design, v, w, keep, slope_prior)
+    solved = _weighted_plane(design, v, w, keep)
     if solved is None:
         return None
     coef, normal = solved
@@ -242,15 +239,14 @@ def robust_plane(
 
 
 def _weighted_plane(
-    design: NDArray, values: NDArray, weights: NDArray, keep: NDArray[np.bool_], slope_prior: float
+    design: NDArray, values: NDArray, weights: NDArray, keep: NDArray[np.bool_]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
-    """Weighted (ridge) least squares on the kept rows: coefficients and the normal matrix, or ``None`` if singular."""
-    wk = weights[keep]
-    xk = design[keep]
-    normal = (xk * wk[:, None]).T @ xk
-    if slope_prior > 0:
-        centred = xk[:, 1:] - np.average(xk[:, 1:], axis=0, weights=wk)
-        normal[1:, 1:] += slope_prior * np.eye(2) * float((wk[:, None] * centred**2).sum()) / 2.0
-    if not np.isfinite(normal).all() or np.linalg.cond(normal) > 1e12:
+    """Weighted least squares on the kept rows: coefficients and the normal matrix, or ``None`` if degenerate."""
+    wd = design * np.where(keep, weights, 0.0)[:, None]
+    normal = wd.T @ design
+    if not np.isfinite(normal).all() or normal[0, 0] <= 0:
         return None
-    return np.linalg.solve(normal, (xk * wk[:, None]).T @ values[keep]), normal
+    scatter = normal[1:, 1:] - np.outer(normal[0, 1:], normal[0, 1:]) / normal[0, 0]  # of the positions about their centroid
+    if np.linalg.det(scatter) <= 1e-9 * np.trace(scatter) ** 2:
+        return None  # collinear (or coincident) positions: no plane
+    return np.linalg.solve(normal, wd.T @ values), normal
