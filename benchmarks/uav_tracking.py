@@ -161,8 +161,8 @@ def main() -> None:
         parser.error("give one --gsd per --photo")
     methods = list(args.methods) + ([f"{m}@base" for m in args.baseline_methods] if args.baseline_src else [])
     results = []
-    header = f"{'photo':<14}{'sequence':<28}" + "".join(f"{m + ' MAE':>16}" for m in methods)
-    header += "".join(f"{m + ' fps':>15}" for m in methods)
+    header = f"{'photo':<14}{'sequence':<28}" + "".join(f"{m + ' MAE':>18}" for m in methods)
+    header += "".join(f"{m + ' fps':>17}" for m in methods)
     lines = [header]
     print(header, flush=True)
     for photo_path, gsd in zip(photos, gsds):
@@ -182,8 +182,8 @@ def main() -> None:
                 row["photo"] = Path(photo_path).name
                 results.append(row)
                 line = f"{Path(photo_path).stem[:13]:<14}{spec.name:<28}"
-                line += "".join(f"{row[m]['mean_abs_deg']:>16.3f}" for m in methods)
-                line += "".join(f"{row[m]['fps']:>15.0f}" for m in methods)
+                line += "".join(f"{row[m]['mean_abs_deg']:>18.3f}" for m in methods)
+                line += "".join(f"{row[m]['fps']:>17.0f}" for m in methods)
                 lines.append(line)
                 print(line, flush=True)
     summary = summarise(results, methods)
