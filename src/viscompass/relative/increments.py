@@ -22,6 +22,8 @@ from .angles import pair_angles
 from .robust import RobustPlane, robust_mean, robust_plane
 
 FLOOR = math.radians(0.02)  # resolution floor of a single increment sample
+TILT_CHANGE = math.radians(3.0)  # prior std of a pitch or roll change between keyframe and frame
+MIN_TILT_POINTS = 15  # fewer global keypoints cannot fit the tilt field: the constant model is used
 
 
 @dataclass(frozen=True)
@@ -105,7 +107,11 @@ def point_yaw(
     (texture on one side, a uniform field on the other) their mean is biased. With ``centre``
     (the principal point, pixels) the angles are fitted as ``yaw + slope . (midpoint - centre)``
     (:func:`~viscompass.relative.robust.robust_plane`) and the yaw is the value at the principal
-    point, which needs no focal length: the calibration-free property of the method stays.
+    point, which needs no focal length: the calibration-free property of the method stays. The
+    slope has a prior, :data:`TILT_CHANGE` over ``2 f`` with ``f`` guessed as 0.7 of the width:
+    a few clustered points cannot tell a slope from noise, and without the prior a keyframe switch
+    on such a frame froze a wild extrapolation into the track (0.5 degrees on a shaky hover), and
+    below :data:`MIN_TILT_POINTS` points the constant model is used.
 
     Parameters
     ----------
@@ -142,7 +148,9 @@ def point_yaw(
         return None
     angles, weights, i, j = pair_angles(k, c, min_length=min_length, max_pairs=max_pairs)
     mid = 0.5 * (k[i] + k[j]) - (np.asarray(centre, dtype=np.float64) if centre is not None else 0.0)
-    first = _pair_fit(angles, mid, weights, centre is not None, min_points)
+    # prior on the field's slope: TILT_CHANGE / (2 f), with f ~ 0.7 of the image width (a 70-degree lens)
+    tilt = None if centre is None or n < MIN_TILT_POINTS else TILT_CHANGE / (2.0 * 0.7 * 2.0 * (centre[0] + 0.5))
+    first = _pair_fit(angles, mid, weights, tilt, min_points, n)
     if first is None:
         return None
     bad = np.bincount(i[~first.inliers], minlength=n) + np.bincount(j[~first.inliers], minlength=n)
@@ -151,7 +159,7 @@ def point_yaw(
     if keep_point.sum() < min_points:
         return None
     pair_kept = keep_point[i] & keep_point[j]
-    second = _pair_fit(angles[pair_kept], mid[pair_kept], weights[pair_kept], centre is not None, min_points)
+    second = _pair_fit(angles[pair_kept], mid[pair_kept], weights[pair_kept], tilt, min_points, int(keep_point.sum()))
     if second is None:
         return None
     inliers = np.zeros(n, dtype=bool)
@@ -169,10 +177,14 @@ def _effective_count(weights: NDArray) -> float:
     return float(weights.sum() ** 2 / max(float((weights**2).sum()), 1e-300))
 
 
-def _pair_fit(angles: NDArray, mid: NDArray, weights: NDArray, tilt: bool, min_count: int) -> RobustPlane | None:
-    """The robust plane of the pair angles over their midpoints, or a robust constant without ``tilt``."""
-    if tilt:
-        return robust_plane(angles, mid, weights, floor=FLOOR, min_count=min_count)
+def _pair_fit(
+    angles: NDArray, mid: NDArray, weights: NDArray, tilt: float | None, min_count: int, points: int
+) -> RobustPlane | None:
+    """The robust plane of the pair angles over their midpoints (slope prior ``tilt`` rad / px), or a
+    robust constant without one; the pairs of ``points`` points carry about that many constraints."""
+    if tilt is not None:
+        scale = max(angles.size / max(2 * points, 1), 1.0)  # N points: about 2 N coordinates
+        return robust_plane(angles, mid, weights, floor=FLOOR, min_count=min_count, slope_sigma=tilt, noise_scale=scale)
     mean = robust_mean(angles, weights, floor=FLOOR, min_count=min_count)
     if mean is None:
         return None

@@ -168,6 +168,8 @@ def robust_plane(
     k: float = 3.0,
     floor: float = 1e-4,
     min_count: int = 3,
+    slope_sigma: float | None = None,
+    noise_scale: float = 1.0,
 ) -> RobustPlane | None:
     """Median/MAD inlier selection around a weighted least-squares plane, refitted on the inliers.
 
@@ -193,11 +195,20 @@ def robust_plane(
         Smallest robust sigma and sample spread (rad).
     min_count : int, optional
         Fewest samples, and fewest inliers, for an answer.
+    slope_sigma : float, optional
+        Prior standard deviation of each slope component (rad / px): the fit is then the
+        maximum a posteriori one (ridge regression), and few or clustered samples, which cannot
+        tell a slope from noise, give nearly the robust constant instead of a wild extrapolation.
+        ``None``: no prior.
+    noise_scale : float, optional
+        How many samples share one sample's worth of independent noise (the pairs of N points
+        carry about N constraints): scales the noise variance the prior is weighed against.
 
     Returns
     -------
     RobustPlane or None
-        ``None`` when fewer than ``min_count`` samples remain or the positions do not determine a plane.
+        ``None`` when fewer than ``min_count`` samples remain or (without a prior) the positions do
+        not determine a plane.
 
     Examples
     --------
@@ -214,10 +225,15 @@ def robust_plane(
     if v.size < min_count:
         return None
     residual = np.abs(v - weighted_median(v, w))
-    keep = residual <= k * max(MAD_TO_SIGMA * float(np.median(residual)), floor)
+    spread = max(MAD_TO_SIGMA * float(np.median(residual)), floor)
+    keep = residual <= k * spread
     design = np.column_stack([np.ones_like(v), xy])
+
+    def ridge() -> float:  # noise variance per unit weight over the prior variance of the slope
+        return 0.0 if slope_sigma is None else noise_scale * spread**2 * float(w[keep].mean()) / slope_sigma**2
+
     for _ in range(2):
-        solved = _weighted_plane(design, v, w, keep)
+        solved = _weighted_plane(design, v, w, keep, ridge())
         if solved is None:
             return None
         residual = np.abs(v - design @ solved[0])
@@ -225,7 +241,7 @@ def robust_plane(
         keep = residual <= k * spread
         if keep.sum() < min_count:
             return None
-    solved = _weighted_plane(design, v, w, keep)
+    solved = _weighted_plane(design, v, w, keep, ridge())
     if solved is None:
         return None
     coef, normal = solved
@@ -239,14 +255,15 @@ def robust_plane(
 
 
 def _weighted_plane(
-    design: NDArray, values: NDArray, weights: NDArray, keep: NDArray[np.bool_]
+    design: NDArray, values: NDArray, weights: NDArray, keep: NDArray[np.bool_], ridge: float = 0.0
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
-    """Weighted least squares on the kept rows: coefficients and the normal matrix, or ``None`` if degenerate."""
+    """Weighted (ridge) least squares on the kept rows: coefficients and the normal matrix, or ``None`` if degenerate."""
     wd = design * np.where(keep, weights, 0.0)[:, None]
     normal = wd.T @ design
     if not np.isfinite(normal).all() or normal[0, 0] <= 0:
         return None
+    normal[1:, 1:] += ridge * np.eye(2)
     scatter = normal[1:, 1:] - np.outer(normal[0, 1:], normal[0, 1:]) / normal[0, 0]  # of the positions about their centroid
     if np.linalg.det(scatter) <= 1e-9 * np.trace(scatter) ** 2:
-        return None  # collinear (or coincident) positions: no plane
+        return None  # collinear (or coincident) positions and no prior: no plane
     return np.linalg.solve(normal, wd.T @ values), normal
