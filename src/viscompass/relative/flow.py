@@ -28,6 +28,7 @@ class FlowSettings:
     levels: int = 3
     max_error: float = 12.0
     iterations: int = 20
+    match_gain: bool = True
 
 
 @dataclass
@@ -41,6 +42,7 @@ class KeyframeImage:
     gray: NDArray[np.uint8]
     window: tuple[int, int]
     levels: int
+    mean: float = 0.0
 
 
 def window_size(width: int, settings: FlowSettings) -> tuple[int, int]:
@@ -49,7 +51,7 @@ def window_size(width: int, settings: FlowSettings) -> tuple[int, int]:
 
 
 def keyframe_image(gray: NDArray[np.uint8], settings: FlowSettings) -> KeyframeImage:
-    return KeyframeImage(gray, window_size(gray.shape[1], settings), settings.levels)
+    return KeyframeImage(gray, window_size(gray.shape[1], settings), settings.levels, float(cv2.mean(gray)[0]))
 
 
 def warp_to_keyframe(current: NDArray[np.uint8], prior: Similarity) -> NDArray[np.uint8]:
@@ -69,6 +71,10 @@ def track(
     if pts.shape[0] == 0:
         return np.empty((0, 2)), np.empty(0, dtype=bool)
     warped = warp_to_keyframe(current, prior)
+    if settings.match_gain:  # LK assumes constant brightness; auto exposure and clouds change the gain
+        gain = float(key.mean) / max(float(cv2.mean(warped)[0]), 1.0)
+        if abs(gain - 1.0) > 0.01:
+            warped = cast(NDArray[np.uint8], cv2.convertScaleAbs(warped, alpha=gain))
     criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, settings.iterations, 0.01)
     moved, status, error = cv2.calcOpticalFlowPyrLK(
         key.gray, warped, pts, None, winSize=key.window, maxLevel=key.levels, criteria=criteria
