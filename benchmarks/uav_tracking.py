@@ -63,7 +63,8 @@ NAIVE_RULE = KeyframeRule(
 def make_tracker(method: str) -> RelativeTracker:
     if method == "opencv-naive":
         return RelativeTracker(TrackerSettings(method="affine", keyframes=NAIVE_RULE), method=AffineMethod())
-    return RelativeTracker(TrackerSettings(method=method))
+    # the baselines as they are, without the sparse fallback (tracker's default "auto") that rescues them
+    return RelativeTracker(TrackerSettings(method=method, sparse="auto" if method == "pl" else "off"))
 
 
 def track_frames(method: str, frames: list[np.ndarray] | np.ndarray) -> tuple[np.ndarray, float, int]:
