@@ -23,7 +23,7 @@ LAYERS: tuple[frozenset[str], ...] = (
     frozenset({"io"}),
     frozenset({"ros", "synthetic"}),
     frozenset({"evaluation"}),
-    frozenset({"cli"}),
+    frozenset({"cli", "__main__"}),  # __main__: python -m viscompass
 )
 #: Modules that import optional middleware (cyclonedds, rclpy): imported where they are used.
 MIDDLEWARE = {"viscompass.ros.dds", "viscompass.ros.dds_camera", "viscompass.ros.messages", "viscompass.ros.rclpy_node"}
