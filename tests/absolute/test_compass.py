@@ -167,3 +167,41 @@ def test_pose_replaces_votes_unless_near_degenerate_or_outvoted():
     assert pose_beats_votes(_pose_answer(160.0, 1.0, VERIFIED_INLIERS - 1, 0.3), votes)  # unverified but agrees
     assert not pose_beats_votes(_pose_answer(150.0, 8.0, 20, 0.5), votes)  # landmarks in a narrow cone
     assert pose_beats_votes(_pose_answer(150.0, 30.0, 3, 0.0), _votes(None, 0.0))  # no votes at all
+
+
+def test_the_frame_attitude_removes_the_tilt_error(orb_map, panorama, small_camera):
+    """A view pitched 8 degrees down and rolled 6: told its attitude, the compass is as exact as
+    for a level view; not told, the roll shears its bearings."""
+    compass = AbsoluteCompass(compact_map(orb_map))
+    tilted = ViewJitter(pitch_deg=8.0, roll_deg=6.0)
+    told, untold = [], []
+    for h in BETWEEN[::4]:
+        image = render_view(panorama, small_camera, math.radians(h), tilted)
+        for out, attitude in ((told, (math.radians(8.0), math.radians(6.0))), (untold, None)):
+            p = compass.predict(image, attitude=attitude)
+            out.append(abs(math.degrees(float(angle_diff(p.heading, math.radians(h))))))
+    assert max(told) < 0.5
+    assert np.median(told) < np.median(untold)
+
+
+def test_real_views_with_their_attitude_are_solved_in_3d_and_know_their_error():
+    """The shared Strecha Herz-Jesus views (every 3rd one the map), each with its real attitude."""
+    from viscompass.absolute import finished_map
+    from viscompass.features import create_detector
+    from viscompass.images import read_image
+    from viscompass.io import load_dataset
+    from viscompass.io.map_build import dataset_map
+
+    root = shared("strecha", "Herz-Jesus-P8")
+    fmap, _ = dataset_map(root / "map", create_detector("orb", 1000))
+    compass = AbsoluteCompass(finished_map(fmap))
+    errors, covered = [], []
+    for entry in load_dataset(root / "test").entries:
+        p = compass.predict(read_image(entry.path), attitude=entry.attitude)
+        assert p.method == "pose3d" and p.position is not None
+        err = abs(float(angle_diff(p.heading, math.radians(entry.heading_deg))))
+        errors.append(math.degrees(err))
+        covered.append(err <= 2 * p.estimate.heading_std)
+        assert math.dist(p.position, (entry.x, entry.y)) < 0.5
+    assert np.median(errors) < 1.0 and max(errors) < 3.0
+    assert np.mean(covered) >= 0.8

@@ -41,3 +41,23 @@ def test_merge_refuses_other_detectors_and_parameters(panorama, small_camera, or
     odd = make_map(panorama, small_camera, [0.0], fast_threshold=5)
     with pytest.raises(MapMismatchError, match="fast_threshold"):
         orb_map.merged(odd)
+
+
+def test_a_views_attitude_replaces_the_mount_pitch_and_roll(panorama, small_camera):
+    from viscompass.absolute import MapView, build_feature_map
+    from viscompass.camera import CameraMount
+    from viscompass.features import create_detector
+    from viscompass.synthetic.panorama import render_view
+
+    image = render_view(panorama, small_camera, 0.0)
+    mounted = small_camera.with_mount(CameraMount(yaw=0.25, pitch=0.1, roll=0.05))
+    views = [MapView("a", 0.0, lambda: image), MapView("b", 0.0, lambda: image, attitude=(0.2, -0.1))]
+    fmap = build_feature_map(views, create_detector("orb", 300), mounted)
+    a, b = fmap.image_ids == 0, fmap.image_ids == 1
+    tilted = mounted.with_mount(CameraMount(yaw=0.25, pitch=0.2, roll=-0.1))  # the mount's yaw stays
+    bearing, elevation = tilted.bearings(fmap.points[b])
+    np.testing.assert_allclose(fmap.elevations[b], elevation, atol=1e-6)
+    np.testing.assert_allclose(fmap.image_bearings[b], bearing, atol=1e-6)
+    assert not np.allclose(fmap.elevations[a], elevation, atol=1e-3)
+    assert fmap.images[1].attitude == (0.2, -0.1) and fmap.images[0].attitude is None
+    assert fmap.cameras == [mounted]  # the attitude is the image's, not a camera of its own

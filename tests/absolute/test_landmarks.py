@@ -63,11 +63,12 @@ def test_map_file_keeps_the_landmarks(five_position_map):
 def test_pose_from_landmarks_away_from_the_recording_positions(hall, five_position_map, x, y, heading_deg):
     scene, camera = hall
     image = scene.render(camera, x, y, math.radians(heading_deg))
-    p = AbsoluteCompass(five_position_map).predict(image)
-    assert p.method == "pose"
-    assert math.dist(p.position, (x, y)) < 0.5
-    assert abs(math.degrees(float(angle_diff(p.heading, math.radians(heading_deg))))) < 2.0
-    assert p.position_sigma is not None and p.position_sigma < 1.0
+    for use_points3d, method in ((True, "pose3d"), (False, "pose")):  # the 3-D pose, and the planar one
+        p = AbsoluteCompass(five_position_map, CompassSettings(use_points3d=use_points3d)).predict(image)
+        assert p.method == method
+        assert math.dist(p.position, (x, y)) < 0.5
+        assert abs(math.degrees(float(angle_diff(p.heading, math.radians(heading_deg))))) < 2.0
+        assert p.position_sigma is not None and p.position_sigma < 1.0
     bearing_only = AbsoluteCompass(five_position_map, CompassSettings(use_landmarks=False)).predict(image)
     assert bearing_only.method == "bearing" and bearing_only.position is None
 
@@ -109,8 +110,10 @@ def test_a_wrong_pose_is_not_confident(hall, five_position_map):
 def test_position_prior_is_used(hall, five_position_map):
     scene, camera = hall
     image = scene.render(camera, 2.0, 1.0, math.radians(80.0))
-    p = AbsoluteCompass(five_position_map).predict(image, position_prior=(2.0, 1.0, 0.2))
-    assert p.method == "pose" and math.dist(p.position, (2.0, 1.0)) < 0.3
+    for use_points3d, method in ((True, "pose3d"), (False, "pose")):
+        compass = AbsoluteCompass(five_position_map, CompassSettings(use_points3d=use_points3d))
+        p = compass.predict(image, position_prior=(2.0, 1.0, 0.2))
+        assert p.method == method and math.dist(p.position, (2.0, 1.0)) < 0.3
 
 
 def test_cli_predict_adds_position_columns_and_map_info_shows_landmarks(hall, five_position_map, tmp_path, capsys):
@@ -144,7 +147,7 @@ def test_the_node_feeds_a_localisation_estimate_to_the_pose_solution(hall, five_
     node.position_prior(prior)
     node.offer(frame)
     out = node.process(node.take(0.0))
-    assert node.stats.prior_used == 1 and out.reading.method == "pose"
+    assert node.stats.prior_used == 1 and out.reading.method == "pose3d"
     assert math.dist(out.reading.position, (2.0, 1.0)) < 0.3
     assert abs(math.degrees(float(angle_diff(out.reading.angle, math.radians(80.0))))) < 2.0
 
@@ -160,7 +163,7 @@ def test_landmarks_remove_the_parallax_and_bearing_answers_admit_it():
         p = compass.predict(read_image(e.path))
         error = abs(math.remainder(math.radians(e.heading_deg) - p.heading, 2 * math.pi))
         errors.append(math.degrees(error))
-        if p.method == "pose":
+        if p.method in ("pose", "pose3d"):
             poses += 1
             assert math.dist(p.position, (e.x, e.y)) < 0.3 and error < math.radians(2.0)
         else:  # the votes agree with each other but are all shifted by the translation: say so

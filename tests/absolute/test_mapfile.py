@@ -444,3 +444,27 @@ def test_huge_declared_sizes_stay_within_a_memory_limit(tmp_path, tiny_map_bytes
     out = subprocess.run([sys.executable, "-c", _MEMORY_PROBE, str(path)], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == "6"
+
+
+def test_image_attitude_and_height_round_trip_and_old_maps_have_none(orb_map):
+    from dataclasses import replace
+
+    images = [replace(img, attitude=(math.radians(-3.5), math.radians(1.25)), z=0.5) for img in orb_map.images]
+    loaded = map_from_bytes(map_to_bytes(replace(orb_map, images=images)))
+    np.testing.assert_allclose([i.attitude for i in loaded.images], [i.attitude for i in images], rtol=0, atol=1e-15)
+    assert {i.z for i in loaded.images} == {0.5}
+    assert all(i.attitude is None and i.z is None for i in map_from_bytes(map_to_bytes(orb_map)).images)
+
+
+@pytest.mark.parametrize(
+    "edit",
+    [
+        lambda m: m["images"][0].update(pitch_deg=95.0, roll_deg=0.0),
+        lambda m: m["images"][0].update(pitch_deg="down", roll_deg=0.0),
+        lambda m: m["images"][0].update(roll_deg=3.0),  # a roll without its pitch
+        lambda m: m["images"][0].update(z=float("inf")),
+    ],
+)
+def test_forged_attitudes_are_refused(orb_map, edit):
+    with pytest.raises(MapFormatError):
+        map_from_bytes(_forge(orb_map, edit))

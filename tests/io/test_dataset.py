@@ -120,3 +120,35 @@ def test_index_field_over_the_csv_limit_is_refused(tmp_path):
     (tmp_path / "index.csv").write_text("file,heading_deg\na.png," + "1" * 200_000 + "\n")
     with pytest.raises(DatasetError):
         load_dataset(tmp_path)
+
+
+def test_reads_the_strecha_attitude_columns():
+    ds = load_dataset(shared("strecha", "Herz-Jesus-P8", "map"))
+    e = ds.entries[0]
+    assert (e.pitch_deg, e.roll_deg, e.z) == (1.31, -4.49, -0.065)
+    assert e.attitude == (math.radians(1.31), math.radians(-4.49))
+    assert "pitch_deg" not in e.extra and "z" not in e.extra
+
+
+def test_attitude_columns_are_optional_per_row_and_round_trip(tmp_path):
+    (tmp_path / "index.csv").write_text("file,heading_deg,pitch_deg,roll_deg,z\na.png,10,5,-2,1.5\nb.png,20,,,\nc.png,30,4,,\n")
+    a, b, c = load_dataset(tmp_path).entries
+    assert a.attitude == (math.radians(5), math.radians(-2)) and a.z == 1.5
+    assert b.attitude is None and b.z is None
+    assert c.attitude == (math.radians(4), 0.0)  # a missing roll is level
+    write_index(tmp_path, [a, b, c])
+    assert load_dataset(tmp_path).entries == (a, b, c)
+
+
+@pytest.mark.parametrize(
+    ("row", "message"),
+    [
+        ("a.png,1,91,0", "pitch_deg 91.0 is out of range"),
+        ("a.png,1,,3", "roll_deg without pitch_deg"),
+        ("a.png,1,0,181", "roll_deg"),
+    ],
+)
+def test_an_impossible_attitude_is_refused_with_its_line(tmp_path, row, message):
+    (tmp_path / "index.csv").write_text(f"file,heading_deg,pitch_deg,roll_deg\n{row}\n")
+    with pytest.raises(DatasetError, match=f"line 2: {message}"):
+        load_dataset(tmp_path)

@@ -30,7 +30,8 @@ from .estimators import (
     seed_estimate,
     vote_estimate,
 )
-from .feature_map import FeatureMap
+from .feature_map import FeatureMap, with_attitude
+from .pose3d import solve_pose3d, triangulate_tracks
 from .pose_estimator import VERIFIED_INLIERS, PoseAnswer, solve_pose
 
 ESTIMATORS = ("default", "seed")
@@ -63,6 +64,9 @@ class CompassSettings:
         walls and ceiling far away. Unlike the horizon mask, nothing is discarded.
     use_landmarks : with a multi-position map, solve heading and position from matched
         triangulated landmarks (falling back to the bearing votes when too few match).
+    use_points3d : with landmarks, first solve the camera's 3-D pose from matches to the
+        landmarks' 3-D points (:mod:`viscompass.absolute.pose3d`, gravity-aware with the frame's
+        attitude); the planar landmark pose and the votes are the fallbacks.
     """
 
     estimator: str = "default"
@@ -75,6 +79,7 @@ class CompassSettings:
     calibrated: bool = True
     elevation_prior: tuple[float, float, float] | None = DEFAULT_ELEVATION_PRIOR
     use_landmarks: bool = True
+    use_points3d: bool = True
 
     def __post_init__(self) -> None:
         if self.estimator not in ESTIMATORS:
@@ -90,6 +95,9 @@ class Detections:
     features: Features
     bearings: NDArray[np.float64]
     elevations: NDArray[np.float64]
+    #: (N, 3) unit rays in the levelled robot frame, and the focal length (px) of the camera
+    rays: NDArray[np.float64] | None = field(default=None, repr=False)
+    focal_px: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -106,7 +114,7 @@ class Prediction:
     raw_confidence: float = 0.0  # the estimator's confidence before calibration
     position: tuple[float, float] | None = None  # field position (m) when a pose was solved
     position_cov: NDArray[np.float64] | None = field(default=None, repr=False)  # 2x2 (m^2)
-    method: str = "bearing"  # "pose" (landmarks), "bearing" (votes) or "none"
+    method: str = "bearing"  # "pose3d" (3-D points), "pose" (planar landmarks), "bearing" (votes) or "none"
     #: (M,) which detections matched, and the map rows they matched (for the map learner)
     matched_features: NDArray[np.intp] = field(default_factory=lambda: np.empty(0, np.intp), repr=False)
     matched_map_rows: NDArray[np.intp] = field(default_factory=lambda: np.empty(0, np.intp), repr=False)
@@ -165,34 +173,48 @@ class AbsoluteCompass:
         table = feature_map.landmarks
         self._landmarks = table if (self.settings.use_landmarks and table is not None and len(table)) else None
         self._recording = RecordingPositions(feature_map, self._map_rows) if self._landmarks is not None else None
+        points = triangulate_tracks(feature_map) if self._landmarks is not None and self.settings.use_points3d else None
+        self._points3d = points if points is not None and len(points) else None
         entry = feature_map.calibration.get(self.settings.estimator) if self.settings.calibrated else None
         self.calibration = ConfidenceCalibration.from_dict(entry) if entry else None
 
-    def detect(self, image: NDArray, camera: CameraModel | None = None) -> Detections:
+    def detect(
+        self, image: NDArray, camera: CameraModel | None = None, attitude: tuple[float, float] | None = None
+    ) -> Detections:
         """Features of an image (after the horizon mask) with their bearings and elevations.
 
-        ``camera`` overrides the compass's camera for this image (e.g. another robot's).
+        ``camera`` overrides the compass's camera for this image (e.g. another robot's);
+        ``attitude`` is the camera's ``(pitch, roll)`` for this image (rad; pitch > 0 looks
+        down, roll > 0 puts the right side down), replacing the mount's (e.g. from an IMU and
+        the head joints).
         """
         feats = self.detector.detect(image, self.mask)  # validates the image first
-        camera = (camera or self.camera).scaled_to(image.shape[1], image.shape[0])
-        bearing, elevation = camera.bearings(feats.points)
+        camera = with_attitude((camera or self.camera).scaled_to(image.shape[1], image.shape[0]), attitude)
+        rays = camera.rays(feats.points)
+        bearing = np.arctan2(rays[:, 1], rays[:, 0])
+        elevation = np.arctan2(rays[:, 2], np.hypot(rays[:, 0], rays[:, 1]))
         keep = np.isfinite(bearing) & np.isfinite(elevation)  # a calibration may not invert at the edges
         if self.settings.min_elevation is not None:
             keep &= elevation >= self.settings.min_elevation
         if not keep.all():
-            feats, bearing, elevation = feats.subset(keep), bearing[keep], elevation[keep]
-        return Detections(feats, bearing, elevation)
+            feats, bearing, elevation, rays = feats.subset(keep), bearing[keep], elevation[keep], rays[keep]
+        return Detections(feats, bearing, elevation, rays, float(camera.matrix[0]))
 
     def predict(
-        self, image: NDArray, camera: CameraModel | None = None, position_prior: tuple[float, float, float] | None = None
+        self,
+        image: NDArray,
+        camera: CameraModel | None = None,
+        position_prior: tuple[float, float, float] | None = None,
+        attitude: tuple[float, float] | None = None,
     ) -> Prediction:
         """Heading, confidence and field side of one image (colour or grey).
 
         ``camera`` overrides the compass's camera for this image; ``position_prior`` is
-        ``(x, y, sigma)`` in metres, e.g. a localisation filter's estimate (used with landmarks).
+        ``(x, y, sigma)`` in metres, e.g. a localisation filter's estimate (used with landmarks);
+        ``attitude`` is the camera's ``(pitch, roll)`` for this frame (rad, see :meth:`detect`).
         """
         t0 = time.perf_counter()
-        detections = self.detect(image, camera)
+        detections = self.detect(image, camera, attitude)
         return self.predict_features(detections, detect_s=time.perf_counter() - t0, position_prior=position_prior)
 
     def predict_features(
@@ -226,7 +248,12 @@ class AbsoluteCompass:
                 slopes=np.tan(detections.elevations[query]),
             )
         position, position_cov, method = None, None, "none" if estimate.heading is None else "bearing"
-        if self._landmarks is not None and self.settings.estimator == "default":
+        answer3 = None
+        if self._points3d is not None and self.settings.estimator == "default" and detections.rays is not None:
+            answer3 = self._pose3d_answer(estimate, matched, detections.rays[query], detections.focal_px, votes, position_prior)
+        if answer3 is not None:
+            estimate, position, position_cov, method = answer3
+        elif self._landmarks is not None and self.settings.estimator == "default":
             estimate, position, position_cov, method = self._landmark_answer(
                 estimate, matched, bearing[query], votes, position_prior, method
             )
@@ -249,6 +276,31 @@ class AbsoluteCompass:
             matched_features=query,
             matched_map_rows=self._map_rows[matched],
         )
+
+    def _pose3d_answer(
+        self,
+        estimate: HeadingEstimate,
+        matched: NDArray[np.intp],
+        rays: NDArray[np.float64],
+        focal_px: float,
+        votes: NDArray[np.float64],
+        prior: tuple[float, float, float] | None,
+    ) -> tuple[HeadingEstimate, tuple[float, float], NDArray[np.float64], str] | None:
+        """The 3-D pose from matches to map points (one match per point), when it solves with a
+        heading std within :data:`MAX_POSE_STD`; else ``None``."""
+        assert self._points3d is not None
+        ids = self._points3d.ids[self._map_rows[matched]]
+        on_point = np.flatnonzero(ids >= 0)
+        _, first = np.unique(ids[on_point], return_index=True)
+        pick = on_point[np.sort(first)]
+        pose = solve_pose3d(self._points3d.xyz[ids[pick]], self._points3d.sigma[ids[pick]], rays[pick], focal_px, prior=prior)
+        if pose is None or pose.heading_std > MAX_POSE_STD:
+            return None
+        p_side = field_side_probability(pose.heading, pose.heading_std, pose.confidence, votes)
+        answer = HeadingEstimate(
+            pose.heading, pose.confidence, estimate.matches, float(pose.inliers.sum()), pose.heading_std, p_side, "pose3d"
+        )
+        return answer, (float(pose.centre[0]), float(pose.centre[1])), pose.cov[1:3, 1:3], "pose3d"
 
     def _landmark_answer(
         self,

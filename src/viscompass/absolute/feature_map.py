@@ -11,14 +11,14 @@ from __future__ import annotations
 import datetime as _dt
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .. import __version__
-from ..camera import CameraModel
+from ..camera import CameraModel, CameraMount
 from ..errors import MapMismatchError, ViscompassError
 from ..features import FeatureDetector, Features
 from ..geometry import wrap_2pi
@@ -34,6 +34,9 @@ class MapImage:
     y: float | None = None
     camera: int = 0  # index into FeatureMap.cameras
     n_features: int = 0
+    #: the camera's (pitch, roll) for this image (rad; replaces the mount's), ``None``: the mount's
+    attitude: tuple[float, float] | None = None
+    z: float | None = None  # camera height (m); ``None``: 0
 
 
 @dataclass(frozen=True)
@@ -173,9 +176,7 @@ class FeatureMap:
             else:
                 cameras.append(cam)
                 camera_map.append(len(cameras) - 1)
-        images = list(self.images) + [
-            MapImage(i.file, i.heading, i.x, i.y, camera_map[i.camera], i.n_features) for i in other.images
-        ]
+        images = list(self.images) + [replace(i, camera=camera_map[i.camera]) for i in other.images]
         offset = len(self.images)
         return FeatureMap(
             detector=dict(self.detector),
@@ -221,6 +222,21 @@ class MapView:
     load: Callable[[], NDArray[np.uint8]]
     x: float | None = None
     y: float | None = None
+    #: the camera's (pitch, roll) for this image (rad: pitch > 0 looks down, roll > 0 right side
+    #: down); replaces the camera mount's pitch and roll; ``None`` keeps the mount's
+    attitude: tuple[float, float] | None = None
+    z: float | None = None  # camera height (m)
+
+
+def with_attitude(camera: CameraModel, attitude: tuple[float, float] | None) -> CameraModel:
+    """``camera`` with its mount's pitch and roll replaced by ``attitude`` (rad; the mount's yaw
+    stays: it is the camera's yaw on the robot); ``camera`` itself when ``attitude`` is ``None``."""
+    if attitude is None:
+        return camera
+    pitch, roll = attitude
+    if not (math.isfinite(pitch) and math.isfinite(roll)):
+        raise ViscompassError(f"camera attitude {attitude} is not finite; give pitch and roll in radians")
+    return camera.with_mount(CameraMount(yaw=camera.mount.yaw, pitch=float(pitch), roll=float(roll)))
 
 
 def features_to_map_arrays(
@@ -264,7 +280,7 @@ def build_feature_map(
                 on_progress(view.file)
         if cam not in cameras:
             cameras.append(cam)
-        world, bearing, elevation = features_to_map_arrays(feats, cam, view.heading)
+        world, bearing, elevation = features_to_map_arrays(feats, with_attitude(cam, view.attitude), view.heading)
         finite = np.isfinite(world) & np.isfinite(elevation)  # a calibration may not invert at the edges
         if not finite.all():
             feats, world, bearing, elevation = feats.subset(finite), world[finite], bearing[finite], elevation[finite]
@@ -275,7 +291,7 @@ def build_feature_map(
         parts["pts"].append(feats.points)
         parts["ids"].append(np.full(len(feats), len(images), np.int32))
         heading = float(wrap_2pi(view.heading))
-        images.append(MapImage(view.file, heading, view.x, view.y, cameras.index(cam), len(feats)))
+        images.append(MapImage(view.file, heading, view.x, view.y, cameras.index(cam), len(feats), view.attitude, view.z))
     if not images:
         raise ViscompassError("no usable map image; check the images listed in index.csv")
     if sum(len(d) for d in parts["desc"]) == 0:

@@ -117,8 +117,10 @@ def _consistent(
     range_b = math.dist(lm.xy, pb)
     if min(range_a, range_b) < min_range:
         return False
-    height_a = range_a * math.tan(float(fmap.elevations[ra]))
-    height_b = range_b * math.tan(float(fmap.elevations[rb]))
+    za = fmap.images[int(fmap.image_ids[ra])].z or 0.0  # camera heights (0 when not recorded)
+    zb = fmap.images[int(fmap.image_ids[rb])].z or 0.0
+    height_a = za + range_a * math.tan(float(fmap.elevations[ra]))
+    height_b = zb + range_b * math.tan(float(fmap.elevations[rb]))
     return abs(height_a - height_b) <= height_tolerance + 0.05 * max(abs(height_a), abs(height_b))
 
 

@@ -70,6 +70,12 @@ def map_to_bytes(fmap: FeatureMap) -> bytes:
                 "y": i.y,
                 "camera": i.camera,
                 "n_features": i.n_features,
+                **(
+                    {}
+                    if i.attitude is None
+                    else {"pitch_deg": math.degrees(i.attitude[0]), "roll_deg": math.degrees(i.attitude[1])}
+                ),
+                **({} if i.z is None else {"z": i.z}),
             }
             for i in fmap.images
         ],
@@ -306,7 +312,12 @@ def _check_camera(data: dict[str, Any]) -> CameraModel:
 
 
 def _check_image(data: dict[str, Any], n_cameras: int) -> MapImage:
-    x, y = data.get("x"), data.get("y")
+    x, y, z = data.get("x"), data.get("y"), data.get("z")
+    attitude = None
+    if "pitch_deg" in data or "roll_deg" in data:
+        pitch = _number(data.get("pitch_deg"), "pitch_deg", 90.0)
+        roll = _number(data.get("roll_deg"), "roll_deg", 180.0)
+        attitude = (math.radians(pitch), math.radians(roll))
     return MapImage(
         file=_text(data.get("file"), "image file"),
         heading=math.radians(_number(data.get("heading_deg"), "heading_deg", _MAX_ABS_HEADING_DEG)),
@@ -314,6 +325,8 @@ def _check_image(data: dict[str, Any], n_cameras: int) -> MapImage:
         y=None if y is None else _number(y, "y", _MAX_ABS_POSITION_M),
         camera=_integer(data.get("camera", 0), "image camera", 0, n_cameras - 1),
         n_features=_integer(data.get("n_features", 0), "n_features", 0, _MAX_COUNT),
+        attitude=attitude,
+        z=None if z is None else _number(z, "z", _MAX_ABS_POSITION_M),
     )
 
 

@@ -45,6 +45,20 @@ def parse_triple(text: str) -> tuple[float, float, float]:
     return values[0], values[1], values[2]
 
 
+def parse_attitude(text: str) -> tuple[float, float]:
+    """An argparse type: ``PITCH,ROLL`` in degrees (pitch > 0 looks down, in [-90, 90]; roll > 0
+    puts the right side down, in [-180, 180]), returned as degrees."""
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not two numbers PITCH,ROLL (degrees)") from None
+    if len(values) != 2 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r} is not two numbers PITCH,ROLL (degrees)")
+    if not (-90.0 <= values[0] <= 90.0 and -180.0 <= values[1] <= 180.0):
+        raise argparse.ArgumentTypeError(f"attitude {text!r} is out of range; give pitch in [-90, 90] and roll in [-180, 180]")
+    return values[0], values[1]
+
+
 def positive_float(text: str) -> float:
     """An argparse type: a finite number > 0."""
     try:

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 from .builders import compass_from_args
 from .common import CliContext
-from .options import add_camera_options, add_compass_options, parse_position
+from .options import add_camera_options, add_compass_options, parse_attitude, parse_position
 
 if TYPE_CHECKING:
     from ..io.predictions import PredictionRow
@@ -33,15 +33,25 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="X,Y[,SIGMA]",
         help="position prior (m, field frame; sigma default 1 m) for maps with landmarks",
     )
+    parser.add_argument(
+        "--attitude",
+        type=parse_attitude,
+        metavar="PITCH,ROLL",
+        help="the camera's attitude for the image files, degrees (pitch > 0 looks down, roll > 0 right side down; "
+        "replaces the mount's; a folder's pitch_deg,roll_deg columns give its rows' own)",
+    )
     parser.add_argument("--debug-dir", type=Path, metavar="DIR", help="write images with the matched features drawn")
     add_camera_options(parser)
     parser.set_defaults(func=cmd_predict)
 
 
 def cmd_predict(args: argparse.Namespace, ctx: CliContext) -> int:
+    import math
+
     from ..evaluation.predict_run import PredictInterrupted, collect_inputs, predict_inputs
 
-    inputs = collect_inputs(args.inputs)
+    attitude = None if args.attitude is None else (math.radians(args.attitude[0]), math.radians(args.attitude[1]))
+    inputs = collect_inputs(args.inputs, attitude)
     compass = compass_from_args(args)
     try:
         run = predict_inputs(

@@ -29,6 +29,7 @@ class PredictInput:
     label: str  # the 'file' column
     path: Path
     camera_file: Path | None = None  # the dataset folder's camera.yaml
+    attitude: tuple[float, float] | None = None  # (pitch, roll) rad: the folder's columns, or the caller's
 
 
 @dataclass
@@ -46,10 +47,12 @@ class PredictInterrupted(KeyboardInterrupt):
         self.run = run
 
 
-def collect_inputs(items: list[str]) -> list[PredictInput]:
+def collect_inputs(items: list[str], attitude: tuple[float, float] | None = None) -> list[PredictInput]:
     """Image files as given; dataset folders expanded in their index.csv order (their rows'
     ``file`` prefixed by the folder when several inputs are given, so that labels stay unique).
-    A missing image file is kept: it is reported as a bad item when read."""
+    A missing image file is kept: it is reported as a bad item when read. ``attitude``
+    (``(pitch, roll)``, rad) is the image files' camera attitude; a folder's rows give their own
+    (``pitch_deg,roll_deg`` columns), and rows without them keep the compass's mount."""
     out: list[PredictInput] = []
     for item in items:
         path = Path(item)
@@ -58,9 +61,9 @@ def collect_inputs(items: list[str]) -> list[PredictInput]:
                 raise ViscompassError(f"{path} is a folder without {INDEX_NAME}; give image files or a dataset folder")
             dataset = load_dataset(path, require_heading=False)
             prefix = "" if len(items) == 1 else f"{item.rstrip('/')}/"
-            out.extend(PredictInput(prefix + e.file, e.path, dataset.camera_file) for e in dataset.entries)
+            out.extend(PredictInput(prefix + e.file, e.path, dataset.camera_file, e.attitude) for e in dataset.entries)
         else:
-            out.append(PredictInput(item, path))
+            out.append(PredictInput(item, path, attitude=attitude))
     return out
 
 
@@ -108,7 +111,7 @@ def predict_inputs(
                     if item.camera_file not in cameras:
                         cameras[item.camera_file] = CameraModel.from_camera_info(item.camera_file, compass.camera.mount)
                     camera = cameras[item.camera_file]
-                prediction = compass.predict(image, camera, position)
+                prediction = compass.predict(image, camera, position, item.attitude)
             except ViscompassError as exc:
                 warn(f"{item.label}: {exc}")
                 run.rows.append(PredictionRow.failed(item.label))

@@ -113,7 +113,7 @@ def run_detector(
         try:
             image = read_image(entry.path)
             t0 = time.perf_counter()
-            detections = first.detect(image)
+            detections = first.detect(image, attitude=entry.attitude)  # the row's pitch_deg, roll_deg
             detect_s = time.perf_counter() - t0
         except ViscompassError as exc:
             on_skip(entry.file, str(exc))

@@ -1,8 +1,10 @@
 """Absolute dataset folders (``docs/conventions.md``, "Files").
 
 A folder holds ``index.csv`` with a header containing ``file`` and ``heading_deg`` (degrees,
-counter-clockwise from the field's +x axis), optional ``x,y`` (metres, field frame) and any
-other columns; image paths are relative to the folder; an optional ``camera.yaml`` lies beside it.
+counter-clockwise from the field's +x axis), optional ``x,y`` (metres, field frame), optional
+``pitch_deg,roll_deg`` (the camera's attitude for that image: pitch > 0 looks down, roll > 0 puts
+the right side down, REP 103) and ``z`` (the camera's height, metres), and any other columns;
+image paths are relative to the folder; an optional ``camera.yaml`` lies beside it.
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ if TYPE_CHECKING:
 
 INDEX_NAME = "index.csv"
 CAMERA_NAME = "camera.yaml"
+#: Optional per-image columns: the camera's attitude (degrees) and height (metres).
+ATTITUDE_COLUMNS = ("pitch_deg", "roll_deg", "z")
 
 
 @dataclass(frozen=True)
@@ -37,6 +41,16 @@ class DatasetEntry:
     x: float | None = None
     y: float | None = None
     extra: dict[str, str] = field(default_factory=dict)
+    pitch_deg: float | None = None  # the camera's attitude for this image (> 0 looks down)
+    roll_deg: float | None = None  # > 0 puts the right side down
+    z: float | None = None  # camera height (m)
+
+    @property
+    def attitude(self) -> tuple[float, float] | None:
+        """``(pitch, roll)`` in radians when the row gives a pitch (a missing roll is 0)."""
+        if self.pitch_deg is None:
+            return None
+        return math.radians(self.pitch_deg), math.radians(self.roll_deg or 0.0)
 
 
 @dataclass(frozen=True)
@@ -104,11 +118,19 @@ def load_dataset(root: str | Path, require_heading: bool = True) -> Dataset:
         y = _optional_float(row.get("y"), "y", where)
         if (x is None) != (y is None):
             raise DatasetError(f"{where}: give both x and y or neither")
+        pitch, roll, z = (_optional_float(row.get(c), c, where) for c in ATTITUDE_COLUMNS)
+        if pitch is not None and not -90.0 <= pitch <= 90.0:
+            raise DatasetError(f"{where}: pitch_deg {pitch} is out of range; give -90 to 90 degrees (> 0 looks down)")
+        if roll is not None and not -180.0 <= roll <= 180.0:
+            raise DatasetError(f"{where}: roll_deg {roll} is out of range; give -180 to 180 degrees")
+        if roll is not None and pitch is None:
+            raise DatasetError(f"{where}: roll_deg without pitch_deg; give the camera's pitch too (0 for level)")
         if "\x00" in name:
             raise DatasetError(f"{where}: the file name {name!r} contains a NUL byte; fix the row")
         path = _resolved(root / name)
-        extra = {k: v for k, v in row.items() if k not in ("file", "heading_deg", "x", "y") and v is not None}
-        entries.append(DatasetEntry(name, path, heading, x, y, extra))
+        known = ("file", "heading_deg", "x", "y", *ATTITUDE_COLUMNS)
+        extra = {k: v for k, v in row.items() if k not in known and v is not None}
+        entries.append(DatasetEntry(name, path, heading, x, y, extra, pitch, roll, z))
     if not entries:
         raise DatasetError(f"{index} lists no images; add rows 'file,heading_deg'")
     return Dataset(root=root, entries=tuple(entries))
@@ -130,8 +152,9 @@ def write_index(root: str | Path, entries: list[DatasetEntry]) -> None:
 
     root = Path(root)
     has_xy = any(e.x is not None for e in entries)
+    attitude = [c for c in ATTITUDE_COLUMNS if any(getattr(e, c) is not None for e in entries)]
     extra = list(dict.fromkeys(k for e in entries for k in e.extra))
-    header = ["file", "heading_deg"] + (["x", "y"] if has_xy else []) + extra
+    header = ["file", "heading_deg"] + (["x", "y"] if has_xy else []) + attitude + extra
     with atomic_writer(root / INDEX_NAME, "w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle)
         writer.writerow(header)
@@ -139,6 +162,7 @@ def write_index(root: str | Path, entries: list[DatasetEntry]) -> None:
             row = [e.file, _heading(e.heading_deg)]
             if has_xy:
                 row += [_number(e.x), _number(e.y)]
+            row += [_number(getattr(e, c)) for c in attitude]
             writer.writerow(row + [e.extra.get(k, "") for k in extra])
 
 
@@ -158,9 +182,12 @@ def _number(value: float | None) -> str:
 
 
 def map_views(dataset: Dataset) -> list[MapView]:
-    """The dataset's images as map views (heading in radians, position when given), read lazily."""
+    """The dataset's images as map views (heading in radians, position and attitude when given), read lazily."""
 
-    return [MapView(e.file, math.radians(e.heading_deg or 0.0), partial(read_image, e.path), e.x, e.y) for e in dataset.entries]
+    return [
+        MapView(e.file, math.radians(e.heading_deg or 0.0), partial(read_image, e.path), e.x, e.y, e.attitude, e.z)
+        for e in dataset.entries
+    ]
 
 
 def first_image_size(dataset: Dataset) -> tuple[int, int]:
