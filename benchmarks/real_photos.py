@@ -10,7 +10,8 @@ Per set and detector: views, share answered, median and 90th percentile of the h
 (no answer counts as 180 degrees), share within 2 and 10 degrees, the share of answered views
 whose error is within 2 x heading_std (honesty), the median position error of views whose
 position was solved, the methods that answered, and the frames per second of the whole
-predict (detect + match + estimate). ``--baseline`` adds the same rows from another checkout
+predict (detect + match + estimate), and that of the seed estimator on the same images, timed
+right after each of ours (``seed_fps``). ``--baseline`` adds the same rows from another checkout
 of the package (a subprocess with its ``src`` first on ``PYTHONPATH``), so before and after
 come from one run on one machine; the table prints each figure and its ratio to the baseline.
 
@@ -38,7 +39,7 @@ import numpy as np
 def run_set(folder: Path, detector_name: str, features: int, every: int = 1) -> dict[str, Any]:
     """Build the map of ``folder/map`` (the folder's camera, per-image attitude when the package reads it)
     and predict every view of ``folder/test``."""
-    from viscompass.absolute import AbsoluteCompass, finished_map
+    from viscompass.absolute import AbsoluteCompass, CompassSettings, finished_map
     from viscompass.camera import CameraModel
     from viscompass.features import create_detector
     from viscompass.geometry import angle_diff
@@ -51,6 +52,7 @@ def run_set(folder: Path, detector_name: str, features: int, every: int = 1) -> 
     test = load_dataset(folder / "test")
     camera = CameraModel.from_camera_info(test.camera_file) if test.camera_file else None
     compass = AbsoluteCompass(fmap, camera=camera)
+    seed = AbsoluteCompass(fmap, CompassSettings(estimator="seed"), camera=camera)  # the seed estimator's rate
     takes_attitude = "attitude" in inspect.signature(compass.predict).parameters
     rows = []
     for entry in test.entries[::every]:
@@ -62,12 +64,25 @@ def run_set(folder: Path, detector_name: str, features: int, every: int = 1) -> 
         t0 = time.perf_counter()
         pred = compass.predict(image, **kwargs)
         seconds = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        seed.predict(image)
+        seed_seconds = time.perf_counter() - t0
         err = 180.0 if pred.heading is None else abs(float(np.degrees(angle_diff(pred.heading, math.radians(entry.heading_deg)))))
         std = None if pred.heading is None else math.degrees(pred.estimate.heading_std)
         pos_err = None
         if pred.position is not None and entry.x is not None and entry.y is not None:
             pos_err = math.hypot(pred.position[0] - entry.x, pred.position[1] - entry.y)
-        rows.append({"file": entry.file, "error": err, "std": std, "pos_err": pos_err, "method": pred.method, "s": seconds})
+        rows.append(
+            {
+                "file": entry.file,
+                "error": err,
+                "std": std,
+                "pos_err": pos_err,
+                "method": pred.method,
+                "s": seconds,
+                "seed_s": seed_seconds,
+            }
+        )
     return summarise(rows)
 
 
@@ -91,6 +106,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "median_std_deg": float(np.median([r["std"] for r in answered])) if answered else float("nan"),
         "position_median_m": float(np.median(pos)) if pos else float("nan"),
         "fps": len(rows) / sum(r["s"] for r in rows),
+        "seed_fps": len(rows) / sum(r["seed_s"] for r in rows),
         "methods": methods,
         "errors": [round(float(e), 3) for e in err],
     }
@@ -127,7 +143,7 @@ def pooled(results: dict[str, dict[str, Any]], detectors: list[str]) -> dict[str
 
 def table(now: dict[str, dict[str, Any]], base: dict[str, dict[str, Any]] | None) -> str:
     cols = ["median_deg", "p90_deg", "within_2", "within_10", "within_45", "coverage_2sigma", "median_std_deg"]
-    cols += ["position_median_m", "fps"]
+    cols += ["position_median_m", "fps", "seed_fps"]
     lines = ["set detector | " + " | ".join(cols) + " | methods"]
     for key, r in now.items():
         cells = []

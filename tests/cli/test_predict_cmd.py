@@ -324,3 +324,34 @@ def test_predict_interrupted_keeps_the_finished_rows(built_map, between_dataset,
     assert list(rows[0]) == ["file", "heading_deg", "confidence", "matches"]
     assert [r["file"] for r in rows] == ["0000.png", "0001.png"]
     assert listing(tmp_path) == ["pred.csv"]
+
+
+def test_predict_takes_the_attitude_of_image_files_and_of_a_folders_rows(built_map, panorama, small_camera, tmp_path, capsys):
+    from viscompass.synthetic.panorama import ViewJitter
+
+    headings = BETWEEN[:4]
+    images = [render_view(panorama, small_camera, math.radians(h), ViewJitter(pitch_deg=10.0, roll_deg=8.0)) for h in headings]
+    folder = write_dataset(tmp_path / "tilted", images, headings)
+    assert main(["-q", "predict", "--map", str(built_map), *(str(folder / f"{i:04d}.png") for i in range(4))]) == 0
+    untold = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
+    files = [str(folder / f"{i:04d}.png") for i in range(4)]
+    assert main(["-q", "predict", "--map", str(built_map), *files, "--attitude", "10,8"]) == 0
+    told = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
+    index = folder / "index.csv"
+    lines = index.read_text().splitlines()
+    index.write_text("\n".join([lines[0] + ",pitch_deg,roll_deg"] + [line + ",10,8" for line in lines[1:]]) + "\n")
+    assert main(["-q", "predict", "--map", str(built_map), str(folder)]) == 0
+    columns = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
+
+    def errors(rows):
+        return [abs(angle_diff_deg(float(r["heading_deg"]), h)) for r, h in zip(rows, headings)]
+
+    assert max(errors(told)) < 0.5 and errors(columns) == pytest.approx(errors(told), abs=1e-9)
+    assert np.median(errors(untold)) > np.median(errors(told))
+
+
+@pytest.mark.parametrize("value", ["10", "10,2,3", "91,0", "0,200", "a,b"])
+def test_predict_refuses_an_impossible_attitude(built_map, between_dataset, value, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["predict", "--map", str(built_map), str(between_dataset / "0000.png"), "--attitude", value])
+    assert stop.value.code == 2 and "--attitude" in capsys.readouterr().err

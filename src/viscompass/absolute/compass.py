@@ -287,7 +287,8 @@ class AbsoluteCompass:
         prior: tuple[float, float, float] | None,
     ) -> tuple[HeadingEstimate, tuple[float, float], NDArray[np.float64], str] | None:
         """The 3-D pose from matches to map points (one match per point), when it solves with a
-        heading std within :data:`MAX_POSE_STD`; else ``None``."""
+        heading std within :data:`MAX_POSE_STD` and a centre inside the recording area (as the
+        planar pose); else ``None``."""
         assert self._points3d is not None
         ids = self._points3d.ids[self._map_rows[matched]]
         on_point = np.flatnonzero(ids >= 0)
@@ -296,6 +297,9 @@ class AbsoluteCompass:
         pose = solve_pose3d(self._points3d.xyz[ids[pick]], self._points3d.sigma[ids[pick]], rays[pick], focal_px, prior=prior)
         if pose is None or pose.heading_std > MAX_POSE_STD:
             return None
+        area = self._recording.area() if self._recording is not None else None
+        if area is not None and not (area[0][0] <= pose.centre[0] <= area[1][0] and area[0][1] <= pose.centre[1] <= area[1][1]):
+            return None  # outside where the map was recorded: a mirror configuration or wrong matches
         p_side = field_side_probability(pose.heading, pose.heading_std, pose.confidence, votes)
         answer = HeadingEstimate(
             pose.heading, pose.confidence, estimate.matches, float(pose.inliers.sum()), pose.heading_std, p_side, "pose3d"

@@ -55,10 +55,14 @@ from .feature_map import FeatureMap
 PIXEL_SIGMA = 1.0
 #: RANSAC inlier threshold (px, converted to an angle with the focal length).
 INLIER_PX = 6.0
-#: Inliers a 3-D pose needs beyond the minimal pair before it answers (a pose verified by few
-#: points is not trusted over the bearing votes).
-MIN_INLIERS = 8
+#: Inliers a 3-D pose needs before it answers. Wrong matches are not uniform clutter (repeated
+#: texture, a biased map): a handful of them can agree on a wrong pose, and with ``2k - 4``
+#: degrees of freedom the median-based variance factor of a few points is itself too uncertain to
+#: widen the std enough. On the shared fountain views, the poses from 8 inliers were the wrong
+#: ones (5 and 8 degrees off with a 2 and 3 degree std); the planar pose or the votes answer instead.
+MIN_INLIERS = 12
 RANSAC_SAMPLES = 300
+RANSAC_BATCH = 50
 #: Scale of the Cauchy loss of the refinement, in sigmas of the normalised residuals.
 CAUCHY_SCALE = 3.0
 EVIDENCE_SCALE = 3.0
@@ -291,21 +295,11 @@ def solve_pose3d(
     if n < MIN_INLIERS:
         return None
     thr = INLIER_PX / focal_px
-    rng = np.random.default_rng(seed)
-    i = rng.integers(0, n, RANSAC_SAMPLES)
-    j = (i + rng.integers(1, n, RANSAC_SAMPLES)) % n
-    heads, centres = upright_p2p(xyz[i], xyz[j], rays[i], rays[j])
-    if heads.size == 0:
+    best = _ransac(xyz, rays, thr, np.random.default_rng(seed))
+    if best is None:
         return None
-    err = _angles(_predicted(xyz, heads, centres), rays)  # (M, N)
-    cost = np.minimum(err, thr) ** 2  # MSAC
-    best = int(np.argmin(cost.sum(axis=1)))
-    inl = err[best] < thr
-    if int(inl.sum()) < MIN_INLIERS:
-        return None
-    sigma = np.sqrt(
-        (PIXEL_SIGMA / focal_px) ** 2 + (point_sigma / np.maximum(np.linalg.norm(xyz - centres[best], axis=1), 1e-3)) ** 2
-    )
+    heading0, centre0, inl = best
+    sigma = np.sqrt((PIXEL_SIGMA / focal_px) ** 2 + (point_sigma / np.maximum(np.linalg.norm(xyz - centre0, axis=1), 1e-3)) ** 2)
     # a tangent basis at each observed ray
     helper = np.where(np.abs(rays[:, 2:3]) < 0.9, np.array([[0.0, 0.0, 1.0]]), np.array([[1.0, 0.0, 0.0]]))
     e1 = np.cross(rays, helper)
@@ -320,12 +314,15 @@ def solve_pose3d(
         jp = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]]) / ps
         return np.concatenate([r, [(p[1] - px) / ps, (p[2] - py) / ps]]), np.vstack([jac, jp])
 
-    p0 = np.concatenate([[heads[best]], centres[best]])
-    for _ in range(2):  # refine, re-classify the inliers at the refined pose, refine again
+    p0 = np.concatenate([[heading0], centre0])
+    for _ in range(2):  # refine, re-classify the inliers at the refined pose, refine again if they changed
         p0 = _refine(partial(residuals, sel=inl), p0)
-        inl = _angles(_predicted(xyz, p0[:1], p0[None, 1:]), rays)[0] < thr
-        if int(inl.sum()) < MIN_INLIERS:
+        again = _angles(_predicted(xyz, p0[:1], p0[None, 1:]), rays)[0] < thr
+        if int(again.sum()) < MIN_INLIERS:
             return None
+        if np.array_equal(again, inl):
+            break
+        inl = again
     res, jac = residuals(p0, inl)
     normal = jac.T @ jac
     if np.linalg.cond(normal) > 1e12:
@@ -337,6 +334,34 @@ def solve_pose3d(
     extra = int(inl.sum()) - 2
     confidence = (1.0 - math.exp(-extra / EVIDENCE_SCALE)) * math.exp(-((heading_std / GEOMETRY_SCALE) ** 2))
     return Pose3D(float(wrap_2pi(p0[0])), p0[1:].copy(), cov, inl, float(confidence))
+
+
+def _ransac(
+    xyz: NDArray[np.float64], rays: NDArray[np.float64], thr: float, rng: np.random.Generator
+) -> tuple[float, NDArray[np.float64], NDArray[np.bool_]] | None:
+    """The MSAC-best upright P2P pose over batches of samples, stopping once enough samples were
+    drawn for a 99.9 % chance of an all-inlier pair at the best inlier ratio so far (Fischler &
+    Bolles 1981; at most :data:`RANSAC_SAMPLES`)."""
+    n = len(xyz)
+    best: tuple[float, float, NDArray[np.float64], NDArray[np.bool_]] | None = None  # cost, heading, centre, inliers
+    drawn, needed = 0, RANSAC_SAMPLES
+    while drawn < min(needed, RANSAC_SAMPLES):
+        i = rng.integers(0, n, RANSAC_BATCH)
+        j = (i + rng.integers(1, n, RANSAC_BATCH)) % n
+        drawn += RANSAC_BATCH
+        heads, centres = upright_p2p(xyz[i], xyz[j], rays[i], rays[j])
+        if heads.size == 0:
+            continue
+        err = _angles(_predicted(xyz, heads, centres), rays)  # (M, N)
+        cost = np.sum(np.minimum(err, thr) ** 2, axis=1)  # MSAC
+        k = int(np.argmin(cost))
+        if best is None or cost[k] < best[0]:
+            best = (float(cost[k]), float(heads[k]), centres[k], err[k] < thr)
+            w = float(best[3].mean())
+            needed = int(math.ceil(math.log(1e-3) / math.log(max(1e-12, 1.0 - w * w)))) if w < 1.0 else 0
+    if best is None or int(best[3].sum()) < MIN_INLIERS:
+        return None
+    return best[1], best[2], best[3]
 
 
 def _residuals(
@@ -361,8 +386,8 @@ def _residuals(
         axis=2,
     )
     # (I - u u^T) dq / |q|, then onto the tangent basis
-    du = (dq - u[:, :, None] * np.einsum("ni,nij->nj", u, dq)[:, None, :]) / norm[:, None, None]
-    jac = np.concatenate([np.einsum("ni,nij->nj", e1, du), np.einsum("ni,nij->nj", e2, du)]) / np.tile(sigma, 2)[:, None]
+    du = (dq - u[:, :, None] * np.sum(u[:, :, None] * dq, axis=1)[:, None, :]) / norm[:, None, None]
+    jac = np.concatenate([np.sum(e1[:, :, None] * du, axis=1), np.sum(e2[:, :, None] * du, axis=1)]) / np.tile(sigma, 2)[:, None]
     return r, jac
 
 
@@ -382,8 +407,9 @@ def _refine(f: Residuals, p: NDArray[np.float64], iterations: int = 8, scale: fl
         rq, jq = f(q)
         cq = float(np.sum(np.log1p((rq / scale) ** 2)))
         if cq < cost:
+            converged = cost - cq < 1e-6 * cost or np.max(np.abs(step)) < 1e-9
             p, r, jac, cost, lam = q, rq, jq, cq, lam * 0.3
-            if np.max(np.abs(step)) < 1e-9:
+            if converged:
                 break
         else:
             lam *= 10.0
