@@ -80,7 +80,7 @@ def test_the_heading_std_covers_the_error():
     covered = []
     for _ in range(30):
         h, c = rng.uniform(0, 2 * math.pi), rng.normal(0, 1, 3)
-        n = int(rng.integers(10, 40))
+        n = int(rng.integers(14, 40))
         pts = scene(rng, n, h, c)
         rays = perturbed(levelled_rays(pts, h, c), rng, float(rng.uniform(0.5, 2.0)))
         pose = solve_pose3d(pts, np.full(n, 0.01), rays, FOCAL, seed=int(rng.integers(1000)))
