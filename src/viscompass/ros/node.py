@@ -524,12 +524,10 @@ class Recorder:
             root.mkdir(parents=True, exist_ok=True)
             write_bytes_atomic(root / f"{name}.png", png.tobytes())
             attitude = self.attitudes[-1]
-            extra = (
-                {}
-                if attitude is None
-                else {"pitch_deg": f"{math.degrees(attitude[0]):.6f}", "roll_deg": f"{math.degrees(attitude[1]):.6f}"}
+            pitch, roll = (None, None) if attitude is None else (math.degrees(attitude[0]), math.degrees(attitude[1]))
+            self._entries.append(
+                DatasetEntry(f"{name}.png", root / f"{name}.png", math.degrees(heading), pitch_deg=pitch, roll_deg=roll)
             )
-            self._entries.append(DatasetEntry(f"{name}.png", root / f"{name}.png", math.degrees(heading), extra=extra))
             write_index(root, self._entries)
             camera = self._camera(self.captured[0][2])
             text = None if camera is None else camera_info_yaml(camera)
