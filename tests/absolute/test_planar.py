@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from viscompass.absolute.estimators import DEFAULT_STD_FLOOR
 from viscompass.absolute.planar import (
     DegenerateGeometry,
     predicted_bearings,
@@ -158,4 +159,7 @@ def test_pose_std_grows_when_bearings_disagree_more_than_their_sigma():
     exact, scattered = solve_pose(table, rows, clean), solve_pose(table, rows, noisy)
     assert exact is not None and scattered is not None and scattered.pose.inliers.all()
     assert abs(math.remainder(exact.pose.heading - truth[2], 2 * math.pi)) < 1e-9
-    assert scattered.pose.heading_std > 1.3 * exact.pose.heading_std  # 3 dof with chi-square ~ 2 per dof
+    # beyond the model-error floor both carry (added in quadrature): 3 dof with chi-square ~ 2 per dof
+    floor = DEFAULT_STD_FLOOR
+    excess = [math.sqrt(max(0.0, a.pose.heading_std**2 - floor**2)) for a in (exact, scattered)]
+    assert excess[1] > 1.3 * excess[0]

@@ -164,7 +164,9 @@ def test_run_writes_a_bag_with_inputs_pose_and_confidence(capsys, bag_files, bag
         assert 0 < cov[5, 5] < math.radians(3) ** 2  # yaw variance from the estimate's spread
         assert np.all(np.diag(cov)[:5] == UNKNOWN_VARIANCE) and np.count_nonzero(cov - np.diag(np.diag(cov))) == 0
     confidences = [m.data for _, m in _read_topic(out, bag_writer.CONFIDENCE_TOPIC)]
-    assert len(confidences) == 16 and min(confidences) > 0.9
+    # the map's own views: confident (the raw confidence counts only the votes beyond chance, so a
+    # view with few features is not certain)
+    assert len(confidences) == 16 and min(confidences) > 0.75 and np.median(confidences) > 0.95
     sides = [m.data for _, m in _read_topic(out, bag_writer.FIELD_SIDE_TOPIC)]
     clear = [i for i, h in enumerate(HEADINGS) if abs(math.cos(math.radians(h))) > 0.1]  # not side-on
     assert [sides[i] > 0.5 for i in clear] == [math.cos(math.radians(HEADINGS[i])) > 0 for i in clear]

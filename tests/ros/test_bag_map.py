@@ -123,7 +123,7 @@ def test_a_map_from_a_moving_head_keeps_each_frames_attitude(tmp_path, panorama)
     assert (result.frames, result.skipped) == (7, 1) and "frame 6" in warnings[0]
     camera_headings = [math.degrees(i.heading) for i in result.fmap.images[:3]]
     assert camera_headings == pytest.approx([(b + math.degrees(hd[0])) % 360 for b, hd in zip(base[:3], head[:3])], abs=1e-6)
-    pitches = sorted({round(math.degrees(c.mount.pitch), 6) for c in result.fmap.cameras})
+    pitches = sorted({round(math.degrees(i.attitude[0] if i.attitude else 0.0), 6) for i in result.fmap.images})
     assert pitches == [0.0, 5.0, 10.0, 15.0]
     compass = AbsoluteCompass(result.fmap, camera=camera)  # a level, unpanned query at a heading between the frames
     p = compass.predict(render_view(panorama, camera, math.radians(100.0)))

@@ -394,7 +394,7 @@ def test_a_recording_on_a_moving_head_keeps_each_captures_attitude(tmp_path, pan
     rec.offer(image_message_of(view, (12, 0)))  # the head's transforms end at 10.1 s
     assert not rec.capture(0.0)
     fmap = rec.build()
-    assert math.degrees(fmap.cameras[fmap.images[0].camera].mount.pitch) == pytest.approx(10.0)
+    assert fmap.images[0].attitude is not None and math.degrees(fmap.images[0].attitude[0]) == pytest.approx(10.0)
     views = map_views(load_dataset(tmp_path / "caps"))  # what map build reads again
     assert views[0].attitude == pytest.approx((math.radians(10), 0.0))
     assert views[0].heading == pytest.approx(0.5 + math.radians(30), abs=1e-8)

@@ -274,8 +274,7 @@ def build_feature_map(
         try:
             image = view.load()
             feats = detector.detect(image, mask)  # validates the image first
-            cam = camera if view.attitude is None else camera.with_mount(CameraMount(camera.mount.yaw, *view.attitude))
-            cam = cam.scaled_to(image.shape[1], image.shape[0])
+            cam = camera.scaled_to(image.shape[1], image.shape[0])  # the attitude is the image's (MapImage), not a camera's
         except ViscompassError as exc:
             if on_skip is None:
                 raise
