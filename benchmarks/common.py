@@ -4,6 +4,12 @@ of game-like frames (random headings, tilt, light, blur, noise) rendered from it
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -12,6 +18,7 @@ from viscompass.absolute import FeatureMap, MapView, build_feature_map, compact_
 from viscompass.camera import CameraModel
 from viscompass.data import DEFAULT_PANORAMA, data_path
 from viscompass.features import create_detector
+from viscompass.ros import NodeParams
 from viscompass.synthetic.panorama import random_jitter, render_view
 
 
@@ -28,3 +35,44 @@ def courtyard(frames: int, seed: int = 7) -> tuple[CameraModel, FeatureMap, list
     headings = rng.uniform(0, 360, frames)
     images = [render_view(pano, camera, math.radians(h), random_jitter(rng), rng) for h in headings]
     return camera, fmap, images, headings
+
+
+#: The node parameters the ROS benchmarks set (their topics, under a prefix of their own).
+NODE_TOPIC_KEYS = ("image_topic", "camera_info_topic", "pose_topic", "confidence_topic", "field_side_topic", "imu_topic")
+
+
+def bench_node_params(prefix: str, imu: bool = False) -> NodeParams:
+    """Node parameters on topics under ``prefix`` (an IMU topic with ``imu``: the node fuses)."""
+    return NodeParams(
+        image_topic=f"{prefix}/image_raw",
+        camera_info_topic=f"{prefix}/camera_info",
+        pose_topic=f"{prefix}/pose",
+        confidence_topic=f"{prefix}/confidence",
+        field_side_topic=f"{prefix}/field_side",
+        imu_topic=f"{prefix}/imu" if imu else "",
+    )
+
+
+def start_node(
+    work: Path, map_path: Path, params: NodeParams, domain: int, stats_path: Path, src: Path | None = None
+) -> subprocess.Popen:
+    """``viscompass ros-node`` on ``map_path`` with ``params`` (written to ``work/params.yaml``) in
+    domain ``domain``, its output in ``work/node.log``; ``src``: the source tree to run (default: the
+    interpreter's own)."""
+    (work / "params.yaml").write_text(
+        "visual_compass:\n  ros__parameters:\n" + "".join(f"    {k}: '{getattr(params, k)}'\n" for k in NODE_TOPIC_KEYS)
+    )
+    command = [sys.executable, "-m", "viscompass.cli", "ros-node", "--map", str(map_path)]
+    command += ["--params-file", str(work / "params.yaml"), "--domain-id", str(domain), "--stats", str(stats_path)]
+    env = {**os.environ, "PYTHONPATH": str(src)} if src is not None else None
+    log = (work / "node.log").open("w")
+    return subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env)
+
+
+def wait_until_matched(driver: Any, proc: subprocess.Popen, work: Path, timeout: float = 60.0) -> None:
+    """Wait until the node subscribes to ``driver``'s images; exit with the node's log if it dies or never does."""
+    deadline = time.monotonic() + timeout
+    while not driver.matched():
+        if time.monotonic() > deadline or proc.poll() is not None:
+            raise SystemExit((work / "node.log").read_text())
+        time.sleep(0.05)

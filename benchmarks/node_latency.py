@@ -21,7 +21,6 @@ import argparse
 import json
 import os
 import signal
-import subprocess
 import sys
 import tempfile
 import threading
@@ -33,9 +32,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from benchmarks.common import courtyard  # noqa: E402
+from benchmarks.common import bench_node_params, courtyard, start_node, wait_until_matched  # noqa: E402
 from viscompass.absolute import AbsoluteCompass, save_map  # noqa: E402
-from viscompass.ros import NodeParams  # noqa: E402
 from viscompass.ros.dds_camera import CameraDriver, CompassListener, loopback_config  # noqa: E402
 
 
@@ -95,42 +93,13 @@ def run_node(src: Path, fusing: bool, args: argparse.Namespace, work: Path, map_
     from viscompass.ros.dds import DdsTransport
 
     domain = 1 + (os.getpid() * 13 + int(time.time() * 10)) % 200
-    prefix = f"/bench{os.getpid()}"
-    params = NodeParams(
-        image_topic=f"{prefix}/image_raw",
-        camera_info_topic=f"{prefix}/camera_info",
-        pose_topic=f"{prefix}/pose",
-        confidence_topic=f"{prefix}/confidence",
-        field_side_topic=f"{prefix}/field_side",
-        imu_topic=f"{prefix}/imu" if fusing else "",
-    )
-    keys = ("image_topic", "camera_info_topic", "pose_topic", "confidence_topic", "field_side_topic", "imu_topic")
-    (work / "params.yaml").write_text(
-        "visual_compass:\n  ros__parameters:\n" + "".join(f"    {k}: '{getattr(params, k)}'\n" for k in keys)
-    )
+    params = bench_node_params(f"/bench{os.getpid()}", imu=fusing)
     stats_path = work / f"stats_{domain}.json"
-    log = (work / "node.log").open("w")
-    env = {**os.environ, "PYTHONPATH": str(src)}
-    command = [
-        sys.executable,
-        "-m",
-        "viscompass.cli",
-        "ros-node",
-        "--map",
-        str(map_path),
-        "--params-file",
-        str(work / "params.yaml"),
-    ]
-    command += ["--domain-id", str(domain), "--stats", str(stats_path)]
-    proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env)
+    proc = start_node(work, map_path, params, domain, stats_path, src)
     dds = DdsTransport(domain, print)
     driver, listener = CameraDriver(dds, params), CompassListener(dds, params)
     imu = ImuDriver(dds, params.imu_topic, args.imu_rate) if fusing else None
-    deadline = time.monotonic() + 60
-    while not driver.matched():
-        if time.monotonic() > deadline or proc.poll() is not None:
-            raise SystemExit((work / "node.log").read_text())
-        time.sleep(0.05)
+    wait_until_matched(driver, proc, work)
     if imu is not None:
         imu.start()
     for img in images[:10]:  # warm up the node

@@ -18,7 +18,6 @@ import json
 import os
 import random
 import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -27,9 +26,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from benchmarks.common import courtyard  # noqa: E402
+from benchmarks.common import bench_node_params, courtyard, start_node, wait_until_matched  # noqa: E402
 from viscompass.absolute import save_map  # noqa: E402
-from viscompass.ros import NodeParams  # noqa: E402
 from viscompass.ros.dds_camera import CameraDriver, CompassListener, image_message, loopback_config  # noqa: E402
 
 DAMAGE = ("truncated data", "unknown encoding", "wrong step", "declares 30000x30000", "zero size")
@@ -74,41 +72,13 @@ def main(argv: list[str] | None = None) -> int:
     domain = 1 + (os.getpid() * 17 + int(time.time())) % 200
     map_path = work / "map.vcmap"
     save_map(fmap, map_path)
-    prefix = f"/soak{os.getpid()}"
-    params = NodeParams(
-        image_topic=f"{prefix}/image_raw",
-        camera_info_topic=f"{prefix}/camera_info",
-        pose_topic=f"{prefix}/pose",
-        confidence_topic=f"{prefix}/confidence",
-        field_side_topic=f"{prefix}/field_side",
-    )
-    names = ("image_topic", "camera_info_topic", "pose_topic", "confidence_topic", "field_side_topic")
-    (work / "params.yaml").write_text(
-        "visual_compass:\n  ros__parameters:\n" + "".join(f"    {k}: {getattr(params, k)}\n" for k in names)
-    )
+    params = bench_node_params(f"/soak{os.getpid()}")
     from viscompass.ros.dds import DdsTransport
 
-    log = (work / "node.log").open("w")
-    command = [
-        sys.executable,
-        "-m",
-        "viscompass.cli",
-        "ros-node",
-        "--map",
-        str(map_path),
-        "--params-file",
-        str(work / "params.yaml"),
-    ]
-    command += ["--domain-id", str(domain), "--stats", str(work / "stats.json")]
-    proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
+    proc = start_node(work, map_path, params, domain, work / "stats.json")
     dds = DdsTransport(domain, print)
     driver, listener = CameraDriver(dds, params), CompassListener(dds, params)
-    deadline = time.monotonic() + 60
-    while not driver.matched():
-        if time.monotonic() > deadline or proc.poll() is not None:
-            print((work / "node.log").read_text())
-            return 1
-        time.sleep(0.05)
+    wait_until_matched(driver, proc, work)
     rng = random.Random(5)
     samples: list[tuple[float, float]] = []
     sent = bad_sent = 0

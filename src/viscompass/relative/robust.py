@@ -17,8 +17,22 @@ from numpy.typing import NDArray
 from ..geometry import MAD_TO_SIGMA
 
 
+class _Inliers:
+    """``count`` and ``inlier_ratio`` of a fit's ``inliers`` mask."""
+
+    inliers: NDArray[np.bool_]
+
+    @property
+    def count(self) -> int:
+        return int(self.inliers.sum())
+
+    @property
+    def inlier_ratio(self) -> float:
+        return float(self.inliers.mean()) if self.inliers.size else 0.0
+
+
 @dataclass(frozen=True)
-class RobustMean:
+class RobustMean(_Inliers):
     """A robust weighted mean of small angles (rad).
 
     Attributes
@@ -33,14 +47,6 @@ class RobustMean:
     std: float
     spread: float
     inliers: NDArray[np.bool_]
-
-    @property
-    def count(self) -> int:
-        return int(self.inliers.sum())
-
-    @property
-    def inlier_ratio(self) -> float:
-        return float(self.inliers.mean()) if self.inliers.size else 0.0
 
 
 def weighted_median(values: NDArray, weights: NDArray) -> float:
@@ -128,7 +134,7 @@ def robust_mean(
 
 
 @dataclass(frozen=True)
-class RobustPlane:
+class RobustPlane(_Inliers):
     """A robust weighted fit ``value ~ offset + slope . position`` of small angles (rad).
 
     Attributes
@@ -146,14 +152,6 @@ class RobustPlane:
     std: float
     spread: float
     inliers: NDArray[np.bool_]
-
-    @property
-    def count(self) -> int:
-        return int(self.inliers.sum())
-
-    @property
-    def inlier_ratio(self) -> float:
-        return float(self.inliers.mean()) if self.inliers.size else 0.0
 
     def at(self, positions: NDArray) -> NDArray[np.float64]:
         """The fitted value at ``positions`` (reshaped to (N, 2), pixels from the origin)."""
