@@ -5,8 +5,10 @@ A minute of a robot turning (a sinusoid of 40 deg/s), a 200 Hz z gyro (bias 0.1 
 5 % without an answer), fed as the node feeds them: per frame the IMU samples buffered since
 the last one, then the fix and the belief. Reported per tree (this one and ``--baseline-src``,
 e.g. the base commit checked out elsewhere, each run in its own process, alternating
-``--repeats`` times): the per-frame time (median, p99, ms), the fused heading's error (median,
-p90, max, deg), the mass on the wrong half, and the final bias error.
+``--repeats`` times): the per-frame CPU time (``time.thread_time``, median, p99, ms; a loaded
+machine does not inflate it as it does wall time), the fused heading's error (median, p90, max,
+deg), the mass on the wrong half, the final bias error, and the largest difference between the
+two trees' fused headings frame by frame (0 when a change is a pure speed-up).
 
     python benchmarks/fusion_speed.py --baseline-src ../roshead-base/src -o benchmarks/results/fusion_speed.json
 """
@@ -51,11 +53,11 @@ def run_tree(seconds: float) -> dict[str, float]:
     s = stream(seconds)
     fusion = OnlineFusion()
     batched = hasattr(fusion, "gyro_samples")
-    per_frame, errors, wrong_half = [], [], []
+    per_frame, errors, wrong_half, headings = [], [], [], []
     j = 0
     belief = None
     for k, t in enumerate(s["t_fix"]):
-        start = time.perf_counter()
+        start = time.thread_time()
         stop = int(np.searchsorted(s["t_imu"], t, side="right"))
         if batched:
             fusion.gyro_samples(s["t_imu"][j:stop], s["gyro"][j:stop])
@@ -67,7 +69,8 @@ def run_tree(seconds: float) -> dict[str, float]:
             belief = fusion.fix(float(t), None, 0.0, None)
         else:
             belief = fusion.fix(float(t), float(s["h_fix"][k]), float(s["conf"][k]), math.radians(2.0))
-        per_frame.append(time.perf_counter() - start)
+        per_frame.append(time.thread_time() - start)
+        headings.append(math.nan if belief is None else belief.heading)
         if belief is not None and t > 2.0:  # after the bias has settled a little
             truth = float(np.interp(t, s["t_imu"], s["truth"]))
             err = abs(math.degrees(math.remainder(belief.heading - truth, 2 * math.pi)))
@@ -84,6 +87,7 @@ def run_tree(seconds: float) -> dict[str, float]:
         "error_deg_max": round(float(e.max()), 4),
         "wrong_half_mass_mean": float(f"{float(np.mean(wrong_half)):.3g}"),
         "bias_error_deg_s": round(abs(math.degrees(belief.bias) - 0.1), 4),
+        "headings": headings,  # per frame (rad): compared between the trees, then dropped
     }
 
 
@@ -112,6 +116,10 @@ def main(argv: list[str] | None = None) -> int:
         "camera_hz": 30,
         "load_average_1_5_15": [round(v, 2) for v in os.getloadavg()],
     }
+    headings = {name: np.asarray(items[0].pop("headings")) for name, items in runs.items()}
+    for items in runs.values():
+        for r in items[1:]:
+            r.pop("headings")
     for name, items in runs.items():  # timing: the median over repeats; accuracy: identical in every repeat
         merged = dict(items[0])
         for key in ("frame_ms_median", "frame_ms_p99"):
@@ -121,6 +129,10 @@ def main(argv: list[str] | None = None) -> int:
     assert isinstance(this, dict) and isinstance(base, dict)
     result["frame_ms_median_this_over_baseline"] = round(this["frame_ms_median"] / base["frame_ms_median"], 3)
     result["frame_ms_p99_this_over_baseline"] = round(this["frame_ms_p99"] / base["frame_ms_p99"], 3)
+    a, b = headings["this"], headings["baseline"]
+    same = a.size == b.size and bool(np.array_equal(np.isnan(a), np.isnan(b)))
+    diff = np.abs(np.angle(np.exp(1j * (a - b)))) if same else np.array([math.inf])
+    result["fused_heading_max_diff_deg"] = float(np.degrees(np.nanmax(diff))) if diff.size else 0.0
     print(json.dumps(result, indent=2))
     if args.output:
         args.output.write_text(json.dumps(result, indent=2) + "\n")

@@ -319,8 +319,9 @@ class HeadingFilter:
         """Shift bias row ``i`` by ``shifts[i]`` (rad) and blur every row by ``variance`` (rad^2):
         ``P_i(k) *= exp(-1j k shift_i) exp(-variance k^2 / 2)`` on the rows' spectra."""
         spectrum = np.fft.rfft(self.p, axis=1)
-        blur = np.exp(-0.5 * variance * self._k**2)[None, :]
-        spectrum *= phase_ramps(np.asarray(shifts, dtype=np.float64), self._k.size) * blur
+        ramps = phase_ramps(np.asarray(shifts, dtype=np.float64), self._k.size)
+        ramps *= np.exp(-0.5 * variance * self._k**2)[None, :]  # the blur, in place: one (bias x modes) table less
+        spectrum *= ramps
         self.p = np.fft.irfft(spectrum, n=self.settings.bins, axis=1)
         np.clip(self.p, 0.0, None, out=self.p)
         self._normalise()
@@ -359,9 +360,10 @@ class HeadingFilter:
 
     def _kidnap_mix(self, share: float) -> None:
         share = min(max(share, 0.0), 1.0)
-        if share > 0:
-            rows = self.p.sum(axis=1, keepdims=True)
-            self.p = (1.0 - share) * self.p + share * rows / self.settings.bins
+        if share > 0:  # in place, the same arithmetic as (1 - share) p + share rows / bins
+            floor = share * self.p.sum(axis=1, keepdims=True) / self.settings.bins
+            self.p *= 1.0 - share
+            self.p += floor
 
     def _normalise(self) -> None:
         total = float(self.p.sum())

@@ -31,6 +31,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 TWO_PI = 2.0 * math.pi
+#: exp(-x^2 / 2) is exactly 0.0 in float64 for x beyond 38.6 (with a margin for rounding)
+_UNDERFLOW_SIGMAS = 40.0
 
 
 def wrapped_normal(delta: NDArray, sigma: float, terms: int = 2) -> NDArray[np.float64]:
@@ -59,6 +61,10 @@ def wrapped_normal(delta: NDArray, sigma: float, terms: int = 2) -> NDArray[np.f
     d = d - TWO_PI * np.floor((d + math.pi) / TWO_PI)
     total = np.zeros_like(d)
     for k in range(-terms, terms + 1):
+        # |d + 2 pi k| >= (2 |k| - 1) pi: a winding that far in sigmas is exactly 0.0 in float64
+        # everywhere (exp underflows below -745), so skipping it leaves the sum bit for bit the same
+        if k != 0 and (2 * abs(k) - 1) * math.pi / sigma > _UNDERFLOW_SIGMAS:
+            continue
         total += np.exp(-0.5 * ((d + TWO_PI * k) / sigma) ** 2)
     return total / (sigma * math.sqrt(TWO_PI))
 
