@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from cyclonedds.idl._machinery import StructMachine
+from cyclonedds.idl._support import Buffer, Endianness
 from rosbags.typesys import Stores, get_typestore
 
 from viscompass.ros import messages as m
@@ -109,3 +111,32 @@ def test_dds_topic_names() -> None:
     assert m.dds_topic("image_raw") == "rt/image_raw"
     assert m.dds_topic("/visual_compass/pose") == "rt/visual_compass/pose"
     assert m.dds_topic("camera_info", "/robot1") == "rt/robot1/camera_info"
+
+
+def _generic_imu(data: bytes) -> m.Imu:
+    """The binding's own decoder of an Imu sample (what :class:`m._ImuMachine` replaces)."""
+    buffer = Buffer(data, align_offset=4)
+    buffer.read("b", 1)
+    version = buffer.read("b", 1)
+    buffer.set_endianness(Endianness.Little if version & 1 else Endianness.Big)
+    buffer.read("b", 2)
+    buffer._align_max = 4 if version > 3 else 8
+    idl = m.Imu.__idl__
+    return StructMachine.deserialize(idl.v2_machine if version > 3 else idl.v1_machine, buffer)
+
+
+@pytest.mark.parametrize("frame_id", ["", "imu_link", "capteur_inertiel_é", "x" * 7])
+@pytest.mark.parametrize("version_2", [False, True])
+def test_the_one_pass_imu_decoder_gives_the_bindings_message(frame_id, version_2) -> None:
+    rng = np.random.default_rng(len(frame_id))
+    v = [float(x) for x in rng.normal(size=37)]
+    msg = m.Imu(
+        m.Header(m.Time(-3, 999_999_999), frame_id), m.Quaternion(*v[:4]), v[4:13], m.Vector3(*v[13:16]), v[16:25],
+        m.Vector3(*v[25:28]), v[28:37],
+    )  # fmt: skip
+    data = bytes(msg.serialize(use_version_2=version_2))
+    assert isinstance(m.Imu.__idl__.v1_machine, m._ImuMachine)
+    fast, generic = m.Imu.deserialize(data), _generic_imu(data)
+    assert fast == generic == msg
+    assert type(fast.orientation_covariance) is type(generic.orientation_covariance) is list
+    assert bytes(fast.serialize(use_version_2=version_2)) == data  # serialising is the binding's, unchanged

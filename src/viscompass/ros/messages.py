@@ -4,16 +4,18 @@ ROS 2 maps ``pkg/msg/Name`` to the DDS type ``pkg::msg::dds_::Name_`` and a topi
 the DDS topic ``rt/name``; samples are plain (XCDR1, final) CDR. The image ``data`` fields are
 declared ``sequence<uint8>`` as in ROS 2 (so the type information is ROS 2's), but encoded
 and decoded as one block of bytes (:func:`_octet_block`): the same bytes on the wire, and 20x
-faster in Python than the binding's list of integers.
+faster in Python than the binding's list of integers. ``sensor_msgs/Imu`` samples (200 Hz and
+more, on the thread that also delivers the images) are decoded in one pass (:class:`_ImuMachine`):
+the same object as the binding's decoder, in about a quarter of its CPU time.
 """
 
 # no "from __future__ import annotations": cyclonedds resolves these annotations at runtime
 
 from dataclasses import dataclass, field
-from typing import cast
+from typing import Any, cast
 
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl._machinery import BytesMachine, StructMachine
+from cyclonedds.idl._machinery import BytesMachine, DeserializeKind, KeyEnabled, StructMachine
 from cyclonedds.idl.types import array, float32, float64, int32, sequence, uint8, uint32
 
 
@@ -179,3 +181,47 @@ def _octet_block(cls: type[IdlStruct], member: str) -> None:
 
 _octet_block(Image, "data")
 _octet_block(CompressedImage, "data")
+
+#: the 37 doubles of an Imu after its header (orientation, covariance, angular velocity, covariance,
+#: linear acceleration, covariance): contiguous once aligned, in XCDR1 and XCDR2 alike
+_IMU_DOUBLES = "4d9d3d9d3d9d"
+
+
+class _ImuMachine(StructMachine):
+    """The binding's Imu machine with a one-pass decoder of data samples: the header's stamp and
+    ``frame_id`` string, then the doubles with one ``struct.unpack``. Serialising, keys and
+    other kinds of samples are the binding's own."""
+
+    def __init__(self, machine: StructMachine) -> None:
+        super().__init__(machine.type, machine.members_machines, machine.keylist)
+
+    def deserialize(
+        self, buffer: Any, deserialize_kind: Any = DeserializeKind.DataSample, key_enabled: Any = KeyEnabled.InKeylist
+    ) -> Any:
+        if deserialize_kind != DeserializeKind.DataSample:
+            return super().deserialize(buffer, deserialize_kind, key_enabled)
+        buffer.align(4)
+        sec, nanosec, length = buffer.read_multi("iII", 12)
+        frame_id = buffer.read_bytes(length - 1).decode("utf-8")
+        buffer.read("b", 1)  # the string's terminating NUL
+        buffer.align(8)  # capped at 4 by an XCDR2 buffer, as the binding aligns
+        v = buffer.read_multi(_IMU_DOUBLES, 37 * 8)
+        return Imu(
+            Header(Time(sec, nanosec), frame_id),
+            Quaternion(*v[0:4]),
+            list(v[4:13]),
+            Vector3(*v[13:16]),
+            list(v[16:25]),
+            Vector3(*v[25:28]),
+            list(v[28:37]),
+        )
+
+
+def _fast_imu() -> None:
+    idl = Imu.__idl__
+    idl.populate()
+    idl.v1_machine = _ImuMachine(cast(StructMachine, idl.v1_machine))
+    idl.v2_machine = _ImuMachine(cast(StructMachine, idl.v2_machine))
+
+
+_fast_imu()
