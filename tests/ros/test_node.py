@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from types import SimpleNamespace
 
 import cv2
@@ -398,3 +399,62 @@ def test_a_recording_on_a_moving_head_keeps_each_captures_attitude(tmp_path, pan
     views = map_views(load_dataset(tmp_path / "caps"))  # what map build reads again
     assert views[0].attitude == pytest.approx((math.radians(10), 0.0))
     assert views[0].heading == pytest.approx(0.5 + math.radians(30), abs=1e-8)
+
+
+class SlowSource(FakeSource):
+    """Takes ``delay`` seconds a frame, as the compass does, while newer frames arrive."""
+
+    def __init__(self, delay: float) -> None:
+        super().__init__()
+        self.delay = delay
+        self.levels: list[int] = []
+
+    def read(self, image, t, camera=None, position_prior=None) -> HeadingReading:
+        self.levels.append(int(image[1, 1]))
+        time.sleep(self.delay)
+        return super().read(image, t, camera, position_prior)
+
+
+def test_the_worker_takes_the_newest_frame_waiting_never_an_older_one() -> None:
+    source = SlowSource(0.02)
+    node = CompassNode(source, NodeParams())
+    stop, offered, published = threading.Event(), [], []
+    worker = threading.Thread(target=node.spin, args=(published.append, stop))
+    worker.start()
+    try:
+        for level in range(10, 70):  # a camera twice as fast as the compass
+            node.offer(image_msg(level))
+            offered.append(level)
+            time.sleep(0.01)
+        deadline = time.monotonic() + 5.0
+        while (node.stats.processed + node.stats.dropped < len(offered)) and time.monotonic() < deadline:
+            time.sleep(0.01)
+    finally:
+        stop.set()
+        node.wake()
+        worker.join(5)
+    levels = source.levels
+    assert levels == sorted(set(levels)) and levels[-1] == offered[-1]  # in order, and the last one is answered
+    assert node.stats.processed + node.stats.dropped == len(offered) and node.stats.dropped > 0
+    assert len(published) == node.stats.published == len(levels)
+
+
+def test_stats_give_the_workers_cpu_per_stage_and_each_threads_cpu() -> None:
+    node, _, _, _ = make(imu_topic="imu/data")
+    node.clock = time.monotonic
+    for k in range(5):
+        node.imu(imu_msg(1 + k, 0.0))
+    stop, got = threading.Event(), []
+    worker = threading.Thread(target=node.spin, args=(got.append, stop, 3), name="compass-worker")
+    worker.start()
+    for k in range(3):
+        node.offer(image_msg(20, stamp=(1 + k, 0)))
+        while node._slot is not None:
+            pass
+    worker.join(5)
+    summary = node.stats.summary()
+    assert summary["published"] == 3 and summary["fusion_cpu_ms_median"] > 0
+    assert summary["compass_cpu_ms_median"] >= 0 and summary["publish_cpu_ms_median"] >= 0
+    assert 0 < summary["worker_cpu_s"] <= summary["process_cpu_s"]
+    assert "MainThread" in summary["thread_cpu_s"]  # Python threads under their own names
+    assert node.stats.cpu.values().shape == (3, 3)

@@ -7,6 +7,7 @@ its bookkeeping and its policy for bad frames.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -26,12 +27,15 @@ class FrameStep:
     pose : the pose to publish; ``None`` without an answer or below ``min_confidence``.
     belief, fused_pose : the heading filter's belief after the frame's fix and its pose
         (``None`` without fusion, or while the filter has no heading).
+    fusion_cpu : CPU time (s) of the calling thread in the fusion step (``before_fix``, the fix
+        and the belief); 0 without fusion.
     """
 
     reading: HeadingReading | None
     pose: PoseFields | None
     belief: HeadingBelief | None = None
     fused_pose: PoseFields | None = None
+    fusion_cpu: float = 0.0
 
     @property
     def confidence(self) -> float:
@@ -79,6 +83,7 @@ def frame_step(
         pose = None
     if fusion is None or fusion_t is None:
         return FrameStep(reading, pose)
+    cpu0 = time.thread_time()
     if before_fix is not None:
         before_fix(fusion, fusion_t)
     if reading is None:
@@ -86,7 +91,7 @@ def frame_step(
     else:
         belief = fusion.fix(fusion_t, reading.angle, reading.confidence, reading.angle_std)
     fused_pose = None if belief is None else fused_pose_fields(belief, stamp_ns, frame_id)
-    return FrameStep(reading, pose, belief, fused_pose)
+    return FrameStep(reading, pose, belief, fused_pose, time.thread_time() - cpu0)
 
 
 def with_mount(source: HeadingSource, camera: CameraModel | None, mount: CameraMount) -> CameraModel | None:

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import collections
 import math
+import os
 import re
 import threading
 import time
@@ -78,6 +79,7 @@ class NodeOutput:
     reading: HeadingReading
     fused: HeadingBelief | None = None  # with fusion: the filter's belief at the frame's stamp
     fused_pose: PoseFields | None = None
+    fusion_cpu: float = 0.0  # CPU time (s) of this thread in the fusion step (IMU samples, fix, belief)
 
 
 @dataclass
@@ -92,10 +94,13 @@ class NodeStats:
     prior_used: int = 0  # frames estimated with a position prior
     publish_failed: int = 0  # outputs whose publishing raised (counted in bad too)
     no_tf: int = 0  # with mount_from_tf: frames skipped as their camera transform was missing or stale
+    worker_cpu_s: float = 0.0  # CPU time of the thread that ran :meth:`CompassNode.spin`, when it ended
     #: per published frame, the latest 100 000 (an hour at 30 Hz): received to published, seconds
     latencies: SampleWindow = field(default_factory=SampleWindow)
     #: per published frame: (waiting for the worker, decode + compass, publishing), seconds
     stages: SampleWindow = field(default_factory=lambda: SampleWindow(width=3))
+    #: per published frame, the worker thread's CPU time: (decode + compass, fusion, publishing), seconds
+    cpu: SampleWindow = field(default_factory=lambda: SampleWindow(width=3))
 
     def summary(self) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -111,6 +116,7 @@ class NodeStats:
                 "prior_used",
                 "publish_failed",
                 "no_tf",
+                "worker_cpu_s",
             )
         }
         lat = self.latencies.values()[:, 0] * 1e3
@@ -125,7 +131,36 @@ class NodeStats:
             if stages.size:
                 out[f"{name}_ms_median"] = round(float(np.median(stages[:, i])), 3)
                 out[f"{name}_ms_p99"] = round(float(np.percentile(stages[:, i], 99)), 3)
+        cpu = self.cpu.values() * 1e3
+        for i, name in enumerate(("compass", "fusion", "publish")):
+            if cpu.size:
+                out[f"{name}_cpu_ms_median"] = round(float(np.median(cpu[:, i])), 3)
+                out[f"{name}_cpu_ms_p99"] = round(float(np.percentile(cpu[:, i], 99)), 3)
+        out["process_cpu_s"] = round(time.process_time(), 3)
+        out["thread_cpu_s"] = thread_cpu_seconds()
         return out
+
+
+def thread_cpu_seconds() -> dict[str, float]:
+    """CPU time (s) of this process's threads so far, summed by thread name (Linux ``/proc``;
+    empty elsewhere): where the node's CPU goes -- the compass worker, the DDS receive threads
+    running the message callbacks, the main thread."""
+    out: dict[str, float] = {}
+    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    python_names = {t.native_id: t.name for t in threading.enumerate()}
+    try:
+        tasks = list(Path("/proc/self/task").iterdir())
+    except OSError:
+        return out
+    for task in tasks:
+        try:
+            stat = (task / "stat").read_text()
+        except OSError:  # the thread ended meanwhile
+            continue
+        name = python_names.get(int(task.name), stat[stat.index("(") + 1 : stat.rindex(")")])
+        fields = stat[stat.rindex(")") + 2 :].split()
+        out[name] = round(out.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / tick, 2)  # utime + stime
+    return dict(sorted(out.items(), key=lambda kv: -kv[1]))
 
 
 class CompassNode:
@@ -325,7 +360,14 @@ class CompassNode:
         reading = step.reading
         assert reading is not None  # the frame had an image
         return NodeOutput(
-            step.pose, reading.confidence, reading.p_opponent_half, frame.received, reading, step.belief, step.fused_pose
+            step.pose,
+            reading.confidence,
+            reading.p_opponent_half,
+            frame.received,
+            reading,
+            step.belief,
+            step.fused_pose,
+            step.fusion_cpu,
         )
 
     def _mount_for(self, frame: Frame) -> CameraMount | None:
@@ -358,14 +400,24 @@ class CompassNode:
             self.warn(f"frame skipped: {why} (further frames like it are only counted)")
         return None
 
-    def published(self, output: NodeOutput, taken: float | None = None, processed: float | None = None) -> None:
+    def published(
+        self,
+        output: NodeOutput,
+        taken: float | None = None,
+        processed: float | None = None,
+        cpu: tuple[float, float, float] | None = None,
+    ) -> None:
         """Record that ``output`` went out now (for the latency figures); ``taken`` and
-        ``processed`` are the clock when the worker took the frame and finished it."""
+        ``processed`` are the clock when the worker took the frame and finished it, ``cpu`` the
+        worker thread's CPU time (:func:`time.thread_time`) then and now."""
         now = self.clock()
         self.stats.published += 1
         self.stats.latencies.append(now - output.received)
         if taken is not None and processed is not None:
             self.stats.stages.append(taken - output.received, processed - taken, now - processed)
+        if cpu is not None:
+            c0, c1, c2 = cpu
+            self.stats.cpu.append(c1 - c0 - output.fusion_cpu, output.fusion_cpu, c2 - c1)
 
     def _report_bad(self, kind: str, message: str) -> None:
         self.stats.bad += 1
@@ -375,21 +427,27 @@ class CompassNode:
 
     def spin(self, publish: Callable[[NodeOutput], None], stop: threading.Event, max_frames: int | None = None) -> None:
         """The worker loop: take, process, publish, until ``stop`` is set (or ``max_frames``)."""
+        try:
+            self._spin(publish, stop, max_frames)
+        finally:
+            self.stats.worker_cpu_s = round(time.thread_time(), 3)
+
+    def _spin(self, publish: Callable[[NodeOutput], None], stop: threading.Event, max_frames: int | None) -> None:
         while not stop.is_set():
             frame = self.take(0.1)
             if frame is None:
                 continue
-            taken = self.clock()
+            taken, cpu_taken = self.clock(), time.thread_time()
             output = self.process(frame)
             if output is not None:
-                processed = self.clock()
+                processed, cpu_processed = self.clock(), time.thread_time()
                 try:
                     publish(output)
                 except Exception as exc:  # noqa: BLE001 - a failed write (e.g. a DDS timeout) must not stop the node
                     self.stats.publish_failed += 1
                     self._report_bad("publish", f"publishing failed ({type(exc).__name__}: {exc})")
                 else:
-                    self.published(output, taken, processed)
+                    self.published(output, taken, processed, (cpu_taken, cpu_processed, time.thread_time()))
             if max_frames is not None and self.stats.processed + self.stats.bad + self.stats.no_tf >= max_frames:
                 stop.set()
 
