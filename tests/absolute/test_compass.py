@@ -229,3 +229,18 @@ def test_real_views_with_their_attitude_are_solved_in_3d_and_know_their_error():
         assert math.dist(p.position, (entry.x, entry.y)) < 0.5
     assert np.median(errors) < 1.0 and max(errors) < 3.0
     assert np.mean(covered) >= 0.8
+
+
+@pytest.mark.parametrize("n", [1, 2, 40, 1000])
+def test_colocation_weights_count_each_cell_as_a_2d_unique_does(n) -> None:
+    """The weights are ``1 / matches in the cell``, as counted by ``np.unique(axis=0)`` on the
+    cells: identical whichever way the cells are keyed (a far-off point takes the 2-D path)."""
+    from viscompass.absolute.compass import colocation_weights
+
+    rng = np.random.default_rng(n)
+    points = rng.uniform(-40.0, 700.0, (n, 2))
+    points[: n // 3] = points[0] + rng.uniform(0.0, 6.0, (n // 3, 2))  # a pile-up in a few cells
+    for p in (points, np.vstack([points, [[4e18, -4e18]]])):
+        cells = np.floor(p / 8.0).astype(np.int64)
+        _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+        assert np.array_equal(colocation_weights(p, 8.0), 1.0 / counts[inverse.ravel()])

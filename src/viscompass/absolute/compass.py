@@ -413,7 +413,13 @@ def colocation_weights(points: NDArray[np.floating], cell: float) -> NDArray[np.
     p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if p.shape[0] == 0:
         return np.zeros(0)
-    _, inverse, counts = np.unique(np.floor(p / cell).astype(np.int64), axis=0, return_inverse=True, return_counts=True)
+    cells = np.floor(p / cell).astype(np.int64)
+    cells -= cells.min(axis=0)
+    width = int(cells[:, 1].max()) + 1
+    if int(cells[:, 0].max()) < (1 << 62) // width:  # one integer per cell: a 1-D unique, ~10x faster than axis=0
+        _, inverse, counts = np.unique(cells[:, 0] * width + cells[:, 1], return_inverse=True, return_counts=True)
+    else:
+        _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
     return 1.0 / counts[inverse.ravel()].astype(np.float64)
 
 
