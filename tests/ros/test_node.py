@@ -401,6 +401,44 @@ def test_a_recording_on_a_moving_head_keeps_each_captures_attitude(tmp_path, pan
     assert views[0].heading == pytest.approx(0.5 + math.radians(30), abs=1e-8)
 
 
+class ShapeSource(FakeSource):
+    """Remembers the size of every image it is given."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.shapes: list[tuple[int, ...]] = []
+
+    def read(self, image, t, camera=None, position_prior=None) -> HeadingReading:
+        self.shapes.append(image.shape)
+        return super().read(image, t, camera, position_prior)
+
+
+def test_image_scale_gives_the_compass_the_scaled_image() -> None:
+    source = ShapeSource()
+    node = CompassNode(source, NodeParams(image_scale=0.5))
+    node.offer(image_msg(40))
+    out = node.process(node.take(0.0))
+    assert source.shapes == [(16, 16)] and out is not None
+    assert math.degrees(out.reading.angle) == pytest.approx(40, abs=0.1)  # area averaging keeps the level
+    plain = ShapeSource()
+    node = CompassNode(plain, NodeParams())
+    node.offer(image_msg(40))
+    node.process(node.take(0.0))
+    assert plain.shapes == [(32, 32)]
+
+
+@pytest.mark.parametrize("scale", [0.0, -0.5, 1.5, math.nan])
+def test_image_scale_must_be_in_the_unit_interval(scale) -> None:
+    with pytest.raises(ViscompassError, match="image_scale must be in"):
+        NodeParams(image_scale=scale).validate()
+
+
+def test_image_scale_needs_the_absolute_compass() -> None:
+    with pytest.raises(ViscompassError, match="image_scale needs the absolute compass"):
+        NodeParams(image_scale=0.5, relative=True).validate()
+    assert NodeParams(image_scale=1.0, relative=True).validate().image_scale == 1.0
+
+
 class SlowSource(FakeSource):
     """Takes ``delay`` seconds a frame, as the compass does, while newer frames arrive."""
 

@@ -6,6 +6,9 @@
 - **Stale frames.** A frame older than ``max_age`` when its turn comes is dropped (``stale``).
 - **Rate limit.** At most ``max_rate`` frames per second are processed (0: no limit).
 - **Second half.** The heading is flipped by 180 degrees while ``second_half`` is set.
+- **Image scale** (``image_scale``, absolute compass): each image is scaled down before the
+  compass (the camera model follows the image's size): at 0.5 the detector sees a quarter of
+  the pixels, for a live camera whose frames come faster than the full image can be processed.
 - **Bad frames** (unknown encoding, wrong size, undecodable) are counted and skipped.
 - **Fusion** (``fuse`` / ``imu_topic``, absolute compass): IMU z rates are buffered in arrival
   order (an IMU's stamps increase) and fed to the heading filter (:mod:`viscompass.fusion`) up to
@@ -139,6 +142,15 @@ class NodeStats:
         out["process_cpu_s"] = round(time.process_time(), 3)
         out["thread_cpu_s"] = thread_cpu_seconds()
         return out
+
+
+def scaled(image: np.ndarray, scale: float) -> np.ndarray:
+    """``image`` resized by ``scale`` (area averaging; at least 1 pixel a side); as it is at 1."""
+    if scale == 1.0:
+        return image
+    h, w = image.shape[:2]
+    size = (max(1, round(w * scale)), max(1, round(h * scale)))
+    return cv2.resize(image, size, interpolation=cv2.INTER_AREA)
 
 
 def thread_cpu_seconds() -> dict[str, float]:
@@ -327,7 +339,7 @@ class CompassNode:
             if mount is None:
                 return None
         try:
-            image = image_from_msg(frame.msg)
+            image = scaled(image_from_msg(frame.msg), self.params.image_scale)
             t = frame.stamp_ns * 1e-9 if frame.stamp_ns else frame.received  # the camera's clock when it stamps
             prior = self._prior_for(frame.stamp_ns)
             step = frame_step(

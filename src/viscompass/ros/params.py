@@ -41,6 +41,10 @@ class NodeParams:
     second_half: bool = False  # flip the heading by 180 degrees (teams changed sides)
     min_confidence: float = 0.0  # no pose below this confidence (the confidence is still published)
     estimator: str = "default"
+    #: the absolute compass works on each image scaled by this factor (0 < s <= 1; the camera
+    #: model follows): 0.5 takes a quarter of the pixels, about half the compass's CPU time per
+    #: frame (``docs/results.md``, node latency)
+    image_scale: float = 1.0
     #: geometry_msgs/PoseWithCovarianceStamped: a localisation filter's estimate in the output
     #: frame, used as the compass's position prior (issue 5); empty: none
     position_prior_topic: str = ""
@@ -82,6 +86,10 @@ class NodeParams:
             raise ViscompassError("mount_from_tf needs the absolute compass (--map); the relative compass has no camera mount")
         if not 0.0 <= self.min_confidence <= 1.0:  # NaN fails too
             raise ViscompassError(f"min_confidence must be in [0, 1], got {self.min_confidence}")
+        if not 0.0 < self.image_scale <= 1.0:  # NaN fails too
+            raise ViscompassError(f"image_scale must be in (0, 1], got {self.image_scale}; 1 keeps the image as it comes")
+        if self.image_scale != 1.0 and self.relative:
+            raise ViscompassError("image_scale needs the absolute compass (--map); the relative one takes images as they come")
         return self
 
 
