@@ -54,13 +54,21 @@ def bench_node_params(prefix: str, imu: bool = False) -> NodeParams:
 
 
 def start_node(
-    work: Path, map_path: Path, params: NodeParams, domain: int, stats_path: Path, src: Path | None = None
+    work: Path,
+    map_path: Path,
+    params: NodeParams,
+    domain: int,
+    stats_path: Path,
+    src: Path | None = None,
+    extra: dict[str, float] | None = None,
 ) -> subprocess.Popen:
     """``viscompass ros-node`` on ``map_path`` with ``params`` (written to ``work/params.yaml``) in
     domain ``domain``, its output in ``work/node.log``; ``src``: the source tree to run (default: the
-    interpreter's own)."""
+    interpreter's own); ``extra``: further numeric parameters (e.g. ``image_scale``)."""
     (work / "params.yaml").write_text(
-        "visual_compass:\n  ros__parameters:\n" + "".join(f"    {k}: '{getattr(params, k)}'\n" for k in NODE_TOPIC_KEYS)
+        "visual_compass:\n  ros__parameters:\n"
+        + "".join(f"    {k}: '{getattr(params, k)}'\n" for k in NODE_TOPIC_KEYS)
+        + "".join(f"    {k}: {v}\n" for k, v in (extra or {}).items())
     )
     command = [sys.executable, "-m", "viscompass.cli", "ros-node", "--map", str(map_path)]
     command += ["--params-file", str(work / "params.yaml"), "--domain-id", str(domain), "--stats", str(stats_path)]
