@@ -171,7 +171,11 @@ def run_node(src: Path, fusing: bool, args: argparse.Namespace, work: Path, map_
     if imu is not None:
         imu.stop()
     proc.send_signal(signal.SIGINT)
-    proc.wait(30)
+    try:
+        proc.wait(30)
+    except subprocess.TimeoutExpired:  # on a loaded machine a node may hang in DDS shutdown after writing its stats
+        proc.kill()
+        proc.wait(10)
     stats = json.loads(stats_path.read_text())
     processed = stats.get("processed") or 0
     sent_set = set(sent)
