@@ -1,5 +1,5 @@
 """The node against real ROS 2 (rclpy over Fast DDS, the Kilted wheels): answers and latency
-at 30 Hz, without fusion, for both transports and raw and compressed images.
+at 30 Hz, for both transports and raw and compressed images, optionally with fusion.
 
 For each of dds/rclpy x raw bgr8/JPEG: ``viscompass ros-node`` in a subprocess, and the rclpy
 peer (``python -m viscompass.ros.rclpy_camera``) publishing 640x480 frames at ``--rate`` as a
@@ -11,9 +11,13 @@ all on loopback-only configurations for both vendors. Reported per run:
 - **node latency**: image received -> pose published, measured inside the node;
 - **end to end**: the peer's header stamp -> pose received by the peer (same clock);
 - **compass alone** (the baseline, in the same run): ``AbsoluteCompass.predict`` on the same
-  decoded frames; the ratio node latency / compass alone is the transport's cost.
+  decoded frames; the ratio node latency / compass alone is the transport's cost;
+- a run named ``..._fusion`` (e.g. ``--runs rclpy_raw,rclpy_raw_fusion``): the node fuses a
+  ``sensor_msgs/Imu`` the rclpy peer publishes at ``--imu-rate`` (200 Hz) beside the camera;
+  reported are also its fused poses, the worker's CPU per stage and the frames dropped for
+  processing time.
 
-    python benchmarks/ros2_interop.py [--seconds 10] [--rate 30] [-o results/ros2_interop.json]
+    python benchmarks/ros2_interop.py [--seconds 10] [--rate 30] [--runs ...] [-o results/ros2_interop.json]
 """
 
 from __future__ import annotations
@@ -68,8 +72,10 @@ def _env(work: Path, domain: int) -> dict[str, str]:
     return env
 
 
-def _run(work: Path, map_path: Path, files: list[str], expected: list, transport: str, compressed: bool, args) -> dict:
-    tag = f"{transport}_{'jpeg' if compressed else 'raw'}"
+def _run(  # type: ignore[no-untyped-def]
+    work: Path, map_path: Path, files: list[str], expected: list, transport: str, compressed: bool, args, fusing: bool = False
+) -> dict:
+    tag = f"{transport}_{'jpeg' if compressed else 'raw'}" + ("_fusion" if fusing else "")
     run_dir = work / tag
     run_dir.mkdir()
     domain = 1 + (os.getpid() * 13 + len(tag) + int(time.time())) % 200
@@ -78,6 +84,7 @@ def _run(work: Path, map_path: Path, files: list[str], expected: list, transport
         "visual_compass:\n  ros__parameters:\n"
         + "".join(f"    {k}: {v}\n" for k, v in topics.items())
         + ("    compressed: true\n" if compressed else "")
+        + (f"    imu_topic: {topics['image_topic']}_imu\n" if fusing else "")
     )
     camera = load_map(map_path).cameras[0]
     n = int(args.seconds * args.rate)
@@ -89,6 +96,8 @@ def _run(work: Path, map_path: Path, files: list[str], expected: list, transport
         rate_hz=args.rate,
         startup_s=60.0,
         total_s=60.0 + args.seconds + 30.0,
+        imu_topic=f"{topics['image_topic']}_imu" if fusing else "",
+        imu_rate_hz=args.imu_rate,
         **topics,
     )
     env = _env(run_dir, domain)
@@ -122,6 +131,9 @@ def _run(work: Path, map_path: Path, files: list[str], expected: list, transport
         "node": {k: stats[k] for k in ("received", "processed", "published", "dropped", "stale", "bad")},
         "node_latency": {"median_ms": stats.get("latency_ms_median"), "p99_ms": stats.get("latency_ms_p99")},
         "end_to_end": _ms([(p["received_ns"] - p["stamp_ns"]) * 1e-9 for p in poses]),
+        "dropped_for_processing": stats["dropped"] + stats["stale"],
+        "fused_poses": len(result.get("fused", [])),
+        "node_cpu_ms": {k: stats.get(k) for k in ("compass_cpu_ms_median", "fusion_cpu_ms_median", "publish_cpu_ms_median")},
     }
 
 
@@ -129,7 +141,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--rate", type=float, default=30.0, help="camera frame rate (Hz)")
-    parser.add_argument("--runs", default="dds_raw,dds_jpeg,rclpy_raw,rclpy_jpeg")
+    parser.add_argument(
+        "--runs", default="dds_raw,dds_jpeg,rclpy_raw,rclpy_jpeg", help="TRANSPORT_raw|jpeg[_fusion], comma-separated"
+    )
+    parser.add_argument("--imu-rate", type=float, default=200.0, help="IMU rate (Hz) of the _fusion runs")
     parser.add_argument("-o", "--output", type=Path)
     args = parser.parse_args(argv)
     camera, fmap, images, _ = courtyard(60)
@@ -156,9 +171,9 @@ def main(argv: list[str] | None = None) -> int:
         "runs": {},
     }
     for tag in args.runs.split(","):
-        transport, kind = tag.split("_")
+        transport, kind, *fusion = tag.split("_")
         out["runs"][tag] = run = _run(
-            work, map_path, files[kind == "jpeg"], expected[kind == "jpeg"], transport, kind == "jpeg", args
+            work, map_path, files[kind == "jpeg"], expected[kind == "jpeg"], transport, kind == "jpeg", args, fusion == ["fusion"]
         )
         print(tag, json.dumps(run), flush=True)
     for name in files[False]:  # the baseline again, after the runs

@@ -165,12 +165,13 @@ class Run:
         return json.loads(Path(self.spec.out).read_text()), json.loads((self.work / "stats.json").read_text())
 
 
-def _start(interop, loopback_network, transport: str, compressed: bool, domain: int) -> Run:
+def _start(interop, loopback_network, transport: str, compressed: bool, domain: int, imu: bool = False) -> Run:
     """Start the node and the peer. The rclpy node also gets ``--domain-id`` against another
     ``ROS_DOMAIN_ID`` in its environment (the peer is on the given one), ``--ros-args`` (the
-    compressed parameter, a node name) and SIGINT, the DDS node SIGTERM."""
+    compressed parameter, a node name) and SIGINT, the DDS node SIGTERM. With ``imu`` the peer
+    publishes a 200 Hz IMU and the (DDS) node fuses it."""
     root, map_path, frames, _ = interop
-    tag = f"{transport}{'_jpeg' if compressed else '_raw'}"
+    tag = f"{transport}{'_jpeg' if compressed else '_raw'}" + ("_imu" if imu else "")
     work = root / tag
     work.mkdir()
     prefix = f"/vc{os.getpid()}/{tag}"
@@ -185,8 +186,13 @@ def _start(interop, loopback_network, transport: str, compressed: bool, domain: 
         second_half_from=8,
         startup_s=STARTUP_S,
         total_s=STARTUP_S + 30.0,
+        imu_topic=f"{prefix}/imu" if imu else "",
+        fused_pose_topic=f"{prefix}/fused_pose",
         **topics,
     )
+    if imu:
+        with (work / "params.yaml").open("a") as handle:
+            handle.write(f"    imu_topic: {prefix}/imu\n    fused_pose_topic: {prefix}/fused_pose\n")
     node_env = loopback_network.environ(domain)
     args = ["ros-node", "--map", str(map_path), "--params-file", str(work / "params.yaml"), "--transport", transport]
     args += ["--stats", str(work / "stats.json")]
@@ -288,3 +294,18 @@ def _check_graph(graph: dict, spec: PeerSpec, transport: str) -> None:
         assert f"/{RCLPY_NODE}" in graph["nodes"] and pose_pub["node"] == RCLPY_NODE
     else:  # plain DDS publishes no ROS graph information: the endpoints are there, the node is not listed
         assert "/visual_compass" not in graph["nodes"] and pose_pub["node"] == "_CREATED_BY_BARE_DDS_APP_"
+
+
+@needs_rclpy
+def test_the_peers_imu_is_fused_by_the_node(interop, loopback_network) -> None:
+    """The rclpy peer's 200 Hz ``sensor_msgs/Imu`` (Fast DDS) reaches the DDS node, which fuses it:
+    a fused pose for (nearly) every answered frame, and no IMU sample late."""
+    run = _start(interop, loopback_network, "dds", False, 190 + os.getpid() % 8, imu=True)
+    result, stats = run.finish(time.monotonic() + STARTUP_S + 40.0)
+    expected = interop[3][False]
+    index = {s["stamp_ns"]: s["index"] for s in result["sent"]}
+    fused = [stamp for stamp, _received in result["fused"] if stamp in index]
+    assert len(fused) >= 0.9 * sum(e.heading is not None for e in expected), (len(fused), stats)
+    assert stats["imu_late"] == 0 and stats["fusion_cpu_ms_median"] > 0
+    headings = {p["stamp_ns"]: p["yaw"] for p in result["poses"]}
+    assert len(headings) >= 10 and set(headings) <= set(index)

@@ -15,6 +15,8 @@ confidences and field sides, and the ROS graph as ``rclpy`` sees it; and writes 
   confidence, which the node publishes for every processed frame), again after
   ``resend_s`` when not; so no frame is dropped by the node's newest-frame policy.
 - **Free running** (``rate_hz`` > 0): frames at that rate, as a camera sends them.
+- **An IMU** (``imu_topic``): ``sensor_msgs/Imu`` at ``imu_rate_hz`` (stamped now, a small
+  constant z rate) from the start, for a node that fuses; the node's fused poses are collected.
 """
 
 from __future__ import annotations
@@ -104,6 +106,9 @@ class PeerSpec:
     startup_s: float = 60.0  # for the node's subscriptions and publishers to match
     total_s: float = 120.0  # the whole run, at most
     drain_s: float = 3.0  # after the last frame, for the answers still on their way
+    imu_topic: str = ""  # sensor_msgs/Imu published at imu_rate_hz; empty: none
+    imu_rate_hz: float = 200.0
+    fused_pose_topic: str = "/visual_compass/fused_pose"  # collected with an IMU
 
     @classmethod
     def load(cls, path: str | Path) -> PeerSpec:
@@ -178,11 +183,29 @@ class _Peer:
         self.listener.create_subscription(
             Float32, spec.field_side_topic, lambda m: self.field_sides.append((time.time_ns(), float(m.data))), default
         )
+        self.fused: list[tuple[int, int]] = []  # (stamp_ns, received_ns) of the fused poses
+        if spec.imu_topic:
+            from sensor_msgs.msg import Imu
+
+            self.imu_pub = self.talker.create_publisher(Imu, spec.imu_topic, qos_profile_sensor_data)
+            self.Imu = Imu
+            self.talker.create_timer(1.0 / spec.imu_rate_hz, self._publish_imu)
+            self.listener.create_subscription(PoseWithCovarianceStamped, spec.fused_pose_topic, self._on_fused, default)
         from rclpy.executors import SingleThreadedExecutor
 
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.talker)
         self.executor.add_node(self.listener)
+
+    def _publish_imu(self) -> None:
+        msg = self.Imu()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(time.time_ns(), 1_000_000_000)
+        msg.header.frame_id = "imu_link"
+        msg.angular_velocity.z = 0.01
+        self.imu_pub.publish(msg)
+
+    def _on_fused(self, msg: Any) -> None:
+        self.fused.append((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, time.time_ns()))
 
     def _on_pose(self, msg: Any) -> None:
         q = msg.pose.pose.orientation
@@ -275,6 +298,7 @@ def run_peer(spec: PeerSpec) -> dict[str, Any]:
             peer.spin_until(lambda: False, min(spec.drain_s, 0.3))  # the poses of the last frames
         result.update(graph=_graph(peer.listener, spec), poses=peer.poses, confidences=peer.confidences)
         result["field_sides"] = peer.field_sides
+        result["fused"] = peer.fused
         peer.talker.destroy_node()
         peer.listener.destroy_node()
     finally:
