@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 from ..errors import ViscompassError
 from .builders import camera_from_args, heading_source_from_args, mount_from_args
 from .common import CliContext
-from .options import NODE_NAME, add_camera_options, add_compass_options, add_keep_duplicates
+from .options import DEFAULT_WEB_PORT, NODE_NAME, add_camera_options, add_compass_options, add_keep_duplicates
 
 if TYPE_CHECKING:
     from ..ros.params import NodeParams
@@ -47,6 +47,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="T",
         help="position_prior_topic parameter: geometry_msgs/PoseWithCovarianceStamped of a localisation filter, "
         "the position prior of a multi-position map's pose solution",
+    )
+    parser.add_argument(
+        "--web",
+        nargs="?",
+        const=DEFAULT_WEB_PORT,
+        type=int,
+        metavar="PORT",
+        help="web_port parameter: serve a live page on http://127.0.0.1:PORT/ (default 8765; 0 picks a free port)",
+    )
+    parser.add_argument(
+        "--debug-image",
+        action="store_true",
+        help="debug_image parameter: publish /visual_compass/debug_image (sensor_msgs/CompressedImage, JPEG) "
+        "with the matched features and the heading, at most debug_image_rate (10) per second",
     )
     parser.add_argument("--transport", choices=("dds", "rclpy"), default="dds", help="dds (cyclonedds, default) or rclpy")
     parser.add_argument("--max-frames", type=int, metavar="N", help="stop after N frames (tests, benchmarks)")
@@ -94,10 +108,20 @@ def _transport(args: argparse.Namespace, ctx: CliContext) -> Callable[..., None]
         if importlib.util.find_spec("rclpy") is None:
             raise ViscompassError("--transport rclpy needs a sourced ROS 2 installation (no rclpy); use --transport dds")
         return lambda node, params, domain, stop: run_rclpy_node(
-            node, params, args.node_name, stop, args.max_frames, domain_id=domain, ros_args=args.ros_args or ()
+            node,
+            params,
+            args.node_name,
+            stop,
+            args.max_frames,
+            domain_id=domain,
+            ros_args=args.ros_args or (),
+            info=ctx.info,
+            warn=ctx.warn,
         )
     dds = _dds()
-    return lambda node, params, domain, stop: dds.run_compass_node(node, params, domain, stop, ctx.warn, args.max_frames)
+    return lambda node, params, domain, stop: dds.run_compass_node(
+        node, params, domain, stop, ctx.warn, args.max_frames, info=ctx.info
+    )
 
 
 def _params(args: argparse.Namespace) -> NodeParams:
@@ -114,6 +138,8 @@ def _params(args: argparse.Namespace) -> NodeParams:
         imu_topic=args.imu_topic,
         prior_topic=args.prior_topic,
         estimator=args.estimator,
+        web_port=args.web,
+        debug_image=args.debug_image,
     )
 
 
@@ -123,6 +149,10 @@ def cmd_ros_node(args: argparse.Namespace, ctx: CliContext) -> int:
     from ..ros.node import CompassNode
     from ..ros.params import domain_id
 
+    if args.web is not None and not 0 <= args.web <= 65535:
+        raise ViscompassError(f"--web {args.web} is not a port: give 1..65535 (or 0 for a free one)")
+    if args.record is not None and (args.web is not None or args.debug_image):
+        raise ViscompassError("--web and --debug-image show the compass's answers: drop them in recording mode (--record)")
     params = _params(args)
     if args.record is None and not params.relative and not params.map:
         raise ViscompassError("give --map MAP, --relative or --record MAP (or 'map:' in the parameters file)")

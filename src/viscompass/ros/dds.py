@@ -5,7 +5,7 @@ Topics and types are named as ROS 2 names them (``rt/image_raw``,
 no ROS installation on this side. QoS follows ROS 2's profiles: images and ``camera_info``
 with the *sensor data* profile (best effort, keep last 5, volatile; matches reliable and
 best-effort publishers), outputs and commands with the *default* profile (reliable, keep last
-10, volatile).
+10, volatile), the debug image too (written by the live feed's thread, never the compass's).
 
 **Configuration.** Every participant's Cyclone DDS configuration is :data:`FASTDDS_COMPATIBILITY`
 followed by ``$CYCLONEDDS_URI`` (files or XML fragments; the later ones win). The fragment makes
@@ -35,6 +35,7 @@ from cyclonedds.util import duration
 
 from ..errors import ViscompassError
 from . import messages as m
+from .live_feed import DEBUG_IMAGE_FORMAT, DebugImage, start_live_feed
 from .node import CompassNode, NodeOutput, Recorder
 from .params import NodeParams
 from .pose import PoseFields
@@ -52,7 +53,6 @@ STATIC_QOS = Qos(
     Policy.History.KeepLast(100),
     Policy.Durability.TransientLocal,
 )
-
 
 #: Cyclone DDS configuration put before the user's: ignore Fast DDS's XTypes type information.
 FASTDDS_COMPATIBILITY = (
@@ -165,8 +165,12 @@ def run_compass_node(
     stop: threading.Event,
     warn: Callable[[str], None],
     max_frames: int | None = None,
+    info: Callable[[str], None] | None = None,
 ) -> DdsTransport:
-    """Run the compass node over DDS until ``stop`` is set; returns the transport (for its counts)."""
+    """Run the compass node over DDS until ``stop`` is set; returns the transport (for its counts).
+
+    With ``web_port`` or ``debug_image`` the live page and the debug image are served from a
+    thread of their own (:mod:`viscompass.ros.live_feed`); the page's address goes to ``info``."""
     dds = DdsTransport(domain_id, warn)
     topic, msgtype = dds.image_topic(params)
 
@@ -209,12 +213,23 @@ def run_compass_node(
             fused_writer.write(pose_message_from_fields(output.fused_pose))
             flip_writer.write(m.Float32(float(output.fused.flip_probability)))
 
+    debug_writer = dds.writer(params.debug_image_topic, m.CompressedImage) if params.debug_image else None
+
+    def publish_debug(image: DebugImage) -> None:
+        assert debug_writer is not None
+        debug_writer.write(m.CompressedImage(_header(image.stamp_ns, image.frame_id), DEBUG_IMAGE_FORMAT, image.jpeg))
+
+    feed = start_live_feed(node, params, publish_debug, info or warn, warn)
     worker = threading.Thread(target=node.spin, args=(publish, stop, max_frames), name="compass-worker", daemon=True)
     worker.start()
-    while not stop.is_set():
-        stop.wait(0.2)
-    node.wake()
-    worker.join(timeout=5.0)
+    try:
+        while not stop.is_set():
+            stop.wait(0.2)
+    finally:
+        node.wake()
+        worker.join(timeout=5.0)
+        if feed is not None:
+            feed.close()
     node.stats.bad += dds.errors
     return dds
 

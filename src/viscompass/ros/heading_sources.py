@@ -9,7 +9,7 @@ in radians, counter-clockwise (REP 103).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -33,6 +33,8 @@ class HeadingReading:
     relative : ``True`` for a relative source (a filter fuses it as a differential measurement).
     p_opponent_half : P(facing the opponent half); ``None`` for a relative source.
     position, position_cov : field position (m) and its 2x2 covariance when a pose was solved.
+    points, votes : the matched features (pixels, (M, 2)) and the heading each votes for (rad, in
+        the frame of ``angle``), for the debug views; ``None`` from a relative source.
     """
 
     angle: float | None
@@ -44,6 +46,8 @@ class HeadingReading:
     position: tuple[float, float] | None = None
     position_cov: NDArray[np.float64] | None = None
     method: str = ""
+    points: NDArray[np.float32] | None = field(default=None, repr=False, compare=False)
+    votes: NDArray[np.float64] | None = field(default=None, repr=False, compare=False)
 
 
 class HeadingSource(Protocol):
@@ -93,6 +97,8 @@ class MapHeadingSource:
             position=p.position,
             position_cov=p.position_cov,
             method=p.method,
+            points=p.points,
+            votes=p.votes,
         )
 
 

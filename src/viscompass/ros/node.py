@@ -78,6 +78,9 @@ class NodeOutput:
     reading: HeadingReading
     fused: HeadingBelief | None = None  # with fusion: the filter's belief at the frame's stamp
     fused_pose: PoseFields | None = None
+    #: the frame as received and its decoded image (for the live page and the debug image)
+    frame: Frame | None = field(default=None, repr=False, compare=False)
+    image: Any = field(default=None, repr=False, compare=False)
 
 
 @dataclass
@@ -161,6 +164,9 @@ class CompassNode:
         self._prior_lock = threading.Lock()
         #: with ``mount_from_tf``: /tf and /tf_static, a few seconds of history
         self.tf = TfBuffer(max_gap=params.tf_max_gap, history=10.0) if params.mount_from_tf else None
+        #: called with each published output on the worker thread, after its messages went out; each
+        #: must return at once (hand the output over to a thread of its own: :mod:`viscompass.ros.live_feed`)
+        self.after_publish: list[Callable[[NodeOutput], None]] = []
 
     # ----------------------------------------------------------------- transport side
     def offer(self, msg: Any, received: float | None = None) -> None:
@@ -325,7 +331,15 @@ class CompassNode:
         reading = step.reading
         assert reading is not None  # the frame had an image
         return NodeOutput(
-            step.pose, reading.confidence, reading.p_opponent_half, frame.received, reading, step.belief, step.fused_pose
+            step.pose,
+            reading.confidence,
+            reading.p_opponent_half,
+            frame.received,
+            reading,
+            step.belief,
+            step.fused_pose,
+            frame=frame,
+            image=image,
         )
 
     def _mount_for(self, frame: Frame) -> CameraMount | None:
@@ -390,6 +404,8 @@ class CompassNode:
                     self._report_bad("publish", f"publishing failed ({type(exc).__name__}: {exc})")
                 else:
                     self.published(output, taken, processed)
+                    for hook in self.after_publish:
+                        hook(output)
             if max_frames is not None and self.stats.processed + self.stats.bad + self.stats.no_tf >= max_frames:
                 stop.set()
 

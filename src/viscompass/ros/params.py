@@ -55,6 +55,12 @@ class NodeParams:
     # /tf_static, base_frame <- the image's frame_id at its stamp; a frame without it is skipped
     mount_from_tf: bool = False
     tf_max_gap: float = 0.1  # s; the longest time from a frame's stamp to a sample of each moving tf edge
+    # the live page (viscompass live --web) and the debug image, for people and rviz / Foxglove
+    web_port: int = -1  # serve the live page on web_host:web_port; -1: off, 0: a free port
+    web_host: str = "127.0.0.1"  # this computer only; 0.0.0.0 lets other computers see the page
+    debug_image: bool = False  # publish debug_image_topic
+    debug_image_topic: str = "/visual_compass/debug_image"  # sensor_msgs/CompressedImage (JPEG)
+    debug_image_rate: float = 10.0  # Hz, at most
     # recording mode
     capture_topic: str = "/visual_compass/capture"  # std_msgs/Empty: capture with the heading from tf
     capture_heading_topic: str = "/visual_compass/capture_heading"  # std_msgs/Float64: capture at this heading (rad)
@@ -80,6 +86,10 @@ class NodeParams:
             raise ViscompassError(f"tf_max_gap must be > 0 seconds and finite, got {self.tf_max_gap}")
         if self.mount_from_tf and self.relative:
             raise ViscompassError("mount_from_tf needs the absolute compass (--map); the relative compass has no camera mount")
+        if not -1 <= self.web_port <= 65535:
+            raise ViscompassError(f"web_port must be a port 1..65535, 0 (a free one) or -1 (off), got {self.web_port}")
+        if not 0 < self.debug_image_rate < math.inf:
+            raise ViscompassError(f"debug_image_rate must be > 0 Hz and finite, got {self.debug_image_rate}")
         if not 0.0 <= self.min_confidence <= 1.0:  # NaN fails too
             raise ViscompassError(f"min_confidence must be in [0, 1], got {self.min_confidence}")
         return self
@@ -153,11 +163,14 @@ def node_params(
     imu_topic: str | None = None,
     prior_topic: str | None = None,
     estimator: str = "default",
+    web_port: int | None = None,
+    debug_image: bool = False,
 ) -> NodeParams:
     """The parameters of ``params_file`` (defaults without one) with the given options on top,
     validated; options left at their defaults keep the file's values.
 
-    ``map`` also turns ``relative`` off, ``prior_topic`` sets ``position_prior_topic``; the
+    ``map`` also turns ``relative`` off, ``prior_topic`` sets ``position_prior_topic``,
+    ``web_port`` and ``debug_image`` set the parameters of those names; the
     options are refused as the command line's when of the wrong type.
     """
     params = load_params(params_file, node_name) if params_file else NodeParams()
@@ -178,6 +191,10 @@ def node_params(
         overrides["position_prior_topic"] = prior_topic
     if estimator != "default":
         overrides["estimator"] = estimator
+    if web_port is not None:
+        overrides["web_port"] = web_port
+    if debug_image:
+        overrides["debug_image"] = True
     return with_overrides(params, overrides, "command line").validate()
 
 

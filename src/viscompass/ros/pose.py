@@ -54,14 +54,16 @@ def pose_covariance(yaw_std: float, position_cov: np.ndarray | None = None) -> t
 def flipped(reading: HeadingReading) -> HeadingReading:
     """The reading in the frame of the second half (field rotated by 180 degrees).
 
-    Heading + pi, position negated, field side swapped; covariances are unchanged by a
+    Heading (and the matches' votes) + pi, position negated, field side swapped; covariances are unchanged by a
     rotation of 180 degrees. A relative reading is returned as it is (it has no field frame).
     """
     if reading.relative or reading.angle is None:
         return reading
     position = None if reading.position is None else (-reading.position[0], -reading.position[1])
     p_side = None if reading.p_opponent_half is None else 1.0 - reading.p_opponent_half
-    return replace(reading, angle=float(wrap_2pi(reading.angle + math.pi)), position=position, p_opponent_half=p_side)
+    votes = None if reading.votes is None else reading.votes + math.pi
+    angle = float(wrap_2pi(reading.angle + math.pi))
+    return replace(reading, angle=angle, position=position, p_opponent_half=p_side, votes=votes)
 
 
 def pose_fields(reading: HeadingReading, stamp_ns: int, frame_id: str) -> PoseFields | None:

@@ -1,7 +1,8 @@
 """The compass node as an ``rclpy`` node (where ROS 2 is installed): a thin layer over
 :class:`viscompass.ros.node.CompassNode`, with the same topics, QoS and parameters as the DDS
 transport, except the fused heading (``fuse``/``imu_topic``), which only the DDS transport
-publishes. The node's parameters are declared, so ``--ros-args --params-file`` works too.
+publishes. The live page and the debug image (``web_port``, ``debug_image``) are served as over
+DDS (:mod:`viscompass.ros.live_feed`). The node's parameters are declared, so ``--ros-args --params-file`` works too.
 
 rclpy installs no signal handlers here: the caller's SIGINT/SIGTERM handling (``ros-node``
 sets ``stop``) shuts the node down cleanly, where rclpy's own handlers would raise
@@ -12,11 +13,12 @@ so ``--domain-id`` wins over ``ROS_DOMAIN_ID``.
 from __future__ import annotations
 
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import fields
 from typing import Any
 
 from ..errors import ViscompassError
+from .live_feed import DEBUG_IMAGE_FORMAT, DebugImage, start_live_feed
 from .node import CompassNode, NodeOutput
 from .params import NodeParams, with_overrides
 
@@ -30,6 +32,8 @@ def run_rclpy_node(
     *,
     domain_id: int | None = None,
     ros_args: Sequence[str] = (),
+    info: Callable[[str], None] | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> None:
     """Spin an rclpy node around ``node`` until ``stop`` is set (or rclpy shuts down).
 
@@ -45,6 +49,8 @@ def run_rclpy_node(
         The ROS domain id (``None``: ``ROS_DOMAIN_ID``, else 0).
     ros_args
         ROS arguments, as after ``--ros-args`` (``-p name:=value``, ``--params-file F``, ``-r __node:=N``).
+    info, warn
+        Where the live page's address and the debug image's failures go (default: the node's logger).
 
     Where an rclpy context is already running (an application that embeds the node), it is
     used as it is, and ``domain_id`` and ``ros_args`` are refused.
@@ -92,6 +98,15 @@ def run_rclpy_node(
             subs.append(ros.create_subscription(prior_type, params.position_prior_topic, node.position_prior, default))
         side = ros.create_publisher(Float32, params.field_side_topic, default)
     pose_pub = ros.create_publisher(PoseWithCovarianceStamped, params.pose_topic, default)
+    debug_pub = ros.create_publisher(CompressedImage, params.debug_image_topic, default) if params.debug_image else None
+
+    def publish_debug(image: DebugImage) -> None:
+        assert debug_pub is not None
+        msg = CompressedImage(format=DEBUG_IMAGE_FORMAT, data=image.jpeg)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(image.stamp_ns, 1_000_000_000)
+        msg.header.frame_id = image.frame_id
+        debug_pub.publish(msg)
+
     confidence_pub = ros.create_publisher(Float32, params.confidence_topic, default)
 
     def publish(output: NodeOutput) -> None:
@@ -109,6 +124,14 @@ def run_rclpy_node(
         if side is not None and output.p_opponent_half is not None:
             side.publish(Float32(data=float(output.p_opponent_half)))
 
+    logger = ros.get_logger()
+    try:
+        feed = start_live_feed(node, params, publish_debug, info or logger.info, warn or logger.warning)
+    except ViscompassError:
+        ros.destroy_node()
+        if owns_context:
+            rclpy.try_shutdown()
+        raise
     worker = threading.Thread(target=node.spin, args=(publish, stop, max_frames), name="compass-worker", daemon=True)
     worker.start()
     executor = SingleThreadedExecutor()
@@ -120,6 +143,8 @@ def run_rclpy_node(
         stop.set()
         node.wake()
         worker.join(timeout=5.0)
+        if feed is not None:
+            feed.close()
         ros.destroy_node()
         if owns_context:
             rclpy.try_shutdown()
