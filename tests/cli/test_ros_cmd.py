@@ -53,3 +53,13 @@ def test_mount_from_tf_needs_the_dds_transport(capsys, tmp_path) -> None:
     args = ("--map", str(tmp_path / "none.vcmap"), "--params-file", str(tmp_path / "head.yaml"), "--transport", "rclpy")
     code, _, err = run(capsys, "ros-node", *args)
     assert_user_error(code, err, "mount_from_tf", "--transport dds")
+
+
+def test_the_live_page_and_debug_image_options(capsys, tmp_path) -> None:
+    code, _, err = run(capsys, "ros-node", "--map", str(tmp_path / "none.vcmap"), "--web", "70000")
+    assert_user_error(code, err, "--web 70000 is not a port", "1..65535")
+    code, _, err = run(capsys, "ros-node", "--record", str(tmp_path / "r.vcmap"), "--debug-image")
+    assert_user_error(code, err, "--debug-image", "recording mode")
+    (tmp_path / "rate.yaml").write_text("visual_compass:\n  ros__parameters:\n    debug_image_rate: 0.0\n")
+    code, _, err = run(capsys, "ros-node", "--map", str(tmp_path / "none.vcmap"), "--params-file", str(tmp_path / "rate.yaml"))
+    assert_user_error(code, err, "debug_image_rate must be > 0")

@@ -14,8 +14,9 @@ import pytest
 
 from tests.support.browser import screenshot
 from viscompass.absolute import AbsoluteCompass, load_map
+from viscompass.errors import ViscompassError
 from viscompass.io.live import LiveRow
-from viscompass.io.live_web import LiveView
+from viscompass.io.live_web import LiveView, ViewFrame, draw_view
 from viscompass.synthetic.panorama import render_view
 
 TIMEOUT_S = 5.0
@@ -84,3 +85,33 @@ def test_chromium_shows_the_dial_with_its_needle(view, rows, tmp_path):
     ys, xs = np.nonzero(needle)
     # the page starts with a vertical needle (0 deg); at 60 deg its script has turned it to a diagonal
     assert np.ptp(xs) > 20 and np.ptp(ys) > 10
+
+
+def test_frames_are_encoded_only_when_asked_for_once_each(view, rows):
+    for row in rows:
+        view.update(row)
+    assert view.encoded == 0  # nothing drawn for frames nobody fetched
+    first = fetch(view, "frame.jpg")[2]
+    assert fetch(view, "frame.jpg")[2] == first and view.encoded == 1
+
+
+def test_a_view_without_field_side_or_std_is_valid_json_and_drawn(rows):
+    image = rows[0].image
+    relative = ViewFrame(4, 2.0, 370.0, float("inf"), 0.6, None, image, stamp_ns=2_000_000_000)
+    live = LiveView(port=0)
+    try:
+        live.show(relative)
+        state = json.loads(json.dumps(live.state(), allow_nan=False))  # what a browser can parse
+    finally:
+        live.close()
+    assert state["heading_deg"] == pytest.approx(10.0) and state["std_deg"] is None and state["p_opponent_half"] is None
+    assert state["stamp_ns"] == 2_000_000_000 and state["history"][0]["p_opponent_half"] is None
+    canvas = draw_view(relative)
+    assert canvas.shape == image.shape and not np.array_equal(canvas, image)  # the dial and the text band
+
+
+def test_a_port_in_use_is_a_user_error_naming_the_fix():
+    with LiveView(port=0) as taken:
+        port = int(taken.url.rsplit(":", 1)[1].strip("/"))
+        with pytest.raises(ViscompassError, match=f"cannot serve the live page on 127.0.0.1:{port}.*another port"):
+            LiveView(port=port)

@@ -22,7 +22,10 @@ class StubCompass:
     def predict(self, image, camera=None, position_prior=None):
         self.priors.append(position_prior)
         estimate = SimpleNamespace(heading=1.0, confidence=0.8, heading_std=0.01, matches=30, p_opponent_half=0.9)
-        return SimpleNamespace(estimate=estimate, position=(1.0, 2.0), position_cov=np.eye(2) * 0.01, method="pose")
+        points, votes = np.array([[3.0, 4.0]], np.float32), np.array([1.0])
+        return SimpleNamespace(
+            estimate=estimate, position=(1.0, 2.0), position_cov=np.eye(2) * 0.01, method="pose", points=points, votes=votes
+        )
 
 
 def test_a_frame_prior_wins_over_the_sources_fixed_one():
@@ -33,6 +36,7 @@ def test_a_frame_prior_wins_over_the_sources_fixed_one():
     reading = source.read(image, 0.1, None, (1.0, 2.0, 0.2))
     assert compass.priors == [(0.0, 0.0, 3.0), (1.0, 2.0, 0.2)]
     assert reading.position == (1.0, 2.0) and reading.method == "pose" and math.isclose(reading.angle, 1.0)
+    assert reading.points.tolist() == [[3.0, 4.0]] and reading.votes.tolist() == [1.0]  # for the debug views
 
 
 YAWS = [3.0 * k for k in range(12)]

@@ -210,7 +210,8 @@ def web_node(tmp_path_factory, loopback_network, panorama, small_camera):
             env=os.environ.copy(),
         )
     dds = DdsTransport(domain, print)
-    driver, listener, debug = CameraDriver(dds, params), CompassListener(dds, params), DebugListener(dds, params.debug_image_topic)
+    driver, listener = CameraDriver(dds, params), CompassListener(dds, params)
+    debug = DebugListener(dds, params.debug_image_topic)
     try:
         _wait(lambda: "live view: http://" in log.read_text(), STARTUP_S, "the live page's address", proc, log)
         url = re.search(r"live view: (http://127\.0\.0\.1:\d+/)", log.read_text())
@@ -285,7 +286,7 @@ def test_the_debug_image_topic_under_a_30hz_camera(web_node, panorama, small_cam
     span = got[-1][4] - got[0][4]
     assert len(got) <= DEBUG_RATE * span + 2, (len(got), span)  # about 90 frames sent, at most 4 a second drawn
     assert min(np.diff([i[4] for i in got])) >= 0.5 / DEBUG_RATE  # delivery jitter aside, spaced by the period
-    for stamp, frame_id, fmt, jpeg, _ in got:
+    for _, frame_id, fmt, jpeg, _ in got:
         assert frame_id == "camera_optical_frame" and "jpeg" in fmt
         image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
         assert image is not None and image.shape == view.shape

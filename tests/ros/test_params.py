@@ -52,6 +52,11 @@ def test_node_params_put_the_options_over_the_file(tmp_path) -> None:
         node_params(estimator=3)  # type: ignore[arg-type]
     with pytest.raises(ViscompassError, match="max_rate must be >= 0"):
         node_params(max_rate=-1.0)
+    p = node_params(path, web_port=0, debug_image=True)
+    assert (p.web_port, p.web_host, p.debug_image, p.debug_image_rate) == (0, "127.0.0.1", True, 10.0)
+    assert (NodeParams().web_port, NodeParams().debug_image) == (-1, False)  # both off by default
+    with pytest.raises(ViscompassError, match="web_port must be a port"):
+        node_params(web_port=-2)
 
 
 def test_domain_id_from_the_value_or_the_environment() -> None:

@@ -81,3 +81,109 @@ def test_ros_arguments_rclpy_refuses_are_a_user_error(
             run_rclpy_node(node, NodeParams(), "visual_compass", threading.Event(), domain_id=3)
     finally:
         rclpy.shutdown()
+
+
+def test_rclpy_node_serves_the_live_page_and_the_debug_image(
+    loopback_network, panorama, small_camera
+) -> None:  # pragma: no cover - needs ROS 2
+    """``web_port`` and ``debug_image`` on the rclpy transport: the page's state is the published
+    pose's heading, and the debug images (JPEG, the input's size, stamp and frame_id) come at
+    most ``debug_image_rate`` a second under a faster camera."""
+    import json
+    import re
+
+    import cv2
+    import numpy as np
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+    from rclpy.qos import QoSProfile, qos_profile_sensor_data
+    from rclpy.signals import SignalHandlerOptions
+    from sensor_msgs.msg import CompressedImage, Image
+
+    from tests.ros.test_live_feed import Client
+    from tests.support.maps import make_map
+    from viscompass.absolute import AbsoluteCompass
+    from viscompass.ros import CompassNode, MapHeadingSource, NodeParams
+    from viscompass.ros.rclpy_node import run_rclpy_node
+    from viscompass.ros.rosmsg import image_fields, yaw_from_quaternion
+    from viscompass.synthetic.panorama import render_view
+
+    fmap = make_map(panorama, small_camera, [22.5 * i for i in range(16)])
+    prefix = f"/vc_rclpy_web{os.getpid()}"
+    params = NodeParams(
+        image_topic=f"{prefix}/image_raw",
+        pose_topic=f"{prefix}/pose",
+        debug_image_topic=f"{prefix}/debug_image",
+        web_port=0,
+        debug_image=True,
+        debug_image_rate=4.0,
+    )
+    node = CompassNode(MapHeadingSource(AbsoluteCompass(fmap)), params)
+    said: list[str] = []
+    rclpy.init(domain_id=150 + (os.getpid() + 7) % 50, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    worker = threading.Thread(
+        target=run_rclpy_node, args=(node, params, "visual_compass_web_test", stop), kwargs={"info": said.append}, daemon=True
+    )
+    worker.start()
+    client = rclpy.create_node("vc_rclpy_web_client")
+    poses: dict[int, float] = {}
+    debug: list[tuple[int, str, bytes, float]] = []
+
+    def stamp_of(msg) -> int:
+        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+    def on_pose(msg) -> None:
+        o = msg.pose.pose.orientation
+        poses[stamp_of(msg)] = yaw_from_quaternion(o.x, o.y, o.z, o.w)
+
+    client.create_subscription(PoseWithCovarianceStamped, params.pose_topic, on_pose, 10)
+    client.create_subscription(
+        CompressedImage,
+        params.debug_image_topic,
+        lambda m: debug.append((stamp_of(m), m.header.frame_id, bytes(m.data), time.monotonic())),
+        QoSProfile(depth=10),
+    )
+    pub = client.create_publisher(Image, params.image_topic, qos_profile_sensor_data)
+    view = render_view(panorama, small_camera, math.radians(60.0))
+    f = image_fields(view)
+
+    def send() -> int:
+        stamp = time.time_ns()
+        msg = Image(height=f.height, width=f.width, encoding=f.encoding, is_bigendian=0, step=f.step, data=f.data.tobytes())
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+        msg.header.frame_id = "camera_optical_frame"
+        pub.publish(msg)
+        return stamp
+
+    try:
+        deadline = time.monotonic() + 30
+        while not poses and time.monotonic() < deadline:
+            send()
+            rclpy.spin_once(client, timeout_sec=0.2)
+        assert poses, "no pose from the rclpy node"
+        (url,) = [m.group(1) for s in said if (m := re.search(r"live view: (http://127\.0\.0\.1:\d+/)", s))]
+        http = Client(url)
+        assert b'id="dial"' in http.get("")[1]
+        state = json.loads(http.get("state.json")[1])
+        stamp = state["stamp_ns"]
+        deadline = time.monotonic() + 5
+        while stamp not in poses and time.monotonic() < deadline:
+            rclpy.spin_once(client, timeout_sec=0.1)
+        assert state["heading_deg"] == pytest.approx(math.degrees(poses[stamp]) % 360.0, abs=1e-6)
+        start, sent = time.monotonic(), set()
+        while time.monotonic() - start < 3.0:  # a 20 Hz camera
+            sent.add(send())
+            rclpy.spin_once(client, timeout_sec=0.05)
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            rclpy.spin_once(client, timeout_sec=0.05)
+    finally:
+        stop.set()
+        worker.join(10)
+        client.destroy_node()
+        rclpy.shutdown()
+    got = [d for d in debug if d[0] in sent]
+    assert len(got) >= 3 and len(got) <= 4.0 * (got[-1][3] - got[0][3]) + 2, len(got)
+    for _, frame_id, jpeg, _ in got:
+        assert frame_id == "camera_optical_frame"
+        assert cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR).shape == view.shape
