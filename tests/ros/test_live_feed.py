@@ -14,7 +14,6 @@ import subprocess
 import sys
 import threading
 import time
-import urllib.request
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -23,6 +22,7 @@ import numpy as np
 import pytest
 
 from tests.support.browser import screenshot
+from tests.support.http import BoundedClient
 from tests.support.maps import make_map
 from tests.support.messages import image_message_of
 from viscompass.absolute import AbsoluteCompass, save_map
@@ -33,9 +33,6 @@ from viscompass.ros.live_feed import DebugImage, LiveFeed, view_frame
 from viscompass.ros.node import Frame
 from viscompass.synthetic.panorama import render_view
 
-TIMEOUT_S = 5.0  # per HTTP request
-MAX_BYTES = 2 << 20  # per HTTP response
-MAX_REQUESTS = 40  # per test
 STARTUP_S = 60.0
 DEBUG_RATE = 4.0
 
@@ -96,7 +93,7 @@ def test_the_feed_never_blocks_its_caller_and_bounds_the_debug_rate(panorama, sm
     assert worst < 0.005, f"offer took {worst * 1e3:.2f} ms of CPU"
     assert 3 <= len(published) <= 5.0 * elapsed + 2, len(published)
     gaps = np.diff([t for t, _ in published])
-    assert gaps.min() >= 0.75 * 0.2, gaps  # at most 5 per second (the slots are 0.2 s apart; drawing time varies)
+    assert gaps.min() >= 0.2 + 0.05, gaps  # a period from the end of one (the subscriber's 0.05 s) to the next
     assert published[-1][1].stamp_ns == 60_000_000_000, "the newest frame is published once its slot comes"
     assert feed.skipped > 0 and feed.debug_published == len(published) and feed.failed == 0
     first = published[0][1]
@@ -121,22 +118,6 @@ def test_a_failing_publisher_is_warned_once_and_counted(panorama, small_camera) 
 
 
 # ------------------------------------------------------------------ the node over DDS
-class Client:
-    """A bounded HTTP client: a timeout per request, a byte cap per response, a request budget."""
-
-    def __init__(self, url: str) -> None:
-        assert url.startswith("http://127.0.0.1:"), url
-        self.url, self.requests = url, 0
-
-    def get(self, path: str) -> tuple[str, bytes]:
-        self.requests += 1
-        assert self.requests <= MAX_REQUESTS, "the client's request budget is spent"
-        with urllib.request.urlopen(self.url + path, timeout=TIMEOUT_S) as response:
-            body = response.read(MAX_BYTES + 1)
-        assert len(body) <= MAX_BYTES, f"{path}: more than {MAX_BYTES} bytes"
-        return response.headers["Content-Type"], body
-
-
 def _stop(proc: subprocess.Popen, sig: int = signal.SIGTERM) -> int:
     if proc.poll() is None:
         proc.send_signal(sig)
@@ -239,7 +220,7 @@ def _pose_for(node, image, camera, timeout: float = 15.0):
 
 
 def test_the_nodes_page_and_state_follow_its_published_pose(web_node, panorama, small_camera) -> None:
-    client = Client(web_node.url)
+    client = BoundedClient(web_node.url)
     kind, page = client.get("")
     assert kind.startswith("text/html") and b'id="dial"' in page and b'id="history"' in page
     for heading in (60.0, 250.0):

@@ -99,7 +99,7 @@ def test_rclpy_node_serves_the_live_page_and_the_debug_image(
     from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import CompressedImage, Image
 
-    from tests.ros.test_live_feed import Client
+    from tests.support.http import BoundedClient
     from tests.support.maps import make_map
     from viscompass.absolute import AbsoluteCompass
     from viscompass.ros import CompassNode, MapHeadingSource, NodeParams
@@ -162,7 +162,7 @@ def test_rclpy_node_serves_the_live_page_and_the_debug_image(
             rclpy.spin_once(client, timeout_sec=0.2)
         assert poses, "no pose from the rclpy node"
         (url,) = [m.group(1) for s in said if (m := re.search(r"live view: (http://127\.0\.0\.1:\d+/)", s))]
-        http = Client(url)
+        http = BoundedClient(url)
         assert b'id="dial"' in http.get("")[1]
         state = json.loads(http.get("state.json")[1])
         stamp = state["stamp_ns"]

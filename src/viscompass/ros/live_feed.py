@@ -5,11 +5,12 @@
 output to a short queue and wakes the feed's own thread, so the compass never waits for it.
 That thread shows every output on the live page (:class:`viscompass.io.live_web.LiveView`, the
 page of ``viscompass live --web``, which draws and encodes a frame only when a browser asks for
-it) and, at most ``debug_image_rate`` times a second, draws the newest frame with its matched
-features and its heading (:func:`viscompass.io.live_web.draw_view`) and hands the JPEG to the
-transport's debug image publisher. Frames that come while it waits for its next slot are
-replaced by newer ones (``skipped``); outputs that come while the thread is starved of CPU drop
-out of the short queue (``dropped``). Both are counted, never waited for.
+it) and draws the newest frame with its matched features and its heading
+(:func:`viscompass.io.live_web.draw_view`) for the transport's debug image publisher, at most
+``debug_image_rate`` times a second (a period from the end of one to the start of the next, so
+a slow writer lowers the rate). Frames that come while it waits for its next slot are replaced
+by newer ones (``skipped``); outputs that come while the thread is starved of CPU drop out of
+the short queue (``dropped``). Both are counted, never waited for.
 """
 
 from __future__ import annotations
@@ -146,9 +147,9 @@ class LiveFeed:
                     self.skipped += pending is not None
                     pending = view, frame_id_of(output)
             if pending is not None and self.clock() >= self._next_debug:
-                self._next_debug = self.clock() + self.period
                 self._publish(*pending)
                 pending = None
+                self._next_debug = self.clock() + self.period  # from the end: a slow writer lowers the rate
 
     def _publish(self, view: ViewFrame, frame_id: str) -> None:
         assert self.publish_debug is not None and view.image is not None
