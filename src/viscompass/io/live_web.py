@@ -13,6 +13,7 @@ import json
 import math
 import threading
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
@@ -167,6 +168,29 @@ def draw_matches(image: NDArray[np.uint8], row: LiveRow) -> NDArray[np.uint8]:
     return draw_view(replace(ViewFrame.of_row(row), image=image), text=False)
 
 
+def _offsets(inside: Callable[[NDArray[np.float64]], NDArray[np.bool_]]) -> NDArray[np.intp]:
+    dy, dx = np.mgrid[-6:7, -6:7]
+    keep = inside(np.hypot(dx, dy))
+    return np.stack([dx[keep], dy[keep]], axis=1).astype(np.intp)
+
+
+#: Pixel offsets of a matched feature's mark (radius 5): filled where it agrees with the answer, a ring where not.
+_DISK = _offsets(lambda r: r <= 5.2)
+_RING = _offsets(lambda r: (r >= 4.5) & (r <= 5.5))
+MARK_BGR = (40, 200, 255)
+
+
+def _stamp(canvas: NDArray[np.uint8], centres: NDArray[np.intp], offsets: NDArray[np.intp]) -> None:
+    """Paint ``offsets`` around each of ``centres`` (x, y) in :data:`MARK_BGR`, clipped to the canvas
+    (one array operation for all marks, where one ``cv2.circle`` per feature would hold the GIL 300 times)."""
+    if not len(centres):
+        return
+    pix = (centres[:, None, :] + offsets[None, :, :]).reshape(-1, 2)
+    h, w = canvas.shape[:2]
+    pix = pix[(pix[:, 0] >= 0) & (pix[:, 0] < w) & (pix[:, 1] >= 0) & (pix[:, 1] < h)]
+    canvas[pix[:, 1], pix[:, 0]] = MARK_BGR
+
+
 def draw_view(view: ViewFrame, text: bool = True) -> NDArray[np.uint8]:
     """A BGR copy of the view's image with its matched features (filled: within 5 degrees of the
     answer) and, with ``text``, a small dial with the heading needle at the top right and a text
@@ -175,10 +199,13 @@ def draw_view(view: ViewFrame, text: bool = True) -> NDArray[np.uint8]:
     image = view.image
     canvas = np.asarray(cv2.cvtColor(image, cv2.COLOR_GRAY2BGR) if image.ndim == 2 else image[..., :3].copy(), np.uint8)
     heading = None if view.heading_deg is None else math.radians(view.heading_deg)
-    if view.points is not None and view.votes is not None:
-        for (x, y), vote in zip(view.points, view.votes):
-            agrees = heading is not None and abs((float(vote) - heading + math.pi) % (2 * math.pi) - math.pi) < math.radians(5)
-            cv2.circle(canvas, (int(round(x)), int(round(y))), 5, (40, 200, 255), -1 if agrees else 1, cv2.LINE_AA)
+    if view.points is not None and view.votes is not None and len(view.points):
+        votes = np.asarray(view.votes, np.float64)
+        off = np.full(votes.shape, np.inf) if heading is None else np.abs((votes - heading + math.pi) % (2 * math.pi) - math.pi)
+        centres = np.rint(np.asarray(view.points, np.float64)).astype(np.intp).reshape(-1, 2)
+        agrees = off < math.radians(5)
+        _stamp(canvas, centres[agrees], _DISK)
+        _stamp(canvas, centres[~agrees], _RING)
     if not text:
         return np.asarray(canvas, dtype=np.uint8)
     h, w = canvas.shape[:2]

@@ -2,8 +2,9 @@
 
 :class:`LiveFeed` is called by the node's worker after each frame's messages went out
 (:attr:`viscompass.ros.node.CompassNode.after_publish`): :meth:`LiveFeed.offer` only appends the
-output to a short queue and wakes the feed's own thread, so the compass never waits for it.
-That thread shows every output on the live page (:class:`viscompass.io.live_web.LiveView`, the
+output to a short queue, which the feed's own thread empties every 50 ms: the worker neither
+waits for it nor wakes it (a thread woken per frame would take the GIL from the worker). That
+thread shows every output on the live page (:class:`viscompass.io.live_web.LiveView`, the
 page of ``viscompass live --web``, which draws and encodes a frame only when a browser asks for
 it) and draws the newest frame with its matched features and its heading
 (:func:`viscompass.io.live_web.draw_view`) for the transport's debug image publisher, at most
@@ -27,7 +28,9 @@ from .node import CompassNode, NodeOutput
 from .params import NodeParams
 
 #: Outputs waiting for the feed's thread, at most (each holds its frame's image).
-QUEUE_LENGTH = 8
+QUEUE_LENGTH = 16
+#: Seconds between the feed's looks at the queue (the page polls every 0.25 s).
+POLL_S = 0.05
 #: ``format`` of the debug image's ``CompressedImage``, as image_transport's ``compressed`` plugin writes a JPEG.
 DEBUG_IMAGE_FORMAT = "bgr8; jpeg compressed bgr8"
 
@@ -104,7 +107,6 @@ class LiveFeed:
         self.debug_published = 0
         self.failed = 0
         self._queue: collections.deque[NodeOutput] = collections.deque(maxlen=QUEUE_LENGTH)
-        self._wake = threading.Event()
         self._stop = threading.Event()
         self._next_debug = -math.inf
         self._thread = threading.Thread(target=self._run, name="compass-live-feed", daemon=True)
@@ -114,17 +116,16 @@ class LiveFeed:
         return self
 
     def offer(self, output: NodeOutput) -> None:
-        """The node's hook: keep ``output`` for the feed's thread and return (never blocks)."""
+        """The node's hook: keep ``output`` for the feed's thread and return (never blocks, wakes
+        no thread: the feed looks every :data:`POLL_S`, so the worker keeps the GIL)."""
         self.offered += 1
         if len(self._queue) == QUEUE_LENGTH:
             self.dropped += 1
         self._queue.append(output)  # thread-safe; the oldest falls out when full
-        self._wake.set()
 
     def close(self) -> None:
         """Stop the thread and the page (if any)."""
         self._stop.set()
-        self._wake.set()
         if self._thread.is_alive():
             self._thread.join(timeout=5.0)
         if self.view is not None:
@@ -134,9 +135,9 @@ class LiveFeed:
         pending: tuple[ViewFrame, str] | None = None  # the newest frame (and its frame_id) not yet published as a debug image
         number = 0
         while not self._stop.is_set():
-            timeout = 0.5 if pending is None else max(0.0, self._next_debug - self.clock())
-            self._wake.wait(timeout)
-            self._wake.clear()
+            timeout = POLL_S if pending is None else min(POLL_S, max(0.0, self._next_debug - self.clock()))
+            if self._stop.wait(timeout):
+                break
             while self._queue:
                 output = self._queue.popleft()
                 view = view_frame(output, number)
