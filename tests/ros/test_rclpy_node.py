@@ -164,7 +164,11 @@ def test_rclpy_node_serves_the_live_page_and_the_debug_image(
         (url,) = [m.group(1) for s in said if (m := re.search(r"live view: (http://127\.0\.0\.1:\d+/)", s))]
         http = BoundedClient(url)
         assert b'id="dial"' in http.get("")[1]
-        state = json.loads(http.get("state.json")[1])
+        for _ in range(20):  # the feed shows the answer within its poll period of the node's publishing it
+            state = json.loads(http.get("state.json")[1])
+            if state is not None:
+                break
+            time.sleep(0.1)
         stamp = state["stamp_ns"]
         deadline = time.monotonic() + 5
         while stamp not in poses and time.monotonic() < deadline:
