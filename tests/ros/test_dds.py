@@ -9,6 +9,7 @@ talks to another run or the network.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import os
@@ -344,3 +345,42 @@ def test_a_configuration_cyclone_refuses_is_a_user_error_and_an_existing_domain_
         participant(229, bad)
     first = DomainParticipant(230)  # the application made the domain before: its configuration stays
     assert participant(230, bad).guid != first.guid
+
+
+@pytest.mark.skipif(importlib.util.find_spec("rclpy") is None, reason="rclpy is not importable here (no ROS 2 installation)")
+def test_ros_2_lists_the_dds_node_and_its_endpoints(dds_env, panorama, small_camera) -> None:  # pragma: no cover - needs ROS 2
+    """``ros_discovery_info``: rclpy's graph API (rmw_fastrtps_cpp) lists the DDS node by its name."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    root, domain, prefix = dds_env
+    prefix += "graph"
+    params = _write_params(root / "graph.yaml", prefix)
+    text = (root / "graph.yaml").read_text()
+    (root / "graph.yaml").write_text(text.replace("visual_compass:", "vc_graph_test:", 1))  # the node's name
+    map_path = root / "graph.vcmap"
+    save_map(make_map(panorama, small_camera, [0.0, 90.0, 180.0, 270.0]), map_path)
+    log = root / "graph.log"
+    args = ["ros-node", "--map", str(map_path), "--params-file", str(root / "graph.yaml"), "--node-name", "vc_graph_test"]
+    proc = _start([*args, "--domain-id", str(domain + 1)], log)
+    rclpy.init(domain_id=domain + 1, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        ros = rclpy.create_node("vc_graph_probe")
+        deadline = time.monotonic() + STARTUP_S
+        nodes: list = []
+        pubs: list = []
+        while time.monotonic() < deadline:
+            assert proc.poll() is None, log.read_text()
+            rclpy.spin_once(ros, timeout_sec=0.2)
+            nodes = ros.get_node_names_and_namespaces()
+            pubs = ros.get_publishers_info_by_topic(params.pose_topic)
+            if ("vc_graph_test", "/") in nodes and pubs:
+                break
+        assert ("vc_graph_test", "/") in nodes, nodes
+        # the endpoints are there (Fast DDS does not yet tie them to the node: see docs/ros2.md)
+        assert [p.topic_type for p in pubs] == ["geometry_msgs/msg/PoseWithCovarianceStamped"]
+        ros.destroy_node()
+    finally:
+        rclpy.shutdown()
+        code = _stop(proc)
+    assert code == 0, log.read_text()

@@ -286,5 +286,5 @@ def _check_graph(graph: dict, spec: PeerSpec, transport: str) -> None:
     if transport == "rclpy":
         # --domain-id won over ROS_DOMAIN_ID (the peer is on the given domain), --ros-args renamed the node
         assert f"/{RCLPY_NODE}" in graph["nodes"] and pose_pub["node"] == RCLPY_NODE
-    else:  # plain DDS publishes no ROS graph information: the endpoints are there, the node is not listed
-        assert "/visual_compass" not in graph["nodes"] and pose_pub["node"] == "_CREATED_BY_BARE_DDS_APP_"
+    else:  # the DDS node announces itself on ros_discovery_info: listed, its endpoints not yet tied to it
+        assert "/visual_compass" in graph["nodes"] and pose_pub["node"] == "_CREATED_BY_BARE_DDS_APP_"

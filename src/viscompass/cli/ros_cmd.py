@@ -120,7 +120,7 @@ def _transport(args: argparse.Namespace, ctx: CliContext) -> Callable[..., None]
         )
     dds = _dds()
     return lambda node, params, domain, stop: dds.run_compass_node(
-        node, params, domain, stop, ctx.warn, args.max_frames, info=ctx.info
+        node, params, domain, stop, ctx.warn, args.max_frames, info=ctx.info, name=args.node_name
     )
 
 

@@ -37,7 +37,7 @@ from ..errors import ViscompassError
 from . import messages as m
 from .live_feed import DEBUG_IMAGE_FORMAT, DebugImage, start_live_feed
 from .node import CompassNode, NodeOutput, Recorder
-from .params import NodeParams
+from .params import NODE_NAME, NodeParams
 from .pose import PoseFields
 from .rosmsg import ns_to_stamp
 
@@ -53,6 +53,13 @@ STATIC_QOS = Qos(
     Policy.History.KeepLast(100),
     Policy.Durability.TransientLocal,
 )
+#: ``ros_discovery_info``: as rmw_dds_common's graph cache publishes it (reliable, transient local, keep last 1).
+GRAPH_QOS = Qos(
+    Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
+    Policy.History.KeepLast(1),
+    Policy.Durability.TransientLocal,
+)
+
 
 #: Cyclone DDS configuration put before the user's: ignore Fast DDS's XTypes type information.
 FASTDDS_COMPATIBILITY = (
@@ -143,6 +150,8 @@ class DdsTransport:
         self.warn = warn
         self.errors = 0
         self.subs = _Subscriptions(self.participant, self._on_error)
+        self.writers: list[DataWriter] = []
+        self._graph_writer: DataWriter | None = None
 
     def _on_error(self, exc: Exception) -> None:
         self.errors += 1
@@ -150,7 +159,38 @@ class DdsTransport:
             self.warn(f"a received message could not be read ({type(exc).__name__}: {exc}); skipped, further ones counted")
 
     def writer(self, topic: str, msgtype: type, qos: Qos = DEFAULT_QOS) -> DataWriter:
-        return DataWriter(self.participant, Topic(self.participant, m.dds_topic(topic), msgtype), qos=qos)
+        writer: DataWriter = DataWriter(self.participant, Topic(self.participant, m.dds_topic(topic), msgtype), qos=qos)
+        self.writers.append(writer)
+        return writer
+
+    def announce(self, node_name: str, namespace: str = "/") -> DataWriter:
+        """Publish ROS 2's graph information (``ros_discovery_info``, as every rmw does): this
+        participant holds the node ``namespace/node_name`` with all its readers and writers so far,
+        so ``ros2 node list`` shows the node. Call it after the last endpoint is made; the sample is
+        latched (transient local) for graph tools that start later. (rmw_fastrtps_cpp lists the
+        node but does not tie the endpoints to it: ``ros2 topic info -v`` still shows them as a
+        bare DDS application's.)"""
+
+        def gid(guid: Any) -> m.Gid:
+            return m.Gid(list(guid.bytes))
+
+        info = m.ParticipantEntitiesInfo(
+            gid(self.participant.guid),
+            [
+                m.NodeEntitiesInfo(
+                    namespace,
+                    node_name,
+                    [gid(r.guid) for r in self.subs.readers],
+                    [gid(w.guid) for w in self.writers],
+                )
+            ],
+        )
+        writer: DataWriter = DataWriter(
+            self.participant, Topic(self.participant, "ros_discovery_info", m.ParticipantEntitiesInfo), qos=GRAPH_QOS
+        )
+        writer.write(info)
+        self._graph_writer = writer
+        return writer
 
     def image_topic(self, params: NodeParams) -> tuple[str, type]:
         if params.compressed:
@@ -166,11 +206,13 @@ def run_compass_node(
     warn: Callable[[str], None],
     max_frames: int | None = None,
     info: Callable[[str], None] | None = None,
+    name: str = NODE_NAME,
 ) -> DdsTransport:
     """Run the compass node over DDS until ``stop`` is set; returns the transport (for its counts).
 
     With ``web_port`` or ``debug_image`` the live page and the debug image are served from a
-    thread of their own (:mod:`viscompass.ros.live_feed`); the page's address goes to ``info``."""
+    thread of their own (:mod:`viscompass.ros.live_feed`); the page's address goes to ``info``.
+    The node is announced to ROS 2's graph as ``/name`` (:meth:`DdsTransport.announce`)."""
     dds = DdsTransport(domain_id, warn)
     topic, msgtype = dds.image_topic(params)
 
@@ -219,6 +261,7 @@ def run_compass_node(
         assert debug_writer is not None
         debug_writer.write(m.CompressedImage(_header(image.stamp_ns, image.frame_id), DEBUG_IMAGE_FORMAT, image.jpeg))
 
+    dds.announce(name)
     feed = start_live_feed(node, params, publish_debug, info or warn, warn)
     worker = threading.Thread(target=node.spin, args=(publish, stop, max_frames), name="compass-worker", daemon=True)
     worker.start()

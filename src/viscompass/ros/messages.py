@@ -14,7 +14,7 @@ from typing import cast
 
 from cyclonedds.idl import IdlStruct
 from cyclonedds.idl._machinery import BytesMachine, StructMachine
-from cyclonedds.idl.types import array, float32, float64, int32, sequence, uint8, uint32
+from cyclonedds.idl.types import array, bounded_str, float32, float64, int32, sequence, uint8, uint32
 
 
 def dds_topic(name: str, namespace: str = "/") -> str:
@@ -179,3 +179,23 @@ def _octet_block(cls: type[IdlStruct], member: str) -> None:
 
 _octet_block(Image, "data")
 _octet_block(CompressedImage, "data")
+
+
+# ROS 2's graph information (rmw_dds_common): which node owns which readers and writers
+@dataclass
+class Gid(IdlStruct, typename="rmw_dds_common::msg::dds_::Gid_"):
+    data: array[uint8, 16] = field(default_factory=lambda: [0] * 16)
+
+
+@dataclass
+class NodeEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::NodeEntitiesInfo_"):
+    node_namespace: bounded_str[256] = "/"
+    node_name: bounded_str[256] = ""
+    reader_gid_seq: sequence[Gid] = field(default_factory=list)
+    writer_gid_seq: sequence[Gid] = field(default_factory=list)
+
+
+@dataclass
+class ParticipantEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_"):
+    gid: Gid = field(default_factory=Gid)
+    node_entities_info_seq: sequence[NodeEntitiesInfo] = field(default_factory=list)
