@@ -83,6 +83,9 @@ class NodeOutput:
     fused: HeadingBelief | None = None  # with fusion: the filter's belief at the frame's stamp
     fused_pose: PoseFields | None = None
     fusion_cpu: float = 0.0  # CPU time (s) of this thread in the fusion step (IMU samples, fix, belief)
+    #: the frame as received and its decoded image (for the live page and the debug image)
+    frame: Frame | None = field(default=None, repr=False, compare=False)
+    image: Any = field(default=None, repr=False, compare=False)
 
 
 @dataclass
@@ -208,6 +211,9 @@ class CompassNode:
         self._prior_lock = threading.Lock()
         #: with ``mount_from_tf``: /tf and /tf_static, a few seconds of history
         self.tf = TfBuffer(max_gap=params.tf_max_gap, history=10.0) if params.mount_from_tf else None
+        #: called with each published output on the worker thread, after its messages went out; each
+        #: must return at once (hand the output over to a thread of its own: :mod:`viscompass.ros.live_feed`)
+        self.after_publish: list[Callable[[NodeOutput], None]] = []
 
     # ----------------------------------------------------------------- transport side
     def offer(self, msg: Any, received: float | None = None) -> None:
@@ -380,6 +386,8 @@ class CompassNode:
             step.belief,
             step.fused_pose,
             step.fusion_cpu,
+            frame=frame,
+            image=image,
         )
 
     def _mount_for(self, frame: Frame) -> CameraMount | None:
@@ -460,6 +468,8 @@ class CompassNode:
                     self._report_bad("publish", f"publishing failed ({type(exc).__name__}: {exc})")
                 else:
                     self.published(output, taken, processed, (cpu_taken, cpu_processed, time.thread_time()))
+                    for hook in self.after_publish:
+                        hook(output)
             if max_frames is not None and self.stats.processed + self.stats.bad + self.stats.no_tf >= max_frames:
                 stop.set()
 
