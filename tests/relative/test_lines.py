@@ -1,4 +1,5 @@
 import math
+import warnings
 
 import cv2
 import numpy as np
@@ -42,3 +43,17 @@ def test_detector_finds_the_edge_longest_first(aerial):
 
 def test_blank_image_has_no_lines():
     assert LineDetector().detect(np.zeros((480, 640), np.uint8)).shape == (0, 4)
+
+
+def test_refining_a_segment_on_a_flat_patch_keeps_it_and_warns_nothing():
+    """Real frames have segments whose places show no clear edge at all (an all-NaN median before)."""
+    image = edge_image(10.0)
+    image[:, :200] = 90  # a flat patch
+    flat = np.array([[20.0, 100.0, 180.0, 130.0]], np.float32)
+    t = math.tan(math.radians(10.0))
+    on_edge = np.array([[220.0, 240 - 100 * t + 0.5, 420.0, 240 + 100 * t + 0.5]], np.float32)  # the edge, 0.5 px off
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        refined = refine_segments(image, np.concatenate([flat, on_edge]))
+    assert np.array_equal(refined[0], flat[0])  # no edge to move onto: unchanged
+    assert np.isfinite(refined).all() and not np.array_equal(refined[1], on_edge[0])  # the edge one was refined

@@ -119,9 +119,12 @@ def refine_segments(
     strength = mid
     good = interior & (strength >= 4.0)
     # one edge per segment: places whose peak is off the segment's median offset by more than a
-    # pixel found a neighbouring edge (texture, a shadow) and are dropped
-    median = np.nanmedian(np.where(good, offset, np.nan), axis=1) if good.any() else np.zeros(seg.shape[0])
-    good &= np.abs(offset - np.nan_to_num(median)[:, None]) <= 1.0
+    # pixel found a neighbouring edge (texture, a shadow) and are dropped; a segment without a
+    # single clear peak (a flat patch of a real frame) has no median and keeps its geometry below
+    median = np.zeros(seg.shape[0])
+    edged = good.any(axis=1)
+    median[edged] = np.nanmedian(np.where(good[edged], offset[edged], np.nan), axis=1)
+    good &= np.abs(offset - median[:, None]) <= 1.0
     pts = base + offset[..., None] * normal[:, None, :]  # (N, P, 2) edge points
     w = np.where(good, strength, 0.0)
     wsum = np.maximum(w.sum(axis=1), 1e-12)
