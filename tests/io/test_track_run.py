@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from tests.support.images import nadir_view
+from tests.support.photos import photo_jpeg
 from viscompass.data import DEFAULT_AERIAL, data_path
 from viscompass.errors import ViscompassError
 from viscompass.io import track_sequence
@@ -76,3 +77,39 @@ def test_a_survey_folder_counts_the_frames_that_share_nothing(tmp_path):
     assert [r.confidence > 0.3 for r in run.rows] == [True, True, False, True]
     assert run.rows[1].yaw_deg == pytest.approx(35.0, abs=0.3)
     assert run.rows[3].yaw_deg - run.rows[2].yaw_deg == pytest.approx(25.0, abs=0.3)
+
+
+def _survey_jpegs(folder, views, compass=None):
+    photo = cv2.imread(str(data_path(DEFAULT_AERIAL)))
+    for k, (yaw, dx, dy) in enumerate(views):
+        rgb = cv2.cvtColor(nadir_view(photo, yaw, dx=dx, dy=dy), cv2.COLOR_BGR2RGB)
+        attributes = None if compass is None else {"drone-dji:FlightYawDegree": f"{compass[k]:+.2f}"}
+        photo_jpeg(folder / f"{k:02d}.jpg", attributes, pixels=rgb)
+
+
+# frame 2 is elsewhere on the field and turned by 45 degrees more than frame 1: nothing to bridge it visually
+TURN = [(0.0, -300.0, -260.0), (35.0, -200.0, -220.0), (80.0, 300.0, 260.0), (105.0, 330.0, 200.0)]
+
+
+def test_after_a_turn_without_overlap_the_yaw_is_re_anchored_to_the_photos_heading(tmp_path):
+    compass = [20.0 - yaw for yaw, _, _ in TURN]  # clockwise from north: heading = 70 deg + yaw
+    compass[2] += 3.0  # the autopilot's heading is off by a few degrees: it is taken as written
+    _survey_jpegs(tmp_path, TURN, compass)
+    run = track_sequence(tmp_path, sparse="on")
+    assert run.no_overlap == 1 and run.heading_anchored == 1
+    yaws = [r.yaw_deg for r in run.rows]
+    assert yaws[1] == pytest.approx(35.0, abs=0.3)
+    assert yaws[2] == pytest.approx(80.0 - 3.0, abs=1e-6)  # from the metadata, not the repeated 35
+    assert yaws[3] - yaws[2] == pytest.approx(25.0, abs=0.3)  # and tracked visually from there
+    assert run.rows[2].confidence == 0.0
+    with_heading = track_sequence(tmp_path, sparse="on", initial_heading=math.radians(70.0))
+    assert with_heading.rows[2].heading_deg == pytest.approx(70.0 + 77.0, abs=1e-6)
+    plain = track_sequence(tmp_path, sparse="on", anchor_to_metadata=False)
+    assert plain.heading_anchored == 0 and plain.rows[2].yaw_deg == pytest.approx(35.0, abs=0.3)
+
+
+def test_without_a_heading_in_the_photos_the_turn_is_only_counted(tmp_path):
+    _survey_jpegs(tmp_path, TURN)
+    run = track_sequence(tmp_path, sparse="on")
+    assert run.no_overlap == 1 and run.heading_anchored == 0
+    assert run.rows[2].yaw_deg == pytest.approx(run.rows[1].yaw_deg)

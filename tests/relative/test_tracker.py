@@ -47,6 +47,23 @@ def test_a_long_loss_reanchors_with_confidence_zero(aerial):
     assert math.degrees(after.yaw) == pytest.approx(5.0, abs=0.05) and after.confidence > 0.5
 
 
+def test_a_fresh_keyframe_takes_its_yaw_from_outside_and_tracks_on_from_it(aerial):
+    tracker = RelativeTracker(TrackerSettings(method="pl", keyframes=KeyframeRule(max_lost=1)))
+    tracker.update(nadir_view(aerial, 0.0))
+    tracker.update(nadir_view(aerial, 3.0))
+    with pytest.raises(ViscompassError, match="just taken"):
+        tracker.anchor_yaw(0.5, 0.1)  # mid-track: the visual increment holds
+    tracker.update(BLACK)
+    tracker.update(nadir_view(aerial, 40.0))  # re-anchored: the gap's rotation is unknown
+    anchored = tracker.anchor_yaw(math.radians(400.0), math.radians(7.0))  # a heading one turn off
+    assert anchored.status == "no-overlap-heading" and anchored.confidence == 0.0
+    assert math.degrees(anchored.yaw) == pytest.approx(40.0) and math.degrees(anchored.yaw_std) == pytest.approx(7.0)
+    after = tracker.update(nadir_view(aerial, 42.0))
+    assert math.degrees(after.yaw) == pytest.approx(42.0, abs=0.05) and math.degrees(after.yaw_std) > 7.0
+    with pytest.raises(ViscompassError, match="finite"):
+        RelativeTracker().anchor_yaw(math.nan, 0.1)
+
+
 def test_black_start_waits_for_the_first_frame_with_features(aerial):
     tracker = RelativeTracker()
     first = tracker.update(BLACK)

@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ViscompassError
-from ..geometry import wrap_2pi
+from ..geometry import wrap_2pi, wrap_pi
 from .affine import AffineMethod
 from .method import Increment, Overlay, YawMethod
 from .phase import PhaseMethod
@@ -83,7 +83,9 @@ class YawEstimate:
     ``[0, 2 pi)`` when an initial heading was given. ``status`` is ``ok``, ``keyframe``, ``lost``
     (no increment: yaw repeated, confidence 0), ``reanchored`` (after a long loss) or
     ``no-overlap`` (the frame shares nothing with the keyframe, e.g. across a turn between survey
-    photographs: yaw repeated, confidence 0, and the frame is the new keyframe at once).
+    photographs: yaw repeated, confidence 0, and the frame is the new keyframe at once) or
+    ``no-overlap-heading`` (such a frame whose yaw was then set from outside, :meth:`RelativeTracker.anchor_yaw`:
+    the heading a survey photograph carries).
     """
 
     yaw: float
@@ -136,6 +138,24 @@ class RelativeTracker:
         self._last = self._before_last = None
         self._lost = 0
         self.keyframe_count += 1
+
+    def anchor_yaw(self, yaw: float, std: float) -> YawEstimate:
+        """Set the yaw (rad, relative to the first frame) and its std of the keyframe just taken at a
+        ``no-overlap`` frame, from outside (a photograph's own heading, :mod:`viscompass.io.track_run`).
+
+        The visual track cannot bridge a turn between frames that share nothing; an external heading
+        can. ``yaw`` is unwrapped to within half a turn of the repeated yaw. The frame's estimate is
+        returned again with the new yaw and status ``no-overlap-heading`` (confidence 0: not a visual
+        measurement).
+        """
+        if not (math.isfinite(yaw) and math.isfinite(std) and std >= 0):
+            raise ViscompassError(f"anchored yaw {yaw} and std {std} must be finite (std >= 0)")
+        if self._key is None or self._last is not None:
+            raise ViscompassError("anchor_yaw needs a keyframe just taken at a no-overlap frame")
+        yaw = self._yaw + float(wrap_pi(yaw - self._yaw))
+        self._yaw = self._key_yaw = yaw
+        self._std = self._key_std = std
+        return self._estimate(yaw, 0.0, std, True, "no-overlap-heading")
 
     def no_frame(self) -> YawEstimate:
         """A time step without a usable image (unreadable file): no increment, confidence 0."""
