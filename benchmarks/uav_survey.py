@@ -16,8 +16,10 @@ confidence > 0, and frame i was measured or is the keyframe); the error is the a
 minus the truth's, wrapped to [-180, 180); *confident wrong* is an answered pair more than 20
 degrees off. Given for all pairs and for the first and second half of the flight (a check that
 nothing is fitted to one part). The autopilot heading is itself noisy (see docs/survey-flights.md):
-``disputed`` lists the pairs where ``sparse`` and ``opencv-alone`` agree within 3 degrees and
-both are more than 20 degrees from the truth.
+``disputed`` lists the pairs more than 20 degrees from the truth where ``sparse`` agrees within
+3 degrees with an independent image measurement: ``opencv-alone``, or SIFT (Lowe 2004; another
+detector and a float descriptor) + ratio 0.75 + ``estimateAffinePartial2D`` with at least
+:data:`SIFT_MIN_INLIERS` inliers, computed only for those pairs.
 
 Speed: frames per second of each tracker alone on decoded frames, and the wall time of whole
 ``viscompass track`` processes (start-up and decoding included, OpenCV's default threads)
@@ -47,6 +49,7 @@ from viscompass.relative import RelativeTracker, TrackerSettings
 METHODS = ("sparse", "auto", "pl", "affine", "phase", "opencv-alone")
 WRONG_DEG = 20.0
 OPENCV_MIN_INLIERS = 15
+SIFT_MIN_INLIERS = 40  # the independent check must be well supported to dispute the autopilot
 
 
 def load(folder: Path) -> tuple[list[np.ndarray], np.ndarray]:
@@ -105,6 +108,25 @@ def opencv_pair(previous: tuple, current: tuple, matcher: cv2.BFMatcher) -> floa
     if matrix is None or int(mask.sum()) < OPENCV_MIN_INLIERS:
         return math.nan
     return math.degrees(math.atan2(matrix[1, 0], matrix[0, 0]))
+
+
+def sift_pair(a: np.ndarray, b: np.ndarray) -> tuple[float, int]:
+    """Yaw change (deg, as :func:`opencv_pair`) by SIFT + ratio 0.75 + a RANSAC similarity, and its inliers."""
+    sift = cv2.SIFT.create(nfeatures=4000)
+    (k1, d1), (k2, d2) = sift.detectAndCompute(a, None), sift.detectAndCompute(b, None)
+    if d1 is None or d2 is None or len(k1) < 2 or len(k2) < 2:
+        return math.nan, 0
+    good = [
+        p[0] for p in cv2.BFMatcher(cv2.NORM_L2).knnMatch(d1, d2, k=2) if len(p) == 2 and p[0].distance < 0.75 * p[1].distance
+    ]
+    if len(good) < 3:
+        return math.nan, 0
+    src = np.float32([k1[m.queryIdx].pt for m in good])
+    dst = np.float32([k2[m.trainIdx].pt for m in good])
+    matrix, mask = cv2.estimateAffinePartial2D(src, dst, method=cv2.RANSAC, ransacReprojThreshold=3.0)
+    if matrix is None:
+        return math.nan, 0
+    return math.degrees(math.atan2(matrix[1, 0], matrix[0, 0])), int(mask.sum())
 
 
 def pair_stats(change: np.ndarray, conf: np.ndarray, truth_change: np.ndarray, pairs: slice) -> dict:
@@ -169,27 +191,54 @@ def main() -> None:
         for method in args.methods:
             results[method]["fps_vs_opencv_alone"] = results[method]["fps"] / results["opencv-alone"]["fps"]
     disputed = []
-    if "sparse" in changes and "opencv-alone" in changes:
-        a, b = changes["sparse"], changes["opencv-alone"]
+    if "sparse" in changes:
+        a = changes["sparse"]
+        b = changes.get("opencv-alone", np.full_like(a, np.nan))
         for i in range(len(truth_change)):
             off = (a[i] - truth_change[i] + 180.0) % 360.0 - 180.0
-            if abs((a[i] - b[i] + 180.0) % 360.0 - 180.0) < 3.0 and abs(off) > WRONG_DEG:
-                disputed.append({"pair": i, "sparse_deg": a[i], "opencv_deg": b[i], "truth_deg": float(truth_change[i])})
+            if not abs(off) > WRONG_DEG:
+                continue
+            sift, sift_inliers = sift_pair(frames[i], frames[i + 1])
+            sift = sift if sift_inliers >= SIFT_MIN_INLIERS else math.nan
+            agrees = [abs((a[i] - x + 180.0) % 360.0 - 180.0) < 3.0 for x in (b[i], sift)]
+            if any(agrees):
+                disputed.append(
+                    {
+                        "pair": i,
+                        "sparse_deg": a[i],
+                        "opencv_deg": b[i],
+                        "sift_deg": sift,
+                        "sift_inliers": sift_inliers,
+                        "truth_deg": float(truth_change[i]),
+                    }
+                )
+    for method in args.methods:
+        wrong = set(results[method]["all"]["wrong_pairs"]) - {d["pair"] for d in disputed}
+        results[method]["all"]["confident_wrong_undisputed"] = len(wrong)
     lines = [f"{len(frames)} frames, {len(truth_change)} consecutive pairs; one core"]
-    lines.append(f"{'method':<14}{'part':<13}{'answered':>9}{'median':>8}{'p90':>7}{'wrong>20':>9}{'  fps':>7}{' vs opencv':>10}")
+    lines.append(
+        f"{'method':<14}{'part':<13}{'answered':>9}{'median':>8}{'p90':>7}{'wrong>20':>9}{'undisputed':>11}"
+        f"{'  fps':>7}{' vs opencv':>10}"
+    )
     for method, r in results.items():
         for name in parts:
             s = r[name]
-            speed = f"{r['fps']:>7.2f}{r.get('fps_vs_opencv_alone', math.nan):>10.2f}" if name == "all" else ""
+            speed = (
+                f"{s['confident_wrong_undisputed']:>11}{r['fps']:>7.2f}{r.get('fps_vs_opencv_alone', math.nan):>10.2f}"
+                if name == "all"
+                else ""
+            )
             lines.append(
                 f"{method:<14}{name:<13}{s['answered']:>5}/{s['pairs']:<3}{s['median_abs_deg']:>8.1f}"
                 f"{s['p90_abs_deg']:>7.1f}{s['confident_wrong']:>9}{speed}"
             )
     lines.append(
-        "disputed truth (sparse and opencv-alone agree within 3 deg, truth > 20 deg off): "
+        "disputed truth (sparse / opencv-alone / SIFT (inliers) agree within 3 deg, truth > 20 deg off): "
         + (
             ", ".join(
-                f"pair {d['pair']}: {d['sparse_deg']:.1f} / {d['opencv_deg']:.1f} vs {d['truth_deg']:.1f}" for d in disputed
+                f"pair {d['pair']}: {d['sparse_deg']:.1f} / {d['opencv_deg']:.1f} / {d['sift_deg']:.1f} ({d['sift_inliers']})"
+                f" vs {d['truth_deg']:.1f}"
+                for d in disputed
             )
             or "none"
         )
