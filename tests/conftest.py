@@ -42,3 +42,14 @@ def small_map_dataset(tmp_path_factory: pytest.TempPathFactory, panorama: np.nda
 def orb_map_file(tmp_path_factory: pytest.TempPathFactory, small_map_dataset: Path) -> Path:
     """The 16-view dataset built into an ORB map file by ``viscompass map build``."""
     return build_map_file(small_map_dataset, tmp_path_factory.mktemp("maps") / "orb.vcmap", "orb")
+
+
+@pytest.fixture(scope="session")
+def dask_cluster(tmp_path_factory: pytest.TempPathFactory):
+    """A ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1 for the whole session:
+    (address, worker processes). Started when a test first asks for it."""
+    pytest.importorskip("distributed")
+    from tests.support.cluster import running_cluster
+
+    with running_cluster(tmp_path_factory.mktemp("dask")) as found:
+        yield found

@@ -319,7 +319,7 @@ def test_predict_interrupted_keeps_the_finished_rows(built_map, between_dataset,
     code, _, err = run(capsys, "predict", "--map", str(built_map), str(between_dataset), "-o", str(out))
     assert code == 130 and "Traceback" not in err
     assert err.splitlines()[-1] == "viscompass: interrupted"
-    assert f"kept the 2 finished rows of {len(BETWEEN)} inputs in {out}" in err
+    assert f"wrote the 2 finished rows of {len(BETWEEN)} inputs to {out}; to continue" in err
     rows = read_csv(out)
     assert list(rows[0]) == ["file", "heading_deg", "confidence", "matches"]
     assert [r["file"] for r in rows] == ["0000.png", "0001.png"]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import math
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -39,17 +40,20 @@ def write_sequence(root: Path, frames: int = 10) -> Path:
     return root
 
 
-def write_spec(path: Path, map_set: Path, test_set: Path, sequence: Path | None = None, extra: str = "") -> Path:
-    """A spec of 4 eval cells (2 feature counts x 2 ratios) in chunks of 3 images [+ 2 track cells]."""
+#: The default grid of :func:`write_spec`: 4 eval cells (2 feature counts x 2 ratios).
+GRID = "  detector: orb\n  features: [200, 400]\n  ratio: [0.7, 0.8]\n"
+
+
+def write_spec(
+    path: Path, map_set: Path, test_set: Path, sequence: Path | None = None, extra: str = "", grid: str = GRID
+) -> Path:
+    """A spec of the eval cells of ``grid`` (default :data:`GRID`) in chunks of 3 images [+ 2 track cells]."""
     text = f"""datasets:
   - name: pano
     map_set: {map_set}
     test_set: {test_set}
 grid:
-  detector: orb
-  features: [200, 400]
-  ratio: [0.7, 0.8]
-chunk_frames: 3
+{grid}chunk_frames: 3
 """
     if sequence is not None:
         text += f"""sequences:
@@ -67,3 +71,13 @@ def results(path: Path, timing: bool = False) -> list[dict[str, str]]:
     """The rows of a results.csv, without the measured columns unless ``timing``."""
     with open(path, newline="") as handle:
         return [{k: v for k, v in row.items() if timing or k not in TIMING} for row in csv.DictReader(handle)]
+
+
+def eval_alone(map_set: Path, test_set: Path, options: Any, executor: Any = None) -> Any:
+    """What ``viscompass eval`` computes (maps, predictions, scores, calibration) without its files."""
+    from viscompass.evaluation.protocol import eval_cameras, evaluate_runs
+    from viscompass.io.dataset import load_dataset
+
+    maps, tests = load_dataset(map_set), load_dataset(test_set)
+    map_camera, test_camera = eval_cameras(maps, tests, None, None, None)
+    return evaluate_runs(maps, tests, map_camera, test_camera, options, lambda items, _d, _t: items, lambda _m: None, executor)

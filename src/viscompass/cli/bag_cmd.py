@@ -12,6 +12,7 @@ from .common import CliContext, WarningLimiter
 from .options import (
     add_camera_info_option,
     add_camera_options,
+    add_cluster_options,
     add_compass_options,
     add_detector_options,
     add_head_tf_options,
@@ -19,6 +20,7 @@ from .options import (
     add_source_options,
     parse_position,
     positive_float,
+    workers_arg,
 )
 
 if TYPE_CHECKING:
@@ -76,8 +78,10 @@ def _register_map(bsub: argparse._SubParsersAction) -> None:
 
 
 def _register_run(bsub: argparse._SubParsersAction) -> None:
-    run = bsub.add_parser("run", help="run the compass over every frame of a bag")
-    run.add_argument("bag", type=Path, metavar="BAG")
+    run = bsub.add_parser("run", help="run the compass over every frame of a bag (or of several, in parallel)")
+    run.add_argument(
+        "bags", type=Path, nargs="+", metavar="BAG", help="bags; several are one task each (-o with {name}, e.g. out/{name}.csv)"
+    )
     run.add_argument("--image-topic", required=True, metavar="T", help="sensor_msgs/Image or CompressedImage topic")
     add_source_options(run)
     run.add_argument(
@@ -86,7 +90,8 @@ def _register_run(bsub: argparse._SubParsersAction) -> None:
         type=Path,
         required=True,
         metavar="OUT",
-        help="a new bag (folder; .mcap for mcap storage, else sqlite3), a .csv, or a .tum trajectory",
+        help="a new bag (folder; .mcap for mcap storage, else sqlite3), a .csv, or a .tum trajectory; "
+        "{name} in it is each BAG's name",
     )
     run.add_argument(
         "--compass-topics-only", action="store_true", help="an output bag with only the compass's topics (no copy of the input)"
@@ -116,6 +121,7 @@ def _register_run(bsub: argparse._SubParsersAction) -> None:
     add_compass_options(run)
     add_camera_options(run)
     add_head_tf_options(run)
+    add_cluster_options(run, "default: 0")
     run.set_defaults(func=cmd_run)
 
 
@@ -218,7 +224,6 @@ def cmd_map(args: argparse.Namespace, ctx: CliContext) -> int:
 def cmd_run(args: argparse.Namespace, ctx: CliContext) -> int:
     from ..ros.bag_run import RunOptions, check_run, run_bag
 
-    out: Path = args.output
     options = RunOptions(
         image_topic=args.image_topic,
         frame_id=args.frame_id,
@@ -234,10 +239,41 @@ def cmd_run(args: argparse.Namespace, ctx: CliContext) -> int:
         base_frame=args.base_frame,
         tf_max_gap=args.tf_max_gap,
     )
+    if len(args.bags) > 1 or args.workers or args.scheduler is not None:
+        return _run_batch(args, ctx, options)
+    out: Path = args.output
     check_run(out, options, args.relative)
     source = heading_source_from_args(args)
     warn = WarningLimiter(ctx, MAX_WARNINGS)
-    stats = run_bag(args.bag, out, source, options=options, progress=ctx.progress_fn, warn=warn, info=ctx.info)
+    stats = run_bag(args.bags[0], out, source, options=options, progress=ctx.progress_fn, warn=warn, info=ctx.info)
+    return _report_run(args, ctx, out, stats)
+
+
+def _run_batch(args: argparse.Namespace, ctx: CliContext, options: Any) -> int:
+    """Several bags (or ``--workers``/``--scheduler``): one task per bag; a bad bag fails alone."""
+    from ..evaluation.batch_runs import run_bags
+
+    batch = run_bags(
+        args.bags,
+        args.output,
+        heading_source_from_args(args),
+        options=options,
+        workers=workers_arg(args.workers),
+        scheduler=args.scheduler,
+        progress=ctx.progress_fn,
+        warn=WarningLimiter(ctx, MAX_WARNINGS),
+        info=ctx.info,
+    )
+    problems = [_report_run(args, ctx, batch.outputs[bag], stats) for bag, stats in batch.results.items()]
+    for bag, reason in batch.failed.items():
+        ctx.warn(f"{bag} failed: {reason}")
+    if batch.failed:
+        ctx.warn(f"{len(batch.failed)} of {len(args.bags)} bags failed; the others were written")
+    return 2 if batch.failed or any(problems) else 0
+
+
+def _report_run(args: argparse.Namespace, ctx: CliContext, out: Path, stats: Any) -> int:
+    """The summary line and warnings of one bag's run; 2 when a frame or a message was lost."""
     total = max(stats.total_s, 1e-9)
     ctx.info(
         f"wrote {out}: {stats.frames} frames, {stats.answered} with a heading, {stats.bad} unusable"

@@ -69,7 +69,10 @@ def cmd_predict(args: argparse.Namespace, ctx: CliContext) -> int:
     except PredictInterrupted as stop:  # keep the finished rows; main() still says "interrupted", exit 130
         _write(args, stop.run.rows)
         where = args.output or "stdout"
-        ctx.warn(f"interrupted: kept the {len(stop.run.rows)} finished rows of {len(inputs)} inputs in {where}")
+        ctx.warn(
+            f"interrupted: wrote the {len(stop.run.rows)} finished rows of {len(inputs)} inputs to {where}; "
+            "to continue, predict the inputs without a row there"
+        )
         raise
     rows = run.rows
     _write(args, rows)

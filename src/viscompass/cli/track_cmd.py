@@ -7,15 +7,28 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 from .common import CliContext
-from .options import RELATIVE_METHODS, SPARSE_MODES
+from .options import RELATIVE_METHODS, SPARSE_MODES, add_cluster_options, workers_arg
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     track = sub.add_parser("track", help="relative yaw of a downward-looking camera over a video or a folder of frames")
-    track.add_argument("input", type=Path, metavar="INPUT", help="video file or folder of frames (sorted by name)")
-    track.add_argument("-o", "--output", type=Path, metavar="CSV", help="write frame,t,yaw_deg,confidence here (default: stdout)")
+    track.add_argument(
+        "inputs",
+        type=Path,
+        nargs="+",
+        metavar="INPUT",
+        help="video files or folders of frames (sorted by name); several are one task each",
+    )
+    track.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        metavar="CSV",
+        help="write frame,t,yaw_deg,confidence here (default: stdout); {name} in it is each INPUT's name (out/{name}.csv)",
+    )
     track.add_argument(
         "--method", choices=RELATIVE_METHODS, default="pl", help="pl: points + lines (the paper's, default); affine; phase"
     )
@@ -41,6 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     track.add_argument(
         "--debug-video", type=Path, metavar="OUT", help="write a video (.avi/.mp4) with tracked points, lines and yaw"
     )
+    add_cluster_options(track, "default: 0")
     track.set_defaults(func=cmd_track)
     ev = sub.add_parser("eval-track", help="yaw error of a track against ground truth: statistics and a plot")
     ev.add_argument("prediction", type=Path, metavar="PRED.csv", help="output of viscompass track")
@@ -60,29 +74,54 @@ def cmd_track(args: argparse.Namespace, ctx: CliContext) -> int:
     from ..io.track_run import track_sequence
     from ..io.yaw_csv import format_track, save_track
 
-    initial = None if args.initial_heading is None else math.radians(args.initial_heading)
-    run = track_sequence(
-        args.input,
+    options = dict(
         method=args.method,
         sparse=args.sparse,
         fps=args.fps,
-        initial_heading=initial,
+        initial_heading=None if args.initial_heading is None else math.radians(args.initial_heading),
         initial_heading_from_metadata=args.initial_heading_from_metadata,
         debug_video=args.debug_video,
-        progress=ctx.progress_fn,
     )
+    if len(args.inputs) > 1 or args.workers or args.scheduler is not None:
+        return _track_batch(args, ctx, options)
+    run = track_sequence(args.inputs[0], progress=ctx.progress_fn, **options)  # type: ignore[arg-type]
     if args.output is None:
         sys.stdout.write(format_track(run.rows))
     else:
         save_track(args.output, run.rows)
+    return _report_track(ctx, run, args.output, "")
+
+
+def _track_batch(args: argparse.Namespace, ctx: CliContext, options: dict[str, Any]) -> int:
+    """Several sequences (or ``--workers``/``--scheduler``): one task each; a bad one fails alone."""
+    from ..evaluation.batch_runs import track_sequences
+
+    batch = track_sequences(
+        args.inputs,
+        args.output,
+        workers=workers_arg(args.workers),
+        scheduler=args.scheduler,
+        progress=ctx.progress_fn,
+        **options,
+    )
+    problems = [_report_track(ctx, run, batch.outputs[source], f"{source}: ") for source, run in batch.results.items()]
+    for source, reason in batch.failed.items():
+        ctx.warn(f"{source} failed: {reason}")
+    if batch.failed:
+        ctx.warn(f"{len(batch.failed)} of {len(args.inputs)} sequences failed; the others were written")
+    return 2 if batch.failed or any(problems) else 0
+
+
+def _report_track(ctx: CliContext, run: Any, output: Path | None, prefix: str) -> int:
+    """The summary line and bad frames of one track; 2 when a frame could not be used."""
     ctx.info(
-        f"{len(run.rows)} frames, {run.keyframes} keyframes, {run.lost} without an increment"
+        f"{prefix}{len(run.rows)} frames, {run.keyframes} keyframes, {run.lost} without an increment"
         + (f" ({run.no_overlap} sharing nothing with the frames before: re-anchored)" if run.no_overlap else "")
         + ", "
-        f"{len(run.rows) / max(run.elapsed_s, 1e-9):.0f} frames/s" + (f"; wrote {args.output}" if args.output else "")
+        f"{len(run.rows) / max(run.elapsed_s, 1e-9):.0f} frames/s" + (f"; wrote {output}" if output else "")
     )
     for problem in run.bad:
-        ctx.warn(f"frame {problem}; it was given no increment and confidence 0")
+        ctx.warn(f"{prefix}frame {problem}; it was given no increment and confidence 0")
     return 2 if run.bad else 0
 
 

@@ -124,7 +124,7 @@ def _local_cluster(factory: Any, workers: int) -> Any:
         dashboard_address=None,
         worker_dashboard_address=None,
         env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
-        silence_logs=40,  # logging.ERROR: the cluster's chatter stays off the terminal
+        silence_logs=50,  # logging.CRITICAL: the cluster's chatter (also while it closes after a Ctrl-C) stays off the terminal
     )
 
 

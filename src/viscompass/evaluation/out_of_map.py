@@ -45,14 +45,17 @@ def other_scene_records(
     estimators: Sequence[str],
     camera: CameraModel,
     dropped: Callable[[str], object] = lambda _m: None,
+    settings: CompassSettings | None = None,
 ) -> dict[str, list[Record]]:
-    """Predict every view of another scene with each estimator (raw confidences; truth ``nan``).
+    """Predict every view of another scene with each estimator (raw confidences; truth ``nan``),
+    with the compass ``settings`` (default: the defaults; their estimator is replaced).
 
     Views of a panorama that the map explains (one constant offset, judged on the first
     estimator's answers with a raw confidence above :data:`LOW_CONFIDENCE`) are left out, and
     their source is passed to ``dropped``.
     """
-    compasses = {e: AbsoluteCompass(fmap, CompassSettings(estimator=e, calibrated=False), camera=camera) for e in estimators}
+    base = settings or CompassSettings()
+    compasses = {e: AbsoluteCompass(fmap, replace(base, estimator=e, calibrated=False), camera=camera) for e in estimators}
     first = compasses[estimators[0]]
     records: dict[str, list[Record]] = {e: [] for e in estimators}
     for view in views:
@@ -101,9 +104,10 @@ def render_and_predict(
     camera: CameraModel,
     dropped: Callable[[str], object] = lambda _m: None,
     seed: int = 0,
+    settings: CompassSettings | None = None,
 ) -> dict[str, list[Record]]:
     """:func:`other_scene_records` for the default other scenes rendered with ``camera``."""
-    return other_scene_records(fmap, render_other_scenes(camera, seed=seed), estimators, camera, dropped)
+    return other_scene_records(fmap, render_other_scenes(camera, seed=seed), estimators, camera, dropped, settings)
 
 
 def source_of(record: Record) -> str:

@@ -2,7 +2,8 @@
 
 An input that cannot be used gives an empty row; with ``debug_dir`` each prediction's matched
 features are drawn into a PNG (a picture that cannot be written leaves the prediction standing).
-Ctrl-C raises :class:`PredictInterrupted`, which carries the rows finished before it.
+Ctrl-C raises :class:`PredictInterrupted`, which carries the rows finished before it (on a
+cluster: the rows of the tasks finished, in input order).
 """
 
 from __future__ import annotations
@@ -176,20 +177,39 @@ def _predict_on_cluster(
 ) -> PredictRun:
     parts = chunks(inputs, chunk_frames)
     results: list[Any] = [None] * len(parts)
-    with open_executor(workers, scheduler) as executor:
-        shared = executor.scatter((compass.map, compass.settings, compass.camera, compass.mask), broadcast=False)
-        tasks = [executor.submit(predict_task, shared, list(p), position, folder_cameras, pure=False) for p in parts]
-        index = {task.key: i for i, task in enumerate(tasks)}
+    stopped = False
+    try:
+        with open_executor(workers, scheduler) as executor:
+            shared = executor.scatter((compass.map, compass.settings, compass.camera, compass.mask), broadcast=False)
+            tasks = [executor.submit(predict_task, shared, list(p), position, folder_cameras, pure=False) for p in parts]
+            index = {task.key: i for i, task in enumerate(tasks)}
 
-        def frames() -> Any:
-            for task in completed(executor, tasks):
-                results[index[task.key]] = task.result()
-                yield from range(len(parts[index[task.key]]))
+            def frames() -> Any:
+                for task in completed(executor, tasks):
+                    results[index[task.key]] = task.result()
+                    yield from range(len(parts[index[task.key]]))
 
-        for _ in progress(frames(), "predict", len(inputs)):
-            pass
+            try:
+                for _ in progress(frames(), "predict", len(inputs)):
+                    pass
+            except KeyboardInterrupt:
+                stopped = True
+                raise
+    except BaseException as exc:
+        if not stopped:
+            raise
+        # Ctrl-C: the rows of the tasks finished so far (in input order), whatever closing the cluster raised
+        raise PredictInterrupted(_merged(results, warn)) from exc
+    return _merged(results, warn)
+
+
+def _merged(results: list[Any], warn: Callable[[str], None]) -> PredictRun:
+    """The tasks' runs (``None``: not finished) as one run in input order, their warnings passed on."""
     run = PredictRun()
-    for part, messages in results:
+    for result in results:
+        if result is None:
+            continue
+        part, messages = result
         run.rows.extend(part.rows)
         run.failed += part.failed
         for message in messages:

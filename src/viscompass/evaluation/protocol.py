@@ -33,25 +33,32 @@ class EvalOptions:
     other_scenes: bool = True
 
 
-def evaluate(
+@dataclass
+class Evaluated:
+    """What :func:`evaluate_runs` computed: the runs, the map per detector, the other scenes a map contains."""
+
+    runs: list[Run]
+    maps: dict[str, Any]
+    explained: list[str]
+
+
+def evaluate_runs(
     map_set: Dataset,
     test_set: Dataset,
     map_camera: CameraModel,
     test_camera: CameraModel,
-    out: Path,
     options: EvalOptions,
     progress: Progress,
     warn: Callable[[str], object],
     executor: Any = None,
-) -> tuple[list[Run], dict[str, Path]]:
-    """Build a map per detector, predict the test set, score, calibrate, write the report.
+) -> Evaluated:
+    """The computation of ``viscompass eval`` without its files: a map per detector, the test set
+    predicted, scored and (``options.calibrate``) calibrated with the other scenes' views as negatives.
 
     ``executor`` (from :func:`~viscompass.evaluation.distributed.open_executor`) predicts the test
     set in tasks of a few hundred images on Dask workers; the records are the same as in process.
     """
-    runs: list[Run] = []
-    maps: dict[str, Path] = {}
-    explained: list[str] = []  # other scenes a map turned out to contain
+    done = Evaluated([], {}, [])
     for detector in options.detectors:
         fmap = build_map(map_set, detector, map_camera, options.features, lambda f, r: warn(f"map image {f}: {r}"))
 
@@ -66,7 +73,7 @@ def evaluate(
             )
         others = {}
         if options.other_scenes:
-            others = render_and_predict(fmap, options.estimators, test_camera, explained.append)
+            others = render_and_predict(fmap, options.estimators, test_camera, done.explained.append)
         for run in det_runs:
             run.raw_scores = score_run(run, options.threshold, options.window_deg)
             run.other_scenes = others.get(run.estimator, [])
@@ -77,14 +84,34 @@ def evaluate(
                     warn(f"{detector}/{run.estimator}: not calibrated ({exc}); give a larger test set")
             run.scores = score_run(run, options.threshold, options.window_deg)
             run.timing_ms = timing_ms(run)
+        done.maps[detector] = fmap
+        done.runs.extend(det_runs)
+    return done
+
+
+def evaluate(
+    map_set: Dataset,
+    test_set: Dataset,
+    map_camera: CameraModel,
+    test_camera: CameraModel,
+    out: Path,
+    options: EvalOptions,
+    progress: Progress,
+    warn: Callable[[str], object],
+    executor: Any = None,
+) -> tuple[list[Run], dict[str, Path]]:
+    """:func:`evaluate_runs`, then the maps (calibrated with ``options.calibrate``) and the report into ``out``."""
+    done = evaluate_runs(map_set, test_set, map_camera, test_camera, options, progress, warn, executor)
+    runs = done.runs
+    maps: dict[str, Path] = {}
+    out.mkdir(parents=True, exist_ok=True)
+    for detector, fmap in done.maps.items():
         path = out / f"map_{detector}.vcmap"
-        out.mkdir(parents=True, exist_ok=True)
         if options.calibrate:
-            save_calibrated_map(fmap, det_runs, path)
+            save_calibrated_map(fmap, [r for r in runs if r.detector == detector], path)
         else:
             save_map(fmap, path)
         maps[path.name] = path
-        runs.extend(det_runs)
     setup: dict[str, Any] = {
         "map_set": str(map_set.root),
         "test_set": str(test_set.root),
@@ -97,7 +124,7 @@ def evaluate(
         "window_deg": options.window_deg,
         "calibrated": options.calibrate,
         "other_scene_views": max((len(run.other_scenes) for run in runs), default=0),
-        "other_scenes_in_the_map": sorted(set(explained)),
+        "other_scenes_in_the_map": sorted(set(done.explained)),
         "camera": f"{test_camera.width}x{test_camera.height}, hfov {test_camera.hfov_deg:.1f} deg",
     }
     files = write_report(out, runs, setup, options.arrow_heading_deg, options.field_size)
@@ -172,4 +199,4 @@ def evaluate_folders(
     return EvalRun(runs, files, count)
 
 
-__all__ = ["EvalOptions", "EvalRun", "evaluate", "evaluate_folders", "summary_table"]
+__all__ = ["EvalOptions", "EvalRun", "Evaluated", "evaluate", "evaluate_folders", "evaluate_runs", "summary_table"]

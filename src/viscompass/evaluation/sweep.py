@@ -1,10 +1,11 @@
 """``viscompass sweep``: a grid of settings over dataset pairs and UAV sequences, on Dask.
 
 Each absolute cell runs the code of ``viscompass eval`` for one detector and estimator (map
-building, :func:`~viscompass.evaluation.runner.run_detector`, scoring, calibration, the same
-``metrics.json``); each relative cell runs ``viscompass track`` and ``eval-track``. The work is
+building, :func:`~viscompass.evaluation.runner.run_detector`, the views of other scenes,
+scoring, calibration with those views as negatives, the same ``metrics.json``); each relative cell runs ``viscompass track`` and ``eval-track``. The work is
 split into tasks: one per map (dataset, detector, feature count), shared by all cells that use
-it, one per slice of ``chunk_frames`` test images, one per sequence. Results go to
+it, one per slice of ``chunk_frames`` test images, one per cell's other-scene views (shared by
+the cells with the same map and compass settings), one per sequence. Results go to
 ``DIR/cells/<id>/`` as each cell finishes (atomically), so a killed sweep loses nothing finished
 and a rerun computes only the missing cells; ``DIR/results.csv`` (and ``results.parquet`` with
 pyarrow) holds one row per cell, ``DIR/report.html`` the trade-off plots.
@@ -36,7 +37,7 @@ from ..io.track_run import track_sequence
 from ..io.yaw_csv import read_yaw_csv, save_track
 from ..progress import Progress, no_progress
 from .distributed import chunks, completed, open_executor, predict_chunk
-from .out_of_map import calibrate_with_other_scenes
+from .out_of_map import calibrate_with_other_scenes, render_and_predict
 from .protocol import eval_cameras
 from .report import metrics_dict
 from .runner import Record, Run, build_map, score_run, timing_ms
@@ -86,6 +87,15 @@ def chunk_task(built: tuple[Any, Any, float], test: Dataset, estimator: str, cam
     return records, skipped, time.perf_counter() - t0
 
 
+def others_task(built: tuple[Any, Any, float], estimator: str, camera: Any, settings: CompassSettings) -> Any:
+    """Predict the views of other scenes with a built map, as ``eval`` does for its calibration
+    negatives and its out-of-map reliability: (records, other scenes the map contains, seconds)."""
+    t0 = time.perf_counter()
+    dropped: list[str] = []
+    records = render_and_predict(built[0], (estimator,), camera, dropped.append, settings=settings)[estimator]
+    return records, dropped, time.perf_counter() - t0
+
+
 def track_task(source: Path, method: str, fps: float | None) -> tuple[Any, list[str], float, float]:
     """Track a sequence: (rows, bad frames, tracking seconds, task seconds)."""
     t0 = time.perf_counter()
@@ -124,6 +134,7 @@ def finished_row(out: Path, cell: Cell) -> dict[str, Any] | None:
 class _EvalCell:
     cell: Cell
     key: tuple[Any, ...]
+    others: tuple[Any, ...]  # the key of its other scenes' task
     parts: list[Any]
     remaining: int
     skipped: list[tuple[str, str]] = field(default_factory=list)
@@ -141,6 +152,7 @@ class _Sweep:
         self.cells: dict[str, _EvalCell] = {}
         self.maps: dict[tuple[Any, ...], tuple[list[tuple[str, str]], float] | None] = {}
         self.failed_maps: dict[tuple[Any, ...], str] = {}
+        self.others: dict[tuple[Any, ...], Any] = {}  # (map key, settings) -> other scenes' records, or an error
 
     # -------------------------------------------------------------- submission
     def submit_eval(self, executor: Any, cells: list[Cell], chunk_frames: int) -> None:
@@ -166,7 +178,12 @@ class _Sweep:
                 settings = CompassSettings(
                     estimator=s["estimator"], ratio=s["ratio"], min_elevation=horizon, matcher=s["matcher"]
                 )
-                state = _EvalCell(cell, key, [None] * len(parts), len(parts))
+                okey = (key, settings)
+                if okey not in self.others:
+                    self.others[okey] = None
+                    task = executor.submit(others_task, built, s["estimator"], test_camera, settings, pure=False)
+                    self.tasks.append((task, partial(self.others_done, okey), 0))
+                state = _EvalCell(cell, key, okey, [None] * len(parts), len(parts))
                 self.cells[cell.id] = state
                 for i, part in enumerate(parts):
                     task = executor.submit(
@@ -221,6 +238,11 @@ class _Sweep:
         for state in [s for s in self.cells.values() if s.key == key]:
             self.maybe_finish(state)
 
+    def others_done(self, okey: tuple[Any, ...], value: Any) -> None:
+        self.others[okey] = value
+        for state in [s for s in self.cells.values() if s.others == okey]:
+            self.maybe_finish(state)
+
     def chunk_done(self, state: _EvalCell, index: int, value: Any) -> None:
         if state.cell.id not in self.cells:
             return  # the cell failed already
@@ -237,9 +259,12 @@ class _Sweep:
     def maybe_finish(self, state: _EvalCell) -> None:
         if state.cell.id not in self.cells:
             return
+        others = self.others.get(state.others)
         if state.key in self.failed_maps:
             self.fail(state.cell, self.failed_maps[state.key])
-        elif state.remaining == 0 and self.maps.get(state.key) is not None:
+        elif isinstance(others, BaseException):
+            self.fail(state.cell, f"other scenes not predicted: {others}")
+        elif state.remaining == 0 and self.maps.get(state.key) is not None and others is not None:
             del self.cells[state.cell.id]
             self.guard(state.cell, lambda: self.finish_eval(state))
 
@@ -267,9 +292,10 @@ class _Sweep:
         records: list[Record] = [r for part in state.parts for r in part]
         run = Run(s["detector"], s["estimator"], records)
         run.raw_scores = score_run(run, s["threshold"], s["window"])
-        if s["calibrate"]:
+        run.other_scenes, explained, others_s = self.others[state.others]
+        if s["calibrate"]:  # as eval --calibrate: the other scenes' views are the negatives
             try:
-                calibrate_with_other_scenes(run, [], s["window"])  # no other scenes in a cell yet (eval renders them)
+                calibrate_with_other_scenes(run, run.other_scenes, s["window"])
             except ValueError as exc:
                 self.warn(f"cell {cell.id}: not calibrated ({exc}); give a larger test set")
         run.scores = score_run(run, s["threshold"], s["window"])
@@ -277,12 +303,14 @@ class _Sweep:
         pair = self.spec.datasets[cell.source]
         setup = {"map_set": str(pair.map_set), "test_set": str(pair.test_set), "test_images": len(records)}
         setup |= {"threshold": s["threshold"], "window_deg": s["window"], "calibrated": s["calibrate"], "settings": dict(s)}
+        setup |= {"other_scene_views": len(run.other_scenes), "other_scenes_in_the_map": sorted(set(explained))}
         metrics = metrics_dict([run], setup)
         scores = metrics["results"][run.name]
         info = self.maps[state.key]
         map_s = info[1] if info is not None else math.nan
         timing = {k: scores[k] for k in ("detect_ms", "match_ms", "estimate_ms", "fps")}
-        timing |= {"map_s": map_s, "predict_s": state.predict_s, "cell_s": map_s + state.predict_s}
+        predict_s = state.predict_s + others_s
+        timing |= {"map_s": map_s, "predict_s": predict_s, "cell_s": map_s + predict_s}
         row = self.row(cell, {k: scores[k] for k in EVAL_COLUMNS} | timing)
         folder = self.out / CELLS_DIR / cell.id
         save_rows(folder / "predictions.csv", run.prediction_rows(), details=True)

@@ -84,8 +84,18 @@ def output_kind(path: Path) -> str:
 
 def check_run(output: Path, options: RunOptions, relative: bool) -> None:
     """Refuse (``ViscompassError``) a run that cannot work, before the heading source is made."""
+    check_output(output)
+    check_options(options, relative)
+
+
+def check_output(output: Path) -> None:
+    """Refuse an output bag that exists already (``BagError``)."""
     if output_kind(output) == "bag" and output.exists():
         raise BagError(f"output bag {output} exists already; give a new name or remove it")
+
+
+def check_options(options: RunOptions, relative: bool) -> None:
+    """Refuse (``ViscompassError``) options that do not go together, whatever the bag."""
     if options.fusing and relative:
         raise ViscompassError(
             "--fuse needs absolute fixes: use it with --map (fuse a relative track with viscompass fuse --relative)"
