@@ -464,3 +464,24 @@ def test_run_with_the_mount_from_tf_skips_frames_whose_camera_is_not_in_the_tree
     assert "tf has no chain from 'base_link' to 'camera_optical_frame'" in err and "give --base-frame" in err
     assert f"{len(HEADINGS)} of {len(HEADINGS)} frames could not be used" in err
     assert all(row["heading_deg"] == "" for row in csv.DictReader(out.open()))
+
+
+# --------------------------------------------------------------------------- several bags
+def test_run_over_several_bags_on_two_local_workers(capsys, bag_files, bag_map, bagdir, tmp_path) -> None:
+    alone = tmp_path / "alone.csv"
+    assert run_bag(capsys, str(bag_files["mcap"]), str(bag_map), str(alone))[0] == 0
+    missing = tmp_path / "missing.bag"
+    out = tmp_path / "out" / "{name}.csv"
+    code, _, err = run(
+        capsys, "bag", "run", str(bag_files["mcap"]), str(missing), str(bag_files["ros1"]),
+        "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(out), "--workers", "2",
+    )  # fmt: skip
+    assert code == 2 and "Traceback" not in err
+    assert f"{missing} failed:" in err and "1 of 3 bags failed; the others were written" in err
+    assert (tmp_path / "out" / "rec_mcap.csv").read_bytes() == alone.read_bytes()
+    assert len(read_csv(tmp_path / "out" / "rec.csv")) == 16
+    code, _, err = run(
+        capsys, "bag", "run", str(bag_files["mcap"]), str(bag_files["ros1"]),
+        "--image-topic", TOPIC, "--map", str(bag_map), "-o", str(tmp_path / "x.csv"),
+    )  # fmt: skip
+    assert_user_error(code, err, "2 bags write one output each: put {name} in -o")

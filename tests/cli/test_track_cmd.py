@@ -176,3 +176,24 @@ def test_opencv_and_ffmpeg_logs_stay_out_of_a_clean_error(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "viscompass.cli", "track", str(junk)], capture_output=True, text=True, env=env)
     assert proc.returncode == 2
     assert proc.stderr.splitlines() == [proc.stderr.strip()] and proc.stderr.startswith("viscompass: error: cannot open video")
+
+
+def test_several_sequences_on_a_cluster_write_one_track_each(sequence, tmp_path, capsys, dask_cluster):
+    address, _ = dask_cluster
+    alone = tmp_path / "alone.csv"
+    assert run(capsys, "track", str(sequence / "frames"), "--method", "phase", "-o", str(alone))[0] == 0
+    short = tmp_path / "short"
+    short.mkdir()
+    for name in sorted(p.name for p in (sequence / "frames").iterdir())[:6]:
+        (short / name).write_bytes((sequence / "frames" / name).read_bytes())
+    (tmp_path / "empty").mkdir()
+    out = tmp_path / "tracks" / "{name}.csv"
+    code, _, err = run(
+        capsys, "track", str(sequence / "frames"), str(tmp_path / "empty"), str(short), "--method", "phase",
+        "-o", str(out), "--scheduler", address,
+    )  # fmt: skip
+    assert code == 2 and "Traceback" not in err
+    assert f"{tmp_path / 'empty'} failed:" in err and "1 of 3 sequences failed; the others were written" in err
+    assert (tmp_path / "tracks" / "frames.csv").read_bytes() == alone.read_bytes()
+    assert len(read(tmp_path / "tracks" / "short.csv")) == 6
+    assert_user_error(*run(capsys, "track", str(short), str(sequence / "frames"))[::2], "give -o")

@@ -1,87 +1,25 @@
-"""``viscompass.evaluation.distributed`` on a real Dask cluster: a ``dask scheduler`` and two
-``dask worker`` processes started here on 127.0.0.1 (no dashboard, bounded, stopped at the end)."""
+"""``viscompass.evaluation.distributed`` on a real Dask cluster: the session's ``dask scheduler``
+and two ``dask worker`` processes on 127.0.0.1 (``tests/support/cluster.py``)."""
 
 from __future__ import annotations
 
-import json
 import os
 import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
 
-import viscompass
-from tests.support.sweeps import results, write_spec, write_test_set
+from tests.support.cluster import spawn_worker, stop, wait_for_workers
+from tests.support.sweeps import eval_alone, results
 from viscompass.absolute import AbsoluteCompass
 from viscompass.absolute.mapfile import load_map
 from viscompass.errors import ViscompassError
 from viscompass.evaluation.distributed import InProcess, chunks, open_executor
-from viscompass.evaluation.predict_run import collect_inputs, predict_inputs
-from viscompass.evaluation.protocol import EvalOptions, evaluate_folders
+from viscompass.evaluation.predict_run import PredictInterrupted, collect_inputs, predict_inputs
+from viscompass.evaluation.protocol import EvalOptions
 from viscompass.evaluation.sweep import run_sweep
 
 pytest.importorskip("distributed")
-START_TIMEOUT_S = 60
-
-
-def _spawn(args: list[str], env: dict[str, str]) -> subprocess.Popen:
-    return subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-
-
-@pytest.fixture(scope="module")
-def cluster(tmp_path_factory):
-    """(scheduler address, the worker processes)."""
-    root = tmp_path_factory.mktemp("dask")
-    env = dict(os.environ, OMP_NUM_THREADS="1")
-    env["PYTHONPATH"] = os.pathsep.join([str(Path(viscompass.__file__).parents[1]), env.get("PYTHONPATH", "")])
-    info = root / "scheduler.json"
-    procs = [
-        _spawn(
-            [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-             "--scheduler-file", str(info), "--idle-timeout", "300"],
-            env,
-        )
-    ]  # fmt: skip
-    try:
-        deadline = time.monotonic() + START_TIMEOUT_S
-        while not info.is_file() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        address = json.loads(info.read_text())["address"]
-        assert address.startswith("tcp://127.0.0.1:")
-        for _ in range(2):
-            procs.append(
-                _spawn(
-                    [sys.executable, "-m", "distributed.cli.dask_worker", address, "--host", "127.0.0.1", "--nthreads", "1",
-                     "--no-nanny", "--no-dashboard", "--death-timeout", "30"],
-                    env,
-                )
-            )  # fmt: skip
-        from distributed import Client
-
-        with Client(address, timeout=START_TIMEOUT_S) as client:
-            client.wait_for_workers(2, timeout=START_TIMEOUT_S)
-        yield address, procs[1:]
-    finally:
-        for proc in reversed(procs):
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGTERM)
-        for proc in procs:
-            try:
-                proc.wait(timeout=5)  # a scheduler with a worker lost may wait for it longer: then kill
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
-
-
-@pytest.fixture(scope="module")
-def sweep_inputs(tmp_path_factory, panorama, small_camera, small_map_dataset):
-    root = tmp_path_factory.mktemp("inputs")
-    spec = write_spec(root / "spec.yaml", small_map_dataset, write_test_set(root / "test", panorama, small_camera))
-    serial = run_sweep(spec, root / "serial", workers=0, report=False)
-    return spec, root / "serial", serial
 
 
 def test_chunks_and_the_in_process_executor():
@@ -92,35 +30,27 @@ def test_chunks_and_the_in_process_executor():
         first = executor.submit(lambda: calls.append(1) or 20)
         second = executor.submit(lambda x: x + 1, first)
         assert calls == [] and second.result() == 21 and first.result() == 20 and calls == [1]
+    with pytest.raises(ViscompassError, match="cannot reach the Dask scheduler"):
+        with open_executor(scheduler="tcp://127.0.0.1:1"):
+            pass
 
 
-def test_a_sweep_on_a_scheduler_and_two_workers_gives_the_serial_results(tmp_path, cluster, sweep_inputs):
-    address, _ = cluster
-    spec, serial_out, _ = sweep_inputs
-    run = run_sweep(spec, tmp_path / "out", scheduler=address, report=False)
-    assert len(run.computed) == 4 and not run.failed
-    assert results(tmp_path / "out" / "results.csv") == results(serial_out / "results.csv")
-    for row in run.rows:
-        assert (tmp_path / "out" / "cells" / row["cell"] / "predictions.csv").read_bytes() == (
-            serial_out / "cells" / row["cell"] / "predictions.csv"
-        ).read_bytes()
-
-
-def test_eval_on_the_cluster_gives_the_in_process_metrics(tmp_path, cluster, small_map_dataset, sweep_inputs):
-    address, _ = cluster
-    test_set = sweep_inputs[0].parent / "test"
-    options = EvalOptions(detectors=("orb",), estimators=("default", "seed"), features=200)
-    here = evaluate_folders(small_map_dataset, test_set, tmp_path / "here", options=options)
-    there = evaluate_folders(small_map_dataset, test_set, tmp_path / "there", options=options, scheduler=address)
+def test_eval_on_the_cluster_gives_the_in_process_records(dask_cluster, sweep_inputs):
+    address, _ = dask_cluster
+    map_set, test_set, _ = sweep_inputs
+    options = EvalOptions(detectors=("orb",), estimators=("default", "seed"), features=200, other_scenes=False)
+    here = eval_alone(map_set, test_set, options)
+    with open_executor(scheduler=address) as executor:
+        there = eval_alone(map_set, test_set, options, executor)
     assert [r.scores for r in here.runs] == [r.scores for r in there.runs]
-    for name in ("predictions_orb_default.csv", "predictions_orb_seed.csv"):
-        assert (tmp_path / "here" / name).read_bytes() == (tmp_path / "there" / name).read_bytes()
+    assert [r.prediction_rows() for r in here.runs] == [r.prediction_rows() for r in there.runs]
 
 
-def test_predict_on_the_cluster_gives_the_in_process_rows(cluster, orb_map_file, sweep_inputs):
-    address, _ = cluster
+def test_predict_on_the_cluster_gives_the_in_process_rows(dask_cluster, orb_map_file, sweep_inputs):
+    address, _ = dask_cluster
     compass = AbsoluteCompass(load_map(orb_map_file))
-    inputs = collect_inputs([str(sweep_inputs[0].parent / "test"), str(sweep_inputs[0].parent / "missing.png")])
+    test_set = sweep_inputs[1]
+    inputs = collect_inputs([str(test_set), str(test_set.parent / "missing.png")])
     here_warnings: list[str] = []
     there_warnings: list[str] = []
     here = predict_inputs(compass, inputs, warn=here_warnings.append)
@@ -129,20 +59,37 @@ def test_predict_on_the_cluster_gives_the_in_process_rows(cluster, orb_map_file,
     with pytest.raises(ViscompassError, match="--debug-dir"):
         predict_inputs(compass, inputs, scheduler=address, debug_dir=Path("dbg"))
 
-
-def test_a_worker_that_dies_has_its_tasks_rerun_on_the_other(tmp_path, cluster, sweep_inputs):
-    address, workers = cluster
-    spec, serial_out, _ = sweep_inputs
-    killed: list[int] = []
-
-    def progress(items, _desc, _total):
-        for item in items:
-            if not killed:  # the first task is back: the others are queued or running on both workers
-                os.killpg(workers[0].pid, signal.SIGKILL)
-                killed.append(workers[0].pid)
+    def interrupt_after_the_first_task(items, _desc, _total):
+        for k, item in enumerate(items):
+            if k == 2:  # the first task's 2 rows are back
+                raise KeyboardInterrupt
             yield item
 
-    run = run_sweep(spec, tmp_path / "out", scheduler=address, progress=progress, report=False)
-    assert killed and workers[0].wait(timeout=20) is not None
-    assert len(run.computed) == 4 and not run.failed
+    with pytest.raises(PredictInterrupted) as stop_info:
+        predict_inputs(compass, inputs, scheduler=address, chunk_frames=2, progress=interrupt_after_the_first_task)
+    kept = stop_info.value.run.rows  # the rows of the one or two tasks finished, in input order
+    tasks = [here.rows[i : i + 2] for i in range(0, len(here.rows), 2)]
+    assert 2 <= len(kept) <= 4 and kept == [row for part in tasks if part[0] in kept for row in part]
+
+
+def test_a_worker_that_dies_has_its_tasks_rerun_on_the_others(tmp_path, dask_cluster, sweep_serial):
+    address, _ = dask_cluster
+    spec, serial_out, _ = sweep_serial
+    doomed = spawn_worker(address)  # a third worker, killed in the middle of the sweep
+    try:
+        wait_for_workers(address, 3)
+        killed: list[int] = []
+
+        def progress(items, _desc, _total):
+            for item in items:
+                if not killed:  # the first task is back: the others are queued or running on the three workers
+                    os.killpg(doomed.pid, signal.SIGKILL)
+                    killed.append(doomed.pid)
+                yield item
+
+        run = run_sweep(spec, tmp_path / "out", scheduler=address, progress=progress, report=False)
+        assert killed and doomed.wait(timeout=20) is not None
+    finally:
+        stop([doomed])
+    assert len(run.computed) == 7 and not run.failed
     assert results(tmp_path / "out" / "results.csv") == results(serial_out / "results.csv")
