@@ -6,7 +6,9 @@ from __future__ import annotations
 import csv
 import io
 import math
+import os
 import shutil
+import signal
 import subprocess
 import sys
 
@@ -355,3 +357,32 @@ def test_predict_refuses_an_impossible_attitude(built_map, between_dataset, valu
     with pytest.raises(SystemExit) as stop:
         main(["predict", "--map", str(built_map), str(between_dataset / "0000.png"), "--attitude", value])
     assert stop.value.code == 2 and "--attitude" in capsys.readouterr().err
+
+
+def test_ctrl_c_during_predict_on_workers_writes_the_finished_tasks_rows(tmp_path, orb_map, queries):
+    """A real Ctrl-C (SIGINT to the process group: the command and its local Dask worker) once
+    the first task of 200 rows is back: those rows are written, exit 130."""
+    pytest.importorskip("distributed")
+    inputs = [str(queries[h]) for h in sorted(queries)] * 200  # 3 tasks of 200 images at least
+    out = tmp_path / "pred.csv"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "viscompass.cli", "predict", "--map", str(orb_map), *inputs[:600], "-o", str(out), "--workers", "1"],
+        stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+    try:
+        assert proc.stderr is not None
+        for line in proc.stderr:
+            if line.startswith("predict: "):  # the first task's rows are counted
+                os.killpg(proc.pid, signal.SIGINT)
+                break
+        err = line + proc.stderr.read()
+        code = proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert code == 130 and "Traceback" not in err, err
+    assert err.splitlines()[-1] == "viscompass: interrupted"
+    rows = read_csv(out)
+    assert len(rows) in (200, 400) and f"wrote the {len(rows)} finished rows of 600 inputs to {out}; to continue" in err
+    assert [r["file"] for r in rows] == inputs[: len(rows)]
+    assert listing(tmp_path) == ["pred.csv"]
