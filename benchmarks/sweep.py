@@ -6,13 +6,18 @@ The data: the hall rendered as ``viscompass dataset render-hall`` does (10 x 7 g
 cells, ORB with 300 or 600 features x ratio 0.7 or 0.8 x the default and the seed estimator, in
 tasks of 200 images.
 
-1. ``eval`` alone for one cell (``evaluate_folders``, ORB, 300 features, default estimator): wall time.
-2. The sweep on 1 local worker, then on 2 (fresh output folders): wall times; same rows (timings aside).
-3. The overhead: that cell's ``cell_s`` (map + its tasks, on the worker) in the 1-worker sweep against 1.
-4. Resume: the 2-worker sweep started as a command, killed (its process group) once half the cells
+1. The sweep on 1 local worker, then on 2 (fresh output folders): wall times; same rows (timings aside).
+2. The overhead, interleaved ``--repeats`` times (default 3): (a) a one-cell sweep (ORB, 300 features,
+   the default estimator, calibrated) on 1 local worker: the cell's ``cell_s`` (its map, test-set
+   tasks and other-scene views, on the worker); (b) ``eval`` of that cell alone without its files
+   (:func:`~viscompass.evaluation.protocol.evaluate_runs`: map, predictions, other scenes,
+   scores, calibration) in this process, with OpenCV on one thread as on a worker: wall time.
+   Reported: the ratio of the medians, (a) / (b).
+3. Resume: the 2-worker sweep started as a command, killed (its process group) once half the cells
    are written, run again: how many cells the rerun computed.
 
-    python benchmarks/sweep.py -o benchmarks/results/sweep.json
+    python benchmarks/sweep.py -o benchmarks/results/sweep.json     # the full hall (minutes)
+    python benchmarks/sweep.py --quick                              # a tiny hall: does it run?
 """
 
 from __future__ import annotations
@@ -22,13 +27,16 @@ import json
 import os
 import shutil
 import signal
+import statistics
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-from viscompass.evaluation.protocol import EvalOptions, evaluate_folders
+from viscompass.evaluation.distributed import single_threaded
+from viscompass.evaluation.protocol import EvalOptions, eval_cameras, evaluate_runs
 from viscompass.evaluation.sweep import TIMING_COLUMNS, run_sweep
+from viscompass.io.dataset import load_dataset
 from viscompass.synthetic.hall import render_hall_sets
 
 SPEC = """datasets:
@@ -40,6 +48,12 @@ grid:
   features: [300, 600]
   ratio: [0.7, 0.8]
   estimator: [default, seed]
+chunk_frames: 200
+"""
+#: The overhead's cell, alone in its sweep.
+CELL = """datasets:
+  - {{name: hall, map_set: {map}, test_set: {test}}}
+grid: {{detector: orb, features: 300, ratio: 0.8, estimator: default, calibrate: true}}
 chunk_frames: 200
 """
 
@@ -78,46 +92,69 @@ def _resume(spec: Path, out: Path, cells: int) -> dict[str, int]:
     return {"finished_before_kill": before, "computed_by_rerun": len(rerun.computed), "reused_by_rerun": len(rerun.reused)}
 
 
+def _eval_alone_s(hall: Path) -> float:
+    """Wall time of what ``eval`` computes for the overhead's cell, without writing its files."""
+    map_set, test_set = load_dataset(hall / "map"), load_dataset(hall / "test")
+    map_camera, test_camera = eval_cameras(map_set, test_set, None, None, None)
+    options = EvalOptions(detectors=("orb",), estimators=("default",), features=300, calibrate=True)
+    t0 = time.perf_counter()
+    evaluate_runs(map_set, test_set, map_camera, test_camera, options, lambda items, _d, _t: items, lambda _m: None)
+    return time.perf_counter() - t0
+
+
+def _overhead(hall: Path, work: Path, repeats: int) -> dict[str, object]:
+    """(a) the cell's ``cell_s`` in a 1-worker sweep and (b) eval alone, interleaved ``repeats`` times."""
+    spec = work / "cell.yaml"
+    spec.write_text(CELL.format(map=hall / "map", test=hall / "test"))
+    single_threaded()  # eval alone on one OpenCV thread, as each worker runs
+    cell_s: list[float] = []
+    eval_s: list[float] = []
+    for k in range(repeats):
+        shutil.rmtree(work / f"cell{k}", ignore_errors=True)
+        run = run_sweep(spec, work / f"cell{k}", workers=1, report=False)
+        assert not run.failed, run.failed
+        cell_s.append(float(run.rows[0]["cell_s"]))
+        eval_s.append(_eval_alone_s(hall))
+    ratio = statistics.median(cell_s) / statistics.median(eval_s)
+    return {"cell_s_1_worker": cell_s, "eval_alone_s": eval_s, "median_cell_over_eval": ratio}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--work", type=Path, default=Path("/tmp/viscompass-bench-sweep"))
     parser.add_argument("--size", default="320x240", help="image size WxH (default 320x240)")
+    parser.add_argument("--quick", action="store_true", help="a tiny hall (3 x 2 grid, 4 headings, 160x120): a smoke test")
+    parser.add_argument("--repeats", type=int, default=3, help="repetitions of the overhead's pair (default 3)")
     parser.add_argument("-o", "--output", type=Path, help="JSON results (a .txt beside it)")
     args = parser.parse_args()
-    width, height = (int(v) for v in args.size.split("x"))
-    hall = args.work / f"hall_{args.size}"
+    size = "160x120" if args.quick else args.size
+    grid, headings = ((3, 2), 4) if args.quick else ((10, 7), 16)
+    width, height = (int(v) for v in size.split("x"))
+    hall = args.work / f"hall_{grid[0]}x{grid[1]}x{headings}_{size}"
     if not (hall / "test" / "index.csv").is_file():
-        render_hall_sets(hall, grid=(10, 7), headings=16, size=(width, height), test_headings="fixed")
+        render_hall_sets(hall, grid=grid, headings=headings, size=(width, height), test_headings="fixed")
     spec = args.work / "spec.yaml"
     spec.write_text(SPEC.format(map=hall / "map", test=hall / "test"))
     load = {"start": _load()}
-    t0 = time.perf_counter()
-    evaluate_folders(
-        hall / "map",
-        hall / "test",
-        args.work / "eval",
-        options=EvalOptions(detectors=("orb",), estimators=("default",), features=300),
-    )
-    eval_s = time.perf_counter() - t0
     one_s, one_rows = _timed_sweep(spec, args.work / "w1", 1)
     load["after_1_worker"] = _load()
     two_s, _ = _timed_sweep(spec, args.work / "w2", 2)
     load["after_2_workers"] = _load()
     same = _rows(args.work / "w1") == _rows(args.work / "w2")
-    cell = next(r for r in one_rows if r["features"] == 300 and r["ratio"] == 0.8 and r["estimator"] == "default")
+    overhead = _overhead(hall, args.work, args.repeats)
+    load["after_overhead"] = _load()
     resume = _resume(spec, args.work / "resume", len(one_rows))
     load["end"] = _load()
+    ratio = overhead["median_cell_over_eval"]
     result = {
-        "size": args.size,
-        "test_views": cell["n"],
+        "size": size,
+        "test_views": one_rows[0]["n"],
         "cells": len(one_rows),
         "sweep_1_worker_s": one_s,
         "sweep_2_workers_s": two_s,
         "speedup_2_vs_1": one_s / two_s,
         "identical_rows": same,
-        "eval_alone_s": eval_s,
-        "cell_s_in_1_worker_sweep": cell["cell_s"],
-        "cell_over_eval": cell["cell_s"] / eval_s,
+        "overhead": overhead,
         "resume": resume,
         "load_average_1_5_15": load,
         "cores": os.cpu_count(),
@@ -127,10 +164,10 @@ def main() -> None:
     if args.output is not None:
         args.output.write_text(text + "\n")
         args.output.with_suffix(".txt").write_text(
-            f"sweep of {result['cells']} cells x {result['test_views']} views ({args.size}): 1 worker {one_s:.1f} s, "
+            f"sweep of {result['cells']} cells x {result['test_views']} views ({size}): 1 worker {one_s:.1f} s, "
             f"2 workers {two_s:.1f} s, speed-up {one_s / two_s:.2f}x, identical rows: {same}\n"
-            f"eval alone (1 cell) {eval_s:.1f} s; that cell in the 1-worker sweep {cell['cell_s']:.1f} s "
-            f"({cell['cell_s'] / eval_s:.2f}x)\nresume: {resume}\nload average: {load}\n"
+            f"overhead: median cell_s on 1 worker / median eval alone (compute only), {args.repeats} interleaved "
+            f"repetitions: {ratio:.3f}\nresume: {resume}\nload average: {load}\n"
         )
 
 

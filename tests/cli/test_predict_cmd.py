@@ -366,7 +366,8 @@ def test_ctrl_c_during_predict_on_workers_writes_the_finished_tasks_rows(tmp_pat
     inputs = [str(queries[h]) for h in sorted(queries)] * 200  # 3 tasks of 200 images at least
     out = tmp_path / "pred.csv"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "viscompass.cli", "predict", "--map", str(orb_map), *inputs[:600], "-o", str(out), "--workers", "1"],
+        [sys.executable, "-m", "viscompass.cli", "predict", "--map", str(orb_map), *inputs[:600], "-o", str(out),
+         "--workers", "1"],
         stderr=subprocess.PIPE, text=True, start_new_session=True,
     )  # fmt: skip
     try:

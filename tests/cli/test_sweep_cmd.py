@@ -12,16 +12,16 @@ from tests.support.sweeps import results, write_spec, write_test_set
 def spec(tmp_path_factory, panorama, small_camera, small_map_dataset):
     root = tmp_path_factory.mktemp("sweepcli")
     test_set = write_test_set(root / "test", panorama, small_camera)
-    return write_spec(root / "spec.yaml", small_map_dataset, test_set, extra="")
+    return write_spec(root / "spec.yaml", small_map_dataset, test_set, grid="  features: 200\n  ratio: [0.7, 0.8]\n")
 
 
 def test_sweep_writes_the_table_and_the_report_and_resumes(tmp_path, capsys, spec):
     out = tmp_path / "out"
     code, _, err = run(capsys, "sweep", str(spec), "-o", str(out), "--workers", "0")
     assert code == 0, err
-    assert len(results(out / "results.csv")) == 4 and (out / "report.html").is_file()
+    assert len(results(out / "results.csv")) == 2 and (out / "report.html").is_file()
     stamps = {p: p.stat().st_mtime_ns for p in out.glob("cells/*/metrics.json")}
-    assert len(stamps) == 4
+    assert len(stamps) == 2
     code, _, err = run(capsys, "sweep", str(spec), "-o", str(out), "--workers", "0")
     assert code == 0, err
     assert {p: p.stat().st_mtime_ns for p in out.glob("cells/*/metrics.json")} == stamps  # reused, not recomputed
@@ -38,15 +38,15 @@ def test_a_bad_spec_is_one_error_line(tmp_path, capsys):
 
 
 def test_a_failed_cell_gives_exit_2_and_the_others_are_written(tmp_path, capsys, spec, small_map_dataset):
-    text = spec.read_text().replace("chunk_frames: 3", "chunk_frames: 3\ncells: [{features: 300}]")
+    text = spec.read_text().replace("  ratio: [0.7, 0.8]\n", "")
     text = text.replace(
         "datasets:\n", f"datasets:\n  - {{name: gone, map_set: {small_map_dataset}, test_set: {tmp_path / 'no'}}}\n"
     )
     (tmp_path / "spec.yaml").write_text(text)
     code, _, err = run(capsys, "sweep", str(tmp_path / "spec.yaml"), "-o", str(tmp_path / "out"), "--workers", "0")
-    assert code == 2 and "Traceback" not in err and err.count(") failed: dataset folder") == 5, err
+    assert code == 2 and "Traceback" not in err and err.count(") failed: dataset folder") == 1, err
     statuses = [r["status"] for r in results(tmp_path / "out" / "results.csv")]
-    assert statuses == ["failed"] * 5 + ["ok"] * 5
+    assert statuses == ["failed", "ok"]
 
 
 def test_eval_and_sweep_take_workers_or_scheduler_not_both(tmp_path, capsys, spec):

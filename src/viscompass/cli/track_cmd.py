@@ -84,7 +84,7 @@ def cmd_track(args: argparse.Namespace, ctx: CliContext) -> int:
     )
     if len(args.inputs) > 1 or args.workers or args.scheduler is not None:
         return _track_batch(args, ctx, options)
-    run = track_sequence(args.inputs[0], progress=ctx.progress_fn, **options)  # type: ignore[arg-type]
+    run = track_sequence(args.inputs[0], progress=ctx.progress_fn, **options)
     if args.output is None:
         sys.stdout.write(format_track(run.rows))
     else:

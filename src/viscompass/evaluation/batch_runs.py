@@ -175,6 +175,7 @@ def run_bags(
     for bag, out in batch.outputs.items():
         try:
             check_output(out)
+            out.parent.mkdir(parents=True, exist_ok=True)
             with bags.open_bag(bag) as reader:
                 frames[bag] = int(bags.require_topic(reader, options.image_topic, bags.IMAGE_TYPES, "image").msgcount)
         except ViscompassError as exc:

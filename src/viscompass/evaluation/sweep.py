@@ -2,10 +2,11 @@
 
 Each absolute cell runs the code of ``viscompass eval`` for one detector and estimator (map
 building, :func:`~viscompass.evaluation.runner.run_detector`, the views of other scenes,
-scoring, calibration with those views as negatives, the same ``metrics.json``); each relative cell runs ``viscompass track`` and ``eval-track``. The work is
-split into tasks: one per map (dataset, detector, feature count), shared by all cells that use
-it, one per slice of ``chunk_frames`` test images, one per cell's other-scene views (shared by
-the cells with the same map and compass settings), one per sequence. Results go to
+scoring, calibration with those views as negatives, the same ``metrics.json``); each relative
+cell runs ``viscompass track`` and ``eval-track``. The work is split into tasks: one per map
+(dataset, detector, feature count), shared by all cells that use it, one per slice of
+``chunk_frames`` test images, one per cell's other-scene views (shared by the cells with the same
+map and compass settings), one per sequence. Results go to
 ``DIR/cells/<id>/`` as each cell finishes (atomically), so a killed sweep loses nothing finished
 and a rerun computes only the missing cells; ``DIR/results.csv`` (and ``results.parquet`` with
 pyarrow) holds one row per cell, ``DIR/report.html`` the trade-off plots.
