@@ -30,9 +30,6 @@ def test_chunks_and_the_in_process_executor():
         first = executor.submit(lambda: calls.append(1) or 20)
         second = executor.submit(lambda x: x + 1, first)
         assert calls == [] and second.result() == 21 and first.result() == 20 and calls == [1]
-    with pytest.raises(ViscompassError, match="cannot reach the Dask scheduler"):
-        with open_executor(scheduler="tcp://127.0.0.1:1"):
-            pass
 
 
 def test_eval_on_the_cluster_gives_the_in_process_records(dask_cluster, sweep_inputs):

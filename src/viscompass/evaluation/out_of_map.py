@@ -18,6 +18,7 @@ another scene.
 
 from __future__ import annotations
 
+import functools
 import html
 import math
 import time
@@ -106,8 +107,14 @@ def render_and_predict(
     seed: int = 0,
     settings: CompassSettings | None = None,
 ) -> dict[str, list[Record]]:
-    """:func:`other_scene_records` for the default other scenes rendered with ``camera``."""
-    return other_scene_records(fmap, render_other_scenes(camera, seed=seed), estimators, camera, dropped, settings)
+    """:func:`other_scene_records` for the default other scenes rendered with ``camera`` (rendered
+    once per camera and seed in a process: a sweep's cells and an eval's detectors share them)."""
+    return other_scene_records(fmap, list(_rendered(camera, seed)), estimators, camera, dropped, settings)
+
+
+@functools.lru_cache(maxsize=4)
+def _rendered(camera: CameraModel, seed: int) -> tuple[OtherView, ...]:
+    return tuple(render_other_scenes(camera, seed=seed))
 
 
 def source_of(record: Record) -> str:
