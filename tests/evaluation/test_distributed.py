@@ -16,7 +16,7 @@ from viscompass.absolute.mapfile import load_map
 from viscompass.errors import ViscompassError
 from viscompass.evaluation.distributed import InProcess, chunks, open_executor
 from viscompass.evaluation.predict_run import PredictInterrupted, collect_inputs, predict_inputs
-from viscompass.evaluation.protocol import EvalOptions
+from viscompass.evaluation.protocol import EvalOptions, evaluate_folders
 from viscompass.evaluation.sweep import run_sweep
 
 pytest.importorskip("distributed")
@@ -41,6 +41,23 @@ def test_eval_on_the_cluster_gives_the_in_process_records(dask_cluster, sweep_in
         there = eval_alone(map_set, test_set, options, executor)
     assert [r.scores for r in here.runs] == [r.scores for r in there.runs]
     assert [r.prediction_rows() for r in here.runs] == [r.prediction_rows() for r in there.runs]
+
+
+def test_ctrl_c_during_eval_on_the_cluster_stops_it_without_a_report(tmp_path, dask_cluster, sweep_inputs):
+    address, _ = dask_cluster
+    map_set, test_set, _ = sweep_inputs
+
+    def interrupt_at_the_first_image(items, _desc, _total):
+        for _ in items:
+            raise KeyboardInterrupt  # main() turns it into "viscompass: interrupted", exit 130
+        yield from ()
+
+    options = EvalOptions(detectors=("orb",), estimators=("default",), features=200, other_scenes=False)
+    with pytest.raises(KeyboardInterrupt):
+        evaluate_folders(
+            map_set, test_set, tmp_path / "report", options=options, scheduler=address, progress=interrupt_at_the_first_image
+        )
+    assert not (tmp_path / "report" / "report.html").exists()
 
 
 def test_predict_on_the_cluster_gives_the_in_process_rows(dask_cluster, orb_map_file, sweep_inputs):

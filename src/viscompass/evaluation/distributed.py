@@ -94,24 +94,31 @@ def open_executor(workers: int | None = None, scheduler: str | None = None) -> I
             client = Client(scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
         except OSError as exc:
             raise ViscompassError(f"cannot reach the Dask scheduler at {scheduler} ({exc}); check the address and port") from None
-        try:
+        with _closed_after(client):
             client.run(single_threaded)
             yield client
-        finally:
-            client.close()
         return
     with warnings.catch_warnings():  # its HTTP server (health checks; 127.0.0.1) takes another port when 8787 is taken
         warnings.filterwarnings("ignore", message="Port 8787 is already in use")
         cluster = _local_cluster(LocalCluster, workers or default_workers())
+    with _closed_after(cluster), _closed_after(Client(cluster, set_as_default=False)) as client:
+        client.run(single_threaded)
+        yield client
+
+
+@contextmanager
+def _closed_after(obj: Any) -> Iterator[Any]:
+    """``obj``, closed on leaving; when left by an exception (a Ctrl-C), an error while closing
+    does not replace it (the cluster's processes may have got the Ctrl-C too)."""
     try:
-        client = Client(cluster, set_as_default=False)
+        yield obj
+    except BaseException:
         try:
-            client.run(single_threaded)
-            yield client
-        finally:
-            client.close()
-    finally:
-        cluster.close()
+            obj.close()
+        except Exception:  # noqa: BLE001, S110 - the exception that left is the one to report
+            pass
+        raise
+    obj.close()
 
 
 def _local_cluster(factory: Any, workers: int) -> Any:

@@ -31,7 +31,7 @@ from .distributed import DEFAULT_CHUNK_FRAMES
 #: The largest SPEC.yaml read (a spec is a few lines; this refuses a wrong file early).
 MAX_SPEC_BYTES = 1_000_000
 #: Bumped when a cell's results change meaning: older cells are then recomputed.
-CELL_FORMAT = 1
+CELL_FORMAT = 2  # 2: eval cells predict the other scenes (reliability, calibration negatives)
 
 
 def _choice(allowed: tuple[str, ...]) -> Callable[[Any], Any]:
