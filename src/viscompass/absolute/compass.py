@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from ..camera import CameraModel
+from ..camera import CameraModel, CameraMount
 from ..errors import ViscompassError
 from ..features import Features, detector_from_spec
 from ..geometry import angle_diff, wrap_2pi
@@ -31,7 +31,8 @@ from .estimators import (
     vote_estimate,
 )
 from .feature_map import FeatureMap, with_attitude
-from .pose3d import solve_pose3d, triangulate_tracks
+from .pose3d import Pose3D, solve_pose3d, triangulate_tracks
+from .pose6d import body_rays, solve_pose6d
 from .pose_estimator import VERIFIED_INLIERS, PoseAnswer, solve_pose
 
 ESTIMATORS = ("default", "seed")
@@ -41,6 +42,12 @@ DEFAULT_ELEVATION_PRIOR = (0.0, 15.0, 0.05)
 #: the bearing votes' answer (rad). Measured: on fountain-P11 such poses (6-8 degrees std,
 #: 15-22 inliers) were up to 19 degrees off, worse than the votes.
 MAX_POSE_STD = math.radians(5.0)
+#: A six-degree-of-freedom pose whose solved attitude is further than this from the assumed one
+#: (the mount's) is refused (rad): a camera tilted by more is not a robot's, the matches are wrong.
+MAX_TILT_CHANGE = math.radians(30.0)
+#: A solved attitude this close to the mount's (rad) is the mount's: camera-model error alone
+#: tilts a six-degree-of-freedom pose by a few tenths of a degree.
+TILT_AGREEMENT = math.radians(0.5)
 
 
 @dataclass(frozen=True)
@@ -67,6 +74,9 @@ class CompassSettings:
     use_points3d : with landmarks, first solve the camera's 3-D pose from matches to the
         landmarks' 3-D points (:mod:`viscompass.absolute.pose3d`, gravity-aware with the frame's
         attitude); the planar landmark pose and the votes are the fallbacks.
+    use_pose6d : for a frame without its own attitude, solve the 3-D pose with the attitude
+        free (six degrees of freedom, :mod:`viscompass.absolute.pose6d`) instead of assuming
+        the mount's pitch and roll.
     """
 
     estimator: str = "default"
@@ -80,6 +90,7 @@ class CompassSettings:
     elevation_prior: tuple[float, float, float] | None = DEFAULT_ELEVATION_PRIOR
     use_landmarks: bool = True
     use_points3d: bool = True
+    use_pose6d: bool = True
 
     def __post_init__(self) -> None:
         if self.estimator not in ESTIMATORS:
@@ -98,6 +109,9 @@ class Detections:
     #: (N, 3) unit rays in the levelled robot frame, and the focal length (px) of the camera
     rays: NDArray[np.float64] | None = field(default=None, repr=False)
     focal_px: float = 0.0
+    #: the mount the rays were computed with, and whether its pitch and roll are the frame's own
+    mount: CameraMount = field(default_factory=CameraMount)
+    attitude_known: bool = False
 
 
 @dataclass(frozen=True)
@@ -198,7 +212,7 @@ class AbsoluteCompass:
             keep &= elevation >= self.settings.min_elevation
         if not keep.all():
             feats, bearing, elevation, rays = feats.subset(keep), bearing[keep], elevation[keep], rays[keep]
-        return Detections(feats, bearing, elevation, rays, float(camera.matrix[0]))
+        return Detections(feats, bearing, elevation, rays, float(camera.matrix[0]), camera.mount, attitude is not None)
 
     def predict(
         self,
@@ -252,7 +266,7 @@ class AbsoluteCompass:
         position, position_cov, method = None, None, "none" if estimate.heading is None else "bearing"
         answer3 = None
         if self._points3d is not None and self.settings.estimator == "default" and detections.rays is not None:
-            answer3 = self._pose3d_answer(estimate, matched, detections.rays[query], detections.focal_px, votes, position_prior)
+            answer3 = self._pose3d_answer(estimate, matched, detections, query, votes, position_prior)
         if answer3 is not None:
             estimate, position, position_cov, method = answer3
         elif self._landmarks is not None and self.settings.estimator == "default":
@@ -283,20 +297,34 @@ class AbsoluteCompass:
         self,
         estimate: HeadingEstimate,
         matched: NDArray[np.intp],
-        rays: NDArray[np.float64],
-        focal_px: float,
+        detections: Detections,
+        query: NDArray[np.intp],
         votes: NDArray[np.float64],
         prior: tuple[float, float, float] | None,
     ) -> tuple[HeadingEstimate, tuple[float, float], NDArray[np.float64], str] | None:
         """The 3-D pose from matches to map points (one match per point), when it solves with a
         heading std within :data:`MAX_POSE_STD` and a centre inside the recording area (as the
-        planar pose); else ``None``."""
-        assert self._points3d is not None
+        planar pose); else ``None``. Gravity-aware with the frame's attitude; without one, with
+        the attitude free (``use_pose6d``), refused when the solved tilt is implausible."""
+        assert self._points3d is not None and detections.rays is not None
         ids = self._points3d.ids[self._map_rows[matched]]
         on_point = np.flatnonzero(ids >= 0)
         _, first = np.unique(ids[on_point], return_index=True)
         pick = on_point[np.sort(first)]
-        pose = solve_pose3d(self._points3d.xyz[ids[pick]], self._points3d.sigma[ids[pick]], rays[pick], focal_px, prior=prior)
+        xyz, sigma, rays = self._points3d.xyz[ids[pick]], self._points3d.sigma[ids[pick]], detections.rays[query][pick]
+        pose: Pose3D | None
+        pose: Pose3D | None = None
+        if not detections.attitude_known and self.settings.use_pose6d:
+            mount = detections.mount
+            pose = solve_pose6d(xyz, sigma, body_rays(rays, mount), detections.focal_px, mount_yaw=mount.yaw, prior=prior)
+            if pose is not None and pose.attitude is not None and pose.attitude_cov is not None:
+                change = np.array([pose.attitude[0] - mount.pitch, pose.attitude[1] - mount.roll])
+                if float(np.hypot(*change)) > MAX_TILT_CHANGE:
+                    return None  # no robot's camera tilts so: wrong matches agree on a pose
+                if mount_agrees(change, pose.attitude_cov):
+                    pose = None  # the mount's attitude is as good as known: the tighter 4-DOF pose
+        if pose is None:
+            pose = solve_pose3d(xyz, sigma, rays, detections.focal_px, prior=prior)
         if pose is None or pose.heading_std > MAX_POSE_STD:
             return None
         area = self._recording.area() if self._recording is not None else None
@@ -353,6 +381,18 @@ class AbsoluteCompass:
         else:  # no matched landmark tells how far the scene is: the map's typical distance does
             shift = self._recording.typical_parallax_std(self._landmarks.xy)
         return math.hypot(estimate.heading_std, shift)
+
+
+def mount_agrees(change: NDArray[np.float64], cov: NDArray[np.float64]) -> bool:
+    """Whether a solved attitude's difference ``change`` (pitch, roll; rad) from the mount's is
+    within :data:`TILT_AGREEMENT` or within 2 sigma of its covariance ``cov`` (2x2): then the
+    mount's attitude explains the view as well, and the gravity-aware pose uses it."""
+    if float(np.hypot(*change)) <= TILT_AGREEMENT:
+        return True
+    try:
+        return float(change @ np.linalg.solve(cov + 1e-12 * np.eye(2), change)) <= 4.0
+    except np.linalg.LinAlgError:
+        return False
 
 
 def pose_beats_votes(answer: PoseAnswer, votes: HeadingEstimate) -> bool:

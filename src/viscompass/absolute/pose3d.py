@@ -183,13 +183,16 @@ def triangulate_tracks(fmap: FeatureMap, *, sigma: float | None = None, min_angl
 
 @dataclass(frozen=True)
 class Pose3D:
-    """A 4-DOF camera pose (heading rad, centre m) with its 4x4 covariance ``(h, x, y, z)``."""
+    """A camera pose (heading rad, centre m) with its 4x4 covariance ``(h, x, y, z)``."""
 
     heading: float
     centre: NDArray[np.float64]
     cov: NDArray[np.float64]
     inliers: NDArray[np.bool_]
     confidence: float
+    #: the solved camera attitude ``(pitch, roll)`` (rad) when it was not known (a 6-DOF pose)
+    attitude: tuple[float, float] | None = None
+    attitude_cov: NDArray[np.float64] | None = None
 
     @property
     def heading_std(self) -> float:
@@ -300,11 +303,7 @@ def solve_pose3d(
         return None
     heading0, centre0, inl = best
     sigma = np.sqrt((PIXEL_SIGMA / focal_px) ** 2 + (point_sigma / np.maximum(np.linalg.norm(xyz - centre0, axis=1), 1e-3)) ** 2)
-    # a tangent basis at each observed ray
-    helper = np.where(np.abs(rays[:, 2:3]) < 0.9, np.array([[0.0, 0.0, 1.0]]), np.array([[1.0, 0.0, 0.0]]))
-    e1 = np.cross(rays, helper)
-    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
-    e2 = np.cross(rays, e1)
+    e1, e2 = tangent_basis(rays)
 
     def residuals(p: NDArray[np.float64], sel: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         r, jac = _residuals(p, xyz[sel], e1[sel], e2[sel], sigma[sel])
@@ -316,7 +315,7 @@ def solve_pose3d(
 
     p0 = np.concatenate([[heading0], centre0])
     for _ in range(2):  # refine, re-classify the inliers at the refined pose, refine again if they changed
-        p0 = _refine(partial(residuals, sel=inl), p0)
+        p0 = refine(partial(residuals, sel=inl), p0)
         again = _angles(_predicted(xyz, p0[:1], p0[None, 1:]), rays)[0] < thr
         if int(again.sum()) < MIN_INLIERS:
             return None
@@ -391,7 +390,15 @@ def _residuals(
     return r, jac
 
 
-def _refine(f: Residuals, p: NDArray[np.float64], iterations: int = 8, scale: float = CAUCHY_SCALE) -> NDArray[np.float64]:
+def tangent_basis(rays: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Two unit vectors (N, 3) each, orthogonal to each unit ray and to each other."""
+    helper = np.where(np.abs(rays[:, 2:3]) < 0.9, np.array([[0.0, 0.0, 1.0]]), np.array([[1.0, 0.0, 0.0]]))
+    e1 = np.cross(rays, helper)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    return e1, np.cross(rays, e1)
+
+
+def refine(f: Residuals, p: NDArray[np.float64], iterations: int = 8, scale: float = CAUCHY_SCALE) -> NDArray[np.float64]:
     """Levenberg-Marquardt on ``f``'s residuals with Cauchy weights ``1 / (1 + (r / scale)^2)``
     (iteratively reweighted least squares; Triggs et al., *Bundle adjustment - a modern
     synthesis*, 2000, section 6.8)."""
