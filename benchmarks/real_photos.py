@@ -11,7 +11,8 @@ Per set and detector: views, share answered, median and 90th percentile of the h
 whose error is within 2 x heading_std (honesty), the median position error of views whose
 position was solved, the methods that answered, and the frames per second of the whole
 predict (detect + match + estimate), and that of the seed estimator on the same images, timed
-right after each of ours (``seed_fps``). ``--baseline`` adds the same rows from another checkout
+right after each of ours (``seed_fps``). ``--withhold-attitude`` predicts the test views without
+their attitude (the map keeps its): a query of unknown attitude. ``--baseline`` adds the same rows from another checkout
 of the package (a subprocess with its ``src`` first on ``PYTHONPATH``), so before and after
 come from one run on one machine; the table prints each figure and its ratio to the baseline.
 
@@ -36,9 +37,9 @@ from typing import Any
 import numpy as np
 
 
-def run_set(folder: Path, detector_name: str, features: int, every: int = 1) -> dict[str, Any]:
+def run_set(folder: Path, detector_name: str, features: int, every: int = 1, withhold: bool = False) -> dict[str, Any]:
     """Build the map of ``folder/map`` (the folder's camera, per-image attitude when the package reads it)
-    and predict every view of ``folder/test``."""
+    and predict every view of ``folder/test`` (without its attitude when ``withhold``)."""
     from viscompass.absolute import AbsoluteCompass, CompassSettings, finished_map
     from viscompass.camera import CameraModel
     from viscompass.features import create_detector
@@ -59,7 +60,7 @@ def run_set(folder: Path, detector_name: str, features: int, every: int = 1) -> 
         image = read_image(entry.path)
         kwargs: dict[str, Any] = {}
         pitch = getattr(entry, "pitch_deg", None)  # the baseline's entries have no attitude
-        if takes_attitude and pitch is not None:
+        if takes_attitude and pitch is not None and not withhold:
             kwargs["attitude"] = (math.radians(pitch), math.radians(getattr(entry, "roll_deg", None) or 0.0))
         t0 = time.perf_counter()
         pred = compass.predict(image, **kwargs)
@@ -112,13 +113,15 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def run_all(sets: list[Path], detectors: list[str], features: int, every: int) -> dict[str, dict[str, Any]]:
+def run_all(
+    sets: list[Path], detectors: list[str], features: int, every: int, withhold: bool = False
+) -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
     for folder in sets:
         for det in detectors:
             key = f"{folder.parent.name}/{folder.name} {det}"
             # the rendered hall has hundreds of test views: every ``every``-th of them
-            out[key] = run_set(folder, det, features, every if "hall" in folder.name else 1)
+            out[key] = run_set(folder, det, features, every if "hall" in folder.name else 1, withhold)
             print(f"  {key}: median {out[key]['median_deg']:.2f}", file=sys.stderr, flush=True)
     out.update(pooled(out, detectors))
     return out
@@ -167,6 +170,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--features", type=int, default=1000, help="feature budget per image (the CLI's default)")
     parser.add_argument("--every", type=int, default=4, help="take every N-th test view of a hall set (default 4)")
     parser.add_argument("--baseline", type=Path, help="another checkout's src folder, measured in the same run")
+    parser.add_argument(
+        "--withhold-attitude", action="store_true", help="predict the test views without their attitude (the map keeps its)"
+    )
     parser.add_argument("--json-only", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("-o", "--output", type=Path)
     args = parser.parse_args(argv)
@@ -184,12 +190,12 @@ def main(argv: list[str] | None = None) -> int:
             "--sets",
             *map(str, args.sets),
         ]
-        cmd += ["--detectors", *args.detectors]
+        cmd += ["--detectors", *args.detectors] + (["--withhold-attitude"] if args.withhold_attitude else [])
         print("baseline:", file=sys.stderr)
         base = json.loads(subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout)
     if not args.json_only:
         print("this checkout:", file=sys.stderr)
-    now = run_all(args.sets, args.detectors, args.features, args.every)
+    now = run_all(args.sets, args.detectors, args.features, args.every, args.withhold_attitude)
     if args.json_only:
         print(json.dumps(now))
         return 0

@@ -8,11 +8,13 @@ import math
 import numpy as np
 import pytest
 
+import viscompass.absolute.compass as compass_module
 from tests.support.datasets import shared
 from viscompass.absolute import AbsoluteCompass, CompassSettings, MapView, build_feature_map, compact_map
+from viscompass.absolute.compass import mount_agrees
 from viscompass.absolute.landmarks import with_landmarks
 from viscompass.absolute.mapfile import map_from_bytes, map_to_bytes, save_map
-from viscompass.camera import CameraModel
+from viscompass.camera import CameraModel, CameraMount
 from viscompass.cli import main
 from viscompass.features import create_detector
 from viscompass.geometry import angle_diff
@@ -170,3 +172,36 @@ def test_landmarks_remove_the_parallax_and_bearing_answers_admit_it():
             assert p.method == "bearing" and p.estimate.heading_std > math.radians(10.0)
     assert poses >= 3
     assert float(np.median(errors)) < 6.0  # bearing votes alone: about 11 degrees
+
+
+def test_a_tilted_view_without_its_attitude_is_solved_in_six_degrees_of_freedom(hall, five_position_map):
+    """A camera pitched 6 degrees down and rolled 3, not told so: the pose with the attitude free
+    finds the tilt and the heading; assuming the mount's level attitude biases the heading."""
+    scene, camera = hall
+    tilted = camera.with_mount(CameraMount(pitch=math.radians(6.0), roll=math.radians(3.0)))
+    x, y, h = 1.0, -0.5, math.radians(30.0)
+    image = scene.render(tilted, x, y, h)
+    free = AbsoluteCompass(five_position_map).predict(image)
+    assert free.method == "pose3d" and math.dist(free.position, (x, y)) < 0.3
+    error = abs(float(angle_diff(free.heading, h)))
+    assert math.degrees(error) < 1.0 and error <= 2 * free.estimate.heading_std
+    level = AbsoluteCompass(five_position_map, CompassSettings(use_pose6d=False)).predict(image)
+    assert abs(float(angle_diff(level.heading, h))) > error
+    told = AbsoluteCompass(five_position_map).predict(image, attitude=(math.radians(6.0), math.radians(3.0)))
+    assert told.method == "pose3d" and abs(math.degrees(float(angle_diff(told.heading, h)))) < 1.0
+
+
+def test_an_implausible_tilt_falls_back_to_the_planar_pose(hall, five_position_map, monkeypatch):
+    scene, camera = hall
+    tilted = camera.with_mount(CameraMount(pitch=math.radians(6.0), roll=math.radians(3.0)))
+    image = scene.render(tilted, 1.0, -0.5, math.radians(30.0))
+    monkeypatch.setattr(compass_module, "MAX_TILT_CHANGE", math.radians(2.0))  # 6.7 degrees is now too much
+    p = AbsoluteCompass(five_position_map).predict(image)
+    assert p.method in ("pose", "bearing")
+
+
+def test_mount_agrees_within_two_sigma_or_half_a_degree():
+    cov = np.diag([math.radians(1.0) ** 2] * 2)
+    assert mount_agrees(np.radians([0.3, 0.2]), np.diag([1e-12, 1e-12]))
+    assert mount_agrees(np.radians([1.5, 0.0]), cov)
+    assert not mount_agrees(np.radians([2.5, 0.0]), cov)

@@ -312,7 +312,6 @@ class AbsoluteCompass:
         _, first = np.unique(ids[on_point], return_index=True)
         pick = on_point[np.sort(first)]
         xyz, sigma, rays = self._points3d.xyz[ids[pick]], self._points3d.sigma[ids[pick]], detections.rays[query][pick]
-        pose: Pose3D | None
         pose: Pose3D | None = None
         if not detections.attitude_known and self.settings.use_pose6d:
             mount = detections.mount

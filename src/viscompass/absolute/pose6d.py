@@ -104,7 +104,7 @@ def ransac_pnp(
         return None
     if not ok or idx is None or len(idx) == 0:
         return None
-    r_cv = exp_so3(rvec.ravel())
+    r_cv = exp_so3(np.asarray(rvec, dtype=np.float64).ravel())
     rotation = r_cv.T @ OPTICAL_TO_BODY.T
     centre = -r_cv.T @ tvec.ravel()
     inliers = np.zeros(len(xyz), bool)
