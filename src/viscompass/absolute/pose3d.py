@@ -34,7 +34,8 @@ No library offers the gravity-aware solver inside a RANSAC from Python (OpenCV's
 ``solvePnPRansac`` solves 6 degrees of freedom with P3P; poselib 2.0.5 exposes ``up2p`` but not
 a RANSAC over it), and with the attitude known a 6-DOF solve wastes two degrees of freedom on
 what the IMU already tells: three-point samples need more inliers and fit the noise of few
-matches into a wrong tilt. Angles in radians (REP 103, heading counter-clockwise from the
+matches into a wrong tilt (measured: ``docs/pose3d.md``). A frame of unknown attitude is solved
+in six degrees of freedom by :mod:`viscompass.absolute.pose6d`. Angles in radians (REP 103, heading counter-clockwise from the
 field's +x axis); positions in metres.
 """
 
