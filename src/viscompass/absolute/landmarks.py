@@ -83,13 +83,20 @@ def associate(
     keys = list(positions)
     norm = descriptor_norm(fmap.descriptors)
     pairs: list[tuple[int, int]] = []
+    indexes: dict[tuple[float, float], DescriptorIndex] = {}  # one per position, not one per pair
+
+    def index(pos: tuple[float, float]) -> DescriptorIndex:
+        if pos not in indexes:
+            indexes[pos] = DescriptorIndex(fmap.descriptors[positions[pos]], norm, "auto")
+        return indexes[pos]
+
     for i, pa in enumerate(keys):
         for pb in keys[i + 1 :]:
             a, b = positions[pa], positions[pb]
             if a.size < 2 or b.size < 2:
                 continue
-            ab = DescriptorIndex(fmap.descriptors[b], norm, "auto").knn(fmap.descriptors[a], k=2)
-            ba = DescriptorIndex(fmap.descriptors[a], norm, "auto").knn(fmap.descriptors[b], k=1)
+            ab = index(pb).knn(fmap.descriptors[a], k=2)
+            ba = index(pa).knn(fmap.descriptors[b], k=1)
             good = ratio_test(ab.distances, ratio=ratio)
             ia = np.flatnonzero(good)
             ib = ab.indices[ia, 0]
