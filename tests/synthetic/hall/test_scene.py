@@ -199,7 +199,9 @@ def test_render_hall_dataset_layout(tmp_path, scene, camera):
     assert header == "file,heading_deg,x,y"
 
 
-def test_random_test_headings_are_uniform_and_reproducible(tmp_path, scene, camera):
+def test_random_test_headings_are_uniform_and_reproducible(tmp_path, scene):
+    camera = CameraModel.from_fov(32, 24, 70.0)  # the headings are drawn before rendering: tiny views will do
+
     def headings(folder: str) -> list[float]:
         _, test_dir = render_hall_dataset(
             tmp_path / folder, camera, grid=(1, 1), headings=40, seed=3, scene=scene, test_headings="random"
