@@ -20,6 +20,13 @@ from viscompass.synthetic.panorama import ViewJitter, random_jitter, render_view
 BETWEEN = [22.5 * i + 11.25 for i in range(16)]  # halfway between the map views
 
 
+@pytest.fixture(scope="module")
+def compass(orb_map):
+    """The default compass over the 16-view map, made once (its descriptor index costs ~0.8 s of CPU;
+    predict keeps no state)."""
+    return AbsoluteCompass(orb_map)
+
+
 def errors_deg(compass, panorama, camera, headings_deg, jitter=None, seed=0):
     rng = np.random.default_rng(seed)
     out, conf = [], []
@@ -39,9 +46,9 @@ def test_default_estimator_is_sub_degree_between_map_views(orb_map, panorama, sm
     assert np.median(conf) > 0.8
 
 
-def test_default_beats_seed_estimator_by_far(orb_map, panorama, small_camera):
+def test_default_beats_seed_estimator_by_far(orb_map, compass, panorama, small_camera):
     jitter = lambda rng: random_jitter(rng, tilt_deg=2.0)  # noqa: E731
-    default, _ = errors_deg(AbsoluteCompass(orb_map), panorama, small_camera, BETWEEN, jitter)
+    default, _ = errors_deg(compass, panorama, small_camera, BETWEEN, jitter)
     seed, _ = errors_deg(AbsoluteCompass(orb_map, CompassSettings(estimator="seed")), panorama, small_camera, BETWEEN, jitter)
     assert np.median(default) < 1.0
     assert np.median(seed) > 10.0 * np.median(default)  # the issue's target ratio
@@ -65,8 +72,7 @@ def test_real_panorama_with_distorted_lens_and_tilted_mount():
     assert np.median(err_wrong) > 1.5 * np.median(err)
 
 
-def test_prediction_reports_stage_times_and_field_side(orb_map, panorama, small_camera):
-    compass = AbsoluteCompass(orb_map)
+def test_prediction_reports_stage_times_and_field_side(compass, panorama, small_camera):
     facing_opponent = compass.predict(render_view(panorama, small_camera, math.radians(10.0)))
     facing_own = compass.predict(render_view(panorama, small_camera, math.radians(190.0)))
     assert facing_opponent.estimate.p_opponent_half > 0.9
@@ -75,15 +81,15 @@ def test_prediction_reports_stage_times_and_field_side(orb_map, panorama, small_
     assert len(facing_opponent.points) == facing_opponent.estimate.matches == len(facing_opponent.votes)
 
 
-def test_image_of_another_scene_gets_low_confidence(orb_map, small_camera):
+def test_image_of_another_scene_gets_low_confidence(compass, small_camera):
     other = cv2.imread(str(shared("panoramas", "pmndrs-warehouse.png")))
-    p = AbsoluteCompass(orb_map).predict(render_view(other, small_camera, 1.0))
+    p = compass.predict(render_view(other, small_camera, 1.0))
     assert p.confidence < 0.3
 
 
-def test_featureless_image_gives_no_answer(orb_map):
+def test_featureless_image_gives_no_answer(compass):
     ramp = np.tile(np.linspace(0, 255, 320).astype(np.uint8), (240, 1))
-    p = AbsoluteCompass(orb_map).predict(ramp)
+    p = compass.predict(ramp)
     assert p.heading is None and p.confidence == 0.0 and p.estimate.matches == 0
 
 
@@ -105,12 +111,12 @@ def test_user_mask_keeps_features_inside(orb_map, panorama, small_camera):
     assert feats.points[:, 0].min() >= 150
 
 
-def test_query_image_of_other_size_uses_the_scaled_calibration(orb_map, panorama, small_camera):
+def test_query_image_of_other_size_uses_the_scaled_calibration(compass, panorama, small_camera):
     big = CameraModel.from_fov(640, 480, 70.0)
-    p = AbsoluteCompass(orb_map).predict(render_view(panorama, big, math.radians(200.0)))
+    p = compass.predict(render_view(panorama, big, math.radians(200.0)))
     assert abs(math.degrees(float(angle_diff(p.heading, math.radians(200.0))))) < 1.5
     with pytest.raises(ViscompassError, match="does not match the camera calibration"):
-        AbsoluteCompass(orb_map).predict(np.random.default_rng(0).integers(0, 255, (240, 240), np.uint8))
+        compass.predict(np.random.default_rng(0).integers(0, 255, (240, 240), np.uint8))
 
 
 def test_bad_settings_are_refused():
@@ -120,9 +126,9 @@ def test_bad_settings_are_refused():
         CompassSettings(ratio=1.5)
 
 
-def test_tilt_jitter_keeps_errors_small(orb_map, panorama, small_camera):
+def test_tilt_jitter_keeps_errors_small(compass, panorama, small_camera):
     jitter = lambda rng: ViewJitter(pitch_deg=float(rng.uniform(-3, 3)), roll_deg=float(rng.uniform(-3, 3)))  # noqa: E731
-    err, _ = errors_deg(AbsoluteCompass(orb_map), panorama, small_camera, BETWEEN, jitter, seed=4)
+    err, _ = errors_deg(compass, panorama, small_camera, BETWEEN, jitter, seed=4)
     assert np.median(err) < 1.0
 
 
