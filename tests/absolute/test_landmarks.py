@@ -43,6 +43,21 @@ def five_position_map(hall):
     return with_landmarks(compact_map(build_feature_map(views, create_detector("orb", 800), camera)))
 
 
+@pytest.fixture(scope="module")
+def compass(five_position_map):
+    """The compass over the five-position map with the given settings, made once per settings:
+    each builds a descriptor index of the map's ~40,000 features (~6 s of CPU); predict keeps no state."""
+    made: dict[CompassSettings, AbsoluteCompass] = {}
+
+    def get(**settings) -> AbsoluteCompass:
+        key = CompassSettings(**settings)
+        if key not in made:
+            made[key] = AbsoluteCompass(five_position_map, key)
+        return made[key]
+
+    return get
+
+
 def test_landmarks_are_triangulated_inside_the_hall(five_position_map):
     table = five_position_map.landmarks
     assert len(table) > 100
@@ -60,28 +75,28 @@ def test_map_file_keeps_the_landmarks(five_position_map):
 
 
 @pytest.mark.parametrize("x, y, heading_deg", [(1.0, -0.5, 30.0), (-2.0, 1.0, 150.0), (2.5, -1.0, 250.0), (-1.0, 1.5, 120.0)])
-def test_pose_from_landmarks_away_from_the_recording_positions(hall, five_position_map, x, y, heading_deg):
+def test_pose_from_landmarks_away_from_the_recording_positions(hall, compass, x, y, heading_deg):
     scene, camera = hall
     image = scene.render(camera, x, y, math.radians(heading_deg))
     for use_points3d, method in ((True, "pose3d"), (False, "pose")):  # the 3-D pose, and the planar one
-        p = AbsoluteCompass(five_position_map, CompassSettings(use_points3d=use_points3d)).predict(image)
+        p = compass(use_points3d=use_points3d).predict(image)
         assert p.method == method
         assert math.dist(p.position, (x, y)) < 0.5
         assert abs(math.degrees(float(angle_diff(p.heading, math.radians(heading_deg))))) < 2.0
         assert p.position_sigma is not None and p.position_sigma < 1.0
-    bearing_only = AbsoluteCompass(five_position_map, CompassSettings(use_landmarks=False)).predict(image)
+    bearing_only = compass(use_landmarks=False).predict(image)
     assert bearing_only.method == "bearing" and bearing_only.position is None
 
 
-def test_random_views_over_the_field_end_to_end(hall, five_position_map):
+def test_random_views_over_the_field_end_to_end(hall, compass):
     """The issue's protocol in small: random positions over the whole field, uniformly random
     headings, game conditions; the landmark pose against the bearing votes and the seed's."""
     scene, camera = hall
     rng = np.random.default_rng(0)
     compasses = {
-        "default": AbsoluteCompass(five_position_map),
-        "bearing": AbsoluteCompass(five_position_map, CompassSettings(use_landmarks=False)),
-        "seed": AbsoluteCompass(five_position_map, CompassSettings(estimator="seed")),
+        "default": compass(),
+        "bearing": compass(use_landmarks=False),
+        "seed": compass(estimator="seed"),
     }
     errors: dict[str, list[float]] = {name: [] for name in compasses}
     position_errors = []
@@ -99,20 +114,19 @@ def test_random_views_over_the_field_end_to_end(hall, five_position_map):
     assert len(position_errors) >= 45 and float(np.median(position_errors)) < 0.3
 
 
-def test_a_wrong_pose_is_not_confident(hall, five_position_map):
+def test_a_wrong_pose_is_not_confident(hall, compass):
     """Near the goal line facing the near boards (few landmarks, poor geometry)."""
     scene, camera = hall
-    p = AbsoluteCompass(five_position_map).predict(scene.render(camera, -3.5, 2.0, math.radians(200.0)))
+    p = compass().predict(scene.render(camera, -3.5, 2.0, math.radians(200.0)))
     error = abs(math.degrees(float(angle_diff(p.heading, math.radians(200.0)))))
     assert error < 2.0 or p.confidence < 0.2
 
 
-def test_position_prior_is_used(hall, five_position_map):
+def test_position_prior_is_used(hall, compass):
     scene, camera = hall
     image = scene.render(camera, 2.0, 1.0, math.radians(80.0))
     for use_points3d, method in ((True, "pose3d"), (False, "pose")):
-        compass = AbsoluteCompass(five_position_map, CompassSettings(use_points3d=use_points3d))
-        p = compass.predict(image, position_prior=(2.0, 1.0, 0.2))
+        p = compass(use_points3d=use_points3d).predict(image, position_prior=(2.0, 1.0, 0.2))
         assert p.method == method and math.dist(p.position, (2.0, 1.0)) < 0.3
 
 
@@ -135,7 +149,7 @@ def test_cli_predict_adds_position_columns_and_map_info_shows_landmarks(hall, fi
     assert stop.value.code == 2
 
 
-def test_the_node_feeds_a_localisation_estimate_to_the_pose_solution(hall, five_position_map):
+def test_the_node_feeds_a_localisation_estimate_to_the_pose_solution(hall, compass):
     """ros-node --prior-topic: the newest PoseWithCovarianceStamped becomes the compass's prior."""
     from tests.support.messages import image_message_of, prior_msg
     from viscompass.ros import CompassNode, MapHeadingSource, NodeParams
@@ -143,7 +157,7 @@ def test_the_node_feeds_a_localisation_estimate_to_the_pose_solution(hall, five_
     scene, camera = hall
     image = scene.render(camera, 2.0, 1.0, math.radians(80.0))
     prior, frame = prior_msg(2.0, 1.0, 0.2**2, stamp=(12, 0)), image_message_of(image, (12, 0))
-    node = CompassNode(MapHeadingSource(AbsoluteCompass(five_position_map)), NodeParams(position_prior_topic="/amcl_pose"))
+    node = CompassNode(MapHeadingSource(compass()), NodeParams(position_prior_topic="/amcl_pose"))
     node.position_prior(prior)
     node.offer(frame)
     out = node.process(node.take(0.0))
