@@ -131,6 +131,7 @@ def node(dds_env, panorama, small_camera):
         dds.writer(params.imu_topic, m.Imu),
         dds.writer(params.position_prior_topic, m.PoseWithCovarianceStamped),
     )
+    dds.close()
     code = _stop(proc)
     assert code == 0, log.read_text()
 
@@ -320,6 +321,7 @@ def test_recording_mode_builds_a_map_on_triggers(dds_env, panorama, small_camera
         proc.stdin.flush()
         assert proc.wait(30) == 0, log.read_text()
     finally:
+        dds.close()
         _stop(proc)
     fmap = load_map(out)
     assert sorted(round(math.degrees(i.heading), 3) for i in fmap.images) == [0.0, 90.0, 200.0, 300.0]
@@ -345,6 +347,28 @@ def test_a_configuration_cyclone_refuses_is_a_user_error_and_an_existing_domain_
         participant(229, bad)
     first = DomainParticipant(230)  # the application made the domain before: its configuration stays
     assert participant(230, bad).guid != first.guid
+
+
+def test_a_closed_transport_calls_back_no_more(loopback_network) -> None:
+    """After ``close`` no sample reaches Python: a callback during interpreter shutdown can crash it."""
+    from viscompass.ros.dds import DEFAULT_QOS
+
+    dds = DdsTransport(231, print)
+    got: list[float] = []
+    dds.subs.add("/vcclose/flag", m.Float32, DEFAULT_QOS, lambda msg, _received: got.append(msg.data))
+    writer = dds.writer("/vcclose/flag", m.Float32)
+    deadline = time.monotonic() + 10.0
+    while not got and time.monotonic() < deadline:
+        writer.write(m.Float32(1.0))
+        time.sleep(0.05)
+    assert got, "the sample never arrived before close"
+    dds.close()
+    time.sleep(0.2)  # let any sample in flight land
+    before = len(got)
+    for _ in range(5):
+        writer.write(m.Float32(2.0))
+        time.sleep(0.05)
+    assert len(got) == before
 
 
 @pytest.mark.skipif(importlib.util.find_spec("rclpy") is None, reason="rclpy is not importable here (no ROS 2 installation)")

@@ -200,6 +200,7 @@ def web_node(tmp_path_factory, loopback_network, panorama, small_camera):
         _wait(driver.matched, STARTUP_S, "the node's image subscription", proc, log)
         yield SimpleNamespace(proc=proc, log=log, url=url.group(1), driver=driver, listener=listener, debug=debug)
     finally:
+        dds.close()
         code = _stop(proc)
     assert code == 0, log.read_text()
 

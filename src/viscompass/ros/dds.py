@@ -192,6 +192,12 @@ class DdsTransport:
         self._graph_writer = writer
         return writer
 
+    def close(self) -> None:
+        """Detach every reader's listener, so that no sample calls into Python after this (a
+        callback that runs while the interpreter shuts down can crash the process)."""
+        for reader in self.subs.readers:
+            reader.set_listener(None)
+
     def image_topic(self, params: NodeParams) -> tuple[str, type]:
         if params.compressed:
             return params.image_topic.rstrip("/") + "/compressed", m.CompressedImage
@@ -273,6 +279,7 @@ def run_compass_node(
         worker.join(timeout=5.0)
         if feed is not None:
             feed.close()
+        dds.close()
     node.stats.bad += dds.errors
     return dds
 
@@ -295,5 +302,8 @@ def run_recorder(
     dds.subs.add("/tf_static", m.TFMessage, STATIC_QOS, lambda msg, _r: recorder.tf.add_message(msg, static=True))
     dds.subs.add(params.capture_topic, m.Empty, DEFAULT_QOS, lambda _msg, _r: capture(None))
     dds.subs.add(params.capture_heading_topic, m.Float64, DEFAULT_QOS, lambda msg, _r: capture(float(msg.data)))
-    while not stop.is_set():
-        stop.wait(0.2)
+    try:
+        while not stop.is_set():
+            stop.wait(0.2)
+    finally:
+        dds.close()
