@@ -17,6 +17,8 @@ one thread (:func:`single_threaded`), so N workers on N cores do not oversubscri
 from __future__ import annotations
 
 import os
+import signal
+import threading
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -122,7 +124,20 @@ def _closed_after(obj: Any) -> Iterator[Any]:
 
 
 def _local_cluster(factory: Any, workers: int) -> Any:
-    """A local cluster of ``workers`` processes, one thread each, on 127.0.0.1, without dashboards."""
+    """A local cluster of ``workers`` processes, one thread each, on 127.0.0.1, without dashboards.
+    The worker processes start with SIGINT ignored (an ignored signal stays ignored in a child):
+    a Ctrl-C in the terminal reaches the whole process group, and only this process should act on
+    it, closing the cluster, rather than each worker printing its own KeyboardInterrupt."""
+    if threading.current_thread() is not threading.main_thread():
+        return _start_local_cluster(factory, workers)
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        return _start_local_cluster(factory, workers)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _start_local_cluster(factory: Any, workers: int) -> Any:
     return factory(
         n_workers=workers,
         threads_per_worker=1,
