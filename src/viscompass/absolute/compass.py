@@ -239,7 +239,7 @@ class AbsoluteCompass:
             estimate = seed_estimate(map_bearings, scale=self._seed_scale)
         else:
             votes = wrap_2pi(map_bearings - bearing[query])
-            weights = colocation_weights(feats.points[query], detections_cell(self.camera))
+            weights = colocation_weights(feats.points[query], detections_cell(self.camera)) * shared_match_weights(matched)
             if self._map_weights is not None:
                 weights = weights * self._map_weights[matched]
             estimate = vote_estimate(
@@ -414,6 +414,33 @@ def colocation_weights(points: NDArray[np.floating], cell: float) -> NDArray[np.
     if p.shape[0] == 0:
         return np.zeros(0)
     _, inverse, counts = np.unique(np.floor(p / cell).astype(np.int64), axis=0, return_inverse=True, return_counts=True)
+    return 1.0 / counts[inverse.ravel()].astype(np.float64)
+
+
+def shared_match_weights(rows: NDArray[np.integer]) -> NDArray[np.float64]:
+    """Per-match weights ``1 / (matches to the same map feature)``: repetitive texture (stripes,
+    a fence, tiles) matches many image features to one map feature, and their votes agree
+    because the features sit side by side; one map feature is one observation.
+
+    Parameters
+    ----------
+    rows : ndarray of int
+        The matched map rows, shape (M,).
+
+    Returns
+    -------
+    ndarray of float64
+        Shape (M,), in ``(0, 1]``; the matches of each map feature sum to 1.
+
+    Examples
+    --------
+    >>> shared_match_weights(np.array([4, 7, 4, 4])).tolist()
+    [0.3333333333333333, 1.0, 0.3333333333333333, 0.3333333333333333]
+    """
+    r = np.asarray(rows).ravel()
+    if r.size == 0:
+        return np.zeros(0)
+    _, inverse, counts = np.unique(r, return_inverse=True, return_counts=True)
     return 1.0 / counts[inverse.ravel()].astype(np.float64)
 
 
