@@ -83,3 +83,34 @@ def test_weighted_negatives_pull_the_low_end_to_zero():
         raw, correct, ["a"] * 100 + ["b"] * 100 + ["o"] * 40, 45.0, weights=np.r_[np.ones(200), np.full(40, 5.0)]
     )
     assert folds.shape == raw.shape and np.all((folds >= 0) & (folds <= 1))
+
+
+def test_a_step_on_a_few_views_is_pooled_with_the_step_below():
+    """Negatives at raw 0, two in-map views just above them (one right), then a large well-
+    supported block: unpooled, raw 0.01 is lifted to 0.5; pooled, it stays ~0 and the
+    supported block keeps its accuracy."""
+    raw = np.r_[np.zeros(100), 0.01, 0.012, np.linspace(0.2, 1.0, 100)]
+    correct = np.r_[np.zeros(100, bool), True, False, np.ones(100, bool)]
+    plain = fit_calibration(raw, correct, 45.0)
+    pooled = fit_calibration(raw, correct, 45.0, min_step_share=0.03)
+    assert float(plain(0.011)) == pytest.approx(0.5)
+    assert float(pooled(0.011)) <= 0.01 and float(pooled(0.0)) == 0.0
+    assert float(pooled(0.5)) == pytest.approx(1.0)
+    values = pooled(np.linspace(0, 1, 101))
+    assert np.all(np.diff(values) >= 0)
+    # weights count, not sample numbers: the same two views weighing 50 each are a step
+    heavy = fit_calibration(raw, correct, 45.0, np.r_[np.ones(100), 50.0, 50.0, np.ones(100)], min_step_share=0.03)
+    assert float(heavy(0.011)) == pytest.approx(0.5)
+
+
+def test_the_curve_never_lifts_a_raw_confidence_near_zero_above_its_negatives():
+    """Whatever the in-map views do just above 0, raw confidences where the negatives lie map
+    to <= 0.1 once the step rests on enough weight."""
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        negatives = np.where(rng.uniform(size=60) < 0.9, 0.0, rng.uniform(0.0, 0.05, 60))
+        inside = rng.uniform(0.0, 1.0, 80)
+        raw = np.r_[negatives, inside]
+        correct = np.r_[np.zeros(60, bool), rng.uniform(size=80) < 0.3 + 0.7 * inside]
+        cal = fit_calibration(raw, correct, 45.0, np.r_[np.full(60, 80 / 60), np.ones(80)], min_step_share=0.05)
+        assert float(cal(0.0)) == 0.0 and float(cal(1e-4)) <= 0.1

@@ -93,6 +93,11 @@ def test_eval_bad_options(small_map_dataset, tmp_path, capsys):
         ["eval", "--map-set", str(small_map_dataset), "--test-set", str(small_map_dataset), "-o", str(tmp_path), "--window", "0"]
     )
     assert code == 2 and "window" in capsys.readouterr().err
+    for folder in (tmp_path / "missing", small_map_dataset / "camera.yaml"):
+        argv = ["eval", "--map-set", str(small_map_dataset), "--test-set", str(small_map_dataset), "-o", str(tmp_path / "r")]
+        code = main([*argv, "--calibrate", "--negatives", str(folder)])
+        err = capsys.readouterr().err
+        assert code == 2 and "negatives folder" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
 def test_eval_with_hfov_and_a_test_set_too_small_to_calibrate(small_map_dataset, positioned_test_set, tmp_path, capsys):

@@ -5,7 +5,9 @@ from __future__ import annotations
 import json
 import math
 import shutil
+from dataclasses import replace
 
+import cv2
 import numpy as np
 import pytest
 
@@ -48,3 +50,30 @@ def test_evaluate_folders_hfov_and_missing_camera(tmp_path, small_map_dataset, v
     assert result.warnings == 1
     metrics = json.loads((tmp_path / "report" / "metrics.json").read_text())
     assert metrics["setup"]["camera"] == "320x240, hfov 60.0 deg"
+
+
+def test_a_folder_of_negatives_joins_the_calibration(tmp_path, small_map_dataset, views6, panorama, small_camera):
+    """Images in ``negatives`` are taught as wrong answers: views of the mapped scene itself put
+    there (what the docs warn against) pull the curve down, so the folder is used; an unreadable
+    image is a warning, a missing folder an error before any work."""
+    folder = tmp_path / "negatives"
+    folder.mkdir()
+    for k, heading in enumerate((40.0, 160.0, 280.0)):
+        cv2.imwrite(str(folder / f"n{k}.png"), render_view(panorama, small_camera, math.radians(heading)))
+    (folder / "broken.jpg").write_bytes(b"not an image")
+    options = replace(OPTIONS, calibrate=True)
+    plain = evaluate_folders(small_map_dataset, views6, tmp_path / "a", options=options)
+    warnings: list[str] = []
+    mixed = evaluate_folders(
+        small_map_dataset, views6, tmp_path / "b", options=replace(options, negatives=folder), warn=warnings.append
+    )
+    before, after = plain.runs[0].calibration, mixed.runs[0].calibration
+    assert before is not None and after is not None
+    assert float(after(0.95)) < float(before(0.95))
+    assert len(mixed.runs[0].other_scenes) == len(plain.runs[0].other_scenes) + 12  # 4 views of each readable image
+    assert any("negative image" in w and "broken.jpg" in w for w in warnings)
+    setup = json.loads((tmp_path / "b" / "metrics.json").read_text())["setup"]
+    assert setup["negatives"] == str(folder) and setup["negative_images"] == 3
+    with pytest.raises(ViscompassError, match="negatives folder .*missing is not a folder"):
+        evaluate_folders(small_map_dataset, views6, tmp_path / "c", options=replace(options, negatives=tmp_path / "missing"))
+    assert not (tmp_path / "c").exists()

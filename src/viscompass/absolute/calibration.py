@@ -80,7 +80,12 @@ class ConfidenceCalibration:
 
 
 def fit_calibration(
-    confidence: ArrayLike, correct: ArrayLike, window_deg: float, weights: ArrayLike | None = None
+    confidence: ArrayLike,
+    correct: ArrayLike,
+    window_deg: float,
+    weights: ArrayLike | None = None,
+    *,
+    min_step_share: float = 0.0,
 ) -> ConfidenceCalibration:
     """Isotonic regression of ``correct`` on raw ``confidence``, through ``(0, 0)``.
 
@@ -94,6 +99,11 @@ def fit_calibration(
         The window (degrees) ``correct`` was judged with.
     weights : array_like of float, optional
         Non-negative sample weights, shape (N,) (default: all 1).
+    min_step_share : float, optional
+        Least share of the total weight a step of the curve must rest on: a step of the
+        isotonic fit holding less is pooled with the step below it (its value is the pooled
+        accuracy, lower). Two or three views just above the other scenes' raw confidences, one
+        of them right, otherwise make a step of 0.5 that lifts every other scene landing there.
 
     Returns
     -------
@@ -123,6 +133,8 @@ def fit_calibration(
     model = IsotonicRegression(y_min=0.0, y_max=1.0, increasing=True, out_of_bounds="clip").fit(x, y, sample_weight=w)
     knots_x = np.asarray(model.X_thresholds_, dtype=np.float64)
     knots_y = np.asarray(model.y_thresholds_, dtype=np.float64)
+    if min_step_share > 0.0:
+        knots_x, knots_y = _pooled_steps(model, x, np.ones_like(x) if w is None else w, min_step_share)
     if knots_x[0] > 0.0:
         knots_x, knots_y = np.r_[0.0, knots_x], np.r_[0.0, knots_y]
     else:
@@ -131,6 +143,37 @@ def fit_calibration(
         knots_x, knots_y = np.r_[knots_x, 1.0], np.r_[knots_y, knots_y[-1]]
     knots_x, knots_y = _steps(knots_x, knots_y)
     return ConfidenceCalibration(tuple(knots_x), tuple(np.clip(knots_y, 0, 1)), float(window_deg), int(x.size))
+
+
+def _pooled_steps(
+    model: Any, x: NDArray[np.float64], w: NDArray[np.float64], share: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The isotonic fit's steps (runs of one fitted value over the sorted samples) with every
+    step lighter than ``share`` of the total weight pooled into the one below it (the lowest
+    into the one above); pooling neighbours of a monotone fit keeps it monotone."""
+    order = np.argsort(x, kind="stable")
+    xs, ws = x[order], w[order]
+    fitted = np.asarray(model.predict(xs), dtype=np.float64)
+    starts = np.flatnonzero(np.r_[True, np.diff(fitted) != 0])
+    ends = np.r_[starts[1:], xs.size]
+    steps = [
+        [float(xs[a]), float(xs[b - 1]), float(ws[a:b].sum()), float((ws[a:b] * fitted[a:b]).sum())] for a, b in zip(starts, ends)
+    ]
+    least = share * float(ws.sum())
+    i = 0
+    while len(steps) > 1 and i < len(steps):
+        if steps[i][2] >= least:
+            i += 1
+            continue
+        j = i - 1 if i > 0 else 1  # pool with the step below (the lowest: with the one above)
+        lo, hi = min(i, j), max(i, j)
+        steps[lo] = [steps[lo][0], steps[hi][1], steps[lo][2] + steps[hi][2], steps[lo][3] + steps[hi][3]]
+        del steps[hi]
+        i = lo
+    kx = np.array([v for step in steps for v in (step[0], step[1])])
+    ky = np.array([step[3] / step[2] if step[2] > 0 else 0.0 for step in steps for _ in (0, 1)])
+    keep = np.r_[True, np.diff(kx) > 0]  # a one-sample step has equal ends
+    return kx[keep], ky[keep]
 
 
 def _steps(x: NDArray[np.float64], y: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -151,6 +194,8 @@ def cross_validated_confidence(
     window_deg: float,
     folds: int = 5,
     weights: ArrayLike | None = None,
+    *,
+    min_step_share: float = 0.0,
 ) -> NDArray[np.float64]:
     """Out-of-fold calibrated confidences: each group (e.g. a field position, or one other
     scene) is calibrated by a curve fitted without it, so the reported "after" figures are not
@@ -170,5 +215,5 @@ def cross_validated_confidence(
         if train.sum() < 2 or np.unique(x[train]).size < 2:
             out[test] = x[test]
             continue
-        out[test] = fit_calibration(x[train], y[train], window_deg, w[train])(x[test])
+        out[test] = fit_calibration(x[train], y[train], window_deg, w[train], min_step_share=min_step_share)(x[test])
     return out

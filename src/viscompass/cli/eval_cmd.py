@@ -44,6 +44,12 @@ def add_eval_options(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--calibrate", action="store_true", help="fit calibrated confidences and store them in the maps")
     parser.add_argument(
+        "--negatives",
+        type=Path,
+        metavar="DIR",
+        help="folder of images of other scenes (other fields, corridors): more negatives for --calibrate",
+    )
+    parser.add_argument(
         "--arrow-heading", type=float, default=0.0, metavar="DEG", help="test heading shown in the arrow field (default 0)"
     )
     parser.add_argument("--field", default="9x6", metavar="LxW", help="field size drawn in the arrow field, metres (default 9x6)")
@@ -71,6 +77,7 @@ def eval_options(args: argparse.Namespace) -> EvalOptions:
         threshold=args.threshold,
         window_deg=args.window,
         calibrate=args.calibrate,
+        negatives=args.negatives,
         arrow_heading_deg=args.arrow_heading,
         field_size=parse_field(args.field),
     )

@@ -23,6 +23,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -31,12 +32,14 @@ from ..absolute.calibration import cross_validated_confidence, fit_calibration
 from ..absolute.compass import AbsoluteCompass, CompassSettings
 from ..absolute.feature_map import FeatureMap
 from ..camera import CameraModel
-from ..synthetic.other_scenes import OtherView, explains_scene, render_other_scenes
+from ..synthetic.other_scenes import MIRRORED, OtherView, explains_scene, render_other_scenes
 from .metrics import expected_calibration_error
 from .runner import Record, Run, correct_mask
 
 #: A confidence at or below this counts as "not trusted" (the issue's target: <= 0.1 for 99% of other scenes).
 LOW_CONFIDENCE = 0.1
+#: Least share of the calibration's weight one step of the curve rests on (``fit_calibration``).
+MIN_STEP_SHARE = 0.03
 
 
 def other_scene_records(
@@ -49,8 +52,8 @@ def other_scene_records(
     """Predict every view of another scene with each estimator (raw confidences; truth ``nan``).
 
     Views of a panorama that the map explains (one constant offset, judged on the first
-    estimator's answers with a raw confidence above :data:`LOW_CONFIDENCE`) are left out, and
-    their source is passed to ``dropped``.
+    estimator's answers with a raw confidence above :data:`LOW_CONFIDENCE`) are left out, with
+    those of its mirror image, and their source is passed to ``dropped``.
     """
     compasses = {e: AbsoluteCompass(fmap, CompassSettings(estimator=e, calibrated=False), camera=camera) for e in estimators}
     first = compasses[estimators[0]]
@@ -91,7 +94,7 @@ def other_scene_records(
         if explains_scene([v.heading or 0.0 for v in own], [None if a is None else math.radians(a) for a in answers]):
             explained.add(source)
             dropped(source)
-    keep = [v.source not in explained for v in views]
+    keep = [v.source not in explained and v.source.removesuffix(MIRRORED) not in explained for v in views]
     return {e: [r for r, k in zip(recs, keep) if k] for e, recs in records.items()}
 
 
@@ -101,9 +104,15 @@ def render_and_predict(
     camera: CameraModel,
     dropped: Callable[[str], object] = lambda _m: None,
     seed: int = 0,
+    *,
+    photos: Sequence[Path] = (),
+    on_bad: Callable[[Path, str], object] | None = None,
 ) -> dict[str, list[Record]]:
-    """:func:`other_scene_records` for the default other scenes rendered with ``camera``."""
-    return other_scene_records(fmap, render_other_scenes(camera, seed=seed), estimators, camera, dropped)
+    """:func:`other_scene_records` for the default other scenes rendered with ``camera``, and
+    views of ``photos`` (the user's images of other places; ``on_bad`` as in
+    :func:`~viscompass.synthetic.other_scenes.render_other_scenes`)."""
+    views = render_other_scenes(camera, seed=seed, photos=photos, on_bad=on_bad)
+    return other_scene_records(fmap, views, estimators, camera, dropped)
 
 
 def source_of(record: Record) -> str:
@@ -111,10 +120,13 @@ def source_of(record: Record) -> str:
     return record.file.split("#", 1)[0]
 
 
-def calibrate_with_other_scenes(run: Run, others: Sequence[Record], window_deg: float) -> None:
+def calibrate_with_other_scenes(
+    run: Run, others: Sequence[Record], window_deg: float, *, min_step_share: float = MIN_STEP_SHARE
+) -> None:
     """Fit the run's calibration on its in-map records and the views of other scenes (all
     wrong), and replace both sets' confidences by out-of-fold calibrated ones: in-map views
-    grouped by field position (or image), other scenes by scene, so none calibrates itself."""
+    grouped by field position (or image), other scenes by scene, so none calibrates itself.
+    ``min_step_share`` is :func:`~viscompass.absolute.calibration.fit_calibration`'s."""
     n_in, n_out = len(run.records), len(others)
     if np.unique([r.raw_confidence for r in run.records]).size < 2:  # nothing of the map's own scene to calibrate
         raise ValueError("calibration needs at least two distinct confidence values of the test set")
@@ -123,8 +135,8 @@ def calibrate_with_other_scenes(run: Run, others: Sequence[Record], window_deg: 
     correct = np.r_[correct_mask(run.records, window_deg), np.zeros(n_out, dtype=bool)]
     weights = np.r_[np.ones(n_in), np.full(n_out, n_in / max(1, n_out))]
     groups = [f"{r.x},{r.y}" if r.x is not None else r.file for r in run.records] + [f"other:{source_of(r)}" for r in others]
-    run.calibration = fit_calibration(raw, correct, window_deg, weights)
-    calibrated = cross_validated_confidence(raw, correct, groups, window_deg, weights=weights)
+    run.calibration = fit_calibration(raw, correct, window_deg, weights, min_step_share=min_step_share)
+    calibrated = cross_validated_confidence(raw, correct, groups, window_deg, weights=weights, min_step_share=min_step_share)
     fixed = [r if r.failed or r.heading_deg is None else replace(r, confidence=float(c)) for r, c in zip(everything, calibrated)]
     run.records, run.other_scenes = fixed[:n_in], fixed[n_in:]
 

@@ -12,6 +12,7 @@ from ..camera import CameraModel, CameraMount, camera_from_options
 from ..errors import ViscompassError
 from ..io.dataset import Dataset, first_image_size, load_dataset
 from ..progress import Progress
+from ..synthetic.other_scenes import photo_files
 from .distributed import open_executor, run_detector_on
 from .out_of_map import calibrate_with_other_scenes, render_and_predict
 from .report import summary_table, write_report
@@ -31,6 +32,9 @@ class EvalOptions:
     #: predict views of other scenes (``evaluation.out_of_map``): negatives for the calibration,
     #: and the out-of-map reliability of the report
     other_scenes: bool = True
+    #: a folder of the user's images of other scenes (other fields, the venue's corridors):
+    #: more negatives for the calibration (``eval --negatives DIR``); they must not show the mapped scene
+    negatives: Path | None = None
 
 
 def evaluate(
@@ -52,6 +56,14 @@ def evaluate(
     runs: list[Run] = []
     maps: dict[str, Path] = {}
     explained: list[str] = []  # other scenes a map turned out to contain
+    photos = photo_files(options.negatives) if options.negatives is not None and options.other_scenes else []
+    bad: set[Path] = set()
+
+    def on_bad(path: Path, reason: str) -> None:
+        if path not in bad:  # once, not once per detector
+            bad.add(path)
+            warn(f"negative image {path}: {reason}")
+
     for detector in options.detectors:
         fmap = build_map(map_set, detector, map_camera, options.features, lambda f, r: warn(f"map image {f}: {r}"))
 
@@ -66,7 +78,7 @@ def evaluate(
             )
         others = {}
         if options.other_scenes:
-            others = render_and_predict(fmap, options.estimators, test_camera, explained.append)
+            others = render_and_predict(fmap, options.estimators, test_camera, explained.append, photos=photos, on_bad=on_bad)
         for run in det_runs:
             run.raw_scores = score_run(run, options.threshold, options.window_deg)
             run.other_scenes = others.get(run.estimator, [])
@@ -98,6 +110,8 @@ def evaluate(
         "calibrated": options.calibrate,
         "other_scene_views": max((len(run.other_scenes) for run in runs), default=0),
         "other_scenes_in_the_map": sorted(set(explained)),
+        "negatives": None if options.negatives is None else str(options.negatives),
+        "negative_images": len(photos) - len(bad),
         "camera": f"{test_camera.width}x{test_camera.height}, hfov {test_camera.hfov_deg:.1f} deg",
     }
     files = write_report(out, runs, setup, options.arrow_heading_deg, options.field_size)
