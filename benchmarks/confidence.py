@@ -38,8 +38,12 @@ REAL_SETS = ("strecha/fountain-P11", "strecha/Herz-Jesus-P8", "fountain-P11")
 LOW = 0.1
 
 
-def other_scene_images(shared: Path, width: int, height: int) -> list[tuple[str, Any]]:
-    """Held-out images of scenes not in the hall map, at the map camera's size."""
+def other_scene_images(shared: Path, width: int, height: int, extended: bool = False) -> list[tuple[str, Any]]:
+    """Held-out images of scenes not in the hall map, at the map camera's size.
+
+    ``extended``: 12 views per panorama instead of 4, every seneca frame instead of every 4th,
+    and each photograph also mirrored and as a rotated, zoomed crop (the set the confidence
+    target is measured on; ~380 images)."""
     import cv2
     import numpy as np
 
@@ -54,10 +58,13 @@ def other_scene_images(shared: Path, width: int, height: int) -> list[tuple[str,
         if pano.stem == "blender-courtyard" or pano.stem in in_hall:  # shipped, or the hall's own walls and boards
             continue
         image = cv2.imread(str(pano))
-        for k in range(4):
+        for k in range(12 if extended else 4):
             heading = float(rng.uniform(0, 2 * math.pi))
             out.append((f"{pano.stem}#{k}", render_view(image, camera, heading, random_jitter(rng), rng)))
-    photos = sorted((shared / "aerial").glob("*.jpg")) + sorted((shared / "aerial" / "seneca" / "frames").glob("*.jpg"))[::4]
+    photos = (
+        sorted((shared / "aerial").glob("*.jpg"))
+        + sorted((shared / "aerial" / "seneca" / "frames").glob("*.jpg"))[:: 1 if extended else 4]
+    )
     photos += sorted((shared / "strecha").glob("*/*/*.png"))
     for path in photos:
         image = cv2.imread(str(path))
@@ -65,8 +72,15 @@ def other_scene_images(shared: Path, width: int, height: int) -> list[tuple[str,
         scale = max(width / w, height / h)
         image = cv2.resize(image, (round(w * scale), round(h * scale)), interpolation=cv2.INTER_AREA)
         y0, x0 = (image.shape[0] - height) // 2, (image.shape[1] - width) // 2
-        out.append((path.relative_to(shared).as_posix(), image[y0 : y0 + height, x0 : x0 + width]))
-    for k in range(20):
+        name = path.relative_to(shared).as_posix()
+        out.append((name, image[y0 : y0 + height, x0 : x0 + width]))
+        if extended and "seneca" not in name:
+            out.append((name + "#flip", np.ascontiguousarray(image[y0 : y0 + height, x0 : x0 + width][:, ::-1])))
+            centre = (image.shape[1] / 2.0, image.shape[0] / 2.0)
+            affine = cv2.getRotationMatrix2D(centre, float(rng.uniform(-30, 30)), float(rng.uniform(1.2, 2.0)))
+            affine[:, 2] += np.array([width / 2.0, height / 2.0]) - np.array(centre)
+            out.append((name + "#zoom", cv2.warpAffine(image, affine, (width, height), borderMode=cv2.BORDER_REFLECT)))
+    for k in range(40 if extended else 20):
         noise = rng.normal(128, 50, (height, width, 3))
         if k % 2:
             noise = cv2.GaussianBlur(noise, (0, 0), 1.0 + k / 4)
@@ -151,7 +165,26 @@ def answered(records: list[Any]) -> tuple[list[float], list[float]]:
     return errors, stds
 
 
-def measure(hall: Path, demo: Path, shared: Path, work: Path) -> dict[str, Any]:
+def in_map(run: Any) -> dict[str, Any]:
+    """TP/FP at the 0.5 threshold (out-of-fold calibrated confidences) and the in-map ECE."""
+    from viscompass.evaluation.metrics import expected_calibration_error
+    from viscompass.evaluation.runner import correct_mask
+
+    scores = run.scores
+    confidences = [r.confidence for r in run.records]
+    return {
+        "n": scores.n,
+        "tp": scores.tp,
+        "fp": scores.fp,
+        "ece": expected_calibration_error(confidences, correct_mask(run.records, 45.0)),
+        "median_error_deg": scores.median_error_deg,
+        "within_45": scores.within_45,
+    }
+
+
+def measure(
+    hall: Path, demo: Path, shared: Path, work: Path, extended: bool = False, coverage_sets: bool = True
+) -> dict[str, Any]:
     """Everything, with whichever viscompass is on the path."""
     import viscompass
     from viscompass.evaluation import EvalOptions, evaluate_folders, run_demo
@@ -161,14 +194,16 @@ def measure(hall: Path, demo: Path, shared: Path, work: Path) -> dict[str, Any]:
     run = result.runs[0]
     assert run.scores is not None
     demo_run = run_demo(demo, grid=(5, 4), headings=8, detectors=("orb",))
-    images = other_scene_images(shared, 640, 480)
+    images = other_scene_images(shared, 640, 480, extended)
+    demo_default = next(r for r in demo_run.runs if r.estimator == "default")
     return {
         "viscompass": str(Path(viscompass.__file__).parent),
         "out_of_map": {
             "eval --calibrate": out_of_map(work / "eval" / "map_orb.vcmap", images),
             "demo": out_of_map(demo_run.report / "map_orb.vcmap", images),
         },
-        "coverage": {"hall": coverage(*answered(run.records)), **real_coverage(shared)},
+        "in_map": {"eval --calibrate": in_map(run), "demo": in_map(demo_default)},
+        "coverage": {"hall": coverage(*answered(run.records)), **(real_coverage(shared) if coverage_sets else {})},
         "hall": {"median_error_deg": run.scores.median_error_deg, "within_45": run.scores.within_45, "n": run.scores.n},
     }
 
@@ -177,7 +212,11 @@ def run_with(src: Path, args: argparse.Namespace) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "result.json"
         cmd = [sys.executable, __file__, "--worker", str(out), "--hall", str(args.hall), "--demo", str(args.demo)]
-        cmd += ["--shared", str(args.shared)]
+        cmd += (
+            ["--shared", str(args.shared)]
+            + (["--extended"] if args.extended else [])
+            + (["--no-real-sets"] if args.no_real_sets else [])
+        )
         env = {**os.environ, "PYTHONPATH": str(src)}
         subprocess.run(cmd, check=True, env=env)
         result: dict[str, Any] = json.loads(out.read_text())
@@ -190,12 +229,15 @@ def main() -> None:
     parser.add_argument("--demo", type=Path, required=True, help="the demo output folder (rendered once, reused)")
     parser.add_argument("--shared", type=Path, required=True, help="the shared real data (panoramas/, aerial/, strecha/)")
     parser.add_argument("--baseline", type=Path, help="src folder of the baseline checkout")
+    parser.add_argument("--extended", action="store_true", help="the larger held-out set (~380 images, see other_scene_images)")
+    parser.add_argument("--no-real-sets", action="store_true", help="skip the 2-sigma coverage on the real sets")
     parser.add_argument("--worker", type=Path, help=argparse.SUPPRESS)
     parser.add_argument("-o", "--output", type=Path)
     args = parser.parse_args()
     if args.worker:
         with tempfile.TemporaryDirectory() as tmp:
-            args.worker.write_text(json.dumps(measure(args.hall, args.demo, args.shared, Path(tmp))))
+            result = measure(args.hall, args.demo, args.shared, Path(tmp), args.extended, not args.no_real_sets)
+            args.worker.write_text(json.dumps(result))
         return
     here = Path(__file__).resolve().parents[1] / "src"
     results = {"after": run_with(here, args)}
