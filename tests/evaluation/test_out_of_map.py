@@ -70,6 +70,7 @@ def test_a_panorama_the_map_holds_is_no_other_scene(panorama, small_camera):
     dropped = []
     records = other_scene_records(fmap, views, ["default", "seed"], small_camera, dropped.append)
     assert dropped == ["panorama:blender-courtyard"]
-    assert set(records) == {"default", "seed"} and len(records["default"]) == len(records["seed"]) == 10
+    # the courtyard and its mirror image go; 6 aerial crops, 8 patterns and 4 noise frames stay
+    assert set(records) == {"default", "seed"} and len(records["default"]) == len(records["seed"]) == 18
     assert all(not r.file.startswith("panorama") and math.isnan(r.truth_deg) for r in records["default"])
     assert max(r.raw_confidence for r in records["default"]) <= LOW_CONFIDENCE

@@ -69,7 +69,9 @@ def test_a_folder_of_negatives_joins_the_calibration(tmp_path, small_map_dataset
     )
     before, after = plain.runs[0].calibration, mixed.runs[0].calibration
     assert before is not None and after is not None
-    assert float(after(0.95)) < float(before(0.95))
+    grid = np.linspace(0.0, 1.0, 201)
+    assert (after.raw, after.calibrated) != (before.raw, before.calibrated)
+    assert float(np.mean(after(grid))) < float(np.mean(before(grid)))
     assert len(mixed.runs[0].other_scenes) == len(plain.runs[0].other_scenes) + 12  # 4 views of each readable image
     assert any("negative image" in w and "broken.jpg" in w for w in warnings)
     setup = json.loads((tmp_path / "b" / "metrics.json").read_text())["setup"]

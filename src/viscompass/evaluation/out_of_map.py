@@ -39,7 +39,7 @@ from .runner import Record, Run, correct_mask
 #: A confidence at or below this counts as "not trusted" (the issue's target: <= 0.1 for 99% of other scenes).
 LOW_CONFIDENCE = 0.1
 #: Least share of the calibration's weight one step of the curve rests on (``fit_calibration``).
-MIN_STEP_SHARE = 0.03
+MIN_STEP_SHARE = 0.02
 
 
 def other_scene_records(

@@ -113,7 +113,7 @@ def photo_views(
 ) -> list[OtherView]:
     """``count`` views of an ordinary photograph: the centre crop covering the camera's frame,
     its mirror image, then crops rotated by up to 20 degrees, zoomed 1-2x and mirrored at random."""
-    photo = photo if photo.ndim == 3 else cv2.cvtColor(photo, cv2.COLOR_GRAY2BGR)
+    photo = photo if photo.ndim == 3 else np.asarray(cv2.cvtColor(photo, cv2.COLOR_GRAY2BGR), dtype=np.uint8)
     h, w = photo.shape[:2]
     cover = max(camera.width / w, camera.height / h)
     out = []
@@ -145,10 +145,10 @@ def pattern_views(camera: CameraModel, count: int, rng: np.random.Generator) -> 
         elif kind == 1:
             texture = ((np.sin(2.0 * math.pi * (xx * math.cos(i) + yy * math.sin(i)) / period) > 0) * 255).astype(np.uint8)
         else:
-            patch = rng.integers(0, 256, (period, period), dtype=np.uint8)
-            patch = cv2.resize(patch, (2 * period, 2 * period), interpolation=cv2.INTER_NEAREST)
+            cell = rng.integers(0, 256, (period, period), dtype=np.uint8)
+            patch = np.asarray(cv2.resize(cell, (2 * period, 2 * period), interpolation=cv2.INTER_NEAREST), dtype=np.uint8)
             texture = np.tile(patch, (canvas[0] // (2 * period) + 1, canvas[1] // (2 * period) + 1))[: canvas[0], : canvas[1]]
-        corners = np.float32([[0, 0], [canvas[1], 0], [canvas[1], canvas[0]], [0, canvas[0]]])
+        corners = np.array([[0, 0], [canvas[1], 0], [canvas[1], canvas[0]], [0, canvas[0]]], dtype=np.float32)
         shift = rng.uniform(-0.25, 0.25, (4, 2)) * np.array([width, height])
         frame = np.array([[0, 0], [width, 0], [width, height], [0, height]], dtype=np.float64)
         target = np.float32(1.5 * (frame + shift) - 0.25 * np.array([width, height]))  # beyond the frame on every side
