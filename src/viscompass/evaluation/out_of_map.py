@@ -2,7 +2,8 @@
 
 ``eval --calibrate`` and ``demo`` fit the confidence calibration on the test set *and* on views
 of other scenes (:func:`viscompass.synthetic.other_scenes.render_other_scenes`: the shipped
-CC0 panorama and aerial photo, noise frames). Every such view's heading is wrong by
+CC0 panorama, also mirrored, and aerial photo, repetitive patterns, noise frames, and the
+user's ``eval --negatives DIR``). Every such view's heading is wrong by
 construction. Together they get the weight of the in-map views (a prior of one half that a
 view shows a scene the map does not hold), so the curve is ``P(heading correct | raw
 confidence)`` over both, and ~0 where only other scenes' raw confidences lie.
@@ -179,7 +180,8 @@ def reliability_html(runs: Sequence[Run], window_deg: float) -> str:
     head = "".join(f"<th>{h}</th>" for h in titles)
     return (
         "<h2>Reliability in and out of the map</h2><p>Expected calibration error of the raw and the reported confidence "
-        "on the test views (in the map) and on views of other scenes (panorama, aerial photo, noise: every heading "
+        "on the test views (in the map) and on views of other scenes (panoramas and their mirror images, aerial crops, "
+        "patterns, your negatives, noise: every heading "
         "wrong, so their ECE is their mean confidence).</p>"
         f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(cells)}</tbody></table>"
     )
