@@ -125,8 +125,15 @@ def run_rclpy_node(
             side.publish(Float32(data=float(output.p_opponent_half)))
 
     logger = ros.get_logger()
+
+    def log_info(message: str) -> None:
+        logger.info(message)
+
+    def log_warning(message: str) -> None:
+        logger.warning(message)
+
     try:
-        feed = start_live_feed(node, params, publish_debug, info or logger.info, warn or logger.warning)
+        feed = start_live_feed(node, params, publish_debug, info or log_info, warn or log_warning)
     except ViscompassError:
         ros.destroy_node()
         if owns_context:
