@@ -12,10 +12,12 @@ from viscompass.ros.dds_camera import loopback_config
 from viscompass.ros.rclpy_camera import fastdds_loopback_profile
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def loopback_network(tmp_path_factory):
     """Enter a fresh network namespace with only ``lo`` (where allowed) and point both DDS vendors
-    at loopback-only configurations, in this process's environment too; undone at the end."""
+    at loopback-only configurations, in this process's environment too; undone at the end of the
+    module, so that the tests after it (in this pytest-xdist worker) see the namespace they started
+    in, with the session's Dask cluster on its 127.0.0.1."""
     root = tmp_path_factory.mktemp("loopback")
     original = enter_loopback_namespace()
     if original is None:
