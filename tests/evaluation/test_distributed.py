@@ -14,9 +14,10 @@ from tests.support.sweeps import eval_alone, results
 from viscompass.absolute import AbsoluteCompass
 from viscompass.absolute.mapfile import load_map
 from viscompass.errors import ViscompassError
-from viscompass.evaluation.distributed import InProcess, chunks, open_executor
+from viscompass.evaluation.distributed import InProcess, chunks, open_executor, predict_chunk, worker_compasses
 from viscompass.evaluation.predict_run import PredictInterrupted, collect_inputs, predict_inputs
 from viscompass.evaluation.protocol import EvalOptions, evaluate_folders
+from viscompass.evaluation.runner import run_detector
 from viscompass.evaluation.sweep import run_sweep
 
 pytest.importorskip("distributed")
@@ -30,6 +31,27 @@ def test_chunks_and_the_in_process_executor():
         first = executor.submit(lambda: calls.append(1) or 20)
         second = executor.submit(lambda x: x + 1, first)
         assert calls == [] and second.result() == 21 and first.result() == 20 and calls == [1]
+
+
+def test_a_workers_tasks_on_one_map_share_its_compasses_and_their_records(orb_map_file, sweep_inputs, small_camera):
+    """A worker builds a map's compasses (training their search index) once, not once per task,
+    and the records are those of one serial run; another map object gets compasses of its own."""
+    from dataclasses import replace
+
+    from viscompass.io.dataset import load_dataset
+
+    fmap = load_map(orb_map_file)
+    test = load_dataset(sweep_inputs[1])
+    estimators = ("default", "seed")
+    first = worker_compasses(fmap, estimators, small_camera, None)
+    assert worker_compasses(fmap, estimators, small_camera, None) is first
+    assert worker_compasses(load_map(orb_map_file), estimators, small_camera, None) is not first
+    halves = [test.entries[:3], test.entries[3:]]
+    parts = [predict_chunk(fmap, replace(test, entries=tuple(h)), estimators, small_camera, None)[0] for h in halves]
+    serial = run_detector(fmap, test, estimators, small_camera)
+    untimed = lambda records: [replace(r, detect_s=0.0, match_s=0.0, estimate_s=0.0) for r in records]  # noqa: E731
+    for i, run in enumerate(serial):
+        assert untimed(parts[0][i] + parts[1][i]) == untimed(run.records)
 
 
 def test_eval_on_the_cluster_gives_the_in_process_records(dask_cluster, sweep_inputs):

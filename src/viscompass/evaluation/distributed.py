@@ -20,18 +20,19 @@ import os
 import signal
 import threading
 import warnings
+from collections import OrderedDict
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import replace
 from typing import Any, TypeVar
 
-from ..absolute.compass import CompassSettings
+from ..absolute.compass import AbsoluteCompass, CompassSettings
 from ..absolute.feature_map import FeatureMap
 from ..camera import CameraModel
 from ..errors import ViscompassError
 from ..io.dataset import Dataset
 from ..progress import Progress, no_progress
-from .runner import Record, Run, run_detector
+from .runner import Record, Run, estimator_compasses, run_detector
 
 T = TypeVar("T")
 
@@ -186,8 +187,36 @@ def predict_chunk(
     """A task: :func:`~viscompass.evaluation.runner.run_detector` on a slice of the test set.
     Returns the records per estimator and the skipped images (file, reason)."""
     skipped: list[tuple[str, str]] = []
-    runs = run_detector(fmap, test, estimators, camera, on_skip=lambda f, r: skipped.append((f, r)), settings=settings)
+    compasses = worker_compasses(fmap, estimators, camera, settings)
+    runs = run_detector(
+        fmap, test, estimators, camera, on_skip=lambda f, r: skipped.append((f, r)), settings=settings, compasses=compasses
+    )
     return [run.records for run in runs], skipped
+
+
+#: the compasses of the maps this worker process holds: (map, compasses) by (map id, estimators, camera, settings)
+_worker_compasses: OrderedDict[tuple[int, tuple[str, ...], str, str], tuple[FeatureMap, dict[str, AbsoluteCompass]]] = (
+    OrderedDict()
+)
+WORKER_COMPASS_CACHE = 4  # maps whose compasses a worker keeps
+
+
+def worker_compasses(
+    fmap: FeatureMap, estimators: Sequence[str], camera: CameraModel, settings: CompassSettings | None
+) -> dict[str, AbsoluteCompass]:
+    """:func:`~viscompass.evaluation.runner.estimator_compasses`, built once per map and settings
+    in this process: a scattered map is the same object in every task on a worker, and building a
+    compass trains its search index, which would otherwise be paid once per task."""
+    key = (id(fmap), tuple(estimators), repr(camera), repr(settings))
+    hit = _worker_compasses.get(key)
+    if hit is not None and hit[0] is fmap:  # the id of a map that is gone may be reused: check it is this one
+        _worker_compasses.move_to_end(key)
+        return hit[1]
+    built = estimator_compasses(fmap, estimators, camera, settings)
+    _worker_compasses[key] = (fmap, built)
+    while len(_worker_compasses) > WORKER_COMPASS_CACHE:
+        _worker_compasses.popitem(last=False)
+    return built
 
 
 def run_detector_on(

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -98,6 +98,15 @@ def build_map(
     return finished_map(build_feature_map(map_views(dataset), detect, camera, source=str(dataset.root), on_skip=on_skip))
 
 
+def estimator_compasses(
+    fmap: FeatureMap, estimators: Sequence[str], camera: CameraModel, settings: CompassSettings | None = None
+) -> dict[str, AbsoluteCompass]:
+    """One compass per estimator over ``fmap`` with ``settings`` (their ``estimator`` replaced),
+    giving raw confidences: what :func:`run_detector` predicts with."""
+    base = settings or CompassSettings()
+    return {e: AbsoluteCompass(fmap, replace(base, estimator=e, calibrated=False), camera=camera) for e in estimators}
+
+
 def run_detector(
     fmap: FeatureMap,
     test: Dataset,
@@ -106,14 +115,17 @@ def run_detector(
     progress: Progress = no_progress,
     on_skip: Callable[[str, str], object] = lambda file, reason: None,
     settings: CompassSettings | None = None,
+    *,
+    compasses: Mapping[str, AbsoluteCompass] | None = None,
 ) -> list[Run]:
     """Predict every test image with each estimator on shared detections.
 
     ``settings`` (ratio, horizon, matcher, ...) apply to every estimator; their ``estimator`` and
     ``calibrated`` fields are replaced (raw confidences: the evaluation calibrates them itself).
+    ``compasses``: those of :func:`estimator_compasses` for these arguments, built before.
     """
-    base = settings or CompassSettings()
-    compasses = {e: AbsoluteCompass(fmap, replace(base, estimator=e, calibrated=False), camera=camera) for e in estimators}
+    if compasses is None:
+        compasses = estimator_compasses(fmap, estimators, camera, settings)
     records: dict[str, list[Record]] = {e: [] for e in estimators}
     first = compasses[estimators[0]]
     for entry in progress(test.entries, f"eval {fmap.detector_name}", len(test.entries)):
