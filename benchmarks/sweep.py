@@ -7,8 +7,8 @@ cells, ORB with 300 or 600 features x ratio 0.7 or 0.8 x the default and the see
 tasks of 200 images.
 
 1. The sweep on 1 local worker, then on 2 (fresh output folders): wall times; same rows (timings aside).
-2. The overhead, interleaved ``--repeats`` times (default 3): (a) a one-cell sweep (ORB, 300 features,
-   the default estimator, calibrated) on 1 local worker: the cell's ``cell_s`` (its map, test-set
+2. The overhead, interleaved ``--repeats`` times (default 3) after a warm-up of each: (a) a one-cell
+   sweep (ORB, 300 features, the default estimator, calibrated) on 1 warm local worker: the cell's ``cell_s`` (its map, test-set
    tasks and other-scene views, on the worker); (b) ``eval`` of that cell alone without its files
    (:func:`~viscompass.evaluation.protocol.evaluate_runs`: map, predictions, other scenes,
    scores, calibration) in this process, with OpenCV on one thread as on a worker: wall time.
@@ -33,7 +33,7 @@ import sys
 import time
 from pathlib import Path
 
-from viscompass.evaluation.distributed import single_threaded
+from viscompass.evaluation.distributed import open_executor, single_threaded
 from viscompass.evaluation.protocol import EvalOptions, eval_cameras, evaluate_runs
 from viscompass.evaluation.sweep import TIMING_COLUMNS, run_sweep
 from viscompass.io.dataset import load_dataset
@@ -103,18 +103,25 @@ def _eval_alone_s(hall: Path) -> float:
 
 
 def _overhead(hall: Path, work: Path, repeats: int) -> dict[str, object]:
-    """(a) the cell's ``cell_s`` in a 1-worker sweep and (b) eval alone, interleaved ``repeats`` times."""
+    """(a) the cell's ``cell_s`` in a sweep on one local worker and (b) eval alone in this process,
+    interleaved ``repeats`` times after one warm-up of each: both warm, as the cells after a
+    sweep's first are (the worker has imported everything and rendered the other scenes once)
+    and as repeated evals in one process are, so the ratio is the sweep machinery's own cost."""
     spec = work / "cell.yaml"
     spec.write_text(CELL.format(map=hall / "map", test=hall / "test"))
     single_threaded()  # eval alone on one OpenCV thread, as each worker runs
     cell_s: list[float] = []
     eval_s: list[float] = []
-    for k in range(repeats):
-        shutil.rmtree(work / f"cell{k}", ignore_errors=True)
-        run = run_sweep(spec, work / f"cell{k}", workers=1, report=False)
-        assert not run.failed, run.failed
-        cell_s.append(float(run.rows[0]["cell_s"]))
-        eval_s.append(_eval_alone_s(hall))
+    with open_executor(workers=1) as client:
+        address = client.scheduler.address
+        for k in range(-1, repeats):
+            shutil.rmtree(work / f"cell{k}", ignore_errors=True)
+            run = run_sweep(spec, work / f"cell{k}", scheduler=address, report=False)
+            assert not run.failed, run.failed
+            alone = _eval_alone_s(hall)
+            if k >= 0:
+                cell_s.append(float(run.rows[0]["cell_s"]))
+                eval_s.append(alone)
     ratio = statistics.median(cell_s) / statistics.median(eval_s)
     return {"cell_s_1_worker": cell_s, "eval_alone_s": eval_s, "median_cell_over_eval": ratio}
 
