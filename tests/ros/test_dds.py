@@ -22,6 +22,7 @@ from pathlib import Path
 import pytest
 
 from tests.support.maps import make_map
+from tests.support.node_process import stop_node, wait_for
 from viscompass.absolute import load_map, save_map
 from viscompass.ros import NodeParams
 from viscompass.ros import messages as m
@@ -76,28 +77,6 @@ def _start(args: list[str], log: Path) -> subprocess.Popen:
     )
 
 
-def _stop(proc: subprocess.Popen, sig: int = signal.SIGTERM) -> int:
-    if proc.poll() is None:
-        proc.send_signal(sig)
-        try:
-            return proc.wait(20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5)
-            pytest.fail("the node did not stop on a signal")
-    return proc.returncode
-
-
-def _wait(predicate, timeout: float, what: str, proc: subprocess.Popen, log: Path) -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if proc.poll() is not None:
-            pytest.fail(f"the node exited ({proc.returncode}) while waiting for {what}:\n{log.read_text()}")
-        if time.monotonic() > deadline:
-            pytest.fail(f"timed out waiting for {what}:\n{log.read_text()}")
-        time.sleep(0.05)
-
-
 @pytest.fixture(scope="module")
 def node(dds_env, panorama, small_camera):
     root, domain, prefix = dds_env
@@ -121,7 +100,7 @@ def node(dds_env, panorama, small_camera):
     )
     dds = DdsTransport(domain, print)
     driver, listener = CameraDriver(dds, params), CompassListener(dds, params)
-    _wait(driver.matched, STARTUP_S, "the node's image subscription", proc, log)
+    wait_for(driver.matched, STARTUP_S, "the node's image subscription", proc, log)
     yield SimpleNode(
         proc,
         driver,
@@ -132,7 +111,7 @@ def node(dds_env, panorama, small_camera):
         dds.writer(params.position_prior_topic, m.PoseWithCovarianceStamped),
     )
     dds.close()
-    code = _stop(proc)
+    code = stop_node(proc)
     assert code == 0, log.read_text()
 
 
@@ -249,7 +228,7 @@ def test_a_localisation_estimate_on_the_prior_topic_reaches_the_compass(node, pa
 
 
 def test_stats_at_shutdown(node) -> None:
-    code = _stop(node.proc, signal.SIGINT)
+    code = stop_node(node.proc, signal.SIGINT)
     assert code == 0, node.log.read_text()
     stats = json.loads(node.stats.read_text())
     assert stats["bad"] >= 2 and stats["published"] >= 8 and stats["dropped"] > 0 and stats["prior_used"] >= 1
@@ -268,7 +247,7 @@ def test_recording_mode_builds_a_map_on_triggers(dds_env, panorama, small_camera
     capture = dds.writer(params.capture_topic, m.Empty)
     capture_at = dds.writer(params.capture_heading_topic, m.Float64)
     try:
-        _wait(
+        wait_for(
             lambda: (
                 driver.matched()
                 and capture.get_matched_subscriptions()
@@ -302,7 +281,7 @@ def test_recording_mode_builds_a_map_on_triggers(dds_env, panorama, small_camera
                     capture.write(m.Empty())
                 else:
                     capture_at.write(m.Float64(math.radians(heading)))
-                _wait(  # captured, or refused because the frame or its tf had not arrived yet: then again
+                wait_for(  # captured, or refused because the frame or its tf had not arrived yet: then again
                     lambda h=heading, r=refused: (
                         f"at {h:.1f} deg" in log.read_text() or log.read_text().count("not captured") > r
                     ),
@@ -316,13 +295,13 @@ def test_recording_mode_builds_a_map_on_triggers(dds_env, panorama, small_camera
         time.sleep(0.3)
         proc.stdin.write(b"300\n")  # a heading typed on the keyboard
         proc.stdin.flush()
-        _wait(lambda: "at 300.0 deg" in log.read_text(), 10, "the keyboard capture", proc, log)
+        wait_for(lambda: "at 300.0 deg" in log.read_text(), 10, "the keyboard capture", proc, log)
         proc.stdin.write(b"q\n")  # the key that saves and quits
         proc.stdin.flush()
         assert proc.wait(30) == 0, log.read_text()
     finally:
         dds.close()
-        _stop(proc)
+        stop_node(proc)
     fmap = load_map(out)
     assert sorted(round(math.degrees(i.heading), 3) for i in fmap.images) == [0.0, 90.0, 200.0, 300.0]
     assert fmap.cameras[0].source == "camera_info"
@@ -406,5 +385,5 @@ def test_ros_2_lists_the_dds_node_and_its_endpoints(dds_env, panorama, small_cam
         ros.destroy_node()
     finally:
         rclpy.shutdown()
-        code = _stop(proc)
+        code = stop_node(proc)
     assert code == 0, log.read_text()

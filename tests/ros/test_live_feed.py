@@ -9,12 +9,10 @@ import json
 import math
 import os
 import re
-import signal
 import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 from types import SimpleNamespace
 
 import cv2
@@ -25,6 +23,7 @@ from tests.support.browser import screenshot
 from tests.support.http import BoundedClient
 from tests.support.maps import make_map
 from tests.support.messages import image_message_of
+from tests.support.node_process import stop_node, wait_for
 from viscompass.absolute import AbsoluteCompass, save_map
 from viscompass.geometry import angle_diff
 from viscompass.io.live_web import draw_view
@@ -118,28 +117,6 @@ def test_a_failing_publisher_is_warned_once_and_counted(panorama, small_camera) 
 
 
 # ------------------------------------------------------------------ the node over DDS
-def _stop(proc: subprocess.Popen, sig: int = signal.SIGTERM) -> int:
-    if proc.poll() is None:
-        proc.send_signal(sig)
-        try:
-            return proc.wait(20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5)
-            pytest.fail("the node did not stop on a signal")
-    return proc.returncode
-
-
-def _wait(predicate, timeout: float, what: str, proc: subprocess.Popen, log: Path) -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if proc.poll() is not None:
-            pytest.fail(f"the node exited ({proc.returncode}) while waiting for {what}:\n{log.read_text()}")
-        if time.monotonic() > deadline:
-            pytest.fail(f"timed out waiting for {what}:\n{log.read_text()}")
-        time.sleep(0.05)
-
-
 class DebugListener:
     """Collects the node's debug images (stamp, frame_id, format, JPEG, receive time)."""
 
@@ -194,14 +171,14 @@ def web_node(tmp_path_factory, loopback_network, panorama, small_camera):
     driver, listener = CameraDriver(dds, params), CompassListener(dds, params)
     debug = DebugListener(dds, params.debug_image_topic)
     try:
-        _wait(lambda: "live view: http://" in log.read_text(), STARTUP_S, "the live page's address", proc, log)
+        wait_for(lambda: "live view: http://" in log.read_text(), STARTUP_S, "the live page's address", proc, log)
         url = re.search(r"live view: (http://127\.0\.0\.1:\d+/)", log.read_text())
         assert url, log.read_text()
-        _wait(driver.matched, STARTUP_S, "the node's image subscription", proc, log)
+        wait_for(driver.matched, STARTUP_S, "the node's image subscription", proc, log)
         yield SimpleNamespace(proc=proc, log=log, url=url.group(1), driver=driver, listener=listener, debug=debug)
     finally:
         dds.close()
-        code = _stop(proc)
+        code = stop_node(proc)
     assert code == 0, log.read_text()
 
 
