@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 from ..errors import ViscompassError
 from .builders import compass_from_args
 from .common import CliContext
-from .options import DEFAULT_WEB_PORT, add_camera_options, add_compass_options, positive_int
+from .options import add_camera_options, add_compass_options, add_web_option, positive_int
 
 if TYPE_CHECKING:
     from ..io.sources import FrameSource
@@ -29,14 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     mode = parser.add_mutually_exclusive_group(required=True)
     mode.add_argument("--map", type=Path, metavar="MAP", help="print heading and confidence per frame")
     mode.add_argument("--record", type=Path, metavar="DIR", help="save frames at headings typed on the keyboard")
-    parser.add_argument(
-        "--web",
-        nargs="?",
-        const=DEFAULT_WEB_PORT,
-        type=int,
-        metavar="PORT",
-        help="with --map: serve a live page on http://127.0.0.1:PORT/ (default 8765; 0 picks a free port)",
-    )
+    add_web_option(parser, "with --map: ")
     parser.add_argument(
         "--max-frames", type=positive_int, metavar="N", help="stop after N frames (recording: after saving N in this session)"
     )

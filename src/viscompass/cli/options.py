@@ -233,6 +233,18 @@ def add_head_tf_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_web_option(parser: argparse.ArgumentParser, prefix: str) -> None:
+    """``--web [PORT]``: the live page on 127.0.0.1 (``prefix`` starts the help: when it applies)."""
+    parser.add_argument(
+        "--web",
+        nargs="?",
+        const=DEFAULT_WEB_PORT,
+        type=int,
+        metavar="PORT",
+        help=f"{prefix}serve a live page on http://127.0.0.1:PORT/ (default {DEFAULT_WEB_PORT}; 0 picks a free port)",
+    )
+
+
 def add_cluster_options(parser: argparse.ArgumentParser, default_workers: str) -> None:
     """``--workers N`` (a local Dask cluster; 0: in this process) and ``--scheduler ADDRESS``."""
     group = parser.add_mutually_exclusive_group()

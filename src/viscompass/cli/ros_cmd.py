@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 from ..errors import ViscompassError
 from .builders import camera_from_args, heading_source_from_args, mount_from_args
 from .common import CliContext
-from .options import DEFAULT_WEB_PORT, NODE_NAME, add_camera_options, add_compass_options, add_keep_duplicates
+from .options import NODE_NAME, add_camera_options, add_compass_options, add_keep_duplicates, add_web_option
 
 if TYPE_CHECKING:
     from ..ros.params import NodeParams
@@ -48,14 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="position_prior_topic parameter: geometry_msgs/PoseWithCovarianceStamped of a localisation filter, "
         "the position prior of a multi-position map's pose solution",
     )
-    parser.add_argument(
-        "--web",
-        nargs="?",
-        const=DEFAULT_WEB_PORT,
-        type=int,
-        metavar="PORT",
-        help="web_port parameter: serve a live page on http://127.0.0.1:PORT/ (default 8765; 0 picks a free port)",
-    )
+    add_web_option(parser, "web_port parameter: ")
     parser.add_argument(
         "--debug-image",
         action="store_true",
