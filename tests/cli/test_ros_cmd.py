@@ -26,8 +26,6 @@ def test_ros_node_bad_input(capsys, tmp_path, monkeypatch) -> None:
     (tmp_path / "nan.yaml").write_text("visual_compass:\n  ros__parameters:\n    max_rate: .nan\n")
     code, _, err = run(capsys, "ros-node", "--map", str(tmp_path / "none.vcmap"), "--params-file", str(tmp_path / "nan.yaml"))
     assert_user_error(code, err, "max_rate must be >= 0", "finite")
-    code, _, err = run(capsys, "ros-node", "--map", str(tmp_path / "none.vcmap"), "--fuse", "--transport", "rclpy")
-    assert_user_error(code, err, "--transport dds only")
     code, _, err = run(capsys, "ros-node", "--map", str(tmp_path / "none.vcmap"), "--ros-args", "-p", "max_rate:=5.0")
     assert_user_error(code, err, "--ros-args is read by --transport rclpy only")
 
@@ -46,13 +44,6 @@ def test_ros_node_without_the_extra_prints_only_the_error(capsys, monkeypatch) -
     code, _, err = run(capsys, "ros-node", "--relative", "--transport", "rclpy")
     assert_user_error(code, err, "needs a sourced ROS 2 installation")
     assert "publishing" not in err
-
-
-def test_mount_from_tf_needs_the_dds_transport(capsys, tmp_path) -> None:
-    (tmp_path / "head.yaml").write_text("visual_compass:\n  ros__parameters:\n    mount_from_tf: true\n")
-    args = ("--map", str(tmp_path / "none.vcmap"), "--params-file", str(tmp_path / "head.yaml"), "--transport", "rclpy")
-    code, _, err = run(capsys, "ros-node", *args)
-    assert_user_error(code, err, "mount_from_tf", "--transport dds")
 
 
 def test_the_live_page_and_debug_image_options(capsys, tmp_path) -> None:

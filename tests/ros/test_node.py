@@ -496,3 +496,18 @@ def test_stats_give_the_workers_cpu_per_stage_and_each_threads_cpu() -> None:
     assert 0 < summary["worker_cpu_s"] <= summary["process_cpu_s"]
     assert "MainThread" in summary["thread_cpu_s"]  # Python threads under their own names
     assert node.stats.cpu.values().shape == (3, 3)
+
+
+def test_configure_makes_the_filter_and_tf_buffer_the_new_parameters_ask_for() -> None:
+    """A transport's own overrides (rclpy's ``--ros-args -p``) take effect as if given at the start."""
+    node = CompassNode(FakeSource(), NodeParams())
+    assert node.fusion is None and node.tf is None
+    node.configure(NodeParams(imu_topic="/imu", mount_from_tf=True, tf_max_gap=0.2, second_half=True))
+    assert node.fusion is not None and node.tf is not None and node.tf.max_gap == 0.2 and node.second_half
+    fusion, tf = node.fusion, node.tf
+    node.configure(NodeParams(imu_topic="/imu", mount_from_tf=True, tf_max_gap=0.2, second_half=True))
+    assert node.fusion is fusion and node.tf is tf  # kept when nothing changed
+    node.configure(NodeParams(imu_topic="/imu", mount_from_tf=True, tf_max_gap=0.05))
+    assert node.tf is not tf and node.tf is not None and node.tf.max_gap == 0.05 and not node.second_half
+    node.configure(NodeParams())
+    assert node.fusion is None and node.tf is None and node.params == NodeParams()

@@ -169,7 +169,8 @@ def _start(interop, loopback_network, transport: str, compressed: bool, domain: 
     """Start the node and the peer. The rclpy node also gets ``--domain-id`` against another
     ``ROS_DOMAIN_ID`` in its environment (the peer is on the given one), ``--ros-args`` (the
     compressed parameter, a node name) and SIGINT, the DDS node SIGTERM. With ``imu`` the peer
-    publishes a 200 Hz IMU and the (DDS) node fuses it."""
+    publishes a 200 Hz IMU and the node fuses it (the topics in the parameters file for the DDS
+    node, as ``--ros-args -p`` for the rclpy one)."""
     root, map_path, frames, _ = interop
     tag = f"{transport}{'_jpeg' if compressed else '_raw'}" + ("_imu" if imu else "")
     work = root / tag
@@ -190,7 +191,7 @@ def _start(interop, loopback_network, transport: str, compressed: bool, domain: 
         fused_pose_topic=f"{prefix}/fused_pose",
         **topics,
     )
-    if imu:
+    if imu and transport == "dds":
         with (work / "params.yaml").open("a") as handle:
             handle.write(f"    imu_topic: {prefix}/imu\n    fused_pose_topic: {prefix}/fused_pose\n")
     node_env = loopback_network.environ(domain)
@@ -200,6 +201,7 @@ def _start(interop, loopback_network, transport: str, compressed: bool, domain: 
         node_env["ROS_DOMAIN_ID"] = str(domain + 1)
         args += ["--domain-id", str(domain), "--ros-args", "-r", f"__node:={RCLPY_NODE}"]
         args += ["-p", "compressed:=true"] if compressed else []
+        args += ["-p", f"imu_topic:={prefix}/imu", "-p", f"fused_pose_topic:={prefix}/fused_pose"] if imu else []
     elif compressed:
         with (work / "params.yaml").open("a") as handle:
             handle.write("    compressed: true\n")
@@ -297,10 +299,11 @@ def _check_graph(graph: dict, spec: PeerSpec, transport: str) -> None:
 
 
 @needs_rclpy
-def test_the_peers_imu_is_fused_by_the_node(interop, loopback_network) -> None:
-    """The rclpy peer's 200 Hz ``sensor_msgs/Imu`` (Fast DDS) reaches the DDS node, which fuses it:
+@pytest.mark.parametrize("transport", ["dds", "rclpy"])
+def test_the_peers_imu_is_fused_by_the_node(interop, loopback_network, transport) -> None:
+    """The rclpy peer's 200 Hz ``sensor_msgs/Imu`` (Fast DDS) reaches the node, which fuses it:
     a fused pose for (nearly) every answered frame, and no IMU sample late."""
-    run = _start(interop, loopback_network, "dds", False, 190 + os.getpid() % 8, imu=True)
+    run = _start(interop, loopback_network, transport, False, 190 + 2 * (transport == "rclpy") + os.getpid() % 8 * 4, imu=True)
     result, stats = run.finish(time.monotonic() + STARTUP_S + 40.0)
     expected = interop[3][False]
     index = {s["stamp_ns"]: s["index"] for s in result["sent"]}

@@ -149,12 +149,8 @@ def cmd_ros_node(args: argparse.Namespace, ctx: CliContext) -> int:
     params = _params(args)
     if args.record is None and not params.relative and not params.map:
         raise ViscompassError("give --map MAP, --relative or --record MAP (or 'map:' in the parameters file)")
-    if args.transport == "rclpy" and params.fusing:
-        raise ViscompassError("the fused heading (--fuse, --imu-topic) is published by --transport dds only; drop one of them")
     if args.ros_args is not None and (args.transport != "rclpy" or args.record is not None):
         raise ViscompassError("--ros-args is read by --transport rclpy only; with dds use --params-file and --domain-id")
-    if args.transport == "rclpy" and params.mount_from_tf:
-        raise ViscompassError("mount_from_tf (the camera's mount from /tf) needs --transport dds; the rclpy layer reads no tf")
     domain = domain_id(args.domain_id)
     stop = threading.Event()
     if args.record is not None:

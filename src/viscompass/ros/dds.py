@@ -40,6 +40,7 @@ from .node import CompassNode, NodeOutput, Recorder
 from .params import NODE_NAME, NodeParams
 from .pose import PoseFields
 from .rosmsg import ns_to_stamp
+from .tf import TfBuffer
 
 SENSOR_DATA_QOS = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(5), Policy.Durability.Volatile)
 DEFAULT_QOS = Qos(
@@ -198,6 +199,11 @@ class DdsTransport:
         for reader in self.subs.readers:
             reader.set_listener(None)
 
+    def subscribe_tf(self, tf: TfBuffer) -> None:
+        """Feed ``/tf`` and the latched ``/tf_static`` into ``tf``."""
+        self.subs.add("/tf", m.TFMessage, DEFAULT_QOS, lambda msg, _r: tf.add_message(msg))
+        self.subs.add("/tf_static", m.TFMessage, STATIC_QOS, lambda msg, _r: tf.add_message(msg, static=True))
+
     def image_topic(self, params: NodeParams) -> tuple[str, type]:
         if params.compressed:
             return params.image_topic.rstrip("/") + "/compressed", m.CompressedImage
@@ -243,9 +249,7 @@ def run_compass_node(
         fused_writer = dds.writer(params.fused_pose_topic, m.PoseWithCovarianceStamped)
         flip_writer = dds.writer(params.flip_topic, m.Float32)
     if node.tf is not None:
-        tf = node.tf
-        dds.subs.add("/tf", m.TFMessage, DEFAULT_QOS, lambda msg, _r: tf.add_message(msg))
-        dds.subs.add("/tf_static", m.TFMessage, STATIC_QOS, lambda msg, _r: tf.add_message(msg, static=True))
+        dds.subscribe_tf(node.tf)
     pose_writer = dds.writer(params.pose_topic, m.PoseWithCovarianceStamped)
     confidence_writer = dds.writer(params.confidence_topic, m.Float32)
     side_writer = None if node.source.relative else dds.writer(params.field_side_topic, m.Float32)
@@ -298,8 +302,7 @@ def run_recorder(
 
     dds.subs.add(topic, msgtype, SENSOR_DATA_QOS, lambda msg, received: recorder.offer(msg, received))
     dds.subs.add(params.camera_info_topic, m.CameraInfo, SENSOR_DATA_QOS, lambda msg, _r: recorder.set_camera_info(msg))
-    dds.subs.add("/tf", m.TFMessage, DEFAULT_QOS, lambda msg, _r: recorder.tf.add_message(msg))
-    dds.subs.add("/tf_static", m.TFMessage, STATIC_QOS, lambda msg, _r: recorder.tf.add_message(msg, static=True))
+    dds.subscribe_tf(recorder.tf)
     dds.subs.add(params.capture_topic, m.Empty, DEFAULT_QOS, lambda _msg, _r: capture(None))
     dds.subs.add(params.capture_heading_topic, m.Float64, DEFAULT_QOS, lambda msg, _r: capture(float(msg.data)))
     try:

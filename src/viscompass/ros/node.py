@@ -210,10 +210,22 @@ class CompassNode:
         self._prior: PositionPrior | None = None
         self._prior_lock = threading.Lock()
         #: with ``mount_from_tf``: /tf and /tf_static, a few seconds of history
-        self.tf = TfBuffer(max_gap=params.tf_max_gap, history=10.0) if params.mount_from_tf else None
+        self.tf = _tf_buffer(params)
         #: called with each published output on the worker thread, after its messages went out; each
         #: must return at once (hand the output over to a thread of its own: :mod:`viscompass.ros.live_feed`)
         self.after_publish: list[Callable[[NodeOutput], None]] = []
+
+    def configure(self, params: NodeParams) -> None:
+        """Take ``params`` before the first frame (e.g. with the transport's own overrides, rclpy's
+        ``--ros-args``): the second-half flag, and the heading filter and tf buffer they ask for
+        (made, kept or dropped), as if the node had been made with them."""
+        if params.fusing != (self.fusion is not None):
+            self.fusion = OnlineFusion() if params.fusing else None
+        if not params.mount_from_tf or self.tf is None or self.tf.max_gap != params.tf_max_gap:
+            self.tf = _tf_buffer(params)
+        self.params = params
+        with self._imu_lock:  # no fix was made yet: the belief needs no turn
+            self.second_half, self._pending_turn = bool(params.second_half), 0.0
 
     # ----------------------------------------------------------------- transport side
     def offer(self, msg: Any, received: float | None = None) -> None:
@@ -472,6 +484,11 @@ class CompassNode:
                         hook(output)
             if max_frames is not None and self.stats.processed + self.stats.bad + self.stats.no_tf >= max_frames:
                 stop.set()
+
+
+def _tf_buffer(params: NodeParams) -> TfBuffer | None:
+    """The node's tf buffer with ``mount_from_tf`` (``tf_max_gap``, a few seconds of history)."""
+    return TfBuffer(max_gap=params.tf_max_gap, history=10.0) if params.mount_from_tf else None
 
 
 #: The most frames a recording captures (they are held in memory until the map is built).

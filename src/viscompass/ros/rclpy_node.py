@@ -1,8 +1,16 @@
 """The compass node as an ``rclpy`` node (where ROS 2 is installed): a thin layer over
 :class:`viscompass.ros.node.CompassNode`, with the same topics, QoS and parameters as the DDS
-transport, except the fused heading (``fuse``/``imu_topic``), which only the DDS transport
-publishes. The live page and the debug image (``web_port``, ``debug_image``) are served as over
-DDS (:mod:`viscompass.ros.live_feed`). The node's parameters are declared, so ``--ros-args --params-file`` works too.
+transport: the fused heading (``fuse``/``imu_topic``: ``sensor_msgs/Imu`` and the fall topic in,
+the fused pose and flip probability out) and the moving head (``mount_from_tf``: ``/tf`` and the
+latched ``/tf_static`` into the node's tf buffer) included; the per-frame work is the node's
+(:mod:`viscompass.ros.frame_step`). The live page and the debug image (``web_port``,
+``debug_image``) are served as over DDS (:mod:`viscompass.ros.live_feed`). The node's
+parameters are declared, so ``--ros-args --params-file`` works too.
+
+``/tf`` needs ``tf2_msgs``, which every ROS 2 installation has but the PyPI wheels of Kilted do
+not; without it the two tf topics are read over Cyclone DDS directly (the ``ros`` extra, on the
+same domain; Cyclone matches Fast DDS writers by type name, :mod:`viscompass.ros.dds`), and
+the ROS graph does not list those two subscriptions.
 
 rclpy installs no signal handlers here: the caller's SIGINT/SIGTERM handling (``ros-node``
 sets ``stop``) shuts the node down cleanly, where rclpy's own handlers would raise
@@ -21,6 +29,8 @@ from ..errors import ViscompassError
 from .live_feed import DEBUG_IMAGE_FORMAT, DebugImage, start_live_feed
 from .node import CompassNode, NodeOutput
 from .params import NodeParams, with_overrides
+from .pose import PoseFields
+from .tf import TfBuffer
 
 
 def run_rclpy_node(
@@ -61,8 +71,8 @@ def run_rclpy_node(
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, qos_profile_sensor_data
         from rclpy.signals import SignalHandlerOptions
-        from sensor_msgs.msg import CameraInfo, CompressedImage, Image
-        from std_msgs.msg import Bool, Float32
+        from sensor_msgs.msg import CameraInfo, CompressedImage, Image, Imu
+        from std_msgs.msg import Bool, Empty, Float32
     except ImportError as exc:
         raise ViscompassError(f"--transport rclpy needs a sourced ROS 2 installation ({exc}); use --transport dds") from None
 
@@ -80,10 +90,22 @@ def run_rclpy_node(
     for key, value in declared.items():
         ros.declare_parameter(key, value)
     values = {k: ros.get_parameter(k).value for k in declared}
-    node.params = params = with_overrides(
-        params, {k: v for k, v in values.items() if v != declared[k]}, "ROS parameters"
-    ).validate()
-    node.set_second_half(params.second_half)
+    try:
+        params = with_overrides(params, {k: v for k, v in values.items() if v != declared[k]}, "ROS parameters").validate()
+    except ViscompassError:
+        ros.destroy_node()
+        if owns_context:
+            rclpy.try_shutdown()
+        raise
+    node.configure(params)
+    logger = ros.get_logger()
+
+    def log_info(message: str) -> None:
+        logger.info(message)
+
+    def log_warning(message: str) -> None:
+        logger.warning(message)
+
     default = QoSProfile(depth=10)
     image_type, topic = (
         (CompressedImage, params.image_topic.rstrip("/") + "/compressed") if params.compressed else (Image, params.image_topic)
@@ -97,6 +119,20 @@ def run_rclpy_node(
             prior_type = PoseWithCovarianceStamped
             subs.append(ros.create_subscription(prior_type, params.position_prior_topic, node.position_prior, default))
         side = ros.create_publisher(Float32, params.field_side_topic, default)
+    fused_pub = flip_pub = None
+    if node.fusion is not None:
+        if params.imu_topic:
+            subs.append(ros.create_subscription(Imu, params.imu_topic, node.imu, qos_profile_sensor_data))
+        subs.append(ros.create_subscription(Empty, params.fall_topic, lambda _m: node.fall(), default))
+        fused_pub = ros.create_publisher(PoseWithCovarianceStamped, params.fused_pose_topic, default)
+        flip_pub = ros.create_publisher(Float32, params.flip_topic, default)
+    try:
+        tf_over_dds = None if node.tf is None else subscribe_tf(ros, node.tf, subs, info or log_info)
+    except ViscompassError:
+        ros.destroy_node()
+        if owns_context:
+            rclpy.try_shutdown()
+        raise
     pose_pub = ros.create_publisher(PoseWithCovarianceStamped, params.pose_topic, default)
     debug_pub = ros.create_publisher(CompressedImage, params.debug_image_topic, default) if params.debug_image else None
 
@@ -111,30 +147,19 @@ def run_rclpy_node(
 
     def publish(output: NodeOutput) -> None:
         if output.pose is not None:
-            p = output.pose
-            msg = PoseWithCovarianceStamped()
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(p.stamp_ns, 1_000_000_000)
-            msg.header.frame_id = p.frame_id
-            msg.pose.pose.position.x, msg.pose.pose.position.y = p.x, p.y
-            o = msg.pose.pose.orientation
-            o.x, o.y, o.z, o.w = p.quaternion
-            msg.pose.covariance = list(p.covariance)
-            pose_pub.publish(msg)
+            pose_pub.publish(pose_message(PoseWithCovarianceStamped(), output.pose))
         confidence_pub.publish(Float32(data=float(output.confidence)))
         if side is not None and output.p_opponent_half is not None:
             side.publish(Float32(data=float(output.p_opponent_half)))
-
-    logger = ros.get_logger()
-
-    def log_info(message: str) -> None:
-        logger.info(message)
-
-    def log_warning(message: str) -> None:
-        logger.warning(message)
+        if fused_pub is not None and flip_pub is not None and output.fused is not None and output.fused_pose is not None:
+            fused_pub.publish(pose_message(PoseWithCovarianceStamped(), output.fused_pose))
+            flip_pub.publish(Float32(data=float(output.fused.flip_probability)))
 
     try:
         feed = start_live_feed(node, params, publish_debug, info or log_info, warn or log_warning)
     except ViscompassError:
+        if tf_over_dds is not None:
+            tf_over_dds.close()
         ros.destroy_node()
         if owns_context:
             rclpy.try_shutdown()
@@ -152,6 +177,48 @@ def run_rclpy_node(
         worker.join(timeout=5.0)
         if feed is not None:
             feed.close()
+        if tf_over_dds is not None:
+            tf_over_dds.close()
+            node.stats.bad += tf_over_dds.errors
         ros.destroy_node()
         if owns_context:
             rclpy.try_shutdown()
+
+
+def pose_message(msg: Any, p: PoseFields) -> Any:
+    """Fill an rclpy ``geometry_msgs/PoseWithCovarianceStamped`` ``msg`` with ``p``; returns it."""
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(p.stamp_ns, 1_000_000_000)
+    msg.header.frame_id = p.frame_id
+    msg.pose.pose.position.x, msg.pose.pose.position.y = p.x, p.y
+    o = msg.pose.pose.orientation
+    o.x, o.y, o.z, o.w = p.quaternion
+    msg.pose.covariance = list(p.covariance)
+    return msg
+
+
+def subscribe_tf(ros: Any, tf: TfBuffer, subs: list[Any], say: Callable[[str], None]) -> Any | None:
+    """Feed ``/tf`` and the latched ``/tf_static`` into ``tf``: rclpy subscriptions (appended to
+    ``subs``, QoS as tf2_ros's listener) with ``tf2_msgs``; without it (the PyPI wheels) a Cyclone
+    DDS transport on the rclpy node's domain, returned for the caller to close (told to ``say``)."""
+    try:
+        from rclpy.qos import DurabilityPolicy, QoSProfile
+        from tf2_msgs.msg import TFMessage
+    except ImportError:
+        pass
+    else:
+        static = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        subs.append(ros.create_subscription(TFMessage, "/tf", tf.add_message, QoSProfile(depth=100)))
+        subs.append(ros.create_subscription(TFMessage, "/tf_static", lambda msg: tf.add_message(msg, static=True), static))
+        return None
+    try:
+        from . import dds
+    except ImportError as exc:
+        raise ViscompassError(
+            f"mount_from_tf over --transport rclpy needs tf2_msgs (ros-<distro>-tf2-msgs) or cyclonedds ({exc}): "
+            "install either, e.g. pip install 'viscompass[ros]'"
+        ) from None
+    domain = ros.context.get_domain_id()
+    transport = dds.DdsTransport(domain, say)
+    transport.subscribe_tf(tf)
+    say(f"tf2_msgs is not installed: /tf and /tf_static are read over Cyclone DDS (domain {domain}), outside the ROS graph")
+    return transport
