@@ -116,6 +116,39 @@ def test_a_failing_publisher_is_warned_once_and_counted(panorama, small_camera) 
     assert feed.failed == 3 and len(warnings) == 1 and "the writer is gone" in warnings[0]
 
 
+def test_the_feeds_counts_are_in_the_nodes_stats(panorama, small_camera) -> None:
+    """``start_live_feed`` hooks the feed to the node: what it skipped, dropped and published is
+    in ``NodeStats.summary`` (``ros-node --stats``)."""
+    from viscompass.ros.live_feed import start_live_feed
+
+    node = CompassNode(FakeHeadingSource(), NodeParams())
+    assert "debug_image_published" not in node.stats.summary()  # no feed: no feed counts
+    published: list[DebugImage] = []
+    params = NodeParams(debug_image=True, debug_image_rate=5.0)
+    feed = start_live_feed(node, params, published.append, lambda _m: None, lambda _m: None)
+    assert feed is not None
+    image = render_view(panorama, small_camera, 0.0)
+    try:
+        for k in range(1, 31):  # 1 s of a 30 Hz camera through the node's hook
+            for hook in node.after_publish:
+                hook(_output(k, image))
+            time.sleep(1 / 30)
+        time.sleep(0.5)
+    finally:
+        feed.close()
+    summary = node.stats.summary()
+    assert {k: summary[k] for k in feed.counts()} == feed.counts()
+    assert summary["feed_offered"] == 30 and summary["debug_image_published"] == len(published) >= 2
+    assert summary["debug_image_skipped"] > 0 and summary["debug_image_skipped"] + len(published) <= 30
+    assert summary["feed_dropped"] == summary["debug_image_failed"] == 0
+
+
+class FakeHeadingSource:
+    """A heading source the feed's test never calls (outputs are made by hand)."""
+
+    relative = False
+
+
 # ------------------------------------------------------------------ the node over DDS
 class DebugListener:
     """Collects the node's debug images (stamp, frame_id, format, JPEG, receive time)."""
@@ -160,6 +193,7 @@ def web_node(tmp_path_factory, loopback_network, panorama, small_camera):
     params = NodeParams(**values)
     log = root / "node.log"
     args = ["ros-node", "--map", str(map_path), "--params-file", str(root / "params.yaml"), "--domain-id", str(domain)]
+    args += ["--stats", str(root / "stats.json")]
     with log.open("w") as out:
         proc = subprocess.Popen(
             [sys.executable, "-m", "viscompass.cli", *args, "--web", "0", "--debug-image"],
@@ -175,7 +209,9 @@ def web_node(tmp_path_factory, loopback_network, panorama, small_camera):
         url = re.search(r"live view: (http://127\.0\.0\.1:\d+/)", log.read_text())
         assert url, log.read_text()
         wait_for(driver.matched, STARTUP_S, "the node's image subscription", proc, log)
-        yield SimpleNamespace(proc=proc, log=log, url=url.group(1), driver=driver, listener=listener, debug=debug)
+        yield SimpleNamespace(
+            proc=proc, log=log, url=url.group(1), driver=driver, listener=listener, debug=debug, stats=root / "stats.json"
+        )
     finally:
         dds.close()
         code = stop_node(proc)
@@ -249,3 +285,15 @@ def test_the_debug_image_topic_under_a_30hz_camera(web_node, panorama, small_cam
         assert frame_id == "camera_optical_frame" and "jpeg" in fmt
         image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
         assert image is not None and image.shape == view.shape
+
+
+def test_the_nodes_stats_count_the_debug_images(web_node) -> None:
+    """Last in the module: stopped, the node's ``--stats`` has the live feed's counts: every debug
+    image received was published, and frames of the 30 Hz camera were skipped for the 4 Hz rate."""
+    assert stop_node(web_node.proc) == 0, web_node.log.read_text()
+    stats = json.loads(web_node.stats.read_text())
+    received = len(web_node.debug.since(0.0))
+    assert stats["debug_image_published"] >= received >= 3, (stats, received)
+    assert stats["debug_image_skipped"] > 30 and stats["debug_image_failed"] == 0
+    assert stats["feed_offered"] == stats["published"] and stats["feed_dropped"] >= 0
+    assert "debug_image_skipped" in web_node.log.read_text()  # the exit summary too

@@ -188,6 +188,8 @@ def test_rclpy_node_serves_the_live_page_and_the_debug_image(
         rclpy.shutdown()
     got = [d for d in debug if d[0] in sent]
     assert len(got) >= 3 and len(got) <= 4.0 * (got[-1][3] - got[0][3]) + 2, len(got)
+    summary = node.stats.summary()  # the feed's counts, as --stats writes them
+    assert summary["debug_image_published"] >= len(got) and summary["debug_image_skipped"] > 0
     for _, frame_id, jpeg, _ in got:
         assert frame_id == "camera_optical_frame"
         assert cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR).shape == view.shape

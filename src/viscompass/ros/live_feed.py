@@ -11,7 +11,8 @@ it) and draws the newest frame with its matched features and its heading
 ``debug_image_rate`` times a second (a period from the end of one to the start of the next, so
 a slow writer lowers the rate). Frames that come while it waits for its next slot are replaced
 by newer ones (``skipped``); outputs that come while the thread is starved of CPU drop out of
-the short queue (``dropped``). Both are counted, never waited for.
+the short queue (``dropped``). Both are counted, never waited for, and are in the node's
+stats (:meth:`LiveFeed.counts`, ``ros-node --stats``).
 """
 
 from __future__ import annotations
@@ -111,6 +112,17 @@ class LiveFeed:
         self._next_debug = -math.inf
         self._thread = threading.Thread(target=self._run, name="compass-live-feed", daemon=True)
 
+    def counts(self) -> dict[str, int]:
+        """The feed's counts, as the node's stats name them: outputs offered to the feed and dropped
+        from its queue; debug images skipped (replaced by a newer frame), published and failed."""
+        return {
+            "feed_offered": self.offered,
+            "feed_dropped": self.dropped,
+            "debug_image_skipped": self.skipped,
+            "debug_image_published": self.debug_published,
+            "debug_image_failed": self.failed,
+        }
+
     def start(self) -> LiveFeed:
         self._thread.start()
         return self
@@ -185,4 +197,5 @@ def start_live_feed(
         info(f"live view: {view.url} ({where})")
     feed = LiveFeed(view, publish_debug if params.debug_image else None, params.debug_image_rate, warn).start()
     node.after_publish.append(feed.offer)
+    node.stats.more_counts.append(feed.counts)
     return feed

@@ -107,6 +107,9 @@ class NodeStats:
     stages: SampleWindow = field(default_factory=lambda: SampleWindow(width=3))
     #: per published frame, the worker thread's CPU time: (decode + compass, fusion, publishing), seconds
     cpu: SampleWindow = field(default_factory=lambda: SampleWindow(width=3))
+    #: counts of the node's other parts (the live feed's, :meth:`viscompass.ros.live_feed.LiveFeed.counts`),
+    #: read at each :meth:`summary`
+    more_counts: list[Callable[[], dict[str, int]]] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -125,6 +128,8 @@ class NodeStats:
                 "worker_cpu_s",
             )
         }
+        for counts in self.more_counts:
+            out.update(counts())
         lat = self.latencies.values()[:, 0] * 1e3
         if lat.size:
             out.update(
