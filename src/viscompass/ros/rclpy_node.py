@@ -127,7 +127,7 @@ def run_rclpy_node(
         fused_pub = ros.create_publisher(PoseWithCovarianceStamped, params.fused_pose_topic, default)
         flip_pub = ros.create_publisher(Float32, params.flip_topic, default)
     try:
-        tf_over_dds = None if node.tf is None else subscribe_tf(ros, node.tf, subs, info or log_info)
+        tf_over_dds = None if node.tf is None else subscribe_tf(ros, node.tf, subs, info or log_info, warn or log_warning)
     except ViscompassError:
         ros.destroy_node()
         if owns_context:
@@ -196,10 +196,11 @@ def pose_message(msg: Any, p: PoseFields) -> Any:
     return msg
 
 
-def subscribe_tf(ros: Any, tf: TfBuffer, subs: list[Any], say: Callable[[str], None]) -> Any | None:
+def subscribe_tf(ros: Any, tf: TfBuffer, subs: list[Any], info: Callable[[str], None], warn: Callable[[str], None]) -> Any | None:
     """Feed ``/tf`` and the latched ``/tf_static`` into ``tf``: rclpy subscriptions (appended to
     ``subs``, QoS as tf2_ros's listener) with ``tf2_msgs``; without it (the PyPI wheels) a Cyclone
-    DDS transport on the rclpy node's domain, returned for the caller to close (told to ``say``)."""
+    DDS transport on the rclpy node's domain, returned for the caller to close (said to ``info``;
+    messages it cannot read are warned about once, then counted in its ``errors``)."""
     try:
         from rclpy.qos import DurabilityPolicy, QoSProfile
         from tf2_msgs.msg import TFMessage
@@ -218,7 +219,7 @@ def subscribe_tf(ros: Any, tf: TfBuffer, subs: list[Any], say: Callable[[str], N
             "install either, e.g. pip install 'viscompass[ros]'"
         ) from None
     domain = ros.context.get_domain_id()
-    transport = dds.DdsTransport(domain, say)
+    transport = dds.DdsTransport(domain, warn)
     transport.subscribe_tf(tf)
-    say(f"tf2_msgs is not installed: /tf and /tf_static are read over Cyclone DDS (domain {domain}), outside the ROS graph")
+    info(f"tf2_msgs is not installed: /tf and /tf_static are read over Cyclone DDS (domain {domain}), outside the ROS graph")
     return transport
