@@ -166,7 +166,7 @@ def run_rclpy_node(
         raise
     worker = threading.Thread(target=node.spin, args=(publish, stop, max_frames), name="compass-worker", daemon=True)
     worker.start()
-    executor = SingleThreadedExecutor()
+    executor = _executor(ros.context, SingleThreadedExecutor)
     executor.add_node(ros)
     try:
         while not stop.is_set() and rclpy.ok():
@@ -183,6 +183,18 @@ def run_rclpy_node(
         ros.destroy_node()
         if owns_context:
             rclpy.try_shutdown()
+
+
+def _executor(context: Any, fallback: Callable[..., Any]) -> Any:
+    """rclpy's events executor where it has one (``rclpy.experimental``, from Kilted): its C++
+    loop costs the Python side about a third of the single-threaded executor's CPU per message
+    (0.36-0.46 ms instead of 1.1-1.15 ms per ``sensor_msgs/Imu``, measured), which at an IMU's
+    200 Hz leaves the compass's worker thread the GIL; else ``fallback`` (a single-threaded one)."""
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:
+        return fallback(context=context)
+    return EventsExecutor(context=context)
 
 
 def pose_message(msg: Any, p: PoseFields) -> Any:
