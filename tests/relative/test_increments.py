@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from viscompass.relative.increments import YawMeasurement, confidence, fuse, line_yaw, point_yaw
+from viscompass.relative.increments import Tilt, YawMeasurement, confidence, fuse, line_yaw, point_yaw, tilt_rotation
 
 
 def rotate(points, angle):
@@ -85,4 +85,42 @@ def test_point_yaw_reads_the_tilt_field_at_the_principal_point():
     assert abs(math.degrees(plain.measurement.yaw) - 5.0) > 0.5  # the bias this removes (0.8 degrees)
     assert math.degrees(tilted.measurement.yaw) == pytest.approx(5.0, abs=0.05)  # second-order terms remain
     assert tilted.point_inliers.all()
-    assert abs(tilted.slope[0]) > 1e-5  # the field grows along x for a pitch about image x
+    assert tilted.tilt is not None and abs(tilted.tilt.mean[1]) > 1e-5  # a pitch about image x: the projective term along y
+
+
+def _projective(points, tilt, centre=(319.5, 239.5)):
+    """``r -> r / (1 - t . r)`` about ``centre``: a camera tilted from straight down (:class:`Tilt`)."""
+    r = np.asarray(points, dtype=np.float64) - centre
+    return r / (1.0 - r @ np.asarray(tilt))[:, None] + centre
+
+
+def test_tilt_rotation_is_the_turn_of_a_short_vector_under_the_projective_map():
+    rng = np.random.default_rng(5)
+    tilt = np.array([6e-5, -4e-5])
+    mid = rng.uniform([-300, -220], [300, 220], (50, 2))
+    direction = rng.normal(size=(50, 2))
+    u = 0.5 * direction / np.hypot(*direction.T)[:, None]
+    a, b = _projective(mid - u + (319.5, 239.5), tilt), _projective(mid + u + (319.5, 239.5), tilt)
+    turned = np.arctan2(b[:, 1] - a[:, 1], b[:, 0] - a[:, 0]) - np.arctan2(u[:, 1], u[:, 0])
+    assert tilt_rotation(tilt, mid, direction) == pytest.approx(turned, rel=0.05, abs=1e-5)  # first order in t . r (< 0.03)
+    # not the direction-blind rotation field (t_x y - t_y x) / 2 the pairs were fitted with before
+    field = 0.5 * (tilt[0] * mid[:, 1] - tilt[1] * mid[:, 0])
+    assert np.abs(field - turned).max() > 5e-3
+
+
+def test_point_yaw_reads_the_frames_own_tilt_given_the_keyframes():
+    """Keyframe and frame both tilted by about 3 degrees, the frame turned by 4 degrees and moved by
+    9 px, tracked to 0.2 px: with the keyframe's tilt known (carried), the yaw and the frame's own
+    tilt come out; a frame that hardly moved cannot tell the two tilts apart, so taken as level the
+    keyframe shares the difference with the frame."""
+    rng = np.random.default_rng(6)
+    ground = rng.uniform([-250, -250], [250, 250], (60, 2))
+    key_tilt, own = np.array([5e-5, -6e-5]), np.array([-7e-5, 2e-5])
+    k = _projective(ground + (319.5, 239.5), key_tilt)
+    c = _projective(rotate(ground - [8.0, 5.0], math.radians(4.0)) + (319.5, 239.5), own) + rng.normal(0, 0.2, (60, 2))
+    known = point_yaw(k, c, 40.0, centre=(319.5, 239.5), key_tilt=Tilt(key_tilt, np.full(2, 1e-7)))
+    level = point_yaw(k, c, 40.0, centre=(319.5, 239.5))
+    assert known is not None and level is not None and known.tilt is not None and level.tilt is not None
+    assert math.degrees(known.measurement.yaw) == pytest.approx(4.0, abs=0.03)
+    assert np.linalg.norm(known.tilt.mean - own) < 0.15 * np.linalg.norm(own)
+    assert np.linalg.norm(level.tilt.mean - own) > 0.3 * np.linalg.norm(own)

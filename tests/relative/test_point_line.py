@@ -8,7 +8,8 @@ import pytest
 
 from tests.support.images import nadir_view
 from viscompass.relative import RelativeTracker, Similarity, TrackerSettings
-from viscompass.relative.point_line import PointLineMethod, PointLineSettings
+from viscompass.relative.increments import Tilt
+from viscompass.relative.point_line import LevelMean, PointLineMethod, PointLineSettings
 from viscompass.relative.similarity import fit_similarity
 
 
@@ -54,29 +55,52 @@ def _shaken_view(photo: np.ndarray, yaw: float, pitch: float, roll: float, dx: f
     return cv2.warpPerspective(image, k @ rx @ ry @ np.linalg.inv(k), (w, h), borderValue=110)
 
 
-def test_the_increment_is_read_at_the_frames_own_centre_so_keyframe_switches_freeze_no_tilt(aerial):
-    """A turning, drifting flight through a camera shaking by 3 degrees about level: each keyframe
-    switch froze ``s . d`` (the frame's own tilt field over the displacement) into the track."""
+def test_a_shaking_camera_does_not_leak_its_tilt_into_the_yaw_at_keyframe_switches(aerial):
+    """A turning, drifting flight through a camera shaking by 3 degrees about level: the pairs are
+    turned by both frames' own tilts about their own centres, and each keyframe switch froze that
+    into the track (0.27 degrees with the constant model; the rotation-field model of the frame's
+    tilt read at its own centre, before this model, 0.13)."""
     flight = [
         (2.0 * i, 3.0 * math.sin(2 * math.pi * i / 17), 3.0 * math.cos(2 * math.pi * i / 23), 4.0 * i, 2.0 * i) for i in range(60)
     ]
     views = [_shaken_view(aerial, *pose) for pose in flight]
     errors = {}
-    for carry in (True, False):
-        tracker = RelativeTracker(TrackerSettings(sparse="off"), method=PointLineMethod(PointLineSettings(carry_tilt=carry)))
-        errors[carry] = np.abs([math.degrees(tracker.update(v).yaw) - pose[0] for v, pose in zip(views, flight)]).mean()
+    for tilt in (True, False):
+        tracker = RelativeTracker(TrackerSettings(sparse="off"), method=PointLineMethod(PointLineSettings(tilt=tilt)))
+        errors[tilt] = np.abs([math.degrees(tracker.update(v).yaw) - pose[0] for v, pose in zip(views, flight)]).mean()
         assert tracker.keyframe_count >= 3
-    assert errors[True] < 0.2 and errors[True] < 0.4 * errors[False]  # measured: 0.13 against 0.56
+    assert errors[True] < 0.12 and errors[True] < 0.5 * errors[False]  # measured: 0.099 against 0.274
 
 
-def test_a_keyframe_made_of_the_estimated_frame_inherits_its_tilt_field_turned_into_its_pixels(aerial):
+def test_a_keyframe_made_of_the_estimated_frame_inherits_its_tilt_in_its_own_pixels(aerial):
     method = PointLineMethod()
     key_image = nadir_view(aerial, 0.0)
     current = _shaken_view(aerial, 4.0, 2.0, 1.0, 10.0, 0.0)
     key = method.keyframe(key_image)
-    assert key is not None and np.array_equal(key.tilt, np.zeros(2))  # the first keyframe is taken as level
+    assert key is not None and key.tilt is None  # the first keyframe is taken as level
     increment = method.estimate(key, current, Similarity(math.radians(4.0)))
-    assert increment is not None and key.slope_count == 1
+    assert increment is not None and method._handover is not None
+    fitted = method._handover[1]
     inherited = method.keyframe(current)
-    assert inherited is not None and np.linalg.norm(inherited.tilt) > 1e-6
-    assert np.array_equal(method.keyframe(current.copy()).tilt, np.zeros(2))  # another image: level again
+    assert inherited is not None and inherited.tilt is fitted and inherited.heading == pytest.approx(increment.yaw)
+    assert np.linalg.norm(fitted.mean) > 1e-5 and fitted.std is not None and (fitted.std < np.abs(fitted.mean).max()).all()
+    assert method.keyframe(current.copy()).tilt is None  # another image: level again
+
+
+def test_the_level_mean_finds_a_chains_offset_fixed_in_the_world_while_the_camera_turns():
+    """Carried tilts = a sway about level plus the chain's error, fixed in the world: seen in the
+    turning frames' pixels, the error turns with them, and only turned back does it average out."""
+    rng = np.random.default_rng(3)
+    error = np.array([4e-5, -2e-5])  # the world-fixed error of the chain
+    level = LevelMean(300)
+    headings = np.radians(np.cumsum(rng.uniform(0.5, 2.0, 240)))  # turning 300 degrees
+    for i, h in enumerate(headings):
+        sway = 5e-5 * np.array([math.sin(2 * math.pi * i / 45), math.cos(2 * math.pi * i / 31)])
+        level.add(Similarity(h).matrix()[:, :2] @ (sway + error), float(h))
+    h = float(headings[-1])
+    assert np.linalg.norm(level.offset(h) - Similarity(h).matrix()[:, :2] @ error) < 0.15 * np.linalg.norm(error)
+    carried = Tilt(np.array([1e-5, 3e-5]), np.full(2, 1e-6))
+    back = level.restore(level.remove(carried, h), h)
+    assert back.mean == pytest.approx(carried.mean) and back.std is carried.std
+    level.reset()
+    assert level.remove(None, h).mean.tolist() == [0.0, 0.0]  # a new chain starts level

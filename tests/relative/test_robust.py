@@ -55,3 +55,15 @@ def test_the_offset_std_grows_when_extrapolating_far_from_the_samples():
 def test_collinear_positions_do_not_determine_a_plane():
     xy = np.column_stack([np.arange(10.0), np.zeros(10)])
     assert robust_plane(np.zeros(10), xy) is None
+
+
+def test_a_fit_over_more_regressors_takes_a_prior_per_column_and_reports_the_slope_std():
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-100, 100, (200, 4))
+    values = 0.01 + x @ np.array([2e-5, -1e-5, 3e-5, 5e-6]) + rng.normal(0, 1e-4, 200)
+    free = robust_plane(values, x)
+    assert free is not None and free.slope == pytest.approx([2e-5, -1e-5, 3e-5, 5e-6], abs=1e-6)
+    assert ((free.slope_std > 0) & (free.slope_std < 1e-6)).all()
+    # a tight prior on the last two columns holds them at zero; the others absorb what they can
+    held = robust_plane(values, x, slope_sigma=np.array([1.0, 1.0, 1e-9, 1e-9]))
+    assert held is not None and np.abs(held.slope[2:]).max() < 1e-8 and held.slope_std[2] < 1e-8

@@ -22,7 +22,7 @@ from .angles import pair_angles
 from .robust import RobustPlane, robust_mean, robust_plane
 
 FLOOR = math.radians(0.02)  # resolution floor of a single increment sample
-TILT_CHANGE = math.radians(3.0)  # prior std of a pitch or roll change between keyframe and frame
+TILT = math.radians(3.0)  # prior std of a frame's own pitch or roll (from looking straight down)
 MIN_TILT_POINTS = 15  # fewer global keypoints cannot fit the tilt field: the constant model is used
 
 
@@ -38,16 +38,78 @@ class YawMeasurement:
 
 
 @dataclass(frozen=True)
-class PointYaw:
-    """The point-pair measurement, which global keypoints survived marginalisation, and the tilt field.
+class Tilt:
+    """A frame's own tilt as the projective term ``t`` (1 / px) of its view of the ground, and its std.
 
-    ``slope`` (2,) is how the included angle changes per pixel across the image (rad / px, see
-    :func:`point_yaw`); zero when no centre was given.
+    A camera pitched and rolled by ``delta`` from looking straight down maps the level view ``r``
+    (pixels from the principal point) to ``r + (t . r) r`` to second order, plus a shift, with
+    ``|t| = delta / f`` (the third row of ``K R K^-1``). ``t`` needs no focal length to be
+    estimated or used: :func:`tilt_rotation` is linear in it.
+    """
+
+    mean: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
+    std: NDArray[np.float64] | None = None  # (2,), None: the prior of a level frame (:func:`level_tilt_std`)
+
+
+@dataclass(frozen=True)
+class PointYaw:
+    """The point-pair measurement, which global keypoints survived marginalisation, and the tilts.
+
+    ``tilt`` is the current frame's own tilt and ``key_tilt`` the keyframe's, as fitted with the
+    yaw (:func:`point_yaw`); ``None`` when no centre was given or too few points fit them.
     """
 
     measurement: YawMeasurement
     point_inliers: NDArray[np.bool_]
-    slope: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
+    tilt: Tilt | None = None
+    key_tilt: Tilt | None = None
+
+
+FOCAL_GUESS = 0.7  # focal length over image width (a 70-degree lens), where one is needed
+
+
+def level_tilt_std(width: float) -> float:
+    """Prior std of a tilt component (1 / px): :data:`TILT` over ``f``, ``f`` guessed as :data:`FOCAL_GUESS` of the width."""
+    return TILT / (FOCAL_GUESS * width)
+
+
+def tilt_rotation(tilt: NDArray, positions: NDArray, directions: NDArray) -> NDArray[np.float64]:
+    """How much a frame's own tilt ``t`` (:class:`Tilt`) turns a short vector of the ground (rad).
+
+    The map ``r -> r + (t . r) r`` has the Jacobian ``r t^T + (t . r) I`` at ``r``; it turns a unit
+    vector ``u`` by ``(n . r)(t . u)``, ``n`` being ``u`` turned by +90 degrees. For a pair of
+    points or a segment the midpoint rule is exact (the map is quadratic). Averaged over all
+    directions this is the rotation field ``(t_x y - t_y x) / 2`` of a pitch or roll.
+
+    Parameters
+    ----------
+    tilt : ndarray of float
+        ``t`` (1 / px), shape (2,); or (N, 2) per vector.
+    positions : ndarray of float
+        Midpoints, pixels from the principal point, (N, 2).
+    directions : ndarray of float
+        Vectors (any length), (N, 2).
+
+    Returns
+    -------
+    ndarray of float
+        The rotation of each vector (rad, image coordinates), (N,).
+
+    Examples
+    --------
+    >>> tilt_rotation(np.array([1e-4, 0.0]), np.array([[0.0, 100.0]]), np.array([[1.0, 0.0]]))
+    array([0.01])
+    """
+    return (tilt_regressors(positions, directions) * np.asarray(tilt, dtype=np.float64)).sum(axis=-1)
+
+
+def tilt_regressors(positions: NDArray, directions: NDArray) -> NDArray[np.float64]:
+    """``(n . r) u`` per vector (:func:`tilt_rotation`): the rotation is this dotted with ``t``, (N, 2)."""
+    r = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+    v = np.asarray(directions, dtype=np.float64).reshape(-1, 2)
+    u = v / np.maximum(np.hypot(v[:, 0], v[:, 1]), 1e-12)[:, None]
+    lever = u[:, 0] * r[:, 1] - u[:, 1] * r[:, 0]  # n . r with n = (-u_y, u_x)
+    return lever[:, None] * u
 
 
 def line_yaw(increments: NDArray, weights: NDArray, min_lines: int = 2) -> YawMeasurement | None:
@@ -87,6 +149,7 @@ def point_yaw(
     min_length: float,
     *,
     centre: tuple[float, float] | None = None,
+    key_tilt: Tilt | None = None,
     min_points: int = 3,
     max_pairs: int = 4000,
 ) -> PointYaw | None:
@@ -99,19 +162,20 @@ def point_yaw(
     independent constraints.
 
     *Tilt.* Section 3.1.1's "corresponding angles are equal" holds for a camera that only yaws.
-    When it also pitches or rolls by ``delta`` between keyframe and frame, the image moves by the
-    homography ``K R K^-1``, whose local rotation at ``(x, y)`` pixels from the principal point is
-    ``delta x / (2 f)`` (pitch) or ``delta y / (2 f)`` (roll) to first order: zero at the principal
-    point, but 0.2 degrees at 150 px for 3 degrees of tilt at ``f = 700`` px. A pair's included
-    angle is that rotation at its midpoint, so when the features sit on one side of the image
-    (texture on one side, a uniform field on the other) their mean is biased. With ``centre``
-    (the principal point, pixels) the angles are fitted as ``yaw + slope . (midpoint - centre)``
-    (:func:`~viscompass.relative.robust.robust_plane`) and the yaw is the value at the principal
-    point, which needs no focal length: the calibration-free property of the method stays. The
-    slope has a prior, :data:`TILT_CHANGE` over ``2 f`` with ``f`` guessed as 0.7 of the width:
-    a few clustered points cannot tell a slope from noise, and without the prior a keyframe switch
-    on such a frame froze a wild extrapolation into the track (0.5 degrees on a shaky hover), and
-    below :data:`MIN_TILT_POINTS` points the constant model is used.
+    A camera pitched or rolled from straight down sees the ground through ``r -> r + (t . r) r``
+    about its principal point (:class:`Tilt`), which turns each pair vector by
+    :func:`tilt_rotation`: zero at the principal point, but 0.2 degrees at 150 px for 3 degrees of
+    tilt at ``f = 700`` px, and different for vectors of different directions. So when the
+    features sit on one side of the image their mean is biased. With ``centre`` (the principal
+    point, pixels; the same in both frames) each included angle is fitted as
+    ``yaw + tilt_rotation(t, current pair) - tilt_rotation(t_k, keyframe pair)``: ``t`` the
+    frame's own tilt, ``t_k`` the keyframe's, and ``yaw`` the turn between the two principal
+    points, which needs no focal length (the calibration-free property of the method stays).
+    The two tilts are told apart where the frame moved or turned from the keyframe (a tilted view
+    of moving ground shears, and a level one does not); ``key_tilt`` is the keyframe's as carried
+    over from earlier frames (default: level, :func:`level_tilt_std`), and ``t`` has the prior of
+    a level frame, which keeps a chain of carried tilts from drifting. A few clustered points
+    cannot tell tilt from noise: below :data:`MIN_TILT_POINTS` points the constant model is used.
 
     Parameters
     ----------
@@ -120,7 +184,9 @@ def point_yaw(
     min_length : float
         Shortest pair vector (pixels) to use.
     centre : tuple of float, optional
-        The principal point (pixels) of the keyframe; ``None`` fits a constant (no tilt model).
+        The principal point (pixels) of both frames; ``None`` fits a constant (no tilt model).
+    key_tilt : Tilt, optional
+        The keyframe's own tilt (prior); default level.
     min_points : int, optional
         Fewest points, and fewest surviving points, for an answer.
     max_pairs : int, optional
@@ -130,7 +196,7 @@ def point_yaw(
     -------
     PointYaw or None
         Yaw increment and standard deviation (rad), source ``"points"``, the mask of the
-        points that survived and the fitted slope.
+        points that survived and the fitted tilts.
 
     Examples
     --------
@@ -147,10 +213,11 @@ def point_yaw(
     if n < min_points:
         return None
     angles, weights, i, j = pair_angles(k, c, min_length=min_length, max_pairs=max_pairs)
-    mid = 0.5 * (k[i] + k[j]) - (np.asarray(centre, dtype=np.float64) if centre is not None else 0.0)
-    # prior on the field's slope: TILT_CHANGE / (2 f), with f ~ 0.7 of the image width (a 70-degree lens)
-    tilt = None if centre is None or n < MIN_TILT_POINTS else TILT_CHANGE / (2.0 * 0.7 * 2.0 * (centre[0] + 0.5))
-    first = _pair_fit(angles, mid, weights, tilt, min_points, n)
+    model = None
+    if centre is not None and n >= MIN_TILT_POINTS:
+        model = _TiltModel(k, c, i, j, np.asarray(centre, dtype=np.float64), key_tilt)
+        angles = angles + model.key_term
+    first = _pair_fit(angles, weights, model, None, min_points, n)
     if first is None:
         return None
     bad = np.bincount(i[~first.inliers], minlength=n) + np.bincount(j[~first.inliers], minlength=n)
@@ -159,7 +226,7 @@ def point_yaw(
     if keep_point.sum() < min_points:
         return None
     pair_kept = keep_point[i] & keep_point[j]
-    second = _pair_fit(angles[pair_kept], mid[pair_kept], weights[pair_kept], tilt, min_points, int(keep_point.sum()))
+    second = _pair_fit(angles, weights, model, pair_kept, min_points, int(keep_point.sum()))
     if second is None:
         return None
     inliers = np.zeros(n, dtype=bool)
@@ -170,7 +237,42 @@ def point_yaw(
     count = int(inliers.sum())
     # the pairs of N points carry about N constraints: the std is rescaled from pairs to points
     std = max(second.std * math.sqrt(_effective_count(weights[pair_kept][second.inliers]) / max(count, 1)), FLOOR / 2)
-    return PointYaw(YawMeasurement(second.offset, std, count, count / n, "points"), inliers, second.slope)
+    measurement = YawMeasurement(second.offset, std, count, count / n, "points")
+    if model is None:
+        return PointYaw(measurement, inliers)
+    tilt, key = model.tilts(second)
+    return PointYaw(measurement, inliers, tilt, key)
+
+
+class _TiltModel:
+    """The regressors of :func:`point_yaw`'s tilt fit: the frame's own tilt, and the keyframe's
+    as a correction to its carried value (which is subtracted from the angles, ``key_term``)."""
+
+    def __init__(
+        self,
+        k: NDArray,
+        c: NDArray,
+        i: NDArray,
+        j: NDArray,
+        centre: NDArray[np.float64],
+        key_tilt: Tilt | None,
+    ) -> None:
+        width = 2.0 * (float(centre[0]) + 0.5)
+        level = level_tilt_std(width)
+        self.key = key_tilt if key_tilt is not None else Tilt()
+        key_std = self.key.std if self.key.std is not None else np.full(2, level)
+        own = tilt_regressors(0.5 * (c[i] + c[j]) - centre, c[j] - c[i])
+        theirs = tilt_regressors(0.5 * (k[i] + k[j]) - centre, k[j] - k[i])
+        self.key_term = theirs @ self.key.mean  # the carried keyframe tilt's rotation, added back to the angles
+        self.design = np.concatenate([own, -theirs], axis=1)
+        self.sigma = np.concatenate([np.full(2, level), np.maximum(key_std, 1e-3 * level)])
+
+    def tilts(self, fit: RobustPlane) -> tuple[Tilt, Tilt]:
+        """The frame's and the keyframe's tilt from a fit over :attr:`design`."""
+        return (
+            Tilt(fit.slope[:2].copy(), fit.slope_std[:2].copy()),
+            Tilt(self.key.mean + fit.slope[2:], fit.slope_std[2:].copy()),
+        )
 
 
 def _effective_count(weights: NDArray) -> float:
@@ -178,14 +280,18 @@ def _effective_count(weights: NDArray) -> float:
 
 
 def _pair_fit(
-    angles: NDArray, mid: NDArray, weights: NDArray, tilt: float | None, min_count: int, points: int
+    angles: NDArray, weights: NDArray, model: _TiltModel | None, rows: NDArray | None, min_count: int, points: int
 ) -> RobustPlane | None:
-    """The robust plane of the pair angles over their midpoints (slope prior ``tilt`` rad / px), or a
+    """The robust fit of the pair angles (of ``rows``, default all) over the tilt ``model``, or a
     robust constant without one; the pairs of ``points`` points carry about that many constraints."""
-    if tilt is not None:
-        scale = max(angles.size / max(2 * points, 1), 1.0)  # N points: about 2 N coordinates
-        return robust_plane(angles, mid, weights, floor=FLOOR, min_count=min_count, slope_sigma=tilt, noise_scale=scale)
-    mean = robust_mean(angles, weights, floor=FLOOR, min_count=min_count)
+    pick = slice(None) if rows is None else rows
+    if model is not None:
+        a = angles[pick]
+        scale = max(a.size / max(2 * points, 1), 1.0)  # N points: about 2 N coordinates
+        return robust_plane(
+            a, model.design[pick], weights[pick], floor=FLOOR, min_count=min_count, slope_sigma=model.sigma, noise_scale=scale
+        )
+    mean = robust_mean(angles[pick], weights[pick], floor=FLOOR, min_count=min_count)
     if mean is None:
         return None
     return RobustPlane(mean.value, np.zeros(2), mean.std, mean.spread, mean.inliers)

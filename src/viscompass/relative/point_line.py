@@ -14,8 +14,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from .angles import segment_vectors
 from .flow import FlowSettings, KeyframeImage, keyframe_image, track
-from .increments import confidence, fuse, line_yaw, point_yaw
+from .increments import Tilt, confidence, fuse, line_yaw, point_yaw, tilt_rotation
 from .keypoints import ClusterSettings, clustered_keypoints
 from .line_matching import LineMatchSettings, match_lines, sample_points
 from .lines import LineDetector, LineSettings
@@ -32,8 +33,9 @@ class PointLineSettings:
     min_pair_length: float = 0.08  # point pairs shorter than this fraction of the width are too imprecise
     min_features: int = 6
     current_line_scale: float = 0.5  # current-frame segments only gate the matches: detect them at half size (4x fewer pixels)
-    tilt: bool = True  # model the first-order rotation field of a pitch/roll change (see increments.point_yaw)
-    carry_tilt: bool = True  # read the increment at the frame's own centre, with its tilt field (PointLineMethod._level)
+    tilt: bool = True  # model the frames' own pitch/roll (see increments.point_yaw)
+    carry_tilt: bool = True  # a keyframe made of an estimated frame inherits that frame's fitted tilt (else: level)
+    level_window: int = 300  # frames the carried tilts are averaged over as level (LevelMean); 0: not at all
 
 
 @dataclass
@@ -42,13 +44,8 @@ class PointLineKeyframe:
     points: NDArray[np.float32]  # (K, 2) clustered keypoints
     segments: NDArray[np.float32]  # (M, 4)
     samples: NDArray[np.float64]  # (M, S, 2) flow samples on the segments
-    tilt: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))  # its own field as carried over (rad / px)
-    slope_sum: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))  # of the frames' fitted slopes
-    slope_count: int = 0
-
-    def own_tilt(self) -> NDArray[np.float64]:
-        """The keyframe's own tilt field (rad / px): the carried one and each later frame's, taken as level."""
-        return (self.tilt - self.slope_sum) / (self.slope_count + 1)
+    tilt: Tilt | None = None  # its own tilt as carried over (None: level)
+    heading: float = 0.0  # its yaw from the first keyframe of the chain of carried tilts (rad)
 
     @property
     def features(self) -> int:
@@ -63,15 +60,22 @@ class PointLineMethod:
     def __init__(self, settings: PointLineSettings = PointLineSettings()) -> None:
         self.settings = settings
         self.detector = LineDetector(settings.lines)
-        self._handover: tuple[NDArray[np.uint8], NDArray[np.float64]] | None = None  # last frame and its tilt field
+        self._handover: tuple[NDArray[np.uint8], Tilt, float] | None = None  # the last frame, its carried tilt and heading
+        self._level = LevelMean(settings.level_window)
 
     def keyframe(self, gray: NDArray[np.uint8]) -> PointLineKeyframe | None:
         points = clustered_keypoints(gray, self.settings.clusters).points
         segments = self.detector.detect(gray)
-        # a keyframe made from the frame just estimated inherits that frame's tilt field; any other starts level
-        tilt = self._handover[1] if self._handover is not None and self._handover[0] is gray else np.zeros(2)
-        key = PointLineKeyframe(keyframe_image(gray, self.settings.flow), points, segments, sample_points(segments), tilt)
-        return key if key.features >= self.settings.min_features else None
+        # a keyframe made from the frame just estimated inherits that frame's tilt; any other starts level
+        handover = self._handover if self._handover is not None and self._handover[0] is gray else None
+        key = PointLineKeyframe(keyframe_image(gray, self.settings.flow), points, segments, sample_points(segments))
+        if key.features < self.settings.min_features:
+            return None
+        if handover is None:
+            self._level.reset()  # a new chain: its tilts are relative to a new level keyframe
+        else:
+            key.tilt, key.heading = handover[1], handover[2]
+        return key
 
     def estimate(self, key: PointLineKeyframe, gray: NDArray[np.uint8], prior: Similarity) -> Increment | None:
         n_points = key.points.shape[0]
@@ -95,27 +99,38 @@ class PointLineMethod:
         cur_points = np.concatenate([point_cur[point_ok], pairs.current_mid])
         centre = ((gray.shape[1] - 1) / 2.0, (gray.shape[0] - 1) / 2.0)  # the principal point, assumed central
         points = point_yaw(
-            kf_points, cur_points, self.settings.min_pair_length * gray.shape[1], centre=centre if self.settings.tilt else None
+            kf_points,
+            cur_points,
+            self.settings.min_pair_length * gray.shape[1],
+            centre=centre if self.settings.tilt else None,
+            key_tilt=self._level.remove(key.tilt, key.heading),
         )
         lines = None
         if len(pairs):
-            # the tilt field the point pairs measured applies to the lines too (see point_yaw)
-            tilt = (pairs.keyframe_mid - centre) @ points.slope if points is not None else 0.0
-            lines = line_yaw(pairs.yaw_increments() - tilt, pairs.weights())
+            increments = pairs.yaw_increments()
+            if points is not None and points.tilt is not None and points.key_tilt is not None:
+                # the tilts the point pairs measured turn the lines too (see point_yaw)
+                c = np.asarray(centre)
+                increments = increments - (
+                    tilt_rotation(points.tilt.mean, pairs.current_mid - c, segment_vectors(pairs.current))
+                    - tilt_rotation(points.key_tilt.mean, pairs.keyframe_mid - c, segment_vectors(pairs.keyframe))
+                )
+            lines = line_yaw(increments, pairs.weights())
         fused = fuse(points.measurement if points else None, lines)
         self._handover = None
         if fused is None:
             return None
+        if points is not None and points.tilt is not None and self.settings.carry_tilt:
+            heading = key.heading + fused.yaw
+            carried = self._level.restore(points.tilt, heading)
+            self._level.add(carried.mean, heading)
+            self._handover = (gray, carried, heading)
         inlier_points = points.point_inliers if points else np.zeros(kf_points.shape[0], bool)
         if inlier_points.sum() >= 2:
             motion = fit_similarity(kf_points[inlier_points], cur_points[inlier_points], fused.yaw)
         else:
             motion = Similarity(fused.yaw, prior.scale, prior.tx, prior.ty)
         yaw = fused.yaw
-        if self.settings.tilt and self.settings.carry_tilt:
-            yaw, own = self._level(key, points.slope if points is not None else np.zeros(2), motion, centre)
-            motion = Similarity(yaw, motion.scale, motion.tx, motion.ty)
-            self._handover = (gray, own)
         tracked_count = int(point_ok.sum()) + len(pairs)
         return Increment(
             yaw=yaw,
@@ -127,37 +142,47 @@ class PointLineMethod:
             overlay=Overlay(cur_points[inlier_points], pairs.current),
         )
 
-    @staticmethod
-    def _level(
-        key: PointLineKeyframe, slope: NDArray[np.float64], motion: Similarity, centre: tuple[float, float]
-    ) -> tuple[float, NDArray[np.float64]]:
-        """The increment read at the current frame's own principal point, and that frame's tilt field.
 
-        A frame tilted by ``delta`` from level sees the ground turned by the field ``s . (p - c)``
-        about its principal point ``c`` (:func:`~.increments.point_yaw`), so its twist equals its
-        yaw only at ``c``. The pair angles measure the difference of the frame's and the
-        keyframe's fields, ``yaw + slope . (p - c_k)`` over keyframe pixels ``p``; the fit is read
-        at the keyframe's centre ``c_k``, where the frame's own field adds ``-s . d``, ``d`` being
-        where the frame's centre lies in the keyframe, less ``c_k``. Uncorrected, that term is
-        frozen into the track at every keyframe switch (up to 0.3 of the diagonal away: 0.1-0.2
-        degrees at 2-3 degrees of tilt).
+class LevelMean:
+    """A vehicle that shakes about level is level on average: the offset of a chain of carried tilts.
 
-        The frame's field in keyframe pixels is ``slope + s_k``. The keyframe's own field ``s_k``
-        is not observable from one pair of frames, but a vehicle that shakes about level is level
-        on average: every frame tracked against the keyframe gives ``s_k = -slope`` if it was
-        level, and their mean (with the field carried from the frame the keyframe was made of as
-        one more sample, :meth:`PointLineKeyframe.own_tilt`) averages the shake out. The relative
-        slope follows the true one (r = 0.9 against the renderer's attitude); the mean is the weak
-        part: a slow sway (0.5 Hz) does not average out over one keyframe's 1-2 s. A steady tilt
-        (wind, a banked turn) is not removed, and is not made worse. The field is returned turned
-        and scaled into the frame's pixels, for the keyframe that may be made of it.
-        """
-        if np.any(slope != 0.0):  # the tilt model was fitted (enough points)
-            key.slope_sum = key.slope_sum + slope
-            key.slope_count += 1
-        c = np.asarray(centre, dtype=np.float64)
-        m = motion.matrix()
-        own = slope + key.own_tilt()  # the frame's field, keyframe pixels
-        d = np.linalg.solve(m[:, :2], c - m[:, 2]) - c  # the frame's centre in the keyframe, from its centre
-        yaw = motion.yaw + float(own @ d)
-        return yaw, m[:, :2] @ own / max(motion.scale, 1e-6) ** 2
+    Each keyframe inherits the tilt fitted on the frame it is made of (:func:`~.increments.point_yaw`
+    measures the frame's tilt *relative* to its keyframe's very precisely, 4e-6 / px against the
+    renderer's attitude), so the chain is only as level as its first keyframe, which is taken as
+    level. Its error is fixed in the world (it turns with the yaw in the image), and the true tilts
+    of a shaking vehicle average to zero, so the mean of the carried tilts, each turned by its
+    frame's heading into one world-fixed frame, is the chain's offset: it is removed from the
+    keyframe's tilt before every fit (:meth:`remove`) and added back to the fitted one
+    (:meth:`restore`), so the chain itself stays untouched. The mean runs over the last
+    ``window`` frames (a sway of a few seconds averages out, a chain's slow drift is followed).
+    A steady tilt (wind, a banked turn) is taken for level, as before.
+    """
+
+    def __init__(self, window: int) -> None:
+        self.window = window
+        self.reset()
+
+    def reset(self) -> None:
+        self.mean = np.zeros(2)
+        self.count = 0
+
+    def offset(self, heading: float) -> NDArray[np.float64]:
+        """The offset in the pixels of a frame at ``heading`` (rad, from the chain's first keyframe)."""
+        return np.asarray(Similarity(heading).matrix()[:, :2] @ self.mean)
+
+    def add(self, tilt: NDArray[np.float64], heading: float) -> None:
+        """One frame's carried tilt (1 / px, its pixels) at ``heading``."""
+        if self.window <= 0:
+            return
+        self.count += 1
+        world = Similarity(-heading).matrix()[:, :2] @ tilt
+        self.mean = self.mean + (world - self.mean) / min(self.count, self.window)
+
+    def remove(self, tilt: Tilt | None, heading: float) -> Tilt:
+        """A carried tilt (``None``: the chain's first keyframe, level) less the offset: the keyframe's prior."""
+        carried = tilt if tilt is not None else Tilt()
+        return Tilt(carried.mean - self.offset(heading), carried.std)
+
+    def restore(self, tilt: Tilt, heading: float) -> Tilt:
+        """A fitted tilt plus the offset (as carried)."""
+        return Tilt(tilt.mean + self.offset(heading), tilt.std)

@@ -9,7 +9,7 @@ because it needs no tuning to the noise level and tolerates up to half the sampl
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -145,6 +145,7 @@ class RobustPlane(_Inliers):
         count, inflated by how far position 0 lies from the weighted centroid of the samples).
     spread : robust standard deviation of a single sample's residual.
     inliers : (N,) bool, the samples kept.
+    slope_std : standard deviation of each slope component (the posterior one under a prior).
     """
 
     offset: float
@@ -152,6 +153,7 @@ class RobustPlane(_Inliers):
     std: float
     spread: float
     inliers: NDArray[np.bool_]
+    slope_std: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
 
     def at(self, positions: NDArray) -> NDArray[np.float64]:
         """The fitted value at ``positions`` (reshaped to (N, 2), pixels from the origin)."""
@@ -166,7 +168,7 @@ def robust_plane(
     k: float = 3.0,
     floor: float = 1e-4,
     min_count: int = 3,
-    slope_sigma: float | None = None,
+    slope_sigma: float | NDArray | None = None,
     noise_scale: float = 1.0,
 ) -> RobustPlane | None:
     """Median/MAD inlier selection around a weighted least-squares plane, refitted on the inliers.
@@ -184,7 +186,8 @@ def robust_plane(
     values : ndarray of float
         Samples (rad, small angles), flattened to (N,).
     positions : ndarray of float
-        Where each sample was taken, pixels from the point the offset is wanted at, (N, 2).
+        Where each sample was taken, pixels from the point the offset is wanted at, (N, 2); or
+        any other (N, m) regressors, the slope then being (m,).
     weights : ndarray of float, optional
         Non-negative precision weights, shape (N,) (default: all 1).
     k : float, optional
@@ -193,8 +196,8 @@ def robust_plane(
         Smallest robust sigma and sample spread (rad).
     min_count : int, optional
         Fewest samples, and fewest inliers, for an answer.
-    slope_sigma : float, optional
-        Prior standard deviation of each slope component (rad / px): the fit is then the
+    slope_sigma : float or ndarray of float, optional
+        Prior standard deviation of each slope component (rad / px; or one per column, (m,)): the fit is then the
         maximum a posteriori one (ridge regression), and few or clustered samples, which cannot
         tell a slope from noise, give nearly the robust constant instead of a wild extrapolation.
         ``None``: no prior.
@@ -218,17 +221,20 @@ def robust_plane(
     (0.01, [1e-05, 0.0], [True, True, True, True, False, True])
     """
     v = np.asarray(values, dtype=np.float64).ravel()
-    xy = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
     w = np.ones_like(v) if weights is None else np.asarray(weights, dtype=np.float64).ravel()
     if v.size < min_count:
         return None
+    xy = np.asarray(positions, dtype=np.float64).reshape(v.size, -1)
     residual = np.abs(v - weighted_median(v, w))
     spread = max(MAD_TO_SIGMA * float(np.median(residual)), floor)
     keep = residual <= k * spread
     design = np.column_stack([np.ones_like(v), xy])
 
-    def ridge() -> float:  # noise variance per unit weight over the prior variance of the slope
-        return 0.0 if slope_sigma is None else noise_scale * spread**2 * float(w[keep].mean()) / slope_sigma**2
+    sigma = None if slope_sigma is None else np.broadcast_to(np.asarray(slope_sigma, dtype=np.float64), (xy.shape[1],))
+
+    def ridge() -> NDArray[np.float64]:  # noise variance per unit weight over the prior variance of each slope
+        zero = np.zeros(xy.shape[1])
+        return zero if sigma is None else noise_scale * spread**2 * float(w[keep].mean()) / sigma**2
 
     for _ in range(2):
         solved = _weighted_plane(design, v, w, keep, ridge())
@@ -249,19 +255,22 @@ def robust_plane(
     inflation = float(np.linalg.inv(normal)[0, 0] * wk.sum())
     n_eff = float(wk.sum() ** 2 / max(float((wk**2).sum()), 1e-300))
     std = sample_std * math.sqrt(max(inflation, 1.0) / n_eff)
-    return RobustPlane(float(coef[0]), coef[1:].copy(), std, sample_std, keep)
+    # the noise variance per unit weight, as the ridge weighs it, times the inverse normal matrix
+    slope_var = noise_scale * sample_std**2 * float(wk.mean()) * np.diag(np.linalg.inv(normal))[1:]
+    return RobustPlane(float(coef[0]), coef[1:].copy(), std, sample_std, keep, np.sqrt(slope_var))
 
 
 def _weighted_plane(
-    design: NDArray, values: NDArray, weights: NDArray, keep: NDArray[np.bool_], ridge: float = 0.0
+    design: NDArray, values: NDArray, weights: NDArray, keep: NDArray[np.bool_], ridge: NDArray | float = 0.0
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
     """Weighted (ridge) least squares on the kept rows: coefficients and the normal matrix, or ``None`` if degenerate."""
     wd = design * np.where(keep, weights, 0.0)[:, None]
     normal = wd.T @ design
     if not np.isfinite(normal).all() or normal[0, 0] <= 0:
         return None
-    normal[1:, 1:] += ridge * np.eye(2)
+    normal[1:, 1:] += np.diag(np.broadcast_to(ridge, (design.shape[1] - 1,)))
     scatter = normal[1:, 1:] - np.outer(normal[0, 1:], normal[0, 1:]) / normal[0, 0]  # of the positions about their centroid
-    if np.linalg.det(scatter) <= 1e-9 * np.trace(scatter) ** 2:
+    extent = np.linalg.eigvalsh(scatter)
+    if extent[0] <= 1e-9 * extent[-1]:
         return None  # collinear (or coincident) positions and no prior: no plane
     return np.linalg.solve(normal, wd.T @ values), normal
