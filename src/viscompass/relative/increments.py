@@ -262,7 +262,11 @@ class _TiltModel:
         self.key = key_tilt if key_tilt is not None else Tilt()
         key_std = self.key.std if self.key.std is not None else np.full(2, level)
         own = tilt_regressors(0.5 * (c[i] + c[j]) - centre, c[j] - c[i])
-        theirs = tilt_regressors(0.5 * (k[i] + k[j]) - centre, k[j] - k[i])
+        # a view tilted by t is also shifted by f^2 t (the constant part of K R K^-1), so the keyframe's
+        # quadratic is centred there; f is guessed (FOCAL_GUESS). The frame's own shift is left out:
+        # taken from the frame before, it made the development flights worse (0.055 against 0.043)
+        shift = (FOCAL_GUESS * width) ** 2 * self.key.mean
+        theirs = tilt_regressors(0.5 * (k[i] + k[j]) - centre - shift, k[j] - k[i])
         self.key_term = theirs @ self.key.mean  # the carried keyframe tilt's rotation, added back to the angles
         self.design = np.concatenate([own, -theirs], axis=1)
         self.sigma = np.concatenate([np.full(2, level), np.maximum(key_std, 1e-3 * level)])
