@@ -104,3 +104,21 @@ def test_the_level_mean_finds_a_chains_offset_fixed_in_the_world_while_the_camer
     assert back.mean == pytest.approx(carried.mean) and back.std is carried.std
     level.reset()
     assert level.remove(None, h).mean.tolist() == [0.0, 0.0]  # a new chain starts level
+
+
+def test_a_dim_flat_keyframe_is_looked_at_again_stretched(aerial):
+    """A dark, low-contrast frame (grey std 6 about 45) gives the detectors' fixed thresholds
+    nothing: the keyframe was refused, every frame was lost, and the rotation between re-anchors
+    went unmeasured (70 degrees mean error on a rendered dark flight, 0.05 now)."""
+
+    def dim(image: np.ndarray) -> np.ndarray:
+        gain = 6.0 / float(image.std())
+        return cv2.convertScaleAbs(image, alpha=gain, beta=45.0 - gain * float(image.mean()))
+
+    key_image, current = dim(nadir_view(aerial, 0.0)), dim(nadir_view(aerial, 3.0, dx=6.0))
+    assert PointLineMethod(PointLineSettings(stretch_std=0.0)).keyframe(key_image) is None
+    method = PointLineMethod()
+    key = method.keyframe(key_image)
+    assert key is not None and key.contrast is not None
+    increment = method.estimate(key, current, Similarity(math.radians(3.0)))
+    assert increment is not None and math.degrees(increment.yaw) == pytest.approx(3.0, abs=0.1)

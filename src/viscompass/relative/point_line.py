@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -35,6 +36,7 @@ class PointLineSettings:
     current_line_scale: float = 0.5  # current-frame segments only gate the matches: detect them at half size (4x fewer pixels)
     tilt: bool = True  # model the frames' own pitch/roll (see increments.point_yaw)
     carry_tilt: bool = True  # a keyframe made of an estimated frame inherits that frame's fitted tilt (else: level)
+    stretch_std: float = 40.0  # a keyframe with too few features is looked at again stretched to this grey-level std (0: never)
     level_window: int = 300  # frames the carried tilts are averaged over as level (LevelMean); 0: not at all
 
 
@@ -46,6 +48,7 @@ class PointLineKeyframe:
     samples: NDArray[np.float64]  # (M, S, 2) flow samples on the segments
     tilt: Tilt | None = None  # its own tilt as carried over (None: level)
     heading: float = 0.0  # its yaw from the first keyframe of the chain of carried tilts (rad)
+    contrast: tuple[float, float] | None = None  # (gain, offset) its features were detected with (_contrast)
 
     @property
     def features(self) -> int:
@@ -66,9 +69,16 @@ class PointLineMethod:
     def keyframe(self, gray: NDArray[np.uint8]) -> PointLineKeyframe | None:
         points = clustered_keypoints(gray, self.settings.clusters).points
         segments = self.detector.detect(gray)
+        contrast = None
+        if points.shape[0] + segments.shape[0] < self.settings.min_features and self.settings.stretch_std > 0:
+            contrast = _contrast(gray, self.settings.stretch_std)
+            if contrast is not None:  # a dim, flat frame: the detectors' fixed thresholds see nothing; look again, stretched
+                points = clustered_keypoints(_stretch(gray, contrast), self.settings.clusters).points
+                segments = self.detector.detect(_stretch(gray, contrast))
         # a keyframe made from the frame just estimated inherits that frame's tilt; any other starts level
         handover = self._handover if self._handover is not None and self._handover[0] is gray else None
         key = PointLineKeyframe(keyframe_image(gray, self.settings.flow), points, segments, sample_points(segments))
+        key.contrast = contrast
         if key.features < self.settings.min_features:
             return None
         if handover is None:
@@ -91,7 +101,9 @@ class PointLineMethod:
             sample_cur,
             sample_ok,
             gray,
-            self.detector.detect(gray, self.settings.current_line_scale, refine=False),
+            self.detector.detect(
+                gray if key.contrast is None else _stretch(gray, key.contrast), self.settings.current_line_scale, refine=False
+            ),
             self.settings.matching,
         )
         # feature fusion: the line midpoints join the clustered keypoints as global keypoints
@@ -141,6 +153,20 @@ class PointLineMethod:
             inlier_ratio=fused.inlier_ratio,
             overlay=Overlay(cur_points[inlier_points], pairs.current),
         )
+
+
+def _contrast(gray: NDArray[np.uint8], std: float) -> tuple[float, float] | None:
+    """Gain and offset giving ``gray`` the grey-level ``std`` about mid-grey; ``None`` if it has it (or is flat)."""
+    mean, spread = cv2.meanStdDev(gray)
+    have = float(spread.ravel()[0])
+    if have <= 1.0 or have >= std:
+        return None
+    gain = std / have
+    return gain, 128.0 - gain * float(mean.ravel()[0])
+
+
+def _stretch(gray: NDArray[np.uint8], contrast: tuple[float, float]) -> NDArray[np.uint8]:
+    return cv2.convertScaleAbs(gray, alpha=contrast[0], beta=contrast[1])
 
 
 class LevelMean:
