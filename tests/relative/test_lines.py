@@ -5,7 +5,7 @@ import cv2
 import numpy as np
 import pytest
 
-from viscompass.relative.lines import LineDetector, refine_segments
+from viscompass.relative.lines import LineDetector, refine_segments, row_nanmedian
 
 
 def edge_image(angle_deg: float) -> np.ndarray:
@@ -57,3 +57,12 @@ def test_refining_a_segment_on_a_flat_patch_keeps_it_and_warns_nothing():
         refined = refine_segments(image, np.concatenate([flat, on_edge]))
     assert np.array_equal(refined[0], flat[0])  # no edge to move onto: unchanged
     assert np.isfinite(refined).all() and not np.array_equal(refined[1], on_edge[0])  # the edge one was refined
+
+
+def test_row_nanmedian_equals_numpys_on_rows_with_numbers() -> None:
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        values = rng.normal(size=(int(rng.integers(1, 30)), int(rng.integers(1, 14))))
+        values[rng.random(values.shape) < 0.5] = np.nan
+        values[:, 0] = np.where(np.isnan(values).all(axis=1), 1.5, values[:, 0])
+        np.testing.assert_array_equal(row_nanmedian(values), np.nanmedian(values, axis=1))

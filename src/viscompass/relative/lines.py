@@ -123,7 +123,7 @@ def refine_segments(
     # single clear peak (a flat patch of a real frame) has no median and keeps its geometry below
     median = np.zeros(seg.shape[0])
     edged = good.any(axis=1)
-    median[edged] = np.nanmedian(np.where(good[edged], offset[edged], np.nan), axis=1)
+    median[edged] = row_nanmedian(np.where(good[edged], offset[edged], np.nan))
     good &= np.abs(offset - median[:, None]) <= 1.0
     pts = base + offset[..., None] * normal[:, None, :]  # (N, P, 2) edge points
     w = np.where(good, strength, 0.0)
@@ -139,3 +139,16 @@ def refine_segments(
     refit = good.sum(axis=1) >= max(3, positions // 3)
     refined = np.where(refit[:, None], np.concatenate([new0, new1], axis=1), seg)
     return refined.astype(np.float32)
+
+
+def row_nanmedian(values: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``np.nanmedian(values, axis=1)`` for rows with at least one number, by one sort (NaN sort
+    last): numpy's masked-array path for small arrays cost a seventh of ``pl``'s time per frame.
+
+    >>> row_nanmedian(np.array([[3.0, np.nan, 1.0], [2.0, 4.0, np.nan]])).tolist()
+    [2.0, 3.0]
+    """
+    ordered = np.sort(values, axis=1)
+    count = (~np.isnan(values)).sum(axis=1)
+    rows = np.arange(values.shape[0])
+    return 0.5 * (ordered[rows, (count - 1) // 2] + ordered[rows, count // 2])
