@@ -22,9 +22,11 @@ class Source:
     def __init__(self, yaw: float | None = 0.5, confidence: float = 0.9, fail: bool = False) -> None:
         self.yaw, self.confidence, self.fail = yaw, confidence, fail
         self.calls: list[tuple[float, object, object]] = []
+        self.attitudes: list[object] = []
 
-    def read(self, image, t, camera=None, position_prior=None) -> HeadingReading:
+    def read(self, image, t, camera=None, position_prior=None, attitude=None) -> HeadingReading:
         self.calls.append((t, camera, position_prior))
+        self.attitudes.append(attitude)
         if self.fail:
             raise ViscompassError("blank image")
         std = math.radians(2.0) if self.yaw is not None else math.inf
@@ -119,3 +121,15 @@ def test_a_source_error_propagates_before_any_fix() -> None:
             before_fix=lambda f, t: hooked.append(t),
         )
     assert fusion.fixes == [] and hooked == []
+
+
+def test_a_frame_mount_gives_the_camera_that_mount_and_its_pitch_and_roll_as_known_attitude() -> None:
+    from viscompass.camera import CameraModel, CameraMount
+
+    source, camera, mount = Source(), CameraModel.from_fov(32, 24, 60.0), CameraMount(0.4, 0.3, -0.1)
+    frame_step(source, IMAGE, t=0.0, stamp_ns=1, frame_id="map", camera=camera, mount=mount)
+    given = source.calls[-1][1]
+    assert isinstance(given, CameraModel) and given.mount == mount
+    assert source.attitudes[-1] == (0.3, -0.1)  # the tf's tilt is known: no 6-DOF pose with the attitude free
+    frame_step(source, IMAGE, t=0.0, stamp_ns=1, frame_id="map", camera=camera)
+    assert source.attitudes[-1] is None  # a static mount is only assumed

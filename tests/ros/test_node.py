@@ -38,7 +38,7 @@ class FakeSource:
         self.calls = 0
         self.priors: list = []
 
-    def read(self, image, t, camera=None, position_prior=None) -> HeadingReading:
+    def read(self, image, t, camera=None, position_prior=None, attitude=None) -> HeadingReading:
         self.calls += 1
         self.priors.append(position_prior)
         return HeadingReading(math.radians(float(image.mean())), 0.9, math.radians(2.0), False, 50, 0.8)
@@ -329,9 +329,11 @@ class MountSource(FakeSource):
     def __init__(self) -> None:
         super().__init__()
         self.mounts: list = []
+        self.attitudes: list = []
 
-    def read(self, image, t, camera=None, position_prior=None) -> HeadingReading:
+    def read(self, image, t, camera=None, position_prior=None, attitude=None) -> HeadingReading:
         self.mounts.append(None if camera is None else camera.mount)
+        self.attitudes.append(attitude)
         return super().read(image, t, camera, position_prior)
 
 
@@ -354,6 +356,8 @@ def test_a_moving_head_gives_each_frame_its_mount_and_frames_without_tf_are_skip
     assert out is not None
     mount = source.mounts[-1]
     assert (math.degrees(mount.yaw), math.degrees(mount.pitch)) == pytest.approx((-35.0, 20.0), abs=1e-9)
+    # the tf's pitch and roll are the frame's known attitude (the gravity-aware pose), not an assumed mount
+    assert source.attitudes[-1] == pytest.approx((mount.pitch, mount.roll))
     assert node.process(node_frame(node, image_msg(10, (5, 500_000_000)))) is None  # 0.4 s after the newest transform
     assert node.process(node_frame(node, image_msg(10, (5, 0), frame_id="other_camera"))) is None  # not in the tree
     assert node.process(node_frame(node, image_msg(10, (0, 0)))) is None  # unstamped
@@ -408,7 +412,7 @@ class ShapeSource(FakeSource):
         super().__init__()
         self.shapes: list[tuple[int, ...]] = []
 
-    def read(self, image, t, camera=None, position_prior=None) -> HeadingReading:
+    def read(self, image, t, camera=None, position_prior=None, attitude=None) -> HeadingReading:
         self.shapes.append(image.shape)
         return super().read(image, t, camera, position_prior)
 
@@ -447,7 +451,7 @@ class SlowSource(FakeSource):
         self.delay = delay
         self.levels: list[int] = []
 
-    def read(self, image, t, camera=None, position_prior=None) -> HeadingReading:
+    def read(self, image, t, camera=None, position_prior=None, attitude=None) -> HeadingReading:
         self.levels.append(int(image[1, 1]))
         time.sleep(self.delay)
         return super().read(image, t, camera, position_prior)

@@ -71,11 +71,19 @@ def frame_step(
 
     ``mount`` is this frame's camera mount (a moving head: the tf transform base <- the image's
     optical frame at its stamp, :meth:`viscompass.ros.tf.TfBuffer.mount`); it replaces the
-    camera's static one, so the bearings -- and the heading -- are the base's.
+    camera's static one, so the bearings -- and the heading -- are the base's. Its pitch and
+    roll are the frame's known attitude, as a map from a moving head keeps them
+    (:mod:`viscompass.ros.bag_map`): the pose is solved gravity-aware with that attitude, not
+    with the attitude free as for a static mount, which is only assumed.
     """
     if mount is not None:
         camera = with_mount(source, camera, mount)
-    reading = None if image is None else source.read(image, t, camera, prior)
+    if image is None:
+        reading = None
+    elif mount is not None:
+        reading = source.read(image, t, camera, prior, attitude=(mount.pitch, mount.roll))
+    else:
+        reading = source.read(image, t, camera, prior)
     if reading is not None and flip:
         reading = flipped(reading)
     pose = None if reading is None else pose_fields(reading, stamp_ns, frame_id)

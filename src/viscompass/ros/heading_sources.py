@@ -61,11 +61,14 @@ class HeadingSource(Protocol):
         t: float,
         camera: CameraModel | None = None,
         position_prior: tuple[float, float, float] | None = None,
+        attitude: tuple[float, float] | None = None,
     ) -> HeadingReading:
         """The reading for ``image`` taken at ``t`` seconds; raises ``ViscompassError`` for a bad image.
 
         ``position_prior`` is ``(x, y, sigma)`` in metres, e.g. a localisation filter's estimate
-        (sources without a field position ignore it)."""
+        (sources without a field position ignore it); ``attitude`` is the camera's known
+        ``(pitch, roll)`` for this frame (rad, e.g. from tf), replacing the camera mount's
+        (sources without a camera model ignore it)."""
         ...
 
 
@@ -84,8 +87,9 @@ class MapHeadingSource:
         t: float,
         camera: CameraModel | None = None,
         position_prior: tuple[float, float, float] | None = None,
+        attitude: tuple[float, float] | None = None,
     ) -> HeadingReading:
-        p = self.compass.predict(image, camera, position_prior or self.position_prior)
+        p = self.compass.predict(image, camera, position_prior or self.position_prior, attitude=attitude)
         est = p.estimate
         return HeadingReading(
             angle=est.heading,
@@ -120,6 +124,7 @@ class RelativeHeadingSource:
         t: float,
         camera: CameraModel | None = None,
         position_prior: tuple[float, float, float] | None = None,
+        attitude: tuple[float, float] | None = None,
     ) -> HeadingReading:
         est = self.tracker.update(to_sequence_gray(image))
         return HeadingReading(
