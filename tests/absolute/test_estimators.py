@@ -153,7 +153,10 @@ def angle_diff_all(v):
 
 def test_votes_of_chance_matches_give_no_confidence():
     rng = np.random.default_rng(4)
-    confidences = [vote_estimate(rng.uniform(0, 2 * math.pi, int(rng.integers(5, 80)))).confidence for _ in range(200)]
-    assert np.mean(np.array(confidences) <= 0.1) >= 0.99
+    estimates = [vote_estimate(rng.uniform(0, 2 * math.pi, int(rng.integers(5, 80)))) for _ in range(200)]
+    assert np.mean(np.array([e.confidence for e in estimates]) <= 0.1) >= 0.99
+    # a peak no higher than chance matches reach is no answer, not a guess with confidence 0
+    # (the tilted views of benchmarks/moving_head.py answered so were mostly > 10 degrees off)
+    assert np.mean([e.heading is None for e in estimates]) >= 0.95
     strong = vote_estimate(np.r_[np.radians(30.0 + rng.normal(0, 0.5, 40)), rng.uniform(0, 2 * math.pi, 40)])
     assert strong.confidence > 0.9

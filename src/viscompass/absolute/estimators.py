@@ -382,8 +382,11 @@ def vote_estimate(
     Returns
     -------
     HeadingEstimate
-        Heading in ``[0, 2*pi)``; no answer for fewer than 2 votes or when no two votes agree
-        within the kernel.
+        Heading in ``[0, 2*pi)``; no answer for fewer than 2 votes, when no two votes agree
+        within the kernel, or when the mode's inliers ``m`` are no more than ``m_chance``: such a
+        peak is what matches of another scene reach, its confidence would be 0 and its heading
+        a guess (measured: 14 of the 15 such answers of tilted views on the moving-head
+        benchmark were more than 10 degrees off, with a heading std of about 21 degrees).
 
     Raises
     ------
@@ -422,13 +425,14 @@ def vote_estimate(
     mode, final, r = robust_mode(v, w, start=coarse + centre, prior=prior, slopes=t)
     m = float(final.sum())
     agreeing = int(np.sum((np.abs(r) < w) & (prior > 0)))
-    if agreeing < 2 or m <= 0.0:  # no two votes agree within the window
+    m_chance = chance_peak(prior, w)
+    if agreeing < 2 or m <= 0.0 or m <= m_chance:  # no two votes agree, or no more than chance matches do
         return HeadingEstimate.none(n, "default")
     density = vote_density(v, w, prior)
     far = np.abs(angle_diff(_CENTRES, mode)) >= max(2.0 * w, rival_distance)
     m_alt = float(density[far].max()) if np.any(far) else 0.0
     dominance = max(0.0, 1.0 - m_alt / m)
-    evidence = 1.0 - math.exp(-max(0.0, m - max(m_alt, chance_peak(prior, w))) / evidence_scale)
+    evidence = 1.0 - math.exp(-max(0.0, m - max(m_alt, m_chance)) / evidence_scale)
     confidence = float(evidence * dominance)
     spread_w = math.sqrt(float((final * r**2).sum()) / m)
     std = float(np.linalg.norm([spread_w / math.sqrt(m), std_floor, 0.5 * spread_w]))
