@@ -13,7 +13,13 @@ is also run with the one static mount (no ``--mount-from-tf``), what the node di
 the moving and level bags with a map that also holds views tilted 20 degrees down (what a map
 recorded while the head moves holds).
 
-    python benchmarks/moving_head.py -o benchmarks/results/moving_head.json
+    python benchmarks/moving_head.py -o benchmarks/results/moving_head.json [--baseline /work/main/src]
+
+Per bag also the honesty figures: the share of answered frames within 2 heading_std of the
+truth, the number of confidently wrong frames (confidence >= 0.5, more than 10 degrees off),
+and the share answered with confidence >= 0.5 and their p90. ``--baseline SRC`` first runs the
+same frames with another checkout's package (a subprocess with ``SRC`` on ``PYTHONPATH``) and
+puts its figures under ``baseline``.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ import csv
 import json
 import math
 import os
+import subprocess
 import sys
 import tempfile
 from functools import partial
@@ -42,6 +49,8 @@ from viscompass.synthetic.hall.scene import FIVE_MAP_POSITIONS, HallScene
 
 T0 = 1_700_000_000.0
 TOPIC = "/camera/image_raw"
+#: Confidence from which an answer counts as confident in the honesty figures.
+CONFIDENT = 0.5
 
 
 def pan_at(t: float) -> float:
@@ -117,17 +126,22 @@ def write_bag(path: Path, camera: CameraModel, frames: list[tuple[float, np.ndar
 def errors(csv_path: Path, truth: np.ndarray) -> dict[str, float]:
     with csv_path.open(newline="") as handle:
         rows = list(csv.DictReader(handle))
-    err = [
-        abs(math.degrees(math.remainder(math.radians(float(r["heading_deg"])) - h, 2 * math.pi)))
-        for r, h in zip(rows, truth)
-        if r["heading_deg"]
-    ]
-    e = np.asarray(err)
+    answered = [(r, h) for r, h in zip(rows, truth) if r["heading_deg"]]
+    e = np.array([abs(math.degrees(math.remainder(math.radians(float(r["heading_deg"])) - h, 2 * math.pi))) for r, h in answered])
+    std = np.array([float(r["heading_std_deg"]) for r, _ in answered])
+    confidence = np.array([float(r["confidence"]) for r, _ in answered])
+    confident = e[confidence >= CONFIDENT]
     return {
-        "answered": round(len(err) / len(truth), 3),
+        "answered": round(len(e) / len(truth), 3),
         "median_deg": round(float(np.median(e)), 2) if e.size else math.nan,
         "p90_deg": round(float(np.percentile(e, 90)), 2) if e.size else math.nan,
-        "within_10_deg": round(float(np.mean(e <= 10.0)) * len(err) / len(truth), 3) if e.size else 0.0,
+        "within_10_deg": round(float(np.mean(e <= 10.0)) * len(e) / len(truth), 3) if e.size else 0.0,
+        # honesty: answered frames whose error is within 2 heading_std, and those off by > 10 deg
+        # that still claimed a confidence of CONFIDENT or more (confidently wrong)
+        "within_2_std": round(float(np.mean(e <= 2.0 * std)), 3) if e.size else math.nan,
+        "confidently_wrong": int(np.sum(confident > 10.0)),
+        f"confidence_{CONFIDENT}_answered": round(confident.size / len(truth), 3),
+        f"confidence_{CONFIDENT}_p90_deg": round(float(np.percentile(confident, 90)), 2) if confident.size else math.nan,
     }
 
 
@@ -136,7 +150,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", type=int, default=120)
     parser.add_argument("--seed", type=int, default=5)
     parser.add_argument("-o", "--output", type=Path)
+    parser.add_argument("--baseline", type=Path, metavar="SRC", help="also run another checkout's package (its src) first, in a subprocess")
     args = parser.parse_args(argv)
+    baseline = None
+    if args.baseline is not None:
+        env = {**os.environ, "PYTHONPATH": str(args.baseline)}
+        command = [sys.executable, __file__, "--frames", str(args.frames), "--seed", str(args.seed)]
+        baseline = json.loads(subprocess.run(command, env=env, check=True, capture_output=True, text=True).stdout)
     scene = HallScene()
     camera = CameraModel.from_fov(320, 240, 70.0)
     fmap = hall_map(scene, camera, FIVE_MAP_POSITIONS)
@@ -195,6 +215,8 @@ def main(argv: list[str] | None = None) -> int:
         assert isinstance(fixed, dict)
         result[f"median moving / {name}"] = round(mv["median_deg"] / fixed["median_deg"], 2)
     result["load_average_1_5_15"] = [round(v, 2) for v in os.getloadavg()]
+    if baseline is not None:
+        result["baseline"] = {"src": str(args.baseline), **baseline}
     print(json.dumps(result, indent=2))
     if args.output:
         args.output.write_text(json.dumps(result, indent=2) + "\n")
