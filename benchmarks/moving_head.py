@@ -150,7 +150,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", type=int, default=120)
     parser.add_argument("--seed", type=int, default=5)
     parser.add_argument("-o", "--output", type=Path)
-    parser.add_argument("--baseline", type=Path, metavar="SRC", help="also run another checkout's package (its src) first, in a subprocess")
+    parser.add_argument(
+        "--baseline", type=Path, metavar="SRC", help="also run another checkout's package (its src) first, in a subprocess"
+    )
     args = parser.parse_args(argv)
     baseline = None
     if args.baseline is not None:

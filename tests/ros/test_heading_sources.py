@@ -18,9 +18,11 @@ from viscompass.ros import MapHeadingSource, heading_sources
 class StubCompass:
     def __init__(self) -> None:
         self.priors: list = []
+        self.attitudes: list = []
 
-    def predict(self, image, camera=None, position_prior=None):
+    def predict(self, image, camera=None, position_prior=None, attitude=None):
         self.priors.append(position_prior)
+        self.attitudes.append(attitude)
         estimate = SimpleNamespace(heading=1.0, confidence=0.8, heading_std=0.01, matches=30, p_opponent_half=0.9)
         points, votes = np.array([[3.0, 4.0]], np.float32), np.array([1.0])
         return SimpleNamespace(
@@ -37,6 +39,8 @@ def test_a_frame_prior_wins_over_the_sources_fixed_one():
     assert compass.priors == [(0.0, 0.0, 3.0), (1.0, 2.0, 0.2)]
     assert reading.position == (1.0, 2.0) and reading.method == "pose" and math.isclose(reading.angle, 1.0)
     assert reading.points.tolist() == [[3.0, 4.0]] and reading.votes.tolist() == [1.0]  # for the debug views
+    source.read(image, 0.2, None, None, attitude=(0.3, -0.1))  # a frame's own attitude (from tf) reaches the compass
+    assert compass.attitudes == [None, None, (0.3, -0.1)]
 
 
 YAWS = [3.0 * k for k in range(12)]
