@@ -17,7 +17,8 @@ recorded while the head moves holds).
 
 Per bag also the honesty figures: the share of answered frames within 2 heading_std of the
 truth, the number of confidently wrong frames (confidence >= 0.5, more than 10 degrees off),
-and the share answered with confidence >= 0.5 and their p90. ``--baseline SRC`` first runs the
+the share answered with confidence >= 0.5 and their p90, and per band of the head's tilt
+the frames, those answered and their median error. ``--baseline SRC`` first runs the
 same frames with another checkout's package (a subprocess with ``SRC`` on ``PYTHONPATH``) and
 puts its figures under ``baseline``.
 """
@@ -51,6 +52,8 @@ T0 = 1_700_000_000.0
 TOPIC = "/camera/image_raw"
 #: Confidence from which an answer counts as confident in the honesty figures.
 CONFIDENT = 0.5
+#: Bands of the head's tilt (deg) for the per-band figures.
+TILT_BANDS = ((0, 10), (10, 20), (20, 31))
 
 
 def pan_at(t: float) -> float:
@@ -123,10 +126,11 @@ def write_bag(path: Path, camera: CameraModel, frames: list[tuple[float, np.ndar
             writer.write(conns[topic], int(round((T0 + t) * 1e9)), store.serialize_cdr(msg, typ))
 
 
-def errors(csv_path: Path, truth: np.ndarray) -> dict[str, float]:
+def errors(csv_path: Path, truth: np.ndarray, tilts: np.ndarray) -> dict[str, object]:
     with csv_path.open(newline="") as handle:
         rows = list(csv.DictReader(handle))
     answered = [(r, h) for r, h in zip(rows, truth) if r["heading_deg"]]
+    tilt = np.array([a for r, a in zip(rows, tilts) if r["heading_deg"]])
     e = np.array([abs(math.degrees(math.remainder(math.radians(float(r["heading_deg"])) - h, 2 * math.pi))) for r, h in answered])
     std = np.array([float(r["heading_std_deg"]) for r, _ in answered])
     confidence = np.array([float(r["confidence"]) for r, _ in answered])
@@ -142,6 +146,15 @@ def errors(csv_path: Path, truth: np.ndarray) -> dict[str, float]:
         "confidently_wrong": int(np.sum(confident > 10.0)),
         f"confidence_{CONFIDENT}_answered": round(confident.size / len(truth), 3),
         f"confidence_{CONFIDENT}_p90_deg": round(float(np.percentile(confident, 90)), 2) if confident.size else math.nan,
+        # per band of the head's tilt (deg): frames, answered, median error of the answered
+        "by_tilt_deg": {
+            f"{lo}-{hi}": [
+                int(np.sum((tilts >= lo) & (tilts < hi))),
+                int(np.sum((tilt >= lo) & (tilt < hi))),
+                round(float(np.median(e[(tilt >= lo) & (tilt < hi)])), 2) if np.any((tilt >= lo) & (tilt < hi)) else math.nan,
+            ]
+            for lo, hi in TILT_BANDS
+        },
     }
 
 
@@ -175,8 +188,9 @@ def main(argv: list[str] | None = None) -> int:
     }
     work = Path(tempfile.mkdtemp(prefix="vc_head_"))
     result: dict[str, object] = {"frames": args.frames, "size": "320x240, 70 deg", "map": "hall, five positions, level camera"}
-    bags = {}
+    bags, tilts = {}, {}
     for name, head in heads.items():
+        tilts[name] = np.array([math.degrees(head(float(t))[1]) for t in times])
         frames = []
         for t, h, (x, y) in zip(times, base, xy):
             pan, tilt = head(float(t))
@@ -185,11 +199,11 @@ def main(argv: list[str] | None = None) -> int:
         write_bag(bags[name], camera, frames, head)
         out = work / f"run{len(bags)}.csv"
         run_bag(bags[name], out, source, options=RunOptions(TOPIC, mount_from_tf=True))
-        result[name] = errors(out, base)
+        result[name] = errors(out, base, tilts[name])
     moving = next(iter(bags.values()))
     out = work / "static.csv"
     run_bag(moving, out, source, options=RunOptions(TOPIC))  # the one static mount, before this change
-    result["moving head, one static mount (no tf)"] = errors(out, base)
+    result["moving head, one static mount (no tf)"] = errors(out, base, next(iter(tilts.values())))
     # a map that also holds tilted views (as one recorded while the head moves): level and 20 deg down
     tilted = [
         MapView(
@@ -209,7 +223,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in list(heads)[:2]:
         out = work / f"tilted{len(result)}.csv"
         run_bag(bags[name], out, tilted_source, options=RunOptions(TOPIC, mount_from_tf=True))
-        result[f"{name}; map with level and 20-deg-down views"] = errors(out, base)
+        result[f"{name}; map with level and 20-deg-down views"] = errors(out, base, tilts[name])
     mv = result["moving head (pan +-60, tilt 0-30), mount from tf"]
     assert isinstance(mv, dict)
     for name in ("fixed head, tilt 0", "fixed head, tilt 15", "tilting head (pan 0, tilt 0-30)"):
