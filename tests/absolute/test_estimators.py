@@ -157,3 +157,23 @@ def test_votes_of_chance_matches_give_no_confidence():
     assert np.mean(np.array(confidences) <= 0.1) >= 0.99
     strong = vote_estimate(np.r_[np.radians(30.0 + rng.normal(0, 0.5, 40)), rng.uniform(0, 2 * math.pi, 40)])
     assert strong.confidence > 0.9
+
+
+def test_evidence_weights_count_observations_without_choosing_the_direction():
+    """12 votes at 30 degrees that are 4 observations (each found 3 times) against 6 single
+    votes at 200: the direction is the one most votes agree on, the confidence is what the
+    observations support (4 against a rival of 6: none), and the std counts 4, not 12."""
+    rng = np.random.default_rng(3)
+    votes = np.radians(np.r_[30.0 + rng.normal(0, 0.5, 12), 200.0 + rng.normal(0, 0.5, 6)])
+    share = np.r_[np.full(12, 1.0 / 3.0), np.ones(6)]
+    est = vote_estimate(votes, evidence_weights=share)
+    assert abs(math.degrees(est.heading) - 30.0) < 0.5
+    assert est.confidence == 0.0
+    assert est.inliers == pytest.approx(4.0, abs=0.3)
+    counted_all = vote_estimate(votes)
+    assert counted_all.heading == pytest.approx(est.heading) and counted_all.confidence > 0.1
+    assert counted_all.heading_std < est.heading_std
+    with pytest.raises(ValueError):
+        vote_estimate(votes, evidence_weights=-share)
+    with pytest.raises(ValueError):
+        vote_estimate(votes, evidence_weights=share[:-1])

@@ -253,14 +253,15 @@ class AbsoluteCompass:
             estimate = seed_estimate(map_bearings, scale=self._seed_scale)
         else:
             votes = wrap_2pi(map_bearings - bearing[query])
-            weights = colocation_weights(feats.points[query], detections_cell(self.camera)) * shared_match_weights(matched)
-            if self._map_weights is not None:
-                weights = weights * self._map_weights[matched]
+            weights = None if self._map_weights is None else self._map_weights[matched]
+            # copies of one observation count once in the confidence; all votes choose the heading
+            observations = colocation_weights(feats.points[query], detections_cell(self.camera)) * shared_match_weights(matched)
             estimate = vote_estimate(
                 votes,
                 window=self.settings.inlier_window,
                 evidence_scale=self.settings.evidence_scale,
                 weights=weights,
+                evidence_weights=observations,
                 slopes=np.tan(detections.elevations[query]),
             )
         position, position_cov, method = None, None, "none" if estimate.heading is None else "bearing"

@@ -329,6 +329,7 @@ def vote_estimate(
     rival_distance: float = DEFAULT_RIVAL_DISTANCE,
     weights: ArrayLike | None = None,
     slopes: ArrayLike | None = None,
+    evidence_weights: ArrayLike | None = None,
 ) -> HeadingEstimate:
     """The default estimator: robust circular mode of per-match heading votes.
 
@@ -353,7 +354,12 @@ def vote_estimate(
 
     ``weights`` are per-vote prior weights (the compass's elevation prior); ``slopes``, the
     ``tan`` of each feature's elevation in the current image, let step 3 model an unknown
-    camera roll (:func:`robust_mode`).
+    camera roll (:func:`robust_mode`). ``evidence_weights`` are each vote's share of one
+    observation (one corner found at several pyramid levels, repeated texture matching one map
+    feature): they scale the votes in ``m``, ``m_alt``, ``m_chance`` and the std, so copies do not
+    pass for agreeing evidence, but not in steps 1-3. Copies of a right match are right too, and
+    letting them choose the direction cost 14 of 1120 views within 45 degrees on the
+    one-position hall (``benchmarks/vote_sharing.py``).
 
     ``heading_std = hypot(spread_w / sqrt(m), std_floor, spread_w / 2)``: the statistical part,
     an error floor, and a systematic part that grows with the spread (parallax biases the mean
@@ -378,6 +384,8 @@ def vote_estimate(
         Finite, non-negative per-vote prior weights, shape (N,).
     slopes : array_like of float, optional
         Finite ``tan`` of each feature's elevation, shape (N,).
+    evidence_weights : array_like of float, optional
+        Finite, non-negative share of one observation per vote, shape (N,); default 1.
 
     Returns
     -------
@@ -406,6 +414,9 @@ def vote_estimate(
     prior = np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64).ravel()
     if prior.shape != v.shape or np.any(prior < 0) or not np.all(np.isfinite(prior)):
         raise ValueError("weights must be finite, non-negative and one per vote")
+    share = np.ones(n) if evidence_weights is None else np.asarray(evidence_weights, dtype=np.float64).ravel()
+    if share.shape != v.shape or np.any(share < 0) or not np.all(np.isfinite(share)):
+        raise ValueError("evidence weights must be finite, non-negative and one per vote")
     if n < 2:
         return HeadingEstimate.none(n, "default")
     coarse = _peak(vote_density(v, max_window, prior))
@@ -420,17 +431,19 @@ def vote_estimate(
     if t is not None and (t.shape != v.shape or not np.all(np.isfinite(t))):
         raise ValueError("slopes must be finite and one per vote")
     mode, final, r = robust_mode(v, w, start=coarse + centre, prior=prior, slopes=t)
-    m = float(final.sum())
-    agreeing = int(np.sum((np.abs(r) < w) & (prior > 0)))
+    counted = final * share  # each observation counted once
+    evidence_prior = prior * share
+    m = float(counted.sum())
+    agreeing = int(np.sum((np.abs(r) < w) & (evidence_prior > 0)))
     if agreeing < 2 or m <= 0.0:  # no two votes agree within the window
         return HeadingEstimate.none(n, "default")
-    density = vote_density(v, w, prior)
+    density = vote_density(v, w, evidence_prior)
     far = np.abs(angle_diff(_CENTRES, mode)) >= max(2.0 * w, rival_distance)
     m_alt = float(density[far].max()) if np.any(far) else 0.0
     dominance = max(0.0, 1.0 - m_alt / m)
-    evidence = 1.0 - math.exp(-max(0.0, m - max(m_alt, chance_peak(prior, w))) / evidence_scale)
+    evidence = 1.0 - math.exp(-max(0.0, m - max(m_alt, chance_peak(evidence_prior, w))) / evidence_scale)
     confidence = float(evidence * dominance)
-    spread_w = math.sqrt(float((final * r**2).sum()) / m)
+    spread_w = math.sqrt(float((counted * r**2).sum()) / m)
     std = float(np.linalg.norm([spread_w / math.sqrt(m), std_floor, 0.5 * spread_w]))
     return HeadingEstimate(
         heading=mode,
