@@ -108,7 +108,7 @@ def test_too_few_points_give_no_pose():
     assert solve_pose3d(pts, np.full(5, 0.01), levelled_rays(pts, 0.0, np.zeros(3)), FOCAL) is None
 
 
-def _track_map(points: np.ndarray, centres: list[tuple[float, float, float]]) -> FeatureMap:
+def _track_map(points: np.ndarray, centres: list[tuple[float, float, float]], camera: CameraModel | None = None) -> FeatureMap:
     """A map where every point is seen once from every centre (one landmark per point)."""
     rows = [(p, k) for p in range(len(points)) for k in range(len(centres))]
     d = np.array([points[p] - np.array(centres[k]) for p, k in rows])
@@ -122,7 +122,7 @@ def _track_map(points: np.ndarray, centres: list[tuple[float, float, float]]) ->
         np.zeros((n, 2), np.float32),
         np.array([k for _, k in rows], np.int32),
         [MapImage(str(k), 0.0, x, y, z=z) for k, (x, y, z) in enumerate(centres)],
-        [CameraModel.from_fov(64, 48, 90.0)],
+        [camera or CameraModel.from_fov(64, 48, 90.0)],
         landmarks=LandmarkTable(
             np.array([p for p, _ in rows], np.int32), points[:, :2], np.zeros((len(points), 3)), np.full(len(points), 2, np.int32)
         ),
@@ -136,6 +136,25 @@ def test_triangulate_tracks_puts_the_points_where_they_are_with_the_camera_heigh
     assert len(mp) == 3 and np.allclose(mp.xyz, points, atol=1e-9)
     assert mp.ids.tolist() == np.repeat([0, 1, 2], 3).tolist()
     assert np.all(mp.sigma > 0)
+
+
+def test_a_map_recorded_tilted_keeps_its_tracks_with_wider_points():
+    """The second image was pitched 3 degrees more than the map assumes (a hand-held camera, no
+    attitude recorded): its rays miss their points by ~20 px, far beyond the 1 px of a detection.
+    The map's own ray noise scales the 3-sigma test and the points' sigma (pose3d.ray_scale)."""
+    from dataclasses import replace
+
+    rng = np.random.default_rng(8)
+    points = np.column_stack([rng.uniform(6, 12, 30), rng.uniform(-3, 3, 30), rng.uniform(-1, 2, 30)])
+    camera = CameraModel.from_fov(640, 480, 70.0)
+    exact = _track_map(points, [(0.0, 0.0, 0.0), (0.0, 1.5, 0.0)], camera)
+    pitch_error = np.where(exact.image_ids == 1, math.radians(3.0), 0.0)
+    tilted = replace(exact, elevations=(exact.elevations + pitch_error).astype(np.float32))
+    fit, wrong = triangulate_tracks(exact), triangulate_tracks(tilted)
+    assert len(fit) == 30 and len(wrong) >= 27  # without the scale: none within 3 sigma of 1 px
+    err = np.linalg.norm(wrong.xyz - points[np.flatnonzero(wrong.ids[::2] >= 0)], axis=1)  # rows: 2 per point
+    assert np.median(err / wrong.sigma) < 3.0  # the sigma covers what the tilt did
+    assert np.median(wrong.sigma) > 10 * np.median(fit.sigma)
 
 
 def test_triangulate_tracks_drops_parallel_rays_and_points_behind():

@@ -100,7 +100,8 @@ def triangulate_tracks(fmap: FeatureMap, *, sigma: float | None = None, min_angl
     """3-D points of the map's landmark tracks (see the module docstring).
 
     A track is dropped when its rays cross at less than ``min_angle`` (depth unobservable), when
-    the point lies behind a ray, or when a ray misses it by more than 3 sigma after re-weighting.
+    the point lies behind a ray, or when a ray misses it by more than 3 sigma after re-weighting,
+    sigma scaled by the map's own ray noise when that is larger (:func:`ray_scale`).
 
     Parameters
     ----------
@@ -164,8 +165,9 @@ def triangulate_tracks(fmap: FeatureMap, *, sigma: float | None = None, min_angl
     keep = np.linalg.cond(normal) < 1e10
     depth = np.einsum("ri,ri->r", xyz[track] - o, d)
     miss = np.linalg.norm(np.einsum("rij,rj->ri", proj, xyz[track] - o), axis=1) * np.sqrt(weights)
+    scale = ray_scale(miss, track, n_tracks, keep)
     bad = np.zeros(n_tracks, bool)
-    np.logical_or.at(bad, track, (depth <= 0.0) | (miss > 3.0))
+    np.logical_or.at(bad, track, (depth <= 0.0) | (miss > 3.0 * scale))
     # the widest crossing angle of each track: its rays against the track's mean direction
     mean_dir = np.zeros((n_tracks, 3))
     np.add.at(mean_dir, track, d)
@@ -174,12 +176,38 @@ def triangulate_tracks(fmap: FeatureMap, *, sigma: float | None = None, min_angl
     np.maximum.at(spread, track, np.arccos(np.clip(np.einsum("ri,ri->r", d, mean_dir[track]), -1.0, 1.0)))
     keep &= ~bad & (spread >= min_angle / 2.0)
     cov_trace = np.full(n_tracks, np.inf)
-    cov_trace[keep] = np.trace(np.linalg.inv(normal[keep]), axis1=1, axis2=2)
+    cov_trace[keep] = np.trace(np.linalg.inv(normal[keep]), axis1=1, axis2=2) * scale**2
     new_index = np.full(n_tracks, -1, np.int32)
     new_index[keep] = np.arange(int(keep.sum()), dtype=np.int32)
     ids = np.full(n, -1, np.int32)
     ids[table.ids >= 0] = new_index[table.ids[table.ids >= 0]]
     return MapPoints(ids, xyz[keep], np.sqrt(cov_trace[keep] / 3.0))
+
+
+def ray_scale(miss: NDArray[np.float64], track: NDArray[np.integer], n_tracks: int, usable: NDArray[np.bool_]) -> float:
+    """The a-posteriori scale of the map's ray noise, robustly, never below 1.
+
+    ``miss`` are the rays' distances from their track's point in sigmas, ``track`` each ray's
+    track. Per track ``chi2 / dof`` with ``dof = 2 rays - 3``; its median over the usable
+    tracks, over the median of a chi-square of one degree of freedom (0.455), is the variance
+    factor (Hartley & Zisserman, section 5.2 and A6.2: the residual's expected size for the
+    degrees of freedom left). A map recorded without its images' attitude (the mount's assumed
+    for a hand-held camera tilted by a few degrees) has rays that miss their point by several
+    pixels: their noise is that large, so the 3-sigma test and the points' covariances scale
+    with it instead of dropping most tracks. A map whose rays fit within their pixel noise keeps 1.
+    """
+    counts = np.bincount(track, minlength=n_tracks)
+    chi2 = np.zeros(n_tracks)
+    np.add.at(chi2, track, miss**2)
+    dof = 2 * counts - 3
+    ok = usable & (dof >= 1)
+    if not np.any(ok):
+        return 1.0
+    return max(1.0, math.sqrt(float(np.median(chi2[ok] / dof[ok])) / CHI2_1_MEDIAN))
+
+
+#: The median of a chi-square distribution of one degree of freedom.
+CHI2_1_MEDIAN = 0.4549364
 
 
 @dataclass(frozen=True)
