@@ -181,11 +181,14 @@ def test_landmarks_remove_the_parallax_and_bearing_answers_admit_it():
         errors.append(math.degrees(error))
         if p.method in ("pose", "pose3d"):
             poses += 1
-            assert math.dist(p.position, (e.x, e.y)) < 0.3 and error < math.radians(2.0)
+            assert p.position_sigma is not None and math.dist(p.position, (e.x, e.y)) < max(0.3, 2 * p.position_sigma)
+            assert error < math.radians(3.0) and error <= 2 * p.estimate.heading_std
         else:  # the votes agree with each other but are all shifted by the translation: say so
             assert p.method == "bearing" and p.estimate.heading_std > math.radians(10.0)
-    assert poses >= 3
-    assert float(np.median(errors)) < 6.0  # bearing votes alone: about 11 degrees
+    # the map's 3-D points need its rays' misfit (no attitude recorded) as their noise
+    # (pose3d.ray_scale): with 1 px only 3 views were posed and the median was 3.7 degrees
+    assert poses >= 5
+    assert float(np.median(errors)) < 2.0  # bearing votes alone: about 11 degrees
 
 
 def test_a_tilted_view_without_its_attitude_is_solved_in_six_degrees_of_freedom(hall, five_position_map):
