@@ -357,9 +357,10 @@ def vote_estimate(
     camera roll (:func:`robust_mode`). ``evidence_weights`` are each vote's share of one
     observation (one corner found at several pyramid levels, repeated texture matching one map
     feature): they scale the votes in ``m``, ``m_alt``, ``m_chance`` and the std, so copies do not
-    pass for agreeing evidence, but not in steps 1-3. Copies of a right match are right too, and
-    letting them choose the direction cost 14 of 1120 views within 45 degrees on the
-    one-position hall (``benchmarks/vote_sharing.py``).
+    pass for agreeing evidence, but not in steps 1-3. Copies of a right match are right too:
+    letting the shares choose the direction cost 14 of 1120 views within 45 degrees on the
+    one-position hall (and gained 3 of 1120 on the five-position one; ``benchmarks/README.md``,
+    ``vote_sharing.py``).
 
     ``heading_std = hypot(spread_w / sqrt(m), std_floor, spread_w / 2)``: the statistical part,
     an error floor, and a systematic part that grows with the spread (parallax biases the mean
