@@ -190,7 +190,7 @@ def ray_scale(miss: NDArray[np.float64], track: NDArray[np.integer], n_tracks: i
     ``miss`` are the rays' distances from their track's point in sigmas, ``track`` each ray's
     track. Per track ``chi2 / dof`` with ``dof = 2 rays - 3``; its median over the usable
     tracks, over the median of a chi-square of one degree of freedom (0.455), is the variance
-    factor (Hartley & Zisserman, section 5.2 and A6.2: the residual's expected size for the
+    factor (Hartley & Zisserman, section 5.1: the residual's expected size for the
     degrees of freedom left). A map recorded without its images' attitude (the mount's assumed
     for a hand-held camera tilted by a few degrees) has rays that miss their point by several
     pixels: their noise is that large, so the 3-sigma test and the points' covariances scale
