@@ -249,16 +249,18 @@ def upright_p2p(
     return wrap_2pi(np.concatenate(heads)), np.concatenate(centres)
 
 
-def _predicted(xyz: NDArray[np.float64], heading: NDArray[np.float64], centre: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Unit levelled rays (M, N, 3) of points (N, 3) seen from M poses."""
-    rel = xyz[None, :, :] - centre[:, None, :]
-    rays = np.einsum("mnj,mjk->mnk", rel, _rz(heading))  # row vector times Rz(h) = Rz(-h) v
-    return rays / np.maximum(np.linalg.norm(rays, axis=2, keepdims=True), 1e-12)
-
-
-def _angles(pred: NDArray[np.float64], rays: NDArray[np.float64]) -> NDArray[np.float64]:
-    cross = np.linalg.norm(np.cross(pred, rays[None]), axis=2)
-    return np.arctan2(cross, np.einsum("mnk,nk->mn", pred, rays))
+def _angles(
+    xyz: NDArray[np.float64], heading: NDArray[np.float64], centre: NDArray[np.float64], rays: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Angle (rad, (M, N)) between each observed levelled unit ray (N, 3) and the ray to its
+    point (N, 3) from each of M poses: ``atan2(|q x r|, q . r)`` with ``q = Rz(-h) (X - C)``,
+    component-wise on (M, N) arrays (the angle needs no unit ``q``)."""
+    c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
+    dx, dy = xyz[None, :, 0] - centre[:, 0:1], xyz[None, :, 1] - centre[:, 1:2]
+    qx, qy, qz = c * dx + s * dy, c * dy - s * dx, xyz[None, :, 2] - centre[:, 2:3]
+    rx, ry, rz = rays[:, 0], rays[:, 1], rays[:, 2]
+    cross = np.sqrt((qy * rz - qz * ry) ** 2 + (qz * rx - qx * rz) ** 2 + (qx * ry - qy * rx) ** 2)
+    return np.arctan2(cross, qx * rx + qy * ry + qz * rz)
 
 
 def solve_pose3d(
@@ -317,7 +319,7 @@ def solve_pose3d(
     p0 = np.concatenate([[heading0], centre0])
     for _ in range(2):  # refine, re-classify the inliers at the refined pose, refine again if they changed
         p0 = refine(partial(residuals, sel=inl), p0)
-        again = _angles(_predicted(xyz, p0[:1], p0[None, 1:]), rays)[0] < thr
+        again = _angles(xyz, p0[:1], p0[None, 1:], rays)[0] < thr
         if int(again.sum()) < MIN_INLIERS:
             return None
         if np.array_equal(again, inl):
@@ -352,7 +354,7 @@ def _ransac(
         heads, centres = upright_p2p(xyz[i], xyz[j], rays[i], rays[j])
         if heads.size == 0:
             continue
-        err = _angles(_predicted(xyz, heads, centres), rays)  # (M, N)
+        err = _angles(xyz, heads, centres, rays)  # (M, N)
         cost = np.sum(np.minimum(err, thr) ** 2, axis=1)  # MSAC
         k = int(np.argmin(cost))
         if best is None or cost[k] < best[0]:
@@ -368,27 +370,23 @@ def _residuals(
     p: NDArray[np.float64], xyz: NDArray[np.float64], e1: NDArray[np.float64], e2: NDArray[np.float64], sigma: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Normalised tangent-plane residuals (2N,) of the pose ``p = (h, x, y, z)`` and their
-    Jacobian (2N, 4): ``u = q / |q|``, ``q = Rz(-h) (X - C)``, ``du = (I - u u^T) / |q| dq``."""
+    Jacobian (2N, 4): ``u = q / |q|``, ``q = Rz(-h) (X - C)``, ``du = (I - u u^T) / |q| dq``,
+    so ``e^T du = g^T dq`` with ``g = (e - (e.u) u) / |q|`` (no (N, 3, 4) intermediate)."""
     c, s = math.cos(p[0]), math.sin(p[0])
     rel = xyz - p[1:]
     q = np.column_stack([c * rel[:, 0] + s * rel[:, 1], c * rel[:, 1] - s * rel[:, 0], rel[:, 2]])
-    norm = np.maximum(np.linalg.norm(q, axis=1), 1e-12)
+    norm = np.maximum(np.sqrt(np.einsum("ij,ij->i", q, q)), 1e-12)
     u = q / norm[:, None]
-    r = np.concatenate([np.sum(u * e1, 1), np.sum(u * e2, 1)]) / np.tile(sigma, 2)
-    zero = np.zeros(len(q))
-    dq = np.stack(  # (N, 3, 4): d q / d (h, x, y, z)
-        [
-            np.column_stack([q[:, 1], -q[:, 0], zero]),
-            np.tile([-c, s, 0.0], (len(q), 1)),
-            np.tile([-s, -c, 0.0], (len(q), 1)),
-            np.tile([0.0, 0.0, -1.0], (len(q), 1)),
-        ],
-        axis=2,
+    e = np.concatenate([e1, e2])  # (2N, 3): both tangent directions, stacked as the residuals
+    uu, qq = np.concatenate([u, u]), np.concatenate([q, q])
+    inv = 1.0 / np.tile(sigma, 2)
+    eu = np.einsum("ij,ij->i", e, uu)
+    g = (e - eu[:, None] * uu) * (inv / np.concatenate([norm, norm]))[:, None]
+    # d q / d (h, x, y, z): (q_y, -q_x, 0), (-c, s, 0), (-s, -c, 0), (0, 0, -1)
+    jac = np.column_stack(
+        [g[:, 0] * qq[:, 1] - g[:, 1] * qq[:, 0], s * g[:, 1] - c * g[:, 0], -s * g[:, 0] - c * g[:, 1], -g[:, 2]]
     )
-    # (I - u u^T) dq / |q|, then onto the tangent basis
-    du = (dq - u[:, :, None] * np.sum(u[:, :, None] * dq, axis=1)[:, None, :]) / norm[:, None, None]
-    jac = np.concatenate([np.sum(e1[:, :, None] * du, axis=1), np.sum(e2[:, :, None] * du, axis=1)]) / np.tile(sigma, 2)[:, None]
-    return r, jac
+    return eu * inv, jac
 
 
 def tangent_basis(rays: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -407,10 +405,13 @@ def refine(f: Residuals, p: NDArray[np.float64], iterations: int = 8, scale: flo
     r, jac = f(p)
     cost = float(np.sum(np.log1p((r / scale) ** 2)))
     for _ in range(iterations):
-        w = 1.0 / (1.0 + (r / scale) ** 2)
-        a = (jac * w[:, None]).T @ jac
-        g = (jac * w[:, None]).T @ r
-        step = np.linalg.lstsq(a + lam * np.diag(np.diag(a) + 1e-12), -g, rcond=None)[0]
+        wj = jac * (1.0 / (1.0 + (r / scale) ** 2))[:, None]
+        a = wj.T @ jac
+        damped = a + lam * np.diag(np.diag(a) + 1e-12)
+        try:  # positive definite once damped: a Cholesky-free solve, ~5x a least-squares solve
+            step = np.linalg.solve(damped, -(wj.T @ r))
+        except np.linalg.LinAlgError:
+            step = np.linalg.lstsq(damped, -(wj.T @ r), rcond=None)[0]
         q = p + step
         rq, jq = f(q)
         cq = float(np.sum(np.log1p((rq / scale) ** 2)))

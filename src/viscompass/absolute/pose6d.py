@@ -47,19 +47,6 @@ RANSAC_ITERATIONS = 1000
 RANSAC_CONFIDENCE = 0.999
 
 
-def skew(v: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Cross-product matrices ``[v]_x`` of vectors (..., 3), shape (..., 3, 3)."""
-    z = np.zeros_like(v[..., 0])
-    return np.stack(
-        [
-            np.stack([z, -v[..., 2], v[..., 1]], -1),
-            np.stack([v[..., 2], z, -v[..., 0]], -1),
-            np.stack([-v[..., 1], v[..., 0], z], -1),
-        ],
-        -2,
-    )
-
-
 def exp_so3(w: NDArray[np.float64]) -> NDArray[np.float64]:
     """Rotation matrix of a rotation vector (Rodrigues' formula)."""
     return np.asarray(cv2.Rodrigues(np.asarray(w, dtype=np.float64).reshape(3, 1))[0], dtype=np.float64)
@@ -228,16 +215,20 @@ def _residuals6(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Normalised tangent-plane residuals of ``p = (w, C)``, ``R = exp([w]_x) R_0``, and their
     Jacobian (2N (+2), 6): ``q = R^T (X - C)``, ``dq/dw = R^T [X - C]_x`` (a rotation increment
-    on the left), ``dq/dC = -R^T``, ``du = (I - u u^T) / |q| dq``."""
+    on the left), ``dq/dC = -R^T``, ``du = (I - u u^T) / |q| dq``. With ``g = (e - (e.u) u) / |q|``
+    and ``a = R g`` a row is ``e^T du = (a x (X - C), -a)``: no (N, 3, 6) intermediate."""
     rotation = exp_so3(p[:3]) @ r0
     v = xyz - p[3:]
     q = v @ rotation
-    norm = np.maximum(np.linalg.norm(q, axis=1), 1e-12)
+    norm = np.maximum(np.sqrt(np.einsum("ij,ij->i", q, q)), 1e-12)
     u = q / norm[:, None]
-    r = np.concatenate([np.sum(u * e1, 1), np.sum(u * e2, 1)]) / np.tile(sigma, 2)
-    dq = np.concatenate([np.einsum("ji,njk->nik", rotation, skew(v)), np.broadcast_to(-rotation.T, (len(q), 3, 3))], axis=2)
-    du = (dq - u[:, :, None] * np.sum(u[:, :, None] * dq, axis=1)[:, None, :]) / norm[:, None, None]
-    jac = np.concatenate([np.sum(e1[:, :, None] * du, axis=1), np.sum(e2[:, :, None] * du, axis=1)]) / np.tile(sigma, 2)[:, None]
+    e = np.concatenate([e1, e2])  # (2N, 3): both tangent directions, stacked as the residuals
+    uu, vv = np.concatenate([u, u]), np.concatenate([v, v])
+    inv = 1.0 / np.tile(sigma, 2)
+    eu = np.einsum("ij,ij->i", e, uu)
+    g = (e - eu[:, None] * uu) * (inv / np.concatenate([norm, norm]))[:, None]
+    a = g @ rotation.T
+    r, jac = eu * inv, np.concatenate([np.cross(a, vv), -a], axis=1)
     if prior is None:
         return r, jac
     px, py, ps = prior
