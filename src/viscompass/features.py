@@ -100,7 +100,7 @@ class FeatureDetector:
             keypoints = [keypoints[i] for i in order]
             descriptors = descriptors[order]
             responses = responses[order]
-        points = np.asarray(cv2.KeyPoint_convert(keypoints), dtype=np.float32).reshape(-1, 2)  # 50x a list of k.pt
+        points = np.asarray(cv2.KeyPoint.convert(keypoints), dtype=np.float32).reshape(-1, 2)  # 50x a list of k.pt
         sizes = np.array([k.size for k in keypoints], dtype=np.float32)
         return Features(points, np.ascontiguousarray(descriptors, dtype=self.descriptor_dtype), responses, sizes)
 
