@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from viscompass.absolute.pose6d import SOLVERS, body_rays, heading_of, ransac_pnp, solve_pose6d
+from viscompass.absolute.pose3d import solve_pose3d
+from viscompass.absolute.pose6d import SOLVERS, attitude_step, body_rays, heading_of, ransac_pnp, solve_pose6d
 from viscompass.camera import CameraMount, rotation_zyx
 from viscompass.geometry import angle_diff
 
@@ -112,3 +113,27 @@ def test_too_few_points_or_no_consistent_pose_give_none():
     assert ransac_pnp(pts, behind, FOCAL) is None
     with pytest.raises(ValueError, match="unknown PnP solver"):
         ransac_pnp(pts, rays, FOCAL, solver="p4p")
+
+
+@pytest.mark.parametrize(("pitch_deg", "roll_deg", "within_deg"), [(0.0, 0.0, 0.03), (0.4, -0.3, 0.03), (1.5, 1.0, 0.3)])
+def test_one_step_from_the_level_pose_predicts_the_six_dof_attitude(pitch_deg, roll_deg, within_deg):
+    """A camera tilted from its mount, solved with the mount's attitude: one Gauss-Newton step
+    predicts the tilt and its covariance the full 6-DOF solve finds (near the mount's attitude
+    closely; 1.8 degrees off it falls short by a few tenths, far outside the agreement bounds)."""
+    rng = np.random.default_rng(7)
+    mount = CameraMount(yaw=0.3, pitch=math.radians(5.0), roll=0.0)
+    h, c = 1.2, np.array([0.5, -1.0, 0.4])
+    pitch, roll = mount.pitch + math.radians(pitch_deg), mount.roll + math.radians(roll_deg)
+    pts, body = view(rng, 80, h + mount.yaw, pitch, roll, c)
+    body = noisy(body, rng, 1.0)
+    sigma = np.full(80, 0.01)
+    level = solve_pose3d(pts, sigma, body @ rotation_zyx(mount.yaw, mount.pitch, mount.roll).T, FOCAL)
+    free = solve_pose6d(pts, sigma, body, FOCAL, mount_yaw=mount.yaw)
+    assert level is not None and free is not None and free.attitude is not None and free.attitude_cov is not None
+    step = attitude_step(pts, sigma, body, FOCAL, level, mount)
+    assert step is not None
+    change, cov = step
+    solved = np.array([free.attitude[0] - mount.pitch, free.attitude[1] - mount.roll])
+    assert np.degrees(np.abs(change - solved)).max() < within_deg
+    ratio = np.sqrt(np.diag(cov) / np.diag(free.attitude_cov))  # the predicted std against the solved one
+    assert 0.9 < ratio.min() and ratio.max() < (1.1 if within_deg < 0.1 else 3.0)

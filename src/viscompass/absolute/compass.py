@@ -32,7 +32,7 @@ from .estimators import (
 )
 from .feature_map import FeatureMap, with_attitude
 from .pose3d import Pose3D, solve_pose3d, triangulate_tracks
-from .pose6d import body_rays, solve_pose6d
+from .pose6d import attitude_step, body_rays, solve_pose6d
 from .pose_estimator import VERIFIED_INLIERS, PoseAnswer, solve_pose
 
 ESTIMATORS = ("default", "seed")
@@ -48,6 +48,12 @@ MAX_TILT_CHANGE = math.radians(30.0)
 #: A solved attitude this close to the mount's (rad) is the mount's: camera-model error alone
 #: tilts a six-degree-of-freedom pose by a few tenths of a degree.
 TILT_AGREEMENT = math.radians(0.5)
+#: The share of :func:`mount_agrees`'s bounds within which a one-step prediction of the 6-DOF
+#: attitude (:func:`~viscompass.absolute.pose6d.attitude_step`) skips the 6-DOF solve. Measured
+#: (``benchmarks/README.md``, pose6d shortcut): the prediction is within 0.12 degree of the full
+#: solve on views at the mount's attitude, and it understates the Mahalanobis distance by up
+#: to 3x where the tilt is large; half the bounds never skipped a view the full solve refused.
+MOUNT_FIT_MARGIN = 0.5
 
 
 @dataclass(frozen=True)
@@ -312,18 +318,22 @@ class AbsoluteCompass:
         _, first = np.unique(ids[on_point], return_index=True)
         pick = on_point[np.sort(first)]
         xyz, sigma, rays = self._points3d.xyz[ids[pick]], self._points3d.sigma[ids[pick]], detections.rays[query][pick]
-        pose: Pose3D | None = None
+        pose: Pose3D | None = solve_pose3d(xyz, sigma, rays, detections.focal_px, prior=prior)
         if not detections.attitude_known and self.settings.use_pose6d:
             mount = detections.mount
-            pose = solve_pose6d(xyz, sigma, body_rays(rays, mount), detections.focal_px, mount_yaw=mount.yaw, prior=prior)
-            if pose is not None and pose.attitude is not None and pose.attitude_cov is not None:
-                change = np.array([pose.attitude[0] - mount.pitch, pose.attitude[1] - mount.roll])
-                if float(np.hypot(*change)) > MAX_TILT_CHANGE:
-                    return None  # no robot's camera tilts so: wrong matches agree on a pose
-                if mount_agrees(change, pose.attitude_cov):
-                    pose = None  # the mount's attitude is as good as known: the tighter 4-DOF pose
-        if pose is None:
-            pose = solve_pose3d(xyz, sigma, rays, detections.focal_px, prior=prior)
+            body = body_rays(rays, mount)
+            if not (
+                pose is not None
+                and pose.heading_std <= MAX_POSE_STD
+                and self._mount_fits(xyz, sigma, body, detections, pose, prior)
+            ):
+                free = solve_pose6d(xyz, sigma, body, detections.focal_px, mount_yaw=mount.yaw, prior=prior)
+                if free is not None and free.attitude is not None and free.attitude_cov is not None:
+                    change = np.array([free.attitude[0] - mount.pitch, free.attitude[1] - mount.roll])
+                    if float(np.hypot(*change)) > MAX_TILT_CHANGE:
+                        return None  # no robot's camera tilts so: wrong matches agree on a pose
+                    if not mount_agrees(change, free.attitude_cov):
+                        pose = free  # else the mount's attitude is as good as known: the tighter 4-DOF pose
         if pose is None or pose.heading_std > MAX_POSE_STD:
             return None
         area = self._recording.area() if self._recording is not None else None
@@ -334,6 +344,23 @@ class AbsoluteCompass:
             pose.heading, pose.confidence, estimate.matches, float(pose.inliers.sum()), pose.heading_std, p_side, "pose3d"
         )
         return answer, (float(pose.centre[0]), float(pose.centre[1])), pose.cov[1:3, 1:3], "pose3d"
+
+    @staticmethod
+    def _mount_fits(
+        xyz: NDArray[np.float64],
+        sigma: NDArray[np.float64],
+        body: NDArray[np.float64],
+        detections: Detections,
+        level: Pose3D,
+        prior: tuple[float, float, float] | None,
+    ) -> bool:
+        """Whether the gravity-aware pose ``level`` (the mount's attitude assumed) is what the
+        six-degree-of-freedom solve would hand back to: one Gauss-Newton step from it
+        (:func:`~viscompass.absolute.pose6d.attitude_step`) moves the attitude by less than
+        :data:`MOUNT_FIT_MARGIN` of :func:`mount_agrees`'s bounds. Then the 6-DOF RANSAC and
+        refinement are skipped; near or past the bounds they decide as before."""
+        step = attitude_step(xyz, sigma, body, detections.focal_px, level, detections.mount, prior)
+        return step is not None and mount_agrees(step[0], step[1], MOUNT_FIT_MARGIN)
 
     def _landmark_answer(
         self,
@@ -382,14 +409,15 @@ class AbsoluteCompass:
         return math.hypot(estimate.heading_std, shift)
 
 
-def mount_agrees(change: NDArray[np.float64], cov: NDArray[np.float64]) -> bool:
+def mount_agrees(change: NDArray[np.float64], cov: NDArray[np.float64], margin: float = 1.0) -> bool:
     """Whether a solved attitude's difference ``change`` (pitch, roll; rad) from the mount's is
     within :data:`TILT_AGREEMENT` or within 2 sigma of its covariance ``cov`` (2x2): then the
-    mount's attitude explains the view as well, and the gravity-aware pose uses it."""
-    if float(np.hypot(*change)) <= TILT_AGREEMENT:
+    mount's attitude explains the view as well, and the gravity-aware pose uses it. ``margin``
+    scales both bounds (``margin`` x 0.5 degree, ``margin`` x 2 sigma)."""
+    if float(np.hypot(*change)) <= margin * TILT_AGREEMENT:
         return True
     try:
-        return float(change @ np.linalg.solve(cov + 1e-12 * np.eye(2), change)) <= 4.0
+        return float(change @ np.linalg.solve(cov + 1e-12 * np.eye(2), change)) <= (2.0 * margin) ** 2
     except np.linalg.LinAlgError:
         return False
 

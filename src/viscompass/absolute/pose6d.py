@@ -37,7 +37,16 @@ from numpy.typing import NDArray
 
 from ..camera import CameraMount, rotation_zyx
 from ..geometry import wrap_2pi
-from .pose3d import EVIDENCE_SCALE, GEOMETRY_SCALE, INLIER_PX, MIN_INLIERS, PIXEL_SIGMA, Pose3D, refine, tangent_basis
+from .pose3d import (
+    EVIDENCE_SCALE,
+    GEOMETRY_SCALE,
+    INLIER_PX,
+    MIN_INLIERS,
+    PIXEL_SIGMA,
+    Pose3D,
+    refine,
+    tangent_basis,
+)
 
 #: Camera body axes (x fwd, y left, z up) from optical axes (x right, y down, z fwd).
 OPTICAL_TO_BODY = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
@@ -171,23 +180,9 @@ def solve_pose6d(
             break
         inl = again
     res, jac = _residuals6(np.concatenate([np.zeros(3), centre]), rotation, xyz[inl], e1[inl], e2[inl], sigma[inl], prior)
-    normal = jac.T @ jac
-    if np.linalg.cond(normal) > 1e12:
+    full = pose_covariance(rotation, res, jac, int(inl.sum()))
+    if full is None:
         return None
-    cov6 = np.linalg.inv(normal)
-    scale = 1.4826 * float(np.median(np.abs(res[: 2 * int(inl.sum())])))  # robust sigma of the normalised ray residuals
-    cov6 *= max(1.0, scale**2)
-    grad = np.zeros((6, 6))  # d (heading, x, y, z, pitch, roll) / d (w, C), first order
-    step = 1e-6
-    for k in range(3):
-        dw = np.zeros(3)
-        dw[k] = step
-        plus, minus = exp_so3(dw) @ rotation, exp_so3(-dw) @ rotation
-        grad[0, k] = (heading_of(plus) - heading_of(minus)) / (2 * step)
-        a, b = CameraMount.from_rotation(plus), CameraMount.from_rotation(minus)
-        grad[4:, k] = (np.array([a.pitch, a.roll]) - np.array([b.pitch, b.roll])) / (2 * step)
-    grad[1:4, 3:] = np.eye(3)
-    full = grad @ cov6 @ grad.T
     cov = full[:4, :4]
     heading_std = math.sqrt(max(0.0, float(cov[0, 0])))
     extra = int(inl.sum()) - 3
@@ -202,6 +197,70 @@ def solve_pose6d(
         attitude=(mount.pitch, mount.roll),
         attitude_cov=full[4:, 4:],
     )
+
+
+def pose_covariance(
+    rotation: NDArray[np.float64], res: NDArray[np.float64], jac: NDArray[np.float64], n_inliers: int
+) -> NDArray[np.float64] | None:
+    """The 6x6 covariance of ``(heading, x, y, z, pitch, roll)`` from the normalised residuals
+    and Jacobian of :func:`_residuals6` at ``rotation``: ``(J^T J)^-1`` scaled by the robust
+    variance factor, propagated through the angles' gradients in ``w`` (first order); ``None``
+    for a singular geometry."""
+    normal = jac.T @ jac
+    if np.linalg.cond(normal) > 1e12:
+        return None
+    cov6 = np.linalg.inv(normal)
+    scale = 1.4826 * float(np.median(np.abs(res[: 2 * n_inliers])))  # robust sigma of the normalised ray residuals
+    cov6 *= max(1.0, scale**2)
+    grad = np.zeros((6, 6))  # d (heading, x, y, z, pitch, roll) / d (w, C), first order
+    step = 1e-6
+    for k in range(3):
+        dw = np.zeros(3)
+        dw[k] = step
+        plus, minus = exp_so3(dw) @ rotation, exp_so3(-dw) @ rotation
+        grad[0, k] = (heading_of(plus) - heading_of(minus)) / (2 * step)
+        a, b = CameraMount.from_rotation(plus), CameraMount.from_rotation(minus)
+        grad[4:, k] = (np.array([a.pitch, a.roll]) - np.array([b.pitch, b.roll])) / (2 * step)
+    grad[1:4, 3:] = np.eye(3)
+    return np.asarray(grad @ cov6 @ grad.T)
+
+
+def attitude_step(
+    xyz: NDArray[np.float64],
+    point_sigma: NDArray[np.float64],
+    rays: NDArray[np.float64],
+    focal_px: float,
+    level: Pose3D,
+    mount: CameraMount,
+    prior: tuple[float, float, float] | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """The attitude change from the mount's (pitch, roll; rad) and its 2x2 covariance that the
+    six-degree-of-freedom refinement would make from a gravity-aware pose ``level`` (solved
+    with the mount's attitude), predicted by one Gauss-Newton step on ``level``'s inliers (plain
+    least squares: they lie within the RANSAC threshold, so without the robust loss).
+
+    The step starts where the four-unknown fit ends, so heading and centre are already at their
+    optimum and the step is the tilt the residuals ask for; the covariance is that of
+    :func:`solve_pose6d` (robust variance factor of the residuals after the step, predicted
+    linearly). One residual evaluation instead of a RANSAC and its refinements: it tells a
+    frame whose attitude is the mount's without solving six unknowns. ``rays`` are body-frame
+    rays (:func:`body_rays`); ``None`` for a singular geometry.
+    """
+    inl = level.inliers
+    rotation = rotation_zyx(level.heading + mount.yaw, mount.pitch, mount.roll)
+    centre = np.asarray(level.centre, dtype=np.float64)
+    sigma = np.sqrt((PIXEL_SIGMA / focal_px) ** 2 + (point_sigma / np.maximum(np.linalg.norm(xyz - centre, axis=1), 1e-3)) ** 2)
+    e1, e2 = tangent_basis(rays[inl])
+    res, jac = _residuals6(np.concatenate([np.zeros(3), centre]), rotation, xyz[inl], e1, e2, sigma[inl], prior)
+    step = np.asarray(
+        np.linalg.lstsq(jac, -res, rcond=None)[0], dtype=np.float64
+    )  # the inliers are within the RANSAC threshold: no robust loss
+    moved = exp_so3(step[:3]) @ rotation
+    full = pose_covariance(moved, res + jac @ step, jac, int(inl.sum()))
+    if full is None:
+        return None
+    solved = CameraMount.from_rotation(moved)
+    return np.array([solved.pitch - mount.pitch, solved.roll - mount.roll]), full[4:, 4:]
 
 
 def _residuals6(
