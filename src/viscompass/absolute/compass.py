@@ -31,8 +31,8 @@ from .estimators import (
     vote_estimate,
 )
 from .feature_map import FeatureMap, with_attitude
-from .pose3d import Pose3D, solve_pose3d, triangulate_tracks
-from .pose6d import attitude_step, body_rays, solve_pose6d
+from .pose3d import MIN_INLIERS, Pose3D, solve_pose3d, triangulate_tracks
+from .pose6d import attitude_step, body_rays, ransac_pnp, solve_pose6d
 from .pose_estimator import VERIFIED_INLIERS, PoseAnswer, solve_pose
 
 ESTIMATORS = ("default", "seed")
@@ -54,6 +54,11 @@ TILT_AGREEMENT = math.radians(0.5)
 #: solve on views at the mount's attitude, and it understates the Mahalanobis distance by up
 #: to 3x where the tilt is large; half the bounds never skipped a view the full solve refused.
 MOUNT_FIT_MARGIN = 0.5
+#: A frame whose 6-DOF RANSAC tilt (before refinement) is further than this from the mount's
+#: (rad) goes straight to the 6-DOF refinement (a hand-held photograph): trying the gravity-aware
+#: pose first would only cost its RANSAC. Measured: 98 % of the rendered hall's level views are
+#: within it (median 0.07, 95th percentile 0.47 degree). Past it a frame takes the 6-DOF-first path exactly.
+RANSAC_LEVEL = math.radians(1.0)
 
 
 @dataclass(frozen=True)
@@ -318,22 +323,12 @@ class AbsoluteCompass:
         _, first = np.unique(ids[on_point], return_index=True)
         pick = on_point[np.sort(first)]
         xyz, sigma, rays = self._points3d.xyz[ids[pick]], self._points3d.sigma[ids[pick]], detections.rays[query][pick]
-        pose: Pose3D | None = solve_pose3d(xyz, sigma, rays, detections.focal_px, prior=prior)
-        if not detections.attitude_known and self.settings.use_pose6d:
-            mount = detections.mount
-            body = body_rays(rays, mount)
-            if not (
-                pose is not None
-                and pose.heading_std <= MAX_POSE_STD
-                and self._mount_fits(xyz, sigma, body, detections, pose, prior)
-            ):
-                free = solve_pose6d(xyz, sigma, body, detections.focal_px, mount_yaw=mount.yaw, prior=prior)
-                if free is not None and free.attitude is not None and free.attitude_cov is not None:
-                    change = np.array([free.attitude[0] - mount.pitch, free.attitude[1] - mount.roll])
-                    if float(np.hypot(*change)) > MAX_TILT_CHANGE:
-                        return None  # no robot's camera tilts so: wrong matches agree on a pose
-                    if not mount_agrees(change, free.attitude_cov):
-                        pose = free  # else the mount's attitude is as good as known: the tighter 4-DOF pose
+        if detections.attitude_known or not self.settings.use_pose6d:
+            pose = solve_pose3d(xyz, sigma, rays, detections.focal_px, prior=prior)
+        else:
+            pose, refused = self._pose_of_unknown_attitude(xyz, sigma, rays, detections, prior)
+            if refused:
+                return None  # no robot's camera tilts so: wrong matches agree on a pose
         if pose is None or pose.heading_std > MAX_POSE_STD:
             return None
         area = self._recording.area() if self._recording is not None else None
@@ -344,6 +339,46 @@ class AbsoluteCompass:
             pose.heading, pose.confidence, estimate.matches, float(pose.inliers.sum()), pose.heading_std, p_side, "pose3d"
         )
         return answer, (float(pose.centre[0]), float(pose.centre[1])), pose.cov[1:3, 1:3], "pose3d"
+
+    def _pose_of_unknown_attitude(
+        self,
+        xyz: NDArray[np.float64],
+        sigma: NDArray[np.float64],
+        rays: NDArray[np.float64],
+        detections: Detections,
+        prior: tuple[float, float, float] | None,
+    ) -> tuple[Pose3D | None, bool]:
+        """The 3-D pose of a frame without its own attitude, and whether it was refused (the
+        6-DOF solve found a tilt past :data:`MAX_TILT_CHANGE`: wrong matches agreed).
+
+        The 6-DOF solve (:func:`solve_pose6d`) decides: a tilt within :func:`mount_agrees` of
+        the mount's hands back to the tighter gravity-aware pose. A frame whose RANSAC tilt is
+        within :data:`RANSAC_LEVEL` of the mount's (a robot's, nearly always) tries that pose
+        first and skips the 6-DOF refinement when one Gauss-Newton step from it stays within
+        :data:`MOUNT_FIT_MARGIN` of those bounds (:meth:`_mount_fits`)."""
+        mount, focal = detections.mount, detections.focal_px
+        body = body_rays(rays, mount)
+        found = ransac_pnp(xyz, body, focal) if len(xyz) >= MIN_INLIERS else None
+        if found is None:  # no 6-DOF pose: the gravity-aware one, as the 6-DOF solve would hand back
+            return solve_pose3d(xyz, sigma, rays, focal, prior=prior), False
+        solved = CameraMount.from_rotation(found[0])
+        tried = float(np.hypot(solved.pitch - mount.pitch, solved.roll - mount.roll)) <= RANSAC_LEVEL
+        level = solve_pose3d(xyz, sigma, rays, focal, prior=prior) if tried else None
+        if (
+            level is not None
+            and level.heading_std <= MAX_POSE_STD
+            and self._mount_fits(xyz, sigma, body, detections, level, prior)
+        ):
+            return level, False
+        free = solve_pose6d(xyz, sigma, body, focal, mount_yaw=mount.yaw, prior=prior, found=found)
+        if free is not None and free.attitude is not None and free.attitude_cov is not None:
+            change = np.array([free.attitude[0] - mount.pitch, free.attitude[1] - mount.roll])
+            if float(np.hypot(*change)) > MAX_TILT_CHANGE:
+                return None, True
+            if not mount_agrees(change, free.attitude_cov):
+                return free, False
+        # the mount's attitude is as good as known: the tighter 4-DOF pose
+        return (level if tried else solve_pose3d(xyz, sigma, rays, focal, prior=prior)), False
 
     @staticmethod
     def _mount_fits(

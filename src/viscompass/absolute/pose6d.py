@@ -127,6 +127,7 @@ def solve_pose6d(
     prior: tuple[float, float, float] | None = None,
     solver: str = "sqpnp",
     seed: int = 0,
+    found: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]] | None = None,
 ) -> Pose3D | None:
     """Heading, centre and attitude of a camera from rays to known 3-D points (see the module docstring).
 
@@ -148,6 +149,8 @@ def solve_pose6d(
         The RANSAC of :func:`ransac_pnp` (one of :data:`SOLVERS`).
     seed : int, optional
         Seed of OpenCV's sampler (answers are reproducible).
+    found : tuple, optional
+        :func:`ransac_pnp`'s answer for these inputs, when already computed (it is not run again).
 
     Returns
     -------
@@ -161,7 +164,7 @@ def solve_pose6d(
     if len(xyz) < MIN_INLIERS:
         return None
     thr = INLIER_PX / focal_px
-    found = ransac_pnp(xyz, rays, focal_px, solver, seed)
+    found = ransac_pnp(xyz, rays, focal_px, solver, seed) if found is None else found
     if found is None:
         return None
     rotation, centre, inl = found
