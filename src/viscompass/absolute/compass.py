@@ -49,15 +49,14 @@ MAX_TILT_CHANGE = math.radians(30.0)
 #: tilts a six-degree-of-freedom pose by a few tenths of a degree.
 TILT_AGREEMENT = math.radians(0.5)
 #: The share of :func:`mount_agrees`'s bounds within which a one-step prediction of the 6-DOF
-#: attitude (:func:`~viscompass.absolute.pose6d.attitude_step`) skips the 6-DOF solve. Measured
-#: (``benchmarks/README.md``, pose6d shortcut): the prediction is within 0.12 degree of the full
-#: solve on views at the mount's attitude, and it understates the Mahalanobis distance by up
-#: to 3x where the tilt is large; half the bounds never skipped a view the full solve refused.
+#: attitude (:func:`~viscompass.absolute.pose6d.attitude_step`) skips the 6-DOF refinement. The
+#: step is within 0.03 degree of the full solve near the mount's attitude but falls short on
+#: large tilts, hence half the bounds (``docs/pose3d.md``, ``benchmarks/pose6d_shortcut.py``).
 MOUNT_FIT_MARGIN = 0.5
 #: A frame whose 6-DOF RANSAC tilt (before refinement) is further than this from the mount's
 #: (rad) goes straight to the 6-DOF refinement (a hand-held photograph): trying the gravity-aware
-#: pose first would only cost its RANSAC. Measured: 98 % of the rendered hall's level views are
-#: within it (median 0.07, 95th percentile 0.47 degree). Past it a frame takes the 6-DOF-first path exactly.
+#: pose first would only cost its solve. Measured: 98 % of the rendered hall's level views are
+#: within it (median 0.07, 95th percentile 0.47 degree). Past it a frame takes the 6-DOF path.
 RANSAC_LEVEL = math.radians(1.0)
 
 
@@ -392,8 +391,8 @@ class AbsoluteCompass:
         """Whether the gravity-aware pose ``level`` (the mount's attitude assumed) is what the
         six-degree-of-freedom solve would hand back to: one Gauss-Newton step from it
         (:func:`~viscompass.absolute.pose6d.attitude_step`) moves the attitude by less than
-        :data:`MOUNT_FIT_MARGIN` of :func:`mount_agrees`'s bounds. Then the 6-DOF RANSAC and
-        refinement are skipped; near or past the bounds they decide as before."""
+        :data:`MOUNT_FIT_MARGIN` of :func:`mount_agrees`'s bounds. Then the 6-DOF refinement
+        is skipped; near or past the bounds it decides as before."""
         step = attitude_step(xyz, sigma, body, detections.focal_px, level, detections.mount, prior)
         return step is not None and mount_agrees(step[0], step[1], MOUNT_FIT_MARGIN)
 
