@@ -208,11 +208,12 @@ def test_a_tilted_view_without_its_attitude_is_solved_in_six_degrees_of_freedom(
 def test_a_view_at_the_mount_attitude_skips_the_six_dof_solve(hall, compass, monkeypatch):
     """Without its attitude, a level view's one-step tilt check keeps the gravity-aware pose
     (the answer the 6-DOF solve would hand back to) and never runs the 6-DOF solve; a view
-    tilted 6.7 degrees still does."""
+    tilted 6.7 degrees goes to it without trying the gravity-aware pose."""
     scene, camera = hall
-    calls = []
-    solve = compass_module.solve_pose6d
+    calls, level_calls = [], []
+    solve, solve_level = compass_module.solve_pose6d, compass_module.solve_pose3d
     monkeypatch.setattr(compass_module, "solve_pose6d", lambda *a, **k: calls.append(1) or solve(*a, **k))
+    monkeypatch.setattr(compass_module, "solve_pose3d", lambda *a, **k: level_calls.append(1) or solve_level(*a, **k))
     x, y, h = 1.0, -0.5, math.radians(30.0)
     level_image = scene.render(camera, x, y, h)
     free, level = compass().predict(level_image), compass(use_pose6d=False).predict(level_image)
@@ -220,7 +221,9 @@ def test_a_view_at_the_mount_attitude_skips_the_six_dof_solve(hall, compass, mon
     assert free.heading == level.heading and free.estimate.heading_std == level.estimate.heading_std
     assert abs(math.degrees(float(angle_diff(free.heading, h)))) < 1.0
     tilted = scene.render(camera.with_mount(CameraMount(pitch=math.radians(6.0), roll=math.radians(3.0))), x, y, h)
+    level_calls.clear()
     assert compass().predict(tilted).method == "pose3d" and len(calls) == 1
+    assert not level_calls  # its RANSAC tilt is past RANSAC_LEVEL: the 6-DOF refinement at once
 
 
 def test_an_implausible_tilt_falls_back_to_the_planar_pose(hall, five_position_map, monkeypatch):
