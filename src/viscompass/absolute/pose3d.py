@@ -408,7 +408,7 @@ def refine(f: Residuals, p: NDArray[np.float64], iterations: int = 8, scale: flo
         wj = jac * (1.0 / (1.0 + (r / scale) ** 2))[:, None]
         a = wj.T @ jac
         damped = a + lam * np.diag(np.diag(a) + 1e-12)
-        try:  # positive definite once damped: a Cholesky-free solve, ~5x a least-squares solve
+        try:  # positive definite once damped: a direct solve, ~5x faster than least squares
             step = np.linalg.solve(damped, -(wj.T @ r))
         except np.linalg.LinAlgError:
             step = np.linalg.lstsq(damped, -(wj.T @ r), rcond=None)[0]

@@ -37,16 +37,7 @@ from numpy.typing import NDArray
 
 from ..camera import CameraMount, rotation_zyx
 from ..geometry import wrap_2pi
-from .pose3d import (
-    EVIDENCE_SCALE,
-    GEOMETRY_SCALE,
-    INLIER_PX,
-    MIN_INLIERS,
-    PIXEL_SIGMA,
-    Pose3D,
-    refine,
-    tangent_basis,
-)
+from .pose3d import EVIDENCE_SCALE, GEOMETRY_SCALE, INLIER_PX, MIN_INLIERS, PIXEL_SIGMA, Pose3D, refine, tangent_basis
 
 #: Camera body axes (x fwd, y left, z up) from optical axes (x right, y down, z fwd).
 OPTICAL_TO_BODY = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
@@ -245,8 +236,8 @@ def attitude_step(
     The step starts where the four-unknown fit ends, so heading and centre are already at their
     optimum and the step is the tilt the residuals ask for; the covariance is that of
     :func:`solve_pose6d` (robust variance factor of the residuals after the step, predicted
-    linearly). One residual evaluation instead of a RANSAC and its refinements: it tells a
-    frame whose attitude is the mount's without solving six unknowns. ``rays`` are body-frame
+    linearly). One residual evaluation instead of the 6-DOF refinements: it tells a frame
+    whose attitude is the mount's without solving six unknowns. ``rays`` are body-frame
     rays (:func:`body_rays`); ``None`` for a singular geometry.
     """
     inl = level.inliers
