@@ -31,8 +31,8 @@ from .estimators import (
     vote_estimate,
 )
 from .feature_map import FeatureMap, with_attitude
-from .pose3d import Pose3D, solve_pose3d, triangulate_tracks
-from .pose6d import body_rays, solve_pose6d
+from .pose3d import MIN_INLIERS, Pose3D, solve_pose3d, triangulate_tracks
+from .pose6d import attitude_step, body_rays, ransac_pnp, solve_pose6d
 from .pose_estimator import VERIFIED_INLIERS, PoseAnswer, solve_pose
 
 ESTIMATORS = ("default", "seed")
@@ -48,6 +48,16 @@ MAX_TILT_CHANGE = math.radians(30.0)
 #: A solved attitude this close to the mount's (rad) is the mount's: camera-model error alone
 #: tilts a six-degree-of-freedom pose by a few tenths of a degree.
 TILT_AGREEMENT = math.radians(0.5)
+#: The share of :func:`mount_agrees`'s bounds within which a one-step prediction of the 6-DOF
+#: attitude (:func:`~viscompass.absolute.pose6d.attitude_step`) skips the 6-DOF refinement. The
+#: step is within 0.03 degree of the full solve near the mount's attitude but falls short on
+#: large tilts, hence half the bounds (``docs/pose3d.md``, ``benchmarks/pose6d_shortcut.py``).
+MOUNT_FIT_MARGIN = 0.5
+#: A frame whose 6-DOF RANSAC tilt (before refinement) is further than this from the mount's
+#: (rad) goes straight to the 6-DOF refinement (a hand-held photograph): trying the gravity-aware
+#: pose first would only cost its solve. Measured: 98 % of the rendered hall's level views are
+#: within it (median 0.07, 95th percentile 0.47 degree). Past it a frame takes the 6-DOF path.
+RANSAC_LEVEL = math.radians(1.0)
 
 
 @dataclass(frozen=True)
@@ -313,18 +323,12 @@ class AbsoluteCompass:
         _, first = np.unique(ids[on_point], return_index=True)
         pick = on_point[np.sort(first)]
         xyz, sigma, rays = self._points3d.xyz[ids[pick]], self._points3d.sigma[ids[pick]], detections.rays[query][pick]
-        pose: Pose3D | None = None
-        if not detections.attitude_known and self.settings.use_pose6d:
-            mount = detections.mount
-            pose = solve_pose6d(xyz, sigma, body_rays(rays, mount), detections.focal_px, mount_yaw=mount.yaw, prior=prior)
-            if pose is not None and pose.attitude is not None and pose.attitude_cov is not None:
-                change = np.array([pose.attitude[0] - mount.pitch, pose.attitude[1] - mount.roll])
-                if float(np.hypot(*change)) > MAX_TILT_CHANGE:
-                    return None  # no robot's camera tilts so: wrong matches agree on a pose
-                if mount_agrees(change, pose.attitude_cov):
-                    pose = None  # the mount's attitude is as good as known: the tighter 4-DOF pose
-        if pose is None:
+        if detections.attitude_known or not self.settings.use_pose6d:
             pose = solve_pose3d(xyz, sigma, rays, detections.focal_px, prior=prior)
+        else:
+            pose, refused = self._pose_of_unknown_attitude(xyz, sigma, rays, detections, prior)
+            if refused:
+                return None  # no robot's camera tilts so: wrong matches agree on a pose
         if pose is None or pose.heading_std > MAX_POSE_STD:
             return None
         area = self._recording.area() if self._recording is not None else None
@@ -335,6 +339,63 @@ class AbsoluteCompass:
             pose.heading, pose.confidence, estimate.matches, float(pose.inliers.sum()), pose.heading_std, p_side, "pose3d"
         )
         return answer, (float(pose.centre[0]), float(pose.centre[1])), pose.cov[1:3, 1:3], "pose3d"
+
+    def _pose_of_unknown_attitude(
+        self,
+        xyz: NDArray[np.float64],
+        sigma: NDArray[np.float64],
+        rays: NDArray[np.float64],
+        detections: Detections,
+        prior: tuple[float, float, float] | None,
+    ) -> tuple[Pose3D | None, bool]:
+        """The 3-D pose of a frame without its own attitude, and whether it was refused (the
+        6-DOF solve found a tilt past :data:`MAX_TILT_CHANGE`: wrong matches agreed).
+
+        The 6-DOF solve (:func:`solve_pose6d`) decides: a tilt within :func:`mount_agrees` of
+        the mount's hands back to the tighter gravity-aware pose. A frame whose RANSAC tilt is
+        within :data:`RANSAC_LEVEL` of the mount's (a robot's, nearly always) tries that pose
+        first and skips the 6-DOF refinement when one Gauss-Newton step from it stays within
+        :data:`MOUNT_FIT_MARGIN` of those bounds (:meth:`_mount_fits`)."""
+        mount, focal = detections.mount, detections.focal_px
+        body = body_rays(rays, mount)
+        found = ransac_pnp(xyz, body, focal) if len(xyz) >= MIN_INLIERS else None
+        if found is None:  # no 6-DOF pose: the gravity-aware one, as the 6-DOF solve would hand back
+            return solve_pose3d(xyz, sigma, rays, focal, prior=prior), False
+        solved = CameraMount.from_rotation(found[0])
+        tried = float(np.hypot(solved.pitch - mount.pitch, solved.roll - mount.roll)) <= RANSAC_LEVEL
+        level = solve_pose3d(xyz, sigma, rays, focal, prior=prior) if tried else None
+        if (
+            level is not None
+            and level.heading_std <= MAX_POSE_STD
+            and self._mount_fits(xyz, sigma, body, detections, level, prior)
+        ):
+            return level, False
+        free = solve_pose6d(xyz, sigma, body, focal, mount_yaw=mount.yaw, prior=prior, found=found)
+        if free is not None and free.attitude is not None and free.attitude_cov is not None:
+            change = np.array([free.attitude[0] - mount.pitch, free.attitude[1] - mount.roll])
+            if float(np.hypot(*change)) > MAX_TILT_CHANGE:
+                return None, True
+            if not mount_agrees(change, free.attitude_cov):
+                return free, False
+        # the mount's attitude is as good as known: the tighter 4-DOF pose
+        return (level if tried else solve_pose3d(xyz, sigma, rays, focal, prior=prior)), False
+
+    @staticmethod
+    def _mount_fits(
+        xyz: NDArray[np.float64],
+        sigma: NDArray[np.float64],
+        body: NDArray[np.float64],
+        detections: Detections,
+        level: Pose3D,
+        prior: tuple[float, float, float] | None,
+    ) -> bool:
+        """Whether the gravity-aware pose ``level`` (the mount's attitude assumed) is what the
+        six-degree-of-freedom solve would hand back to: one Gauss-Newton step from it
+        (:func:`~viscompass.absolute.pose6d.attitude_step`) moves the attitude by less than
+        :data:`MOUNT_FIT_MARGIN` of :func:`mount_agrees`'s bounds. Then the 6-DOF refinement
+        is skipped; near or past the bounds it decides as before."""
+        step = attitude_step(xyz, sigma, body, detections.focal_px, level, detections.mount, prior)
+        return step is not None and mount_agrees(step[0], step[1], MOUNT_FIT_MARGIN)
 
     def _landmark_answer(
         self,
@@ -383,14 +444,15 @@ class AbsoluteCompass:
         return math.hypot(estimate.heading_std, shift)
 
 
-def mount_agrees(change: NDArray[np.float64], cov: NDArray[np.float64]) -> bool:
+def mount_agrees(change: NDArray[np.float64], cov: NDArray[np.float64], margin: float = 1.0) -> bool:
     """Whether a solved attitude's difference ``change`` (pitch, roll; rad) from the mount's is
     within :data:`TILT_AGREEMENT` or within 2 sigma of its covariance ``cov`` (2x2): then the
-    mount's attitude explains the view as well, and the gravity-aware pose uses it."""
-    if float(np.hypot(*change)) <= TILT_AGREEMENT:
+    mount's attitude explains the view as well, and the gravity-aware pose uses it. ``margin``
+    scales both bounds (``margin`` x 0.5 degree, ``margin`` x 2 sigma)."""
+    if float(np.hypot(*change)) <= margin * TILT_AGREEMENT:
         return True
     try:
-        return float(change @ np.linalg.solve(cov + 1e-12 * np.eye(2), change)) <= 4.0
+        return float(change @ np.linalg.solve(cov + 1e-12 * np.eye(2), change)) <= (2.0 * margin) ** 2
     except np.linalg.LinAlgError:
         return False
 

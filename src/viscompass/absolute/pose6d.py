@@ -47,19 +47,6 @@ RANSAC_ITERATIONS = 1000
 RANSAC_CONFIDENCE = 0.999
 
 
-def skew(v: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Cross-product matrices ``[v]_x`` of vectors (..., 3), shape (..., 3, 3)."""
-    z = np.zeros_like(v[..., 0])
-    return np.stack(
-        [
-            np.stack([z, -v[..., 2], v[..., 1]], -1),
-            np.stack([v[..., 2], z, -v[..., 0]], -1),
-            np.stack([-v[..., 1], v[..., 0], z], -1),
-        ],
-        -2,
-    )
-
-
 def exp_so3(w: NDArray[np.float64]) -> NDArray[np.float64]:
     """Rotation matrix of a rotation vector (Rodrigues' formula)."""
     return np.asarray(cv2.Rodrigues(np.asarray(w, dtype=np.float64).reshape(3, 1))[0], dtype=np.float64)
@@ -131,6 +118,7 @@ def solve_pose6d(
     prior: tuple[float, float, float] | None = None,
     solver: str = "sqpnp",
     seed: int = 0,
+    found: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]] | None = None,
 ) -> Pose3D | None:
     """Heading, centre and attitude of a camera from rays to known 3-D points (see the module docstring).
 
@@ -152,6 +140,8 @@ def solve_pose6d(
         The RANSAC of :func:`ransac_pnp` (one of :data:`SOLVERS`).
     seed : int, optional
         Seed of OpenCV's sampler (answers are reproducible).
+    found : tuple, optional
+        :func:`ransac_pnp`'s answer for these inputs, when already computed (it is not run again).
 
     Returns
     -------
@@ -165,7 +155,7 @@ def solve_pose6d(
     if len(xyz) < MIN_INLIERS:
         return None
     thr = INLIER_PX / focal_px
-    found = ransac_pnp(xyz, rays, focal_px, solver, seed)
+    found = ransac_pnp(xyz, rays, focal_px, solver, seed) if found is None else found
     if found is None:
         return None
     rotation, centre, inl = found
@@ -184,23 +174,9 @@ def solve_pose6d(
             break
         inl = again
     res, jac = _residuals6(np.concatenate([np.zeros(3), centre]), rotation, xyz[inl], e1[inl], e2[inl], sigma[inl], prior)
-    normal = jac.T @ jac
-    if np.linalg.cond(normal) > 1e12:
+    full = pose_covariance(rotation, res, jac, int(inl.sum()))
+    if full is None:
         return None
-    cov6 = np.linalg.inv(normal)
-    scale = 1.4826 * float(np.median(np.abs(res[: 2 * int(inl.sum())])))  # robust sigma of the normalised ray residuals
-    cov6 *= max(1.0, scale**2)
-    grad = np.zeros((6, 6))  # d (heading, x, y, z, pitch, roll) / d (w, C), first order
-    step = 1e-6
-    for k in range(3):
-        dw = np.zeros(3)
-        dw[k] = step
-        plus, minus = exp_so3(dw) @ rotation, exp_so3(-dw) @ rotation
-        grad[0, k] = (heading_of(plus) - heading_of(minus)) / (2 * step)
-        a, b = CameraMount.from_rotation(plus), CameraMount.from_rotation(minus)
-        grad[4:, k] = (np.array([a.pitch, a.roll]) - np.array([b.pitch, b.roll])) / (2 * step)
-    grad[1:4, 3:] = np.eye(3)
-    full = grad @ cov6 @ grad.T
     cov = full[:4, :4]
     heading_std = math.sqrt(max(0.0, float(cov[0, 0])))
     extra = int(inl.sum()) - 3
@@ -217,6 +193,70 @@ def solve_pose6d(
     )
 
 
+def pose_covariance(
+    rotation: NDArray[np.float64], res: NDArray[np.float64], jac: NDArray[np.float64], n_inliers: int
+) -> NDArray[np.float64] | None:
+    """The 6x6 covariance of ``(heading, x, y, z, pitch, roll)`` from the normalised residuals
+    and Jacobian of :func:`_residuals6` at ``rotation``: ``(J^T J)^-1`` scaled by the robust
+    variance factor, propagated through the angles' gradients in ``w`` (first order); ``None``
+    for a singular geometry."""
+    normal = jac.T @ jac
+    if np.linalg.cond(normal) > 1e12:
+        return None
+    cov6 = np.linalg.inv(normal)
+    scale = 1.4826 * float(np.median(np.abs(res[: 2 * n_inliers])))  # robust sigma of the normalised ray residuals
+    cov6 *= max(1.0, scale**2)
+    grad = np.zeros((6, 6))  # d (heading, x, y, z, pitch, roll) / d (w, C), first order
+    step = 1e-6
+    for k in range(3):
+        dw = np.zeros(3)
+        dw[k] = step
+        plus, minus = exp_so3(dw) @ rotation, exp_so3(-dw) @ rotation
+        grad[0, k] = (heading_of(plus) - heading_of(minus)) / (2 * step)
+        a, b = CameraMount.from_rotation(plus), CameraMount.from_rotation(minus)
+        grad[4:, k] = (np.array([a.pitch, a.roll]) - np.array([b.pitch, b.roll])) / (2 * step)
+    grad[1:4, 3:] = np.eye(3)
+    return np.asarray(grad @ cov6 @ grad.T)
+
+
+def attitude_step(
+    xyz: NDArray[np.float64],
+    point_sigma: NDArray[np.float64],
+    rays: NDArray[np.float64],
+    focal_px: float,
+    level: Pose3D,
+    mount: CameraMount,
+    prior: tuple[float, float, float] | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """The attitude change from the mount's (pitch, roll; rad) and its 2x2 covariance that the
+    six-degree-of-freedom refinement would make from a gravity-aware pose ``level`` (solved
+    with the mount's attitude), predicted by one Gauss-Newton step on ``level``'s inliers (plain
+    least squares: they lie within the RANSAC threshold, so without the robust loss).
+
+    The step starts where the four-unknown fit ends, so heading and centre are already at their
+    optimum and the step is the tilt the residuals ask for; the covariance is that of
+    :func:`solve_pose6d` (robust variance factor of the residuals after the step, predicted
+    linearly). One residual evaluation instead of the 6-DOF refinements: it tells a frame
+    whose attitude is the mount's without solving six unknowns. ``rays`` are body-frame
+    rays (:func:`body_rays`); ``None`` for a singular geometry.
+    """
+    inl = level.inliers
+    rotation = rotation_zyx(level.heading + mount.yaw, mount.pitch, mount.roll)
+    centre = np.asarray(level.centre, dtype=np.float64)
+    sigma = np.sqrt((PIXEL_SIGMA / focal_px) ** 2 + (point_sigma / np.maximum(np.linalg.norm(xyz - centre, axis=1), 1e-3)) ** 2)
+    e1, e2 = tangent_basis(rays[inl])
+    res, jac = _residuals6(np.concatenate([np.zeros(3), centre]), rotation, xyz[inl], e1, e2, sigma[inl], prior)
+    step = np.asarray(
+        np.linalg.lstsq(jac, -res, rcond=None)[0], dtype=np.float64
+    )  # the inliers are within the RANSAC threshold: no robust loss
+    moved = exp_so3(step[:3]) @ rotation
+    full = pose_covariance(moved, res + jac @ step, jac, int(inl.sum()))
+    if full is None:
+        return None
+    solved = CameraMount.from_rotation(moved)
+    return np.array([solved.pitch - mount.pitch, solved.roll - mount.roll]), full[4:, 4:]
+
+
 def _residuals6(
     p: NDArray[np.float64],
     r0: NDArray[np.float64],
@@ -228,16 +268,20 @@ def _residuals6(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Normalised tangent-plane residuals of ``p = (w, C)``, ``R = exp([w]_x) R_0``, and their
     Jacobian (2N (+2), 6): ``q = R^T (X - C)``, ``dq/dw = R^T [X - C]_x`` (a rotation increment
-    on the left), ``dq/dC = -R^T``, ``du = (I - u u^T) / |q| dq``."""
+    on the left), ``dq/dC = -R^T``, ``du = (I - u u^T) / |q| dq``. With ``g = (e - (e.u) u) / |q|``
+    and ``a = R g`` a row is ``e^T du = (a x (X - C), -a)``: no (N, 3, 6) intermediate."""
     rotation = exp_so3(p[:3]) @ r0
     v = xyz - p[3:]
     q = v @ rotation
-    norm = np.maximum(np.linalg.norm(q, axis=1), 1e-12)
+    norm = np.maximum(np.sqrt(np.einsum("ij,ij->i", q, q)), 1e-12)
     u = q / norm[:, None]
-    r = np.concatenate([np.sum(u * e1, 1), np.sum(u * e2, 1)]) / np.tile(sigma, 2)
-    dq = np.concatenate([np.einsum("ji,njk->nik", rotation, skew(v)), np.broadcast_to(-rotation.T, (len(q), 3, 3))], axis=2)
-    du = (dq - u[:, :, None] * np.sum(u[:, :, None] * dq, axis=1)[:, None, :]) / norm[:, None, None]
-    jac = np.concatenate([np.sum(e1[:, :, None] * du, axis=1), np.sum(e2[:, :, None] * du, axis=1)]) / np.tile(sigma, 2)[:, None]
+    e = np.concatenate([e1, e2])  # (2N, 3): both tangent directions, stacked as the residuals
+    uu, vv = np.concatenate([u, u]), np.concatenate([v, v])
+    inv = 1.0 / np.tile(sigma, 2)
+    eu = np.einsum("ij,ij->i", e, uu)
+    g = (e - eu[:, None] * uu) * (inv / np.concatenate([norm, norm]))[:, None]
+    a = g @ rotation.T
+    r, jac = eu * inv, np.concatenate([np.cross(a, vv), -a], axis=1)
     if prior is None:
         return r, jac
     px, py, ps = prior
