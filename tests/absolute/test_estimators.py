@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from viscompass.absolute.estimators import (
+    CHANCE_STD,
     field_side_probability,
     robust_mode,
     seed_confidence,
@@ -155,9 +156,11 @@ def test_votes_of_chance_matches_give_no_confidence():
     rng = np.random.default_rng(4)
     estimates = [vote_estimate(rng.uniform(0, 2 * math.pi, int(rng.integers(5, 80)))) for _ in range(200)]
     assert np.mean(np.array([e.confidence for e in estimates]) <= 0.1) >= 0.99
-    # a peak no higher than chance matches reach is no answer, not a guess with confidence 0
-    # (the tilted views of benchmarks/moving_head.py answered so were mostly > 10 degrees off)
-    assert np.mean([e.heading is None for e in estimates]) >= 0.95
+    # a peak no higher than chance matches reach is a guess, and its std says so (the tilted
+    # views of benchmarks/moving_head.py answered with a 21-degree std were mostly > 10 degrees off)
+    assert np.mean([e.heading is None or e.heading_std >= CHANCE_STD for e in estimates]) >= 0.95
+    # ... but still an answer: on the five-position hall half of such guesses are within 45 degrees
+    assert sum(e.heading is not None and e.heading_std >= CHANCE_STD and e.confidence == 0.0 for e in estimates) >= 20
     strong = vote_estimate(np.r_[np.radians(30.0 + rng.normal(0, 0.5, 40)), rng.uniform(0, 2 * math.pi, 40)])
     assert strong.confidence > 0.9
 

@@ -39,6 +39,7 @@ DEFAULT_EVIDENCE_SCALE = 6.0
 #: Error floor of the default estimator's heading standard deviation (rad): camera-model
 #: error, tilt and parallax make single-frame errors correlated, so they do not average away.
 DEFAULT_STD_FLOOR = math.radians(1.0)
+CHANCE_STD = math.pi / math.sqrt(3.0)  # the std of a direction uniform on the circle
 _HIST_BIN = math.radians(0.5)
 _N_BINS = 720
 
@@ -391,11 +392,13 @@ def vote_estimate(
     Returns
     -------
     HeadingEstimate
-        Heading in ``[0, 2*pi)``; no answer for fewer than 2 votes, when no two votes agree
-        within the kernel, or when the mode's inliers ``m`` are no more than ``m_chance``: such a
-        peak is what matches of another scene reach, its confidence would be 0 and its heading
-        a guess (measured: 14 of the 15 such answers of tilted views on the moving-head
-        benchmark were more than 10 degrees off, with a heading std of about 21 degrees).
+        Heading in ``[0, 2*pi)``; no answer for fewer than 2 votes or when no two votes agree
+        within the kernel. When the mode's inliers ``m`` are no more than ``m_chance`` the peak is
+        what matches of another scene reach: the confidence is 0 and the heading std at least
+        ``CHANCE_STD`` (a direction uniform on the circle), since the heading is a guess
+        (measured: on the five-position hall half of such answers are within 45 degrees; on the
+        tilted views of the moving-head benchmark 14 of 15 were more than 10 degrees off, with a
+        std of about 21 degrees before this floor).
 
     Raises
     ------
@@ -440,7 +443,7 @@ def vote_estimate(
     m = float(counted.sum())
     agreeing = int(np.sum((np.abs(r) < w) & (evidence_prior > 0)))
     m_chance = chance_peak(evidence_prior, w)
-    if agreeing < 2 or m <= 0.0 or m <= m_chance:  # no two votes agree, or no more than chance matches do
+    if agreeing < 2 or m <= 0.0:  # no two votes agree within the window
         return HeadingEstimate.none(n, "default")
     density = vote_density(v, w, evidence_prior)
     far = np.abs(angle_diff(_CENTRES, mode)) >= max(2.0 * w, rival_distance)
@@ -450,6 +453,8 @@ def vote_estimate(
     confidence = float(evidence * dominance)
     spread_w = math.sqrt(float((counted * r**2).sum()) / m)
     std = float(np.linalg.norm([spread_w / math.sqrt(m), std_floor, 0.5 * spread_w]))
+    if m <= m_chance:  # a peak chance matches reach: the heading is a guess, and says so
+        std = max(std, CHANCE_STD)
     return HeadingEstimate(
         heading=mode,
         confidence=confidence,
