@@ -166,7 +166,7 @@ def _contrast(gray: NDArray[np.uint8], std: float) -> tuple[float, float] | None
 
 
 def _stretch(gray: NDArray[np.uint8], contrast: tuple[float, float]) -> NDArray[np.uint8]:
-    return cv2.convertScaleAbs(gray, alpha=contrast[0], beta=contrast[1])
+    return cv2.convertScaleAbs(gray, alpha=contrast[0], beta=contrast[1]).astype(np.uint8, copy=False)
 
 
 class LevelMean:
