@@ -165,14 +165,16 @@ class Run:
         return json.loads(Path(self.spec.out).read_text()), json.loads((self.work / "stats.json").read_text())
 
 
-def _start(interop, loopback_network, transport: str, compressed: bool, domain: int, imu: bool = False) -> Run:
+def _start(
+    interop, loopback_network, transport: str, compressed: bool, domain: int, imu: bool = False, rate_hz: float = 0.0
+) -> Run:
     """Start the node and the peer. The rclpy node also gets ``--domain-id`` against another
     ``ROS_DOMAIN_ID`` in its environment (the peer is on the given one), ``--ros-args`` (the
     compressed parameter, a node name) and SIGINT, the DDS node SIGTERM. With ``imu`` the peer
     publishes a 200 Hz IMU and the node fuses it (the topics in the parameters file for the DDS
     node, as ``--ros-args -p`` for the rclpy one)."""
     root, map_path, frames, _ = interop
-    tag = f"{transport}{'_jpeg' if compressed else '_raw'}" + ("_imu" if imu else "")
+    tag = f"{transport}{'_jpeg' if compressed else '_raw'}" + ("_imu" if imu else "") + ("_stream" if rate_hz else "")
     work = root / tag
     work.mkdir()
     prefix = f"/vc{os.getpid()}/{tag}"
@@ -189,6 +191,7 @@ def _start(interop, loopback_network, transport: str, compressed: bool, domain: 
         total_s=STARTUP_S + 30.0,
         imu_topic=f"{prefix}/imu" if imu else "",
         fused_pose_topic=f"{prefix}/fused_pose",
+        rate_hz=rate_hz,
         **topics,
     )
     if imu and transport == "dds":
@@ -312,3 +315,21 @@ def test_the_peers_imu_is_fused_by_the_node(interop, loopback_network, transport
     assert stats["imu_late"] == 0 and stats["fusion_cpu_ms_median"] > 0
     headings = {p["stamp_ns"]: p["yaw"] for p in result["poses"]}
     assert len(headings) >= 10 and set(headings) <= set(index)
+
+
+@needs_rclpy
+def test_a_streamed_run_counts_from_a_node_that_answers(interop, loopback_network) -> None:
+    """At a camera's rate, the peer first resends one frame until the DDS node answers it: seeing
+    the node's reader is not the node matching ours (Fast DDS matches about a second before
+    Cyclone), and a stream started at once lost its first second (30 frames at 30 Hz). Every
+    streamed frame then reaches the node (which may still drop some for processing time), and no
+    warm-up answer is counted."""
+    run = _start(interop, loopback_network, "dds", False, 60 + os.getpid() % 8 * 2, rate_hz=30.0)
+    result, stats = run.finish(time.monotonic() + STARTUP_S + 40.0)
+    sent = {s["stamp_ns"] for s in result["sent"]}
+    assert result["warm_up_frames"] >= 1
+    # every streamed frame arrived, and at least the answered warm-up frame (earlier ones may be lost)
+    assert len(sent) + 1 <= stats["received"] <= len(sent) + result["warm_up_frames"], (result["warm_up_frames"], stats)
+    assert len(sent) >= 12
+    assert {p["stamp_ns"] for p in result["poses"]} <= sent  # the warm-up's answers were forgotten
+    assert len(result["poses"]) >= 0.5 * len(sent)

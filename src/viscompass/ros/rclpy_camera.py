@@ -14,7 +14,8 @@ confidences and field sides, and the ROS graph as ``rclpy`` sees it; and writes 
 - **Lockstep** (``rate_hz`` 0): each frame is sent once the previous one was answered (a
   confidence, which the node publishes for every processed frame), again after
   ``resend_s`` when not; so no frame is dropped by the node's newest-frame policy.
-- **Free running** (``rate_hz`` > 0): frames at that rate, as a camera sends them.
+- **Free running** (``rate_hz`` > 0): frames at that rate, as a camera sends them, after a
+  warm-up frame resent until answered (its answers are not in the result).
 - **An IMU** (``imu_topic``): ``sensor_msgs/Imu`` at ``imu_rate_hz`` (stamped now, a small
   constant z rate) from the start, for a node that fuses; the node's fused poses are collected.
 """
@@ -100,7 +101,7 @@ class PeerSpec:
     second_half_topic: str = "/visual_compass/second_half"
     camera_info: dict[str, Any] | None = None  # width, height, k (9), d: published with every frame
     second_half_from: int | None = None  # set the flag before this frame (and wait settle_s)
-    rate_hz: float = 0.0  # 0: lockstep
+    rate_hz: float = 0.0  # 0: lockstep; else a stream at this rate, after one warm-up frame is answered
     resend_s: float = 1.0
     settle_s: float = 0.5
     startup_s: float = 60.0  # for the node's subscriptions and publishers to match
@@ -292,6 +293,8 @@ def run_peer(spec: PeerSpec) -> dict[str, Any]:
     try:
         peer = _Peer(rclpy, spec)
         result: dict[str, Any] = {"matched": peer.spin_until(peer.matched, spec.startup_s), "sent": []}
+        if result["matched"] and spec.rate_hz > 0:
+            result["warm_up_frames"] = _warm_up(peer, spec, frames[0], started)
         if result["matched"]:
             _send(peer, spec, frames, qos, result, started)
             peer.spin_until(lambda: len(peer.confidences) >= len(result["sent"]), spec.drain_s)
@@ -305,6 +308,31 @@ def run_peer(spec: PeerSpec) -> dict[str, Any]:
         rclpy.try_shutdown()
     write_bytes_atomic(Path(spec.out), json.dumps(result).encode())
     return result
+
+
+def _warm_up(peer: _Peer, spec: PeerSpec, frame: tuple[bytes, Any], started: float) -> int:
+    """Before a streamed run (``rate_hz`` > 0): the first frame, every ``resend_s``, until the
+    node answers it (within ``startup_s``), then its answers forgotten; the frames it took.
+
+    Seeing the node's subscription is not the node seeing ours: Fast DDS matches a Cyclone
+    reader about a second before Cyclone matches the writer, and a stream started at once loses
+    that second (measured: 270 of 300 frames at 30 Hz). Lockstep runs resend until answered."""
+    data, image = frame
+    sent = 0
+    while not peer.confidences and time.monotonic() - started < spec.startup_s:
+        stamp = time.time_ns()
+        info = peer.info_message(stamp)
+        if info is not None:
+            peer.info_pub.publish(info)
+        peer.image_pubs["sensor_data"].publish(peer.image_message(data, image, stamp))
+        sent += 1
+        peer.spin_until(lambda: bool(peer.confidences), spec.resend_s)
+    peer.spin_until(lambda: False, spec.settle_s)  # the warm-up's late answers, then forgotten
+    peer.poses.clear()
+    peer.confidences.clear()
+    peer.field_sides.clear()
+    peer.fused.clear()
+    return sent
 
 
 def _send(peer: _Peer, spec: PeerSpec, frames: list[tuple[bytes, Any]], qos: list[str], result: dict, started: float) -> None:
