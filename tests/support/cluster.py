@@ -56,6 +56,18 @@ def stop(procs: list[subprocess.Popen]) -> None:
             proc.wait()
 
 
+def _scheduler_address(info: Path, deadline: float) -> str:
+    """The address in the scheduler file, once it is whole: dask writes it in place, so a
+    reader can find it there but still empty or cut short."""
+    while True:
+        try:
+            return str(json.loads(info.read_text())["address"])
+        except (OSError, ValueError, KeyError):
+            if time.monotonic() >= deadline:
+                raise
+            time.sleep(0.1)
+
+
 @contextmanager
 def running_cluster(root: Path, workers: int = 2) -> Iterator[tuple[str, list[subprocess.Popen]]]:
     """(scheduler address, the worker processes) of a scheduler and ``workers`` workers."""
@@ -67,10 +79,7 @@ def running_cluster(root: Path, workers: int = 2) -> Iterator[tuple[str, list[su
         )
     ]  # fmt: skip
     try:
-        deadline = time.monotonic() + START_TIMEOUT_S
-        while not info.is_file() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        address = json.loads(info.read_text())["address"]
+        address = _scheduler_address(info, time.monotonic() + START_TIMEOUT_S)
         assert address.startswith("tcp://127.0.0.1:")
         procs += [spawn_worker(address) for _ in range(workers)]
         wait_for_workers(address, workers)
