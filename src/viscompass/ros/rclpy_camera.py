@@ -248,6 +248,15 @@ class _Peer:
             msg.data = image.tobytes()
         return msg
 
+    def publish_frame(self, data: bytes, image: Any, kind: str) -> int:
+        """Publish one frame (with its ``camera_info``) under the QoS ``kind``, stamped now; the stamp (ns)."""
+        stamp = time.time_ns()
+        info = self.info_message(stamp)
+        if info is not None:
+            self.info_pub.publish(info)
+        self.image_pubs[kind].publish(self.image_message(data, image, stamp))
+        return stamp
+
     def info_message(self, stamp_ns: int) -> Any | None:
         info = self.spec.camera_info
         if info is None:
@@ -320,11 +329,7 @@ def _warm_up(peer: _Peer, spec: PeerSpec, frame: tuple[bytes, Any], started: flo
     data, image = frame
     sent = 0
     while not peer.confidences and time.monotonic() - started < spec.startup_s:
-        stamp = time.time_ns()
-        info = peer.info_message(stamp)
-        if info is not None:
-            peer.info_pub.publish(info)
-        peer.image_pubs["sensor_data"].publish(peer.image_message(data, image, stamp))
+        peer.publish_frame(data, image, "sensor_data")
         sent += 1
         peer.spin_until(lambda: bool(peer.confidences), spec.resend_s)
     peer.spin_until(lambda: False, spec.settle_s)  # the warm-up's late answers, then forgotten
@@ -349,11 +354,7 @@ def _send(peer: _Peer, spec: PeerSpec, frames: list[tuple[bytes, Any]], qos: lis
                 peer.spin_until(lambda t=next_t: time.monotonic() >= t, max(0.0, next_t - time.monotonic()))
                 next_t += period
             before = len(peer.confidences)
-            stamp = time.time_ns()
-            info = peer.info_message(stamp)
-            if info is not None:
-                peer.info_pub.publish(info)
-            peer.image_pubs[kind].publish(peer.image_message(data, image, stamp))
+            stamp = peer.publish_frame(data, image, kind)
             result["sent"].append({"index": index, "stamp_ns": stamp, "qos": kind})
             if period or peer.spin_until(lambda b=before: len(peer.confidences) > b, spec.resend_s):
                 break

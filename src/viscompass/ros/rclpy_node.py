@@ -90,12 +90,19 @@ def run_rclpy_node(
     for key, value in declared.items():
         ros.declare_parameter(key, value)
     values = {k: ros.get_parameter(k).value for k in declared}
-    try:
-        params = with_overrides(params, {k: v for k, v in values.items() if v != declared[k]}, "ROS parameters").validate()
-    except ViscompassError:
+    tf_over_dds: Any | None = None
+
+    def release() -> None:  # what the node holds: its tf reader, the node, the context if ours
+        if tf_over_dds is not None:
+            tf_over_dds.close()
         ros.destroy_node()
         if owns_context:
             rclpy.try_shutdown()
+
+    try:
+        params = with_overrides(params, {k: v for k, v in values.items() if v != declared[k]}, "ROS parameters").validate()
+    except ViscompassError:
+        release()
         raise
     node.configure(params)
     logger = ros.get_logger()
@@ -129,9 +136,7 @@ def run_rclpy_node(
     try:
         tf_over_dds = None if node.tf is None else subscribe_tf(ros, node.tf, subs, info or log_info, warn or log_warning)
     except ViscompassError:
-        ros.destroy_node()
-        if owns_context:
-            rclpy.try_shutdown()
+        release()
         raise
     pose_pub = ros.create_publisher(PoseWithCovarianceStamped, params.pose_topic, default)
     debug_pub = ros.create_publisher(CompressedImage, params.debug_image_topic, default) if params.debug_image else None
@@ -158,11 +163,7 @@ def run_rclpy_node(
     try:
         feed = start_live_feed(node, params, publish_debug, info or log_info, warn or log_warning)
     except ViscompassError:
-        if tf_over_dds is not None:
-            tf_over_dds.close()
-        ros.destroy_node()
-        if owns_context:
-            rclpy.try_shutdown()
+        release()
         raise
     worker = threading.Thread(target=node.spin, args=(publish, stop, max_frames), name="compass-worker", daemon=True)
     worker.start()
@@ -177,12 +178,9 @@ def run_rclpy_node(
         worker.join(timeout=5.0)
         if feed is not None:
             feed.close()
+        release()
         if tf_over_dds is not None:
-            tf_over_dds.close()
             node.stats.bad += tf_over_dds.errors
-        ros.destroy_node()
-        if owns_context:
-            rclpy.try_shutdown()
 
 
 def _executor(context: Any, fallback: Callable[..., Any]) -> Any:
