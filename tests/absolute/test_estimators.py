@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from viscompass.absolute.estimators import (
+    CHANCE_ALPHA,
     CHANCE_STD,
     field_side_probability,
     robust_mode,
@@ -135,16 +136,17 @@ def test_chance_peak_is_the_poisson_count_chance_rarely_reaches():
 
     window = math.radians(5.0)
     assert chance_peak(np.zeros(0), window) == 0.0
-    assert chance_peak(np.ones(20), window) == 5.0
-    assert chance_peak(np.full(20, 0.5), window) == 2.5  # in the weights' units
+    assert chance_peak(np.ones(20), window) == 6.0
+    assert chance_peak(np.full(20, 0.5), window) == 3.0  # in the weights' units
+    assert chance_peak(np.ones(20), window, alpha=0.05) == 5.0  # a looser floor
     # simulated: the highest count of uniform votes within +-5 degrees exceeds the floor rarely
     rng = np.random.default_rng(0)
     over = 0
     for _ in range(300):
         v = rng.uniform(0, 2 * math.pi, 20)
         counts = (np.abs(angle_diff_all(v)) < window).sum(axis=1)
-        over += int(counts.max() >= chance_peak(np.ones(20), window))
-    assert over / 300 < 0.1
+        over += int(counts.max() > chance_peak(np.ones(20), window))
+    assert over / 300 <= CHANCE_ALPHA
 
 
 def angle_diff_all(v):

@@ -40,6 +40,12 @@ DEFAULT_EVIDENCE_SCALE = 6.0
 #: error, tilt and parallax make single-frame errors correlated, so they do not average away.
 DEFAULT_STD_FLOOR = math.radians(1.0)
 CHANCE_STD = math.pi / math.sqrt(3.0)  # the std of a direction uniform on the circle
+#: Share of another scene's views whose chance matches may reach the evidence floor
+#: (:func:`chance_peak`): the out-of-map budget (confidence <= 0.1 for 99% of other scenes).
+#: A view past the floor gets a small raw confidence that a calibration fitted where other
+#: scenes stay at 0 may lift; at 0.05, 1 in 64 rendered and 1 in 337 held-out other-scene
+#: views passed it, at 0.01 none of them (the demo's map).
+CHANCE_ALPHA = 0.01
 _HIST_BIN = math.radians(0.5)
 _N_BINS = 720
 
@@ -466,7 +472,7 @@ def vote_estimate(
     )
 
 
-def chance_peak(weights: NDArray[np.float64], window: float, alpha: float = 0.05) -> float:
+def chance_peak(weights: NDArray[np.float64], window: float, alpha: float = CHANCE_ALPHA) -> float:
     """How many votes chance matches pile up in their best window: the evidence floor.
 
     Votes of matches that are not the scene's are uniform on the circle, so the number within
@@ -493,10 +499,10 @@ def chance_peak(weights: NDArray[np.float64], window: float, alpha: float = 0.05
 
     Examples
     --------
-    >>> chance_peak(np.ones(20), math.radians(5.0))  # lam = 0.56: 5 agreeing votes are chance
-    5.0
+    >>> chance_peak(np.ones(20), math.radians(5.0))  # lam = 0.56: 6 agreeing votes are chance
+    6.0
     >>> chance_peak(np.ones(200), math.radians(5.0))  # lam = 5.6
-    15.0
+    16.0
     """
     total = float(weights.sum())
     squares = float((weights * weights).sum())
