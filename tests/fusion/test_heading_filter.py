@@ -209,9 +209,18 @@ def test_the_bias_walk_accumulates_over_short_steps():
     assert math.degrees(math.sqrt(after**2 - before**2)) == pytest.approx(0.02 * math.sqrt(60), rel=0.1)
 
 
-def test_phase_ramps_match_the_exponential():
-    from viscompass.fusion.heading_filter import phase_ramps
-
-    shifts = np.array([0.0, 1e-3, -7.5, 123.4])
-    np.testing.assert_allclose(phase_ramps(shifts, 361), np.exp(-1j * np.outer(shifts, np.arange(361))), atol=1e-11)
-    assert phase_ramps(shifts, 1).tolist() == [[1.0]] * 4
+def test_a_gyro_step_turns_each_bias_row_by_its_own_rotation_and_mixes_in_the_kidnap_share():
+    s = FilterSettings(bias_bins=5, bias_range=0.5, bias_prior_std=1.0, kidnap_rate=0.01)
+    f = HeadingFilter(s, t0=0.0, heading=1.0, std=0.1)
+    before = f.p.copy()
+    f.gyro(0.0, 0.3)
+    f.propagate(2.0)  # 0.6 rad of gyro, bias row i turns by 0.6 - 2 biases[i]
+    k = np.arange(s.bins // 2 + 1)
+    shifts = 0.6 - 2.0 * f.biases
+    spectrum = np.fft.rfft(before, axis=1) * np.exp(-1j * np.outer(shifts, k)) * np.exp(-0.5 * s.gyro_noise_density**2 * 2.0 * k**2)
+    expected = np.clip(np.fft.irfft(spectrum, n=s.bins, axis=1), 0.0, None)
+    expected /= expected.sum()
+    expected = (1 - 0.02) * expected + 0.02 * expected.sum(axis=1, keepdims=True) / s.bins
+    np.testing.assert_allclose(f.p, expected, rtol=0, atol=1e-12)
+    means = np.angle(f.p @ np.exp(1j * f.headings))
+    np.testing.assert_allclose(means, np.angle(np.exp(1j * (1.0 + shifts))), atol=1e-6)

@@ -4,6 +4,7 @@ bad frames, recording, fusion, position priors, the relative source."""
 from __future__ import annotations
 
 import math
+import struct
 import threading
 import time
 from types import SimpleNamespace
@@ -237,6 +238,53 @@ def test_unstamped_imu_messages_are_refused() -> None:
     node, _, _, warnings = make(imu_topic="imu/data")
     node.imu(imu_msg(0.0, 0.1))
     assert node.stats.bad == 1 and "without a header stamp" in warnings[0] and not node._imu
+
+
+
+def imu_cdr(t: float, rate: float) -> bytes:
+    """A serialised sensor_msgs/Imu (XCDR1, little-endian), as an rclpy raw subscription hands it over."""
+    sec = int(t)
+    head = struct.pack("<iII", sec, int(round((t - sec) * 1e9)), 4) + b"imu\0"
+    return b"\x00\x01\x00\x00" + head + struct.pack("<15d", *[0.0] * 15) + struct.pack("<d", rate) + bytes(8 * 21)
+
+
+def test_serialised_imu_messages_are_fused_as_the_messages_are() -> None:
+    fused = []
+    for feed in ("msg", "cdr"):
+        node, _, _, warnings = make(imu_topic="imu/data")
+        for k in range(5):
+            for j in range(10):
+                t, rate = 1 + k + j / 10, math.radians(2.0)
+                node.imu(imu_msg(t, rate)) if feed == "msg" else node.imu_cdr(imu_cdr(t, rate))
+            node.offer(image_msg(10 + 2 * k, stamp=(1 + k, 0)))
+            out = node.process(node.take(0.0))
+        fused.append(out.fused)
+        assert not warnings
+    assert fused[0] == fused[1]
+    node.imu_cdr(b"\x00\x03\x00\x00" + bytes(200))  # an encapsulation that is not CDR
+    node.imu_cdr(imu_cdr(3.0, 0.1)[:40])  # cut short
+    node.imu_cdr(imu_cdr(0.0, 0.1))  # unstamped
+    assert node.stats.bad == 3 and len(warnings) == 2 and "malformed IMU message" in warnings[0]
+
+
+def test_imu_messages_the_transport_queued_are_taken_before_each_fix() -> None:
+    node, _, _, warnings = make(imu_topic="imu/data")
+    queue: list[object] = []
+    node.imu_queued = lambda: [queue.pop(0) for _ in range(len(queue))]
+    for k in range(6):
+        queue.extend(imu_msg(1 + k + j / 10, math.radians(1.0)) for j in range(10))
+        node.offer(image_msg(10 + k, stamp=(1 + k, 0)))
+        out = node.process(node.take(0.0))
+        assert not queue and all(t > 1 + k for t, _ in node._imu)  # taken; the samples after the frame wait
+    assert abs(math.degrees(out.fused.heading) - 15) < 2.0
+
+    def broken() -> list[object]:
+        raise ValueError("bad sample")
+
+    node.imu_queued = broken
+    node.offer(image_msg(16, stamp=(7, 0)))
+    assert node.process(node.take(0.0)).fused is not None  # the frame is still fused, the failure counted
+    assert node.stats.bad == 1 and "bad sample" in warnings[0]
 
 
 def _prior_seen(node: CompassNode, source: FakeSource, stamp: tuple[int, int]):

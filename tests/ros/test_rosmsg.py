@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import struct
 import time
 from types import SimpleNamespace
 
@@ -18,6 +19,7 @@ from viscompass.ros.rosmsg import (
     camera_from_info_msg,
     image_fields,
     image_from_msg,
+    imu_rate_from_cdr,
     quaternion_from_yaw,
     yaw_from_quaternion,
 )
@@ -153,3 +155,49 @@ def test_a_raw_image_over_the_budget_is_refused_before_reshaping(monkeypatch: py
         image_from_msg(small)
     monkeypatch.setenv(inputs.MAX_PIXELS_ENV, "600")
     assert image_from_msg(small).shape == (20, 30, 3)
+
+
+def _imu_cdr(order: str, kind: int, frame_id: str, stamp: tuple[int, int], z: float, align: int, dheader: bool = False) -> bytes:
+    """A serialised sensor_msgs/Imu by hand: header, frame_id, then 8-byte values aligned to ``align``."""
+    body = struct.pack(order + "iI", *stamp) + struct.pack(order + "I", len(frame_id) + 1) + frame_id.encode() + b"\0"
+    body += bytes(-len(body) % align)
+    body += struct.pack(order + "4d9d3d9d3d9d", *([0.5] * 4), *([0.1] * 9), 1.0, 2.0, z, *([0.0] * 21))
+    if dheader:
+        body = struct.pack(order + "I", len(body)) + body
+    return kind.to_bytes(2, "big") + b"\0\0" + body
+
+
+@pytest.mark.parametrize("frame_id", ["", "a", "imu", "imu_link", "abcdefg"])
+def test_the_imu_stamp_and_z_rate_are_read_from_any_cdr_encoding(frame_id: str) -> None:
+    expected = (1_700_000_000_123_456_789, -0.375)
+    for order, le in ((">", 0), ("<", 1)):
+        assert imu_rate_from_cdr(_imu_cdr(order, 0x0000 + le, frame_id, (1_700_000_000, 123_456_789), -0.375, 8)) == expected
+        assert imu_rate_from_cdr(_imu_cdr(order, 0x0006 + le, frame_id, (1_700_000_000, 123_456_789), -0.375, 4)) == expected
+        delimited = _imu_cdr(order, 0x0008 + le, frame_id, (1_700_000_000, 123_456_789), -0.375, 4, dheader=True)
+        assert imu_rate_from_cdr(delimited) == expected
+
+
+def test_the_imu_cdr_reader_agrees_with_the_dds_and_ros_serialisers() -> None:
+    m = pytest.importorskip("viscompass.ros.messages")
+    for frame_id in ("", "imu_link", "abcdefg"):
+        msg = m.Imu(header=m.Header(m.Time(12, 345), frame_id), angular_velocity=m.Vector3(0.5, -0.5, 0.125))
+        for version_2 in (False, True):
+            assert imu_rate_from_cdr(msg.serialize(use_version_2=version_2)) == (12_000_000_345, 0.125)
+    try:
+        from rclpy.serialization import serialize_message
+        from sensor_msgs.msg import Imu
+    except ImportError:
+        return  # no ROS 2 here: the DDS serialiser was checked
+    ros = Imu()
+    ros.header.stamp.sec, ros.header.stamp.nanosec, ros.header.frame_id = 7, 9, "imu"
+    ros.angular_velocity.z = -2.5
+    assert imu_rate_from_cdr(serialize_message(ros)) == (7_000_000_009, -2.5)
+
+
+def test_unknown_or_short_imu_bytes_are_refused() -> None:
+    with pytest.raises(ValueError, match="unknown CDR encapsulation 0x0003"):
+        imu_rate_from_cdr(b"\x00\x03\x00\x00" + bytes(300))
+    with pytest.raises(ValueError, match="too few"):
+        imu_rate_from_cdr(b"\x00\x01\x00\x00")
+    with pytest.raises(struct.error):
+        imu_rate_from_cdr(_imu_cdr("<", 1, "imu", (1, 2), 0.0, 8)[:60])

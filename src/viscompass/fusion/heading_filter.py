@@ -29,7 +29,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ..geometry import MAD_TO_SIGMA, angle_diff, wrap_2pi
 from .likelihood import fix_likelihood, wrapped_normal
@@ -107,6 +107,7 @@ class HeadingFilter:
         self.headings = np.arange(s.bins) * (2.0 * math.pi / s.bins)
         self.biases = np.linspace(-s.bias_range, s.bias_range, s.bias_bins)
         self._k = np.arange(s.bins // 2 + 1, dtype=np.float64)  # Fourier mode = cycles per turn
+        self._mode_blur = np.exp(-0.5 * (self._k * math.radians(3.0)) ** 2)  # the 3-degree blur that finds the mode
         bias_prior = np.exp(-0.5 * (self.biases / max(s.bias_prior_std, 1e-9)) ** 2)
         if heading is None:
             heading_prior = np.full(s.bins, 1.0 / s.bins)
@@ -135,34 +136,41 @@ class HeadingFilter:
         self._rate = float(rate)
         self._uses_gyro = True
 
-    def gyro_samples(self, times: NDArray[np.floating], rates: NDArray[np.floating]) -> None:
-        """Gyro z samples in time order (s, rad/s), as many calls of :meth:`gyro` but in a few
-        array operations: each rate held until the next sample, ``integral = sum(rate_i dt_i)``.
+    def gyro_samples(self, times: ArrayLike, rates: ArrayLike) -> None:
+        """Gyro z samples in time order (s, rad/s), as many calls of :meth:`gyro` in one: each
+        rate held until the next sample, ``integral = sum(rate_i dt_i)``.
+
+        A loop over Python floats: a frame's few samples (~7 at 200 Hz IMU and 30 Hz camera)
+        cost a tenth of the ~20 array operations that would do the same.
 
         Raises ``ValueError`` for a non-finite value or samples out of time order, before any
         is taken in.
         """
-        t = np.asarray(times, dtype=np.float64).reshape(-1)
-        r = np.asarray(rates, dtype=np.float64).reshape(-1)
-        if t.size != r.size:
-            raise ValueError(f"{t.size} gyro times but {r.size} rates")
-        if t.size == 0:
+        t = np.asarray(times, dtype=np.float64).reshape(-1).tolist()
+        r = np.asarray(rates, dtype=np.float64).reshape(-1).tolist()
+        if len(t) != len(r):
+            raise ValueError(f"{len(t)} gyro times but {len(r)} rates")
+        if not t:
             return
-        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(r))):
+        if not (all(map(math.isfinite, t)) and all(map(math.isfinite, r))):
             raise ValueError("non-finite time or rate given to the heading filter")
-        if np.any(np.diff(t) < -1e-9) or t[0] < self.time - 1e-9:
+        if t[0] < self.time - 1e-9 or any(b < a - 1e-9 for a, b in zip(t, t[1:])):
             raise ValueError(f"gyro samples from t={t[0]} are not in time order after the filter time {self.time}")
-        self._advance_gyro(float(t[0]))  # the held rate up to the first sample
-        dt = np.maximum(np.diff(t), 0.0)
-        if dt.size:
-            held = r[:-1]
-            self._gyro_angle += float(held @ dt)
-            self._turned += float(np.abs(held) @ dt)
+        self._advance_gyro(t[0])  # the held rate up to the first sample
+        if len(t) > 1:
+            angle = turned = span = 0.0
+            for start, stop, rate in zip(t, t[1:], r):
+                dt = stop - start
+                if dt > 0:
+                    angle += rate * dt
+                    turned += abs(rate) * dt
+                    span += dt
+            self._gyro_angle += angle
+            self._turned += turned
             a, T = self._relative_gyro
-            span = float(dt.sum())
-            self._relative_gyro = (a + float(held @ dt), T + span)
-            self._gyro_time = max(float(t[-1]) - self.t, self._gyro_time)  # the last stamp exactly, as gyro() keeps it
-        self._rate = float(r[-1])
+            self._relative_gyro = (a + angle, T + span)
+            self._gyro_time = max(t[-1] - self.t, self._gyro_time)  # the last stamp exactly, as gyro() keeps it
+        self._rate = r[-1]
         self._uses_gyro = True
 
     def _advance_gyro(self, t: float) -> None:
@@ -183,16 +191,16 @@ class HeadingFilter:
         T = self._gyro_time
         if T <= 0:
             return
-        if self._uses_gyro:
-            shifts = self._gyro_angle - self.biases * T
-            self._shift(shifts, self.settings.gyro_noise_density**2 * T)
+        if self._uses_gyro:  # bias row i turns by gyro_angle - biases[i] T; the kidnap share in the same step
+            share = min(self.settings.kidnap_rate * T, 1.0)
+            self._shift(self._gyro_angle, self.settings.gyro_noise_density**2 * T, slope=T, keep=1.0 - share)
             self._bias_variance += self.settings.bias_walk**2 * T
             self._diffuse_bias()
         else:  # no motion input over (part of) the interval: the heading may have wandered
             unseen = T - self._relative_cover(self.t, self.t + T)
             if unseen > 0:
-                self._shift(np.zeros(self.biases.size), self.settings.heading_walk**2 * unseen)
-        self._kidnap_mix(self.settings.kidnap_rate * T)
+                self._shift(0.0, self.settings.heading_walk**2 * unseen)
+            self._kidnap_mix(self.settings.kidnap_rate * T)
         self.t += T
         self._gyro_angle = 0.0
         self._gyro_time = 0.0
@@ -230,7 +238,7 @@ class HeadingFilter:
             self.p *= np.exp(-0.5 * (predicted - increment) ** 2 / var)[:, None]
             self._normalise()
         else:
-            self._shift(np.full(self.biases.size, increment), std**2)
+            self._shift(increment, std**2)
             self._turned += abs(increment)
         self._relative_gyro = (0.0, 0.0)
 
@@ -247,7 +255,7 @@ class HeadingFilter:
 
     def rotate(self, angle: float) -> None:
         """Turn the whole belief by ``angle`` (rad), e.g. pi when the teams change sides."""
-        self._shift(np.full(self.biases.size, float(angle)), 0.0)
+        self._shift(float(angle), 0.0)
         self._residuals.clear()
 
     def kidnap(self, t: float) -> None:
@@ -299,7 +307,7 @@ class HeadingFilter:
         if t is not None:
             self.propagate(t)
         marginal = self.p.sum(axis=0)
-        smooth = np.fft.irfft(np.fft.rfft(marginal) * np.exp(-0.5 * (self._k * math.radians(3.0)) ** 2), n=marginal.size)
+        smooth = np.fft.irfft(np.fft.rfft(marginal) * self._mode_blur, n=marginal.size)
         mode = self.headings[int(np.argmax(smooth))]
         # the mode's moments without the uniform floor that the kidnap model keeps everywhere
         peak = marginal - float(marginal.min())
@@ -315,13 +323,33 @@ class HeadingFilter:
         return HeadingBelief(self.t, heading, std, flip, variance, bias, bias_std)
 
     # ------------------------------------------------------------------ internals
-    def _shift(self, shifts: NDArray, variance: float) -> None:
-        """Shift bias row ``i`` by ``shifts[i]`` (rad) and blur every row by ``variance`` (rad^2):
-        ``P_i(k) *= exp(-1j k shift_i) exp(-variance k^2 / 2)`` on the rows' spectra."""
+    def _shift(self, offset: float, variance: float, slope: float = 0.0, keep: float = 1.0) -> None:
+        """Shift bias row ``i`` by ``offset - slope * biases[i]`` (rad), blur every row by
+        ``variance`` (rad^2) and keep ``keep`` of each row's shape, the rest becoming uniform (the
+        kidnap model): ``P_i(k) *= exp(-1j k shift_i) exp(-variance k^2 / 2)``, and ``* keep`` for
+        ``k > 0``, on the rows' spectra.
+
+        The shifts are linear in the row (the bias grid is evenly spaced), so the table of phase
+        ramps is ``first(k) * ratio(k)^i``: two exponentials of the modes and a product row by
+        row -- no (bias x modes) table of exponentials, and no table at all when every row turns
+        alike (``slope`` 0). The error after ``i`` products is ~``i`` ulp.
+        """
         spectrum = np.fft.rfft(self.p, axis=1)
-        ramps = phase_ramps(np.asarray(shifts, dtype=np.float64), self._k.size)
-        ramps *= np.exp(-0.5 * variance * self._k**2)[None, :]  # the blur, in place: one (bias x modes) table less
-        spectrum *= ramps
+        k = self._k
+        lowest = float(self.biases[0])
+        first = np.exp(-1j * (offset - slope * lowest) * k)
+        first *= np.exp(-0.5 * variance * k**2)  # the blur
+        if keep != 1.0:
+            first[1:] *= keep  # (1 - s) p + s * (row mass) / bins: only the mean (k = 0) stays
+        if slope == 0.0 or self.biases.size < 2:
+            spectrum *= first[None, :]
+        else:
+            ratio = np.exp(1j * (slope * float(self.biases[1] - self.biases[0])) * k)  # row i + 1 over row i
+            ramps = np.empty((self.biases.size, k.size), dtype=np.complex128)
+            ramps[0] = first
+            for i in range(1, self.biases.size):
+                np.multiply(ramps[i - 1], ratio, out=ramps[i])
+            spectrum *= ramps
         self.p = np.fft.irfft(spectrum, n=self.settings.bins, axis=1)
         np.clip(self.p, 0.0, None, out=self.p)
         self._normalise()
@@ -371,27 +399,6 @@ class HeadingFilter:
             self.p = np.full_like(self.p, 1.0 / self.p.size)
         else:
             self.p /= total
-
-
-def phase_ramps(shifts: NDArray[np.float64], modes: int) -> NDArray[np.complex128]:
-    """``exp(-1j k shift)`` for ``k = 0 .. modes - 1`` and every shift: shape (len(shifts), modes).
-
-    Built as the powers ``z^k`` of ``z = exp(-1j shift)`` (a cumulative product), about seven
-    times faster than the complex exponential of the whole (shifts x modes) table; each factor
-    has modulus 1 to rounding, so the error after ``k`` products is ~``k`` ulp (1e-13 at k = 360).
-
-    Examples
-    --------
-    >>> r = phase_ramps(np.array([0.5, -2.0]), 361)
-    >>> bool(np.allclose(r, np.exp(-1j * np.outer([0.5, -2.0], np.arange(361))), atol=1e-12))
-    True
-    """
-    out = np.empty((shifts.size, modes), dtype=np.complex128)
-    out[:, 0] = 1.0
-    if modes > 1:
-        z = np.exp(-1j * shifts)
-        np.cumprod(np.broadcast_to(z[:, None], (shifts.size, modes - 1)), axis=1, out=out[:, 1:])
-    return out
 
 
 def _half_circle_moments(headings: NDArray, density: NDArray, centre: float) -> tuple[float, float, float]:

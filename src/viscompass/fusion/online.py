@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike
 
 from .heading_filter import FilterSettings, HeadingBelief, HeadingFilter
 
@@ -32,27 +32,28 @@ class OnlineFusion:
         if f is not None and math.isfinite(rate):
             f.gyro(t, rate)
 
-    def gyro_samples(self, times: NDArray[np.floating], rates: NDArray[np.floating]) -> None:
+    def gyro_samples(self, times: ArrayLike, rates: ArrayLike) -> None:
         """Many z rates at once (``times`` increasing, s; ``rates`` rad/s), e.g. the IMU samples
-        buffered since the last frame: :meth:`HeadingFilter.gyro_samples`, one array step.
+        buffered since the last frame: :meth:`HeadingFilter.gyro_samples`, one call.
 
         Samples older than the filter's time are dropped and counted in ``late``, and so are
         non-finite ones (as :meth:`gyro` skips them).
         """
-        t = np.asarray(times, dtype=np.float64).reshape(-1)
-        r = np.asarray(rates, dtype=np.float64).reshape(-1)
-        keep = np.isfinite(t) & np.isfinite(r)
-        if self.filter is None and np.any(keep):
-            self.filter = HeadingFilter(self.settings, t0=float(t[keep][0]))
+        t = np.asarray(times, dtype=np.float64).reshape(-1).tolist()
+        r = np.asarray(rates, dtype=np.float64).reshape(-1).tolist()
+        if len(t) != len(r):
+            raise ValueError(f"{len(t)} gyro times but {len(r)} rates")
+        pairs = [(a, b) for a, b in zip(t, r) if math.isfinite(a) and math.isfinite(b)]
+        if self.filter is None and pairs:
+            self.filter = HeadingFilter(self.settings, t0=pairs[0][0])
         if self.filter is None:
             return
-        fresh = keep & (t >= self.filter.time - 1e-9)
-        self.late += int(np.sum(keep & ~fresh))
-        t, r = t[fresh], r[fresh]
-        if t.size > 1 and np.any(np.diff(t) < 0):  # arrival order that is not time order: sort, as a stream would be
-            order = np.argsort(t, kind="stable")
-            t, r = t[order], r[order]
-        self.filter.gyro_samples(t, r)
+        floor = self.filter.time - 1e-9
+        fresh = [p for p in pairs if p[0] >= floor]
+        self.late += len(pairs) - len(fresh)
+        if any(b[0] < a[0] for a, b in zip(fresh, fresh[1:])):  # arrival order that is not time order: sort, as a stream would be
+            fresh.sort(key=lambda p: p[0])  # stable
+        self.filter.gyro_samples([p[0] for p in fresh], [p[1] for p in fresh])
 
     def rotate(self, angle: float) -> None:
         """Turn the belief by ``angle`` (rad): the second half's 180 degrees."""

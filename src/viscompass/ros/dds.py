@@ -54,6 +54,10 @@ STATIC_QOS = Qos(
     Policy.History.KeepLast(100),
     Policy.Durability.TransientLocal,
 )
+#: The IMU with fusion: the sensor data profile, but a history deep enough for every sample between
+#: two frames (10 s at 200 Hz), as the samples wait in the reader for the compass's worker to take them.
+IMU_QUEUE = 2000
+IMU_QOS = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(IMU_QUEUE), Policy.Durability.Volatile)
 #: ``ros_discovery_info``: as rmw_dds_common's graph cache publishes it (reliable, transient local, keep last 1).
 GRAPH_QOS = Qos(
     Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
@@ -141,6 +145,18 @@ class _Subscriptions:
 
         dds_topic: Topic[Any] = Topic(self.participant, m.dds_topic(topic), msgtype)
         self.readers.append(DataReader(self.participant, dds_topic, qos=qos, listener=Listener(on_data_available=on_data)))
+
+
+    def queued(self, topic: str, msgtype: type, qos: Qos, depth: int) -> Callable[[], list[Any]]:
+        """A reader without a callback: its samples wait in its history (``qos``, keeping the last
+        ``depth``) until the returned function takes them, all there are, oldest first."""
+        reader: DataReader = DataReader(self.participant, Topic(self.participant, m.dds_topic(topic), msgtype), qos=qos)
+        self.readers.append(reader)
+
+        def take() -> list[Any]:
+            return [s for s in reader.take(N=depth) if not isinstance(s, InvalidSample)]
+
+        return take
 
 
 class DdsTransport:
@@ -244,7 +260,7 @@ def run_compass_node(
     fused_writer = flip_writer = None
     if node.fusion is not None:
         if params.imu_topic:
-            dds.subs.add(params.imu_topic, m.Imu, SENSOR_DATA_QOS, lambda msg, _r: node.imu(msg))
+            node.imu_queued = dds.subs.queued(params.imu_topic, m.Imu, IMU_QOS, IMU_QUEUE)  # taken by the worker before each fix
         dds.subs.add(params.fall_topic, m.Empty, DEFAULT_QOS, lambda _msg, _r: node.fall())
         fused_writer = dds.writer(params.fused_pose_topic, m.PoseWithCovarianceStamped)
         flip_writer = dds.writer(params.flip_topic, m.Float32)

@@ -34,6 +34,7 @@ import collections
 import math
 import os
 import re
+import struct
 import threading
 import time
 from collections.abc import Callable
@@ -57,7 +58,14 @@ from .frame_step import frame_step
 from .heading_sources import HeadingReading, HeadingSource
 from .params import NodeParams
 from .pose import PoseFields
-from .rosmsg import PositionPrior, camera_from_info_msg, image_from_msg, position_prior_from_msg, stamp_to_ns
+from .rosmsg import (
+    PositionPrior,
+    camera_from_info_msg,
+    image_from_msg,
+    imu_rate_from_cdr,
+    position_prior_from_msg,
+    stamp_to_ns,
+)
 from .tf import TfBuffer
 from .window import SampleWindow
 
@@ -210,6 +218,10 @@ class CompassNode:
         self.fusion = OnlineFusion() if params.fusing else None
         self._imu: collections.deque[tuple[float, float]] = collections.deque(maxlen=10_000)
         self._imu_lock = threading.Lock()  # the IMU buffer and the fall count: listener vs worker thread
+        #: with fusion, a transport may keep the IMU messages queued instead of calling :meth:`imu` for
+        #: each (a DDS reader's own history): this takes the queued ones, called on the worker before
+        #: each fix -- no callback per sample contends for the GIL while the compass works
+        self.imu_queued: Callable[[], list[Any]] | None = None
         self._falls = 0
         self._pending_turn = 0.0
         self._prior: PositionPrior | None = None
@@ -271,8 +283,24 @@ class CompassNode:
         if not stamp:
             self._report_bad("imu_unstamped", "an IMU message without a header stamp cannot be fused")
             return
+        self._imu_sample(stamp, rate)
+
+    def imu_cdr(self, data: bytes) -> None:
+        """A serialised ``sensor_msgs/Imu`` (CDR, e.g. an rclpy ``raw`` subscription's): as
+        :meth:`imu`, reading only the stamp and the z rate (:func:`.rosmsg.imu_rate_from_cdr`)."""
+        try:
+            stamp, rate = imu_rate_from_cdr(data)
+        except (TypeError, ValueError, struct.error) as exc:
+            self._report_bad("imu", f"malformed IMU message ({type(exc).__name__})")
+            return
+        if not stamp:
+            self._report_bad("imu_unstamped", "an IMU message without a header stamp cannot be fused")
+            return
+        self._imu_sample(stamp, rate)
+
+    def _imu_sample(self, stamp_ns: int, rate: float) -> None:
         with self._imu_lock:
-            self._imu.append((stamp * 1e-9, rate))
+            self._imu.append((stamp_ns * 1e-9, rate))
 
     def position_prior(self, msg: Any) -> None:
         """A ``geometry_msgs/PoseWithCovarianceStamped`` from a localisation filter: kept as the
@@ -301,7 +329,16 @@ class CompassNode:
             self._falls += 1
 
     def _before_fix(self, fusion: OnlineFusion, t: float) -> None:
-        """Feed the buffered IMU samples up to ``t``, a pending second-half turn and a fall."""
+        """Feed the buffered IMU samples up to ``t`` (first those the transport queued,
+        :attr:`imu_queued`), a pending second-half turn and a fall."""
+        if self.imu_queued is not None:
+            try:
+                queued = self.imu_queued()
+            except Exception as exc:  # noqa: BLE001 - a sample that does not deserialise must not stop the node
+                self._report_bad("imu", f"malformed IMU message ({type(exc).__name__}: {exc})")
+                queued = []
+            for msg in queued:
+                self.imu(msg)
         with self._imu_lock:
             samples = []
             while self._imu and self._imu[0][0] <= t:
@@ -309,8 +346,7 @@ class CompassNode:
             fell, self._falls = self._falls > 0, 0
             turn, self._pending_turn = self._pending_turn, 0.0
         if samples:
-            stamps, rates = np.asarray(samples, dtype=np.float64).reshape(-1, 2).T
-            fusion.gyro_samples(stamps, rates)
+            fusion.gyro_samples([stamp for stamp, _ in samples], [rate for _, rate in samples])
         if turn:
             fusion.rotate(turn)
         if fell:

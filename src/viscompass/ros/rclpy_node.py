@@ -129,7 +129,8 @@ def run_rclpy_node(
     fused_pub = flip_pub = None
     if node.fusion is not None:
         if params.imu_topic:
-            subs.append(ros.create_subscription(Imu, params.imu_topic, node.imu, qos_profile_sensor_data))
+            # raw: the CDR bytes, of which the node reads the stamp and the z rate (no Imu object per sample)
+            subs.append(ros.create_subscription(Imu, params.imu_topic, node.imu_cdr, qos_profile_sensor_data, raw=True))
         subs.append(ros.create_subscription(Empty, params.fall_topic, lambda _m: node.fall(), default))
         fused_pub = ros.create_publisher(PoseWithCovarianceStamped, params.fused_pose_topic, default)
         flip_pub = ros.create_publisher(Float32, params.flip_topic, default)

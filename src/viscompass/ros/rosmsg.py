@@ -9,6 +9,7 @@ Pixel conversions use ``rosbags-image``'s encoding table (``sensor_msgs/Image`` 
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 from typing import Any
 
@@ -209,3 +210,42 @@ def position_prior_from_msg(msg: Any) -> PositionPrior:
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(variance) and variance > 0.0):
         raise ViscompassError("a position prior needs finite x, y and positive x/y variances in its covariance")
     return PositionPrior(stamp * 1e-9, x, y, math.sqrt(variance))
+
+
+#: CDR encapsulation ids (DDS-XTYPES 1.3, 7.6.3.1.2) -> (little-endian, XCDR2, delimited by a DHEADER)
+_CDR_KINDS = {0x0000: (False, False, False), 0x0001: (True, False, False), 0x0006: (False, True, False)}
+_CDR_KINDS |= {0x0007: (True, True, False), 0x0008: (False, True, True), 0x0009: (True, True, True)}
+#: ``sensor_msgs/Imu`` after its header's frame_id: orientation (4) and its covariance (9), then angular_velocity x, y, z
+_IMU_Z_DOUBLES = 4 + 9 + 2
+
+
+def imu_rate_from_cdr(data: bytes | bytearray | memoryview) -> tuple[int, float]:
+    """The header stamp (ns) and ``angular_velocity.z`` (rad/s) of a serialised ``sensor_msgs/Imu``
+    (its CDR bytes as a ROS 2 rmw hands them over, with the 4-byte encapsulation header; XCDR1 or
+    XCDR2, either byte order): the two fields the heading filter takes, read in place instead of
+    deserialising the message's 37 numbers into Python objects.
+
+    Raises ``ValueError`` for an unknown encapsulation or bytes too short.
+
+    Examples
+    --------
+    >>> import struct
+    >>> body = struct.pack("<iI", 12, 345) + struct.pack("<I", 2) + b"a\\0" + bytes(2) + struct.pack("<15dd", *([0.0] * 15), 0.25)
+    >>> imu_rate_from_cdr(b"\\x00\\x01\\x00\\x00" + body + bytes(64))
+    (12000000345, 0.25)
+    """
+    view = memoryview(data)
+    if len(view) < 16:
+        raise ValueError(f"{len(view)} bytes are too few for a sensor_msgs/Imu")
+    kind = int.from_bytes(view[:2], "big")
+    if kind not in _CDR_KINDS:
+        raise ValueError(f"unknown CDR encapsulation 0x{kind:04x}")
+    little, xcdr2, delimited = _CDR_KINDS[kind]
+    order = "<" if little else ">"
+    at = 4 + (4 if delimited else 0)  # the struct's DHEADER (its size) comes first when delimited
+    sec, nanosec, length = struct.unpack_from(order + "iII", view, at)
+    at += 12 + length  # past frame_id's characters (with their NUL)
+    align = 4 if xcdr2 else 8  # XCDR2 aligns 8-byte values to 4 (offsets from the payload's start)
+    at = 4 + -(-(at - 4) // align) * align
+    (rate,) = struct.unpack_from(order + "d", view, at + 8 * _IMU_Z_DOUBLES)
+    return sec * 1_000_000_000 + nanosec, rate
