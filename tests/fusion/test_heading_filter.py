@@ -217,7 +217,8 @@ def test_a_gyro_step_turns_each_bias_row_by_its_own_rotation_and_mixes_in_the_ki
     f.propagate(2.0)  # 0.6 rad of gyro, bias row i turns by 0.6 - 2 biases[i]
     k = np.arange(s.bins // 2 + 1)
     shifts = 0.6 - 2.0 * f.biases
-    spectrum = np.fft.rfft(before, axis=1) * np.exp(-1j * np.outer(shifts, k)) * np.exp(-0.5 * s.gyro_noise_density**2 * 2.0 * k**2)
+    blur = np.exp(-0.5 * s.gyro_noise_density**2 * 2.0 * k**2)
+    spectrum = np.fft.rfft(before, axis=1) * np.exp(-1j * np.outer(shifts, k)) * blur
     expected = np.clip(np.fft.irfft(spectrum, n=s.bins, axis=1), 0.0, None)
     expected /= expected.sum()
     expected = (1 - 0.02) * expected + 0.02 * expected.sum(axis=1, keepdims=True) / s.bins

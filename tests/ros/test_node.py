@@ -240,7 +240,6 @@ def test_unstamped_imu_messages_are_refused() -> None:
     assert node.stats.bad == 1 and "without a header stamp" in warnings[0] and not node._imu
 
 
-
 def imu_cdr(t: float, rate: float) -> bytes:
     """A serialised sensor_msgs/Imu (XCDR1, little-endian), as an rclpy raw subscription hands it over."""
     sec = int(t)

@@ -146,7 +146,6 @@ class _Subscriptions:
         dds_topic: Topic[Any] = Topic(self.participant, m.dds_topic(topic), msgtype)
         self.readers.append(DataReader(self.participant, dds_topic, qos=qos, listener=Listener(on_data_available=on_data)))
 
-
     def queued(self, topic: str, msgtype: type, qos: Qos, depth: int) -> Callable[[], list[Any]]:
         """A reader without a callback: its samples wait in its history (``qos``, keeping the last
         ``depth``) until the returned function takes them, all there are, oldest first."""
