@@ -225,3 +225,13 @@ def test_a_gyro_step_turns_each_bias_row_by_its_own_rotation_and_mixes_in_the_ki
     np.testing.assert_allclose(f.p, expected, rtol=0, atol=1e-12)
     means = np.angle(f.p @ np.exp(1j * f.headings))
     np.testing.assert_allclose(means, np.angle(np.exp(1j * (1.0 + shifts))), atol=1e-6)
+
+
+def test_the_float_angle_difference_is_the_array_ones_bit_for_bit():
+    from viscompass.fusion.heading_filter import _angle_diff
+    from viscompass.geometry import angle_diff
+
+    rng = np.random.default_rng(5)
+    values = [*rng.uniform(-20, 20, 400), 0.0, math.pi, -math.pi, 2 * math.pi, 1e-17, -1e-17, 3 * math.pi]
+    for a, b in zip(values, values[::-1]):
+        assert _angle_diff(a, b) == float(angle_diff(a, b))

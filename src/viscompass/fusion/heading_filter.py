@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..geometry import MAD_TO_SIGMA, angle_diff, wrap_2pi
+from ..geometry import MAD_TO_SIGMA, TWO_PI, angle_diff, wrap_2pi
 from .likelihood import fix_likelihood, wrapped_normal
 
 #: The bias random walk is applied to the grid once it amounts to this many bins^2 (see ``_diffuse_bias``).
@@ -290,15 +290,18 @@ class HeadingFilter:
         mode = float(self.headings[int(np.argmax(marginal))])
         if float(marginal.max()) * marginal.size < 20.0:  # no clear mode yet (e.g. after a fall)
             return
-        residual = abs(float(angle_diff(heading, mode)))
+        residual = abs(_angle_diff(heading, mode))
         if residual < math.pi / 4:
             self._residuals.append(residual)
 
     def _empirical_std(self) -> float:
         """1.4826 x the median absolute residual of the recent fixes (0 with fewer than 5)."""
-        if len(self._residuals) < 5:
+        n = len(self._residuals)
+        if n < 5:
             return 0.0
-        return MAD_TO_SIGMA * float(np.median(self._residuals))
+        ordered = sorted(self._residuals)  # np.median's arithmetic, without its array machinery (30 values)
+        median = ordered[n // 2] if n % 2 else (ordered[n // 2 - 1] + ordered[n // 2]) / 2
+        return MAD_TO_SIGMA * median
 
     # ------------------------------------------------------------------ output
     def belief(self, t: float | None = None) -> HeadingBelief:
@@ -413,6 +416,15 @@ def _half_circle_moments(headings: NDArray, density: NDArray, centre: float) -> 
     r = min(math.hypot(c, s), 1.0)
     std = math.sqrt(max(-2.0 * math.log(max(r, 1e-12)), 0.0))
     return float(wrap_2pi(centre + math.atan2(s, c))), std, 1.0 - mass
+
+
+def _angle_diff(a: float, b: float) -> float:
+    """:func:`viscompass.geometry.angle_diff` of two floats, the same operations on Python floats."""
+    x = a - b + math.pi
+    wrapped = x - TWO_PI * math.floor(x / TWO_PI)
+    if wrapped >= TWO_PI or wrapped < 0.0:
+        wrapped = 0.0
+    return wrapped - math.pi
 
 
 def _require_finite(**values: float) -> None:
