@@ -98,7 +98,15 @@ class HeadingBelief:
 
 
 class HeadingFilter:
-    """Feed timestamped measurements in time order; :meth:`belief` at any time after the last one."""
+    """Feed timestamped measurements in time order; :meth:`belief` at any time after the last one.
+
+    Examples
+    --------
+    >>> f = HeadingFilter(t0=0.0, heading=1.0, std=0.05)
+    >>> f.gyro(0.0, 0.1)  # 0.1 rad/s counter-clockwise, held
+    >>> round(f.belief(1.0).heading, 6)  # one second later
+    1.1
+    """
 
     def __init__(
         self, settings: FilterSettings = FilterSettings(), t0: float = 0.0, heading: float | None = None, std: float = 0.0

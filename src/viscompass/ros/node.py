@@ -14,8 +14,12 @@
   order (an IMU's stamps increase) and fed to the heading filter (:mod:`viscompass.fusion`) up to
   each frame's stamp before its fix, so the filter sees time order although images and IMU come
   on different threads; samples older than the filter's time are dropped and counted
-  (``imu_late``). A fall message makes the heading unknown; the second-half flag turns the
-  belief by 180 degrees with the fixes.
+  (``imu_late``). A transport may instead leave the IMU messages queued and hand them over
+  when the worker asks, before each fix (:attr:`CompassNode.imu_queued`; the DDS transport's
+  reader history), so that no callback per sample takes the GIL from the compass; the rclpy
+  transport subscribes raw and reads only the stamp and the z rate (:meth:`CompassNode.imu_cdr`).
+  A fall message makes the heading unknown; the second-half flag turns the belief by 180
+  degrees with the fixes.
 - **A moving head** (``mount_from_tf``): the camera's mount per frame is the tf rotation of the
   image's ``frame_id`` (an optical frame) in ``base_frame`` at the frame's stamp, looked up
   when the frame is processed (:meth:`viscompass.ros.tf.TfBuffer.mount`): the bearings carry
