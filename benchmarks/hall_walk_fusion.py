@@ -13,6 +13,7 @@ with the map learning while running.
 
     python benchmarks/hall_walk_fusion.py -o benchmarks/results/hall_walk_fusion.json
     python benchmarks/hall_walk_fusion.py --seconds 30 --size 320x240     # quick look
+    python benchmarks/hall_walk_fusion.py --bias-bins 21                  # a coarser bias grid
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ import numpy as np
 from viscompass.absolute import AbsoluteCompass, CompassSettings, LearningCompass
 from viscompass.camera import CameraModel
 from viscompass.evaluation.walk import calibrated_hall_map, compass_fixes, evaluate_walk, hall_map, online_learning_walk
+from viscompass.fusion import FilterSettings
 from viscompass.synthetic.hall import WalkSpec, plan_walk, render_walk
 from viscompass.synthetic.hall.scene import FIVE_MAP_POSITIONS, HallScene
 
@@ -67,6 +69,7 @@ def main() -> None:
     )
     parser.add_argument("--size", default="640x480")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--bias-bins", type=int, default=FilterSettings().bias_bins, help="rows of the filter's gyro-bias grid")
     parser.add_argument("--learning", action="store_true", help="also: a centre-only map with and without learning while running")
     parser.add_argument("-o", "--output", type=Path, help="write results JSON (and a .png plot beside it)")
     args = parser.parse_args()
@@ -92,7 +95,7 @@ def main() -> None:
             kept, refused = len(learner.learned), learner.refused_frames
             print(f"  (learning: {learner.added_total} features added, {kept} kept, {refused} frames refused)")
         for suffix, predictions in runs.items():
-            result = evaluate_walk(walk, predictions)
+            result = evaluate_walk(walk, predictions, FilterSettings(bias_bins=args.bias_bins))
             plotted = plotted or result
             rows = {"fused, fall signalled": result.fused, "fused, fall not signalled": result.fused_unsignalled}
             rows |= {"compass alone": result.compass, "gyro alone": result.gyro}
