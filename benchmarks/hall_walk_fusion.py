@@ -91,7 +91,8 @@ def main() -> None:
         }
         if args.learning:
             learner = LearningCompass(fmap, settings, camera=camera)
-            runs[", learning"] = online_learning_walk(walk, render_walk(scene, camera, walk, seed=args.seed), learner)
+            frames = render_walk(scene, camera, walk, seed=args.seed)
+            runs[", learning"] = online_learning_walk(walk, frames, learner, FilterSettings(bias_bins=args.bias_bins))
             kept, refused = len(learner.learned), learner.refused_frames
             print(f"  (learning: {learner.added_total} features added, {kept} kept, {refused} frames refused)")
         for suffix, predictions in runs.items():
