@@ -17,6 +17,7 @@ from viscompass.features import create_detector
 from viscompass.geometry import angle_diff
 from viscompass.ros import MapHeadingSource, MapOptions, bags, build_bag_map, relative_source
 from viscompass.ros.bag_run import RunOptions, check_run, output_kind, run_bag
+from viscompass.synthetic.imu import GyroSpec
 from viscompass.synthetic.panorama import render_view
 
 TOPIC = "/camera/image_raw"
@@ -116,15 +117,26 @@ def test_relative_run_writes_the_yaw_columns(tmp_path, bag) -> None:
     assert stats.frames == 8 and stats.bad == 1 and list(rows[0]) == ["frame", "t", "yaw_deg", "confidence", "yaw_std_deg"]
 
 
-def test_a_moving_head_publishes_the_base_heading_and_skips_frames_without_tf(tmp_path, panorama, camera, source) -> None:
-    """Frames from a head panning +-40 and tilting 0-15 degrees, its transforms in /tf."""
-    base = [10.0, 60.0, 100.0, 150.0, 200.0, 250.0, 300.0, 340.0]
+#: The base's heading (deg) at the frames of ``head_bag``, every 0.5 s.
+HEAD_BASE = [10.0, 60.0, 100.0, 150.0, 200.0, 250.0, 300.0, 340.0]
+
+
+@pytest.fixture(scope="module")
+def head_bag(tmp_path_factory, panorama, camera) -> Path:
+    """Frames from a head panning +-40 and tilting 0-15 degrees, its transforms in /tf (none
+    around frame 6, at 3.0 s), and a base IMU: a 200 Hz gyro with 0.2 deg/s of bias and noise."""
     head = [(math.radians(p), math.radians(t)) for p, t in zip([40, -40, 25, -25, 0, 40, -30, 15], [0, 15, 5, 10, 15, 0, 8, 12])]
     frames = [
         Frame(0.5 * i, render_view(panorama, camera.with_mount(CameraMount(pan, tilt)), math.radians(h)), math.radians(h))
-        for i, (h, (pan, tilt)) in enumerate(zip(base, head))
+        for i, (h, (pan, tilt)) in enumerate(zip(HEAD_BASE, head))
     ]
-    bag = write_bag(tmp_path / "head.mcap", frames, camera, fmt="mcap", head=head, head_gap=(2.6, 3.4))  # frame 6 at 3.0 s
+    imu = GyroSpec(rate_hz=200.0, bias_deg_s=0.2, noise_density=0.02, bias_walk=0.002)
+    path = tmp_path_factory.mktemp("head") / "head.mcap"
+    return write_bag(path, frames, camera, fmt="mcap", head=head, head_gap=(2.6, 3.4), imu=imu)
+
+
+def test_a_moving_head_publishes_the_base_heading_and_skips_frames_without_tf(tmp_path, head_bag, source) -> None:
+    bag, base = head_bag, HEAD_BASE
     warnings: list[str] = []
     options = RunOptions(TOPIC, mount_from_tf=True, base_frame="base_link")
     stats = run_bag(bag, tmp_path / "head.csv", source, options=options, warn=warnings.append)
@@ -145,3 +157,17 @@ def test_a_moving_head_publishes_the_base_heading_and_skips_frames_without_tf(tm
         abs(math.degrees(float(angle_diff(math.radians(float(rows[i]["heading_deg"])), math.radians(base[i]))))) for i in (0, 1)
     ]
     assert min(off) > 30.0
+
+
+def test_a_moving_head_fused_with_the_base_imu_gives_the_base_heading_at_every_frame(tmp_path, head_bag, source) -> None:
+    """``--mount-from-tf --imu-topic``: the fused base heading is published at every frame, the
+    one without its transform (frame 6) carried by the gyro, and within 2 of its std."""
+    options = RunOptions(TOPIC, mount_from_tf=True, base_frame="base_link", imu_topic="/imu/data")
+    stats = run_bag(head_bag, tmp_path / "fused.csv", source, options=options)
+    rows = read_csv(tmp_path / "fused.csv")
+    assert (stats.frames, stats.no_tf) == (8, 1) and rows[6]["heading_deg"] == ""
+    fused = [math.radians(float(r["fused_heading_deg"])) for r in rows]
+    errors = [abs(math.degrees(float(angle_diff(f, math.radians(h))))) for f, h in zip(fused, HEAD_BASE)]
+    assert max(errors) < 1.0
+    assert all(e <= 2.0 * float(r["fused_std_deg"]) for e, r in zip(errors, rows))
+    assert float(rows[-1]["flip_probability"]) < 0.05

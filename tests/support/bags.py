@@ -15,6 +15,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from viscompass.camera import CameraModel
 from viscompass.ros.rosmsg import image_fields, quaternion_from_yaw
+from viscompass.synthetic.imu import GyroSpec, gyro_rates, yaw_rate
 
 T0 = 1_700_000_000.0  # header stamps in seconds, a realistic epoch
 
@@ -50,6 +51,8 @@ def write_bag(
     tf: bool = True,
     odom: bool = True,
     imu_bias: float | None = None,
+    imu: GyroSpec | None = None,
+    imu_seed: int = 0,
     priors: list[tuple[float, float, float, float]] | None = None,
     head: list[tuple[float, float]] | None = None,
     head_gap: tuple[float, float] | None = None,
@@ -60,7 +63,11 @@ def write_bag(
 
     ``head``: per frame the head's ``(pan, tilt)`` (rad), interpolated onto ``/tf`` at 50 Hz as
     base_link -> head_pan (yaw) -> head_tilt (pitch), with ``/tf_static`` head_tilt ->
-    camera_optical_frame; none of the head's transforms in ``head_gap`` ``(t0, t1)``."""
+    camera_optical_frame; none of the head's transforms in ``head_gap`` ``(t0, t1)``.
+
+    ``imu``: a base IMU on ``/imu/data`` whose z gyro (:func:`viscompass.synthetic.imu.gyro_rates`,
+    noise drawn with ``imu_seed``) measures the frames' heading track; ``imu_bias`` (rad/s) is
+    short for a 100 Hz gyro with that bias and no noise."""
     ros1 = fmt == "ros1"
     store = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
     if "tf2_msgs/msg/TFMessage" not in store.types:  # the noetic store lacks tf2_msgs
@@ -150,11 +157,13 @@ def write_bag(
         optical = _quat(store, (-0.5, 0.5, -0.5, 0.5))
         tr = _transform(store, frames[0].t - 0.1, "head_tilt", "camera_optical_frame", optical, ros1)
         messages.append((frames[0].t - 0.1, "/tf_static", T["tf2_msgs/msg/TFMessage"](transforms=[tr]), "tf2_msgs/msg/TFMessage"))
-    if frames and imu_bias is not None:  # sensor_msgs/Imu at 100 Hz: the true z rate + a bias (rad/s)
+    if imu is None and imu_bias is not None:  # the true z rate + a bias (rad/s), no noise
+        imu = GyroSpec(rate_hz=100.0, bias_deg_s=math.degrees(imu_bias), noise_density=0.0)
+    if frames and imu is not None:  # sensor_msgs/Imu on /imu/data: the base's z rate as the gyro measures it
         ft = np.array([f.t for f in frames])
-        fh = np.unwrap(np.array([f.heading for f in frames]))
-        for t in np.arange(frames[0].t - 0.1, frames[-1].t + 0.1, 0.01):
-            rate = float(np.interp(t + 0.005, ft, fh) - np.interp(t - 0.005, ft, fh)) / 0.01 + imu_bias
+        times = np.arange(frames[0].t - 0.1, frames[-1].t + 0.1, 1.0 / imu.rate_hz)
+        rates = gyro_rates(yaw_rate(times, ft, np.array([f.heading for f in frames])), imu, np.random.default_rng(imu_seed))
+        for t, rate in zip(times, rates.tolist()):
             zero = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
             msg = T["sensor_msgs/msg/Imu"](
                 header=_header(store, float(t), "imu_link", ros1),

@@ -2,7 +2,8 @@
 
 The robot walks between random waypoints on the field at walking speed, turning towards each with
 a bounded yaw rate, and now and then turns on the spot. Its z gyro measures the true yaw rate
-plus a constant bias and white noise (the angle random walk of a MEMS gyro). Once it falls: it
+plus a constant bias and white noise (the angle random walk of a MEMS gyro,
+:mod:`viscompass.synthetic.imu`). Once it falls: it
 lies still for a few seconds and gets up turned by an amount the gyro never saw (the impact
 saturates it) -- what the heading filter must recover from, with the symmetric field offering two
 answers.
@@ -18,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...camera import CameraModel
+from ..imu import GyroSpec, gyro_rates
 from .game import random_game_conditions
 from .scene import HallScene
 
@@ -40,6 +42,11 @@ class WalkSpec:
     lying_seconds: float = 3.0
     margin: float = 0.6  # waypoints this far inside the field lines
     seed: int = 0
+
+    @property
+    def gyro(self) -> GyroSpec:
+        """The walk's z gyro (:mod:`viscompass.synthetic.imu`)."""
+        return GyroSpec(self.gyro_rate, self.gyro_bias_deg_per_min / 60.0, self.gyro_noise_density)
 
 
 @dataclass(frozen=True)
@@ -112,9 +119,7 @@ def plan_walk(spec: WalkSpec = WalkSpec(), field: tuple[float, float] = (9.0, 6.
                 x[i] += spec.speed * dt * math.cos(h[i])
                 y[i] += spec.speed * dt * math.sin(h[i])
         h[i] += rate[i] * dt
-    bias = math.radians(spec.gyro_bias_deg_per_min / 60.0)
-    noise = math.radians(spec.gyro_noise_density) * math.sqrt(spec.gyro_rate)
-    gyro = rate + bias + rng.normal(0.0, noise, n)
+    gyro = gyro_rates(rate, spec.gyro, rng)
     frames = np.arange(0.0, spec.seconds + 1e-9, 1.0 / spec.compass_rate)
     if fall_t is not None and stand_t is not None:  # stand_t is set with fall_t
         frames = frames[(frames < fall_t) | (frames >= stand_t)]
