@@ -215,3 +215,31 @@ def test_phase_ramps_match_the_exponential():
     shifts = np.array([0.0, 1e-3, -7.5, 123.4])
     np.testing.assert_allclose(phase_ramps(shifts, 361), np.exp(-1j * np.outer(shifts, np.arange(361))), atol=1e-11)
     assert phase_ramps(shifts, 1).tolist() == [[1.0]] * 4
+
+
+def test_a_guess_is_no_evidence_for_its_heading_or_its_mirror():
+    """A fix with a chance-level std (104 deg, confidence 0: the compass's guess) is skipped: the
+    belief after good fixes and guesses is that after the good fixes alone, and from an unknown
+    heading a guess does not make its mirror image the mode."""
+
+    def run(guess: bool) -> HeadingFilter:
+        f = HeadingFilter()
+        t = 0.0
+        for k in range(31):  # ends with a good fix
+            for _ in range(40):
+                f.gyro(t, 20 * DEG)
+                t += 0.005
+            truth = 1.0 + 20 * DEG * t
+            if k % 2 == 0:
+                f.fix(t, truth, 0.9, 0.5 * DEG)
+            elif guess:  # guesses within 45 degrees would otherwise enter the noise estimate
+                f.fix(t, truth + (k % 7 - 3) * 12 * DEG, 0.0, 104 * DEG)
+            else:  # only the time passes
+                f.propagate(t)
+        return f
+
+    with_guesses, without = run(True), run(False)
+    assert np.array_equal(with_guesses.p, without.p)
+    f = HeadingFilter()
+    f.fix(0.0, 1.0, 0.0, 104 * DEG)
+    assert float(np.ptp(f.p, axis=1).max()) == 0.0  # every heading still as likely

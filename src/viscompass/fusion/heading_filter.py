@@ -19,6 +19,8 @@ complementary filter) and the UAV compass combined its relative yaw with an exte
   would otherwise look like one that points exactly at the mirrored heading.
 * **Relative increments with a gyro**: the gyro drives the heading and the increments observe the
   bias (each bias row's predicted rotation against the measured one).
+* **A guess** (a fix whose std is 90 degrees or more, as the compass gives a chance-level answer)
+  is no evidence and is skipped.
 * **Fall or kidnap** (:meth:`HeadingFilter.kidnap`): the heading becomes uniform, the bias is kept.
 """
 
@@ -67,6 +69,8 @@ class FilterSettings:
     max_confidence: float = 0.9
     flip_share: float = 0.5
     min_fix_std: float = math.radians(1.0)
+    #: a fix whose std is at least this is a guess and is skipped (see :meth:`HeadingFilter.fix`)
+    guess_std: float = math.radians(90.0)
     innovation_window: int = 30  # recent fix residuals for the empirical fix std
     heading_walk: float = math.radians(10.0)  # rad/sqrt(s): how the heading may wander with no motion input
     relative_drift: float = math.radians(0.05)  # rad/sqrt(s)
@@ -258,10 +262,20 @@ class HeadingFilter:
 
     # ------------------------------------------------------------------ absolute fixes
     def fix(self, t: float, heading: float, confidence: float, std: float | None = None) -> None:
-        """An absolute compass fix: heading (rad), confidence in [0, 1], its std (rad)."""
+        """An absolute compass fix: heading (rad), confidence in [0, 1], its std (rad).
+
+        A fix whose std is at least ``guess_std`` (90 degrees) says its heading is a guess: the
+        absolute compass gives an answer whose vote peak is no higher than chance matches reach a
+        std of at least 104 degrees, that of a direction uniform on the circle
+        (``viscompass.absolute.estimators.CHANCE_STD``). It is no evidence -- neither for
+        its heading nor, through the outlier model, for its mirror image -- so it is skipped:
+        it leaves the belief, the noise estimate and the next fix's tempering as they were.
+        """
         _require_finite(t=t, heading=heading, confidence=confidence)
         self.propagate(t)
         s = self.settings
+        if std is not None and std >= s.guess_std:
+            return
         if self._last_fix_t is None or not (self._uses_gyro or self._relative_live(t)):
             kappa = 1.0
         else:  # a fix is new evidence in proportion to the time and the turning since the last one
