@@ -243,3 +243,25 @@ def test_a_guess_is_no_evidence_for_its_heading_or_its_mirror():
     f = HeadingFilter()
     f.fix(0.0, 1.0, 0.0, 104 * DEG)
     assert float(np.ptp(f.p, axis=1).max()) == 0.0  # every heading still as likely
+
+
+def test_a_guess_with_a_confidence_points_to_its_heading_not_its_mirror_nor_its_noise():
+    """A guess the calibration gives some confidence (0.2, std 104 deg) is a chance direction
+    when wrong: from an unknown heading it favours its own heading, and guesses 30 degrees off
+    do not widen the fixes' noise estimate, so good fixes 2 degrees away still move the heading."""
+    f = HeadingFilter()
+    f.fix(0.0, 1.0, 0.2, 104 * DEG)
+    assert err_deg(f.belief(0.0).heading, 1.0) < 1.0
+    f, t = HeadingFilter(), 0.0
+    for k in range(60):  # 20 good fixes, 30 guesses, 10 good fixes 2 degrees away
+        for _ in range(40):
+            f.gyro(t, 20 * DEG)
+            t += 0.005
+        truth = 20 * DEG * t
+        if k < 20:
+            f.fix(t, truth, 0.9, 0.5 * DEG)
+        elif k < 50:
+            f.fix(t, truth + (30 if k % 2 else -30) * DEG, 0.2, 104 * DEG)
+        else:
+            f.fix(t, truth + 2 * DEG, 0.9, 0.5 * DEG)
+    assert err_deg(f.belief(t).heading, truth + 2 * DEG) < 0.5

@@ -19,8 +19,9 @@ complementary filter) and the UAV compass combined its relative yaw with an exte
   would otherwise look like one that points exactly at the mirrored heading.
 * **Relative increments with a gyro**: the gyro drives the heading and the increments observe the
   bias (each bias row's predicted rotation against the measured one).
-* **A guess** (a fix whose std is 90 degrees or more, as the compass gives a chance-level answer)
-  is no evidence and is skipped.
+* **A guess** (a fix whose std is 90 degrees or more, as the compass gives a chance-level answer):
+  when wrong, a chance direction rather than the mirror image, and no sample of the noise; with
+  confidence 0 it is no evidence and is skipped.
 * **Fall or kidnap** (:meth:`HeadingFilter.kidnap`): the heading becomes uniform, the bias is kept.
 """
 
@@ -69,7 +70,7 @@ class FilterSettings:
     max_confidence: float = 0.9
     flip_share: float = 0.5
     min_fix_std: float = math.radians(1.0)
-    #: a fix whose std is at least this is a guess and is skipped (see :meth:`HeadingFilter.fix`)
+    #: a fix whose std is at least this is a guess (see :meth:`HeadingFilter.fix`)
     guess_std: float = math.radians(90.0)
     innovation_window: int = 30  # recent fix residuals for the empirical fix std
     heading_walk: float = math.radians(10.0)  # rad/sqrt(s): how the heading may wander with no motion input
@@ -267,23 +268,27 @@ class HeadingFilter:
         A fix whose std is at least ``guess_std`` (90 degrees) says its heading is a guess: the
         absolute compass gives an answer whose vote peak is no higher than chance matches reach a
         std of at least 104 degrees, that of a direction uniform on the circle
-        (``viscompass.absolute.estimators.CHANCE_STD``). It is no evidence -- neither for
-        its heading nor, through the outlier model, for its mirror image -- so it is skipped:
-        it leaves the belief, the noise estimate and the next fix's tempering as they were.
+        (``viscompass.absolute.estimators.CHANCE_STD``). A wrong guess is a chance direction,
+        not the mirror image, so the outlier model's mirror share is 0 for it, and its residual
+        is no sample of the compass's noise. A guess with confidence 0 is then no evidence at
+        all: it is skipped, and leaves the next fix's tempering as it was.
         """
         _require_finite(t=t, heading=heading, confidence=confidence)
         self.propagate(t)
         s = self.settings
-        if std is not None and std >= s.guess_std:
+        guess = std is not None and std >= s.guess_std
+        if guess and not confidence > 0:
             return
         if self._last_fix_t is None or not (self._uses_gyro or self._relative_live(t)):
             kappa = 1.0
         else:  # a fix is new evidence in proportion to the time and the turning since the last one
             kappa = min(1.0, (t - self._last_fix_t) / s.correlation_time + self._turned / s.correlation_turn)
         sigma = max(std if std is not None and std > 0 else s.min_fix_std, s.min_fix_std, self._empirical_std())
-        self._note_residual(heading)
+        if not guess:
+            self._note_residual(heading)
+        flip_share = 0.0 if guess else s.flip_share
         likelihood = fix_likelihood(
-            self.headings, heading, sigma, confidence, flip_share=s.flip_share, max_confidence=s.max_confidence, kappa=kappa
+            self.headings, heading, sigma, confidence, flip_share=flip_share, max_confidence=s.max_confidence, kappa=kappa
         )
         self.p *= likelihood[None, :]
         self._normalise()
