@@ -8,19 +8,25 @@ The same robot poses are rendered with the head held still (pan 0; tilt 0, and t
 humanoid's resting head) and with the head only tilting (pan 0, the same tilts), each with the
 same tf chain. Each bag goes through ``run_bag`` with the
 five-position hall map (recorded with a level camera); reported per bag: the base heading's
-error (median, p90, deg) over the answered frames and the share answered. The moving-head bag
+error (median, p90, deg) over the answered frames and the share answered. Every bag also
+carries the robot's base IMU (``sensor_msgs/Imu`` at 200 Hz on ``/imu/data``, its z gyro with
+bias, bias walk and white noise, :mod:`viscompass.synthetic.imu`; the same samples in every
+bag), and every run fuses it (``--imu-topic``): beside the per-frame figures, those of the fused
+base heading published at every frame (``fused``: median, p90, max, the share within 2 of its
+std), from the same run. The moving-head bag
 is also run with the one static mount (no ``--mount-from-tf``), what the node did before, and
 the moving and level bags with a map that also holds views tilted 20 degrees down (what a map
 recorded while the head moves holds).
 
-    python benchmarks/moving_head.py -o benchmarks/results/moving_head.json [--baseline /work/main/src]
+    python benchmarks/moving_head.py -o benchmarks/results/moving_head.json [--baseline SRC] [--work DIR]
 
 Per bag also the honesty figures: the share of answered frames within 2 heading_std of the
 truth, the number of confidently wrong frames (confidence >= 0.5, more than 10 degrees off),
 the share answered with confidence >= 0.5 and their p90, and per band of the head's tilt
 the frames, those answered and their median error. ``--baseline SRC`` first runs the
 same frames with another checkout's package (a subprocess with ``SRC`` on ``PYTHONPATH``) and
-puts its figures under ``baseline``.
+puts its figures under ``baseline`` (SRC needs ``viscompass.synthetic.imu``). ``--work`` keeps
+the bags and the runs' CSVs.
 """
 
 from __future__ import annotations
@@ -47,9 +53,16 @@ from viscompass.features import create_detector
 from viscompass.ros import MapHeadingSource, RunOptions, run_bag
 from viscompass.ros.rosmsg import image_fields
 from viscompass.synthetic.hall.scene import FIVE_MAP_POSITIONS, HallScene
+from viscompass.synthetic.imu import GyroSpec, gyro_rates
 
 T0 = 1_700_000_000.0
 TOPIC = "/camera/image_raw"
+IMU_TOPIC = "/imu/data"
+#: The base IMU's z gyro: 200 Hz, 0.2 deg/s of bias (12 degrees a minute), the white noise and
+#: bias random walk the heading filter assumes (``FilterSettings``).
+GYRO = GyroSpec(rate_hz=200.0, bias_deg_s=0.2, noise_density=0.02, bias_walk=0.002)
+#: The robot's base turns at this rate (deg/s).
+TURN_RATE = 20.0
 #: Confidence from which an answer counts as confident in the honesty figures.
 CONFIDENT = 0.5
 #: Bands of the head's tilt (deg) for the per-band figures.
@@ -64,8 +77,11 @@ def tilt_at(t: float) -> float:
     return math.radians(15.0) * (1.0 - math.cos(2 * math.pi * t / 3.1))  # 0 .. 30 degrees down
 
 
-def write_bag(path: Path, camera: CameraModel, frames: list[tuple[float, np.ndarray]], head) -> None:  # type: ignore[no-untyped-def]
-    """Images, camera_info and the head's tf (``head(t) -> (pan, tilt)``) as a rosbag2 (mcap)."""
+def write_bag(  # type: ignore[no-untyped-def]
+    path: Path, camera: CameraModel, frames: list[tuple[float, np.ndarray]], head, imu: tuple[np.ndarray, np.ndarray]
+) -> None:
+    """Images, camera_info, the head's tf (``head(t) -> (pan, tilt)``) and the base IMU's
+    ``(times, z rates)`` on ``IMU_TOPIC`` as a rosbag2 (mcap)."""
     store = get_typestore(Stores.ROS2_HUMBLE)
     T = store.types
 
@@ -113,6 +129,18 @@ def write_bag(path: Path, camera: CameraModel, frames: list[tuple[float, np.ndar
             transform(float(t), "head_pan", "head_tilt", (0.0, math.sin(tilt / 2), 0.0, math.cos(tilt / 2))),
         ]
         messages.append((float(t), "/tf", T["tf2_msgs/msg/TFMessage"](transforms=trs), "tf2_msgs/msg/TFMessage"))
+    zero = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+    for t, rate in zip(*(a.tolist() for a in imu)):
+        msg = T["sensor_msgs/msg/Imu"](
+            header=T["std_msgs/msg/Header"](stamp=stamp(t), frame_id="imu_link"),
+            orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+            orientation_covariance=np.array([-1.0] + [0.0] * 8),
+            angular_velocity=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=rate),
+            angular_velocity_covariance=np.zeros(9),
+            linear_acceleration=zero,
+            linear_acceleration_covariance=np.zeros(9),
+        )
+        messages.append((t, IMU_TOPIC, msg, "sensor_msgs/msg/Imu"))
     static = transform(frames[0][0] - 0.1, "head_tilt", "camera_optical_frame", (-0.5, 0.5, -0.5, 0.5))
     messages.append(
         (frames[0][0] - 0.1, "/tf_static", T["tf2_msgs/msg/TFMessage"](transforms=[static]), "tf2_msgs/msg/TFMessage")
@@ -135,10 +163,16 @@ def errors(csv_path: Path, truth: np.ndarray, tilts: np.ndarray) -> dict[str, ob
     std = np.array([float(r["heading_std_deg"]) for r, _ in answered])
     confidence = np.array([float(r["confidence"]) for r, _ in answered])
     confident = e[confidence >= CONFIDENT]
+    # the fused base heading (compass fixes + the base IMU), published at every frame
+    fused = [(r, h) for r, h in zip(rows, truth) if r.get("fused_heading_deg")]
+    fe = np.array(
+        [abs(math.degrees(math.remainder(math.radians(float(r["fused_heading_deg"])) - h, 2 * math.pi))) for r, h in fused]
+    )
+    fstd = np.array([float(r["fused_std_deg"]) for r, _ in fused])
     return {
         "answered": round(len(e) / len(truth), 3),
-        "median_deg": round(float(np.median(e)), 2) if e.size else math.nan,
-        "p90_deg": round(float(np.percentile(e, 90)), 2) if e.size else math.nan,
+        "median_deg": round(float(np.median(e)), 3) if e.size else math.nan,
+        "p90_deg": round(float(np.percentile(e, 90)), 3) if e.size else math.nan,
         "within_10_deg": round(float(np.mean(e <= 10.0)) * len(e) / len(truth), 3) if e.size else 0.0,
         # honesty: answered frames whose error is within 2 heading_std, and those off by > 10 deg
         # that still claimed a confidence of CONFIDENT or more (confidently wrong)
@@ -146,6 +180,24 @@ def errors(csv_path: Path, truth: np.ndarray, tilts: np.ndarray) -> dict[str, ob
         "confidently_wrong": int(np.sum(confident > 10.0)),
         f"confidence_{CONFIDENT}_answered": round(confident.size / len(truth), 3),
         f"confidence_{CONFIDENT}_p90_deg": round(float(np.percentile(confident, 90)), 2) if confident.size else math.nan,
+        "fused": {
+            "published": round(len(fe) / len(truth), 3),
+            "median_deg": round(float(np.median(fe)), 3) if fe.size else math.nan,
+            "p90_deg": round(float(np.percentile(fe, 90)), 3) if fe.size else math.nan,
+            "max_deg": round(float(np.max(fe)), 2) if fe.size else math.nan,
+            "within_2_std": round(float(np.mean(fe <= 2.0 * fstd)), 3) if fe.size else math.nan,
+            "median_std_deg": round(float(np.median(fstd)), 2) if fe.size else math.nan,
+            "max_flip_probability": round(max(float(r["flip_probability"]) for r, _ in fused), 4) if fused else math.nan,
+            # the same after the first 2 s (10 frames), once the filter has found the heading
+            "median_deg_after_2s": round(float(np.median(fe[10:])), 3) if fe.size > 10 else math.nan,
+            "p90_deg_after_2s": round(float(np.percentile(fe[10:], 90)), 3) if fe.size > 10 else math.nan,
+            "by_tilt_deg": {
+                f"{lo}-{hi}": round(float(np.median(fe[(tilts >= lo) & (tilts < hi)])), 2)
+                if fe.size == len(truth) and np.any((tilts >= lo) & (tilts < hi))
+                else math.nan
+                for lo, hi in TILT_BANDS
+            },
+        },
         # per band of the head's tilt (deg): frames, answered, median error of the answered
         "by_tilt_deg": {
             f"{lo}-{hi}": [
@@ -166,6 +218,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--baseline", type=Path, metavar="SRC", help="also run another checkout's package (its src) first, in a subprocess"
     )
+    parser.add_argument("--work", type=Path, help="keep the bags and the runs' CSVs in this folder (default: a temporary one)")
     args = parser.parse_args(argv)
     baseline = None
     if args.baseline is not None:
@@ -178,15 +231,18 @@ def main(argv: list[str] | None = None) -> int:
     source = MapHeadingSource(AbsoluteCompass(fmap, camera=camera))
     rng = np.random.default_rng(args.seed)
     times = np.arange(args.frames) * 0.2
-    base = (rng.uniform(0, 2 * math.pi) + np.radians(20.0) * times) % (2 * math.pi)  # turning 20 deg/s
+    base = (rng.uniform(0, 2 * math.pi) + np.radians(TURN_RATE) * times) % (2 * math.pi)
     xy = rng.uniform([-2.0, -1.5], [2.0, 1.5], (args.frames, 2))
+    imu_t = np.arange(times[0] - 0.1, times[-1] + 0.1, 1.0 / GYRO.rate_hz)
+    imu = (imu_t, gyro_rates(np.full(imu_t.size, math.radians(TURN_RATE)), GYRO, np.random.default_rng(args.seed)))
     heads = {
         "moving head (pan +-60, tilt 0-30), mount from tf": lambda t: (pan_at(t), tilt_at(t)),
         "fixed head, tilt 0, mount from tf": lambda t: (0.0, 0.0),
         "fixed head, tilt 15, mount from tf": lambda t: (0.0, math.radians(15.0)),
         "tilting head (pan 0, tilt 0-30), mount from tf": lambda t: (0.0, tilt_at(t)),
     }
-    work = Path(tempfile.mkdtemp(prefix="vc_head_"))
+    work = args.work or Path(tempfile.mkdtemp(prefix="vc_head_"))
+    work.mkdir(parents=True, exist_ok=True)
     result: dict[str, object] = {"frames": args.frames, "size": "320x240, 70 deg", "map": "hall, five positions, level camera"}
     bags, tilts = {}, {}
     for name, head in heads.items():
@@ -196,13 +252,13 @@ def main(argv: list[str] | None = None) -> int:
             pan, tilt = head(float(t))
             frames.append((float(t), scene.render(camera.with_mount(CameraMount(pan, tilt)), float(x), float(y), float(h))))
         bags[name] = work / f"bag{len(bags)}"
-        write_bag(bags[name], camera, frames, head)
+        write_bag(bags[name], camera, frames, head, imu)
         out = work / f"run{len(bags)}.csv"
-        run_bag(bags[name], out, source, options=RunOptions(TOPIC, mount_from_tf=True))
+        run_bag(bags[name], out, source, options=RunOptions(TOPIC, imu_topic=IMU_TOPIC, mount_from_tf=True))
         result[name] = errors(out, base, tilts[name])
     moving = next(iter(bags.values()))
     out = work / "static.csv"
-    run_bag(moving, out, source, options=RunOptions(TOPIC))  # the one static mount, before this change
+    run_bag(moving, out, source, options=RunOptions(TOPIC, imu_topic=IMU_TOPIC))  # the one static mount
     result["moving head, one static mount (no tf)"] = errors(out, base, next(iter(tilts.values())))
     # a map that also holds tilted views (as one recorded while the head moves): level and 20 deg down
     tilted = [
@@ -222,7 +278,7 @@ def main(argv: list[str] | None = None) -> int:
     tilted_source = MapHeadingSource(AbsoluteCompass(tilted_map, camera=camera))
     for name in list(heads)[:2]:
         out = work / f"tilted{len(result)}.csv"
-        run_bag(bags[name], out, tilted_source, options=RunOptions(TOPIC, mount_from_tf=True))
+        run_bag(bags[name], out, tilted_source, options=RunOptions(TOPIC, imu_topic=IMU_TOPIC, mount_from_tf=True))
         result[f"{name}; map with level and 20-deg-down views"] = errors(out, base, tilts[name])
     mv = result["moving head (pan +-60, tilt 0-30), mount from tf"]
     assert isinstance(mv, dict)
@@ -230,6 +286,17 @@ def main(argv: list[str] | None = None) -> int:
         fixed = next(v for k, v in result.items() if k.startswith(name))
         assert isinstance(fixed, dict)
         result[f"median moving / {name}"] = round(mv["median_deg"] / fixed["median_deg"], 2)
+        result[f"fused median moving / {name}"] = round(mv["fused"]["median_deg"] / fixed["fused"]["median_deg"], 2)
+    # the gyro alone, integrated from the true heading at the first frame: what the compass corrects
+    held = np.concatenate([[0.0], np.cumsum(imu[1][:-1] * np.diff(imu[0]))])
+    drift = np.interp(times, imu[0], held) - np.interp(times[0], imu[0], held)
+    gyro_e = np.degrees(np.abs(drift - np.radians(TURN_RATE) * (times - times[0])))
+    result["gyro alone from the true start"] = {
+        "median_deg": round(float(np.median(gyro_e)), 2),
+        "p90_deg": round(float(np.percentile(gyro_e, 90)), 2),
+        "max_deg": round(float(np.max(gyro_e)), 2),
+    }
+    result["gyro"] = {**vars(GYRO), "base_turn_rate_deg_s": TURN_RATE}
     result["load_average_1_5_15"] = [round(v, 2) for v in os.getloadavg()]
     if baseline is not None:
         result["baseline"] = {"src": str(args.baseline), **baseline}
