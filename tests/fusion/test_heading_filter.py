@@ -62,6 +62,56 @@ def test_a_confident_burst_of_mirrored_fixes_is_rejected_but_raises_the_flip_pro
     assert f.belief().flip_probability < 0.01
 
 
+def test_a_guess_is_no_evidence_for_its_heading_or_its_mirror():
+    """A fix with a chance-level std (104 deg, confidence 0: the compass's guess) is skipped: the
+    belief after good fixes and guesses is that after the good fixes alone, and from an unknown
+    heading a guess does not make its mirror image the mode."""
+
+    def run(guess: bool) -> HeadingFilter:
+        f = HeadingFilter()
+        t = 0.0
+        for k in range(31):  # ends with a good fix
+            for _ in range(40):
+                f.gyro(t, 20 * DEG)
+                t += 0.005
+            truth = 1.0 + 20 * DEG * t
+            if k % 2 == 0:
+                f.fix(t, truth, 0.9, 0.5 * DEG)
+            elif guess:  # guesses within 45 degrees would otherwise enter the noise estimate
+                f.fix(t, truth + (k % 7 - 3) * 12 * DEG, 0.0, 104 * DEG)
+            else:  # only the time passes
+                f.propagate(t)
+        return f
+
+    with_guesses, without = run(True), run(False)
+    assert np.array_equal(with_guesses.p, without.p)
+    f = HeadingFilter()
+    f.fix(0.0, 1.0, 0.0, 104 * DEG)
+    assert float(np.ptp(f.p, axis=1).max()) == 0.0  # every heading still as likely
+
+
+def test_a_guess_with_a_confidence_points_to_its_heading_not_its_mirror_nor_its_noise():
+    """A guess the calibration gives some confidence (0.2, std 104 deg) is a chance direction
+    when wrong: from an unknown heading it favours its own heading, and guesses 30 degrees off
+    do not widen the fixes' noise estimate, so good fixes 2 degrees away still move the heading."""
+    f = HeadingFilter()
+    f.fix(0.0, 1.0, 0.2, 104 * DEG)
+    assert err_deg(f.belief(0.0).heading, 1.0) < 1.0
+    f, t = HeadingFilter(), 0.0
+    for k in range(60):  # 20 good fixes, 30 guesses, 10 good fixes 2 degrees away
+        for _ in range(40):
+            f.gyro(t, 20 * DEG)
+            t += 0.005
+        truth = 20 * DEG * t
+        if k < 20:
+            f.fix(t, truth, 0.9, 0.5 * DEG)
+        elif k < 50:
+            f.fix(t, truth + (30 if k % 2 else -30) * DEG, 0.2, 104 * DEG)
+        else:
+            f.fix(t, truth + 2 * DEG, 0.9, 0.5 * DEG)
+    assert err_deg(f.belief(t).heading, truth + 2 * DEG) < 0.5
+
+
 def test_after_a_fall_both_halves_stay_alive_until_the_evidence_decides():
     f = HeadingFilter(heading=0.0, std=DEG)
     f.kidnap(1.0)
@@ -215,53 +265,3 @@ def test_phase_ramps_match_the_exponential():
     shifts = np.array([0.0, 1e-3, -7.5, 123.4])
     np.testing.assert_allclose(phase_ramps(shifts, 361), np.exp(-1j * np.outer(shifts, np.arange(361))), atol=1e-11)
     assert phase_ramps(shifts, 1).tolist() == [[1.0]] * 4
-
-
-def test_a_guess_is_no_evidence_for_its_heading_or_its_mirror():
-    """A fix with a chance-level std (104 deg, confidence 0: the compass's guess) is skipped: the
-    belief after good fixes and guesses is that after the good fixes alone, and from an unknown
-    heading a guess does not make its mirror image the mode."""
-
-    def run(guess: bool) -> HeadingFilter:
-        f = HeadingFilter()
-        t = 0.0
-        for k in range(31):  # ends with a good fix
-            for _ in range(40):
-                f.gyro(t, 20 * DEG)
-                t += 0.005
-            truth = 1.0 + 20 * DEG * t
-            if k % 2 == 0:
-                f.fix(t, truth, 0.9, 0.5 * DEG)
-            elif guess:  # guesses within 45 degrees would otherwise enter the noise estimate
-                f.fix(t, truth + (k % 7 - 3) * 12 * DEG, 0.0, 104 * DEG)
-            else:  # only the time passes
-                f.propagate(t)
-        return f
-
-    with_guesses, without = run(True), run(False)
-    assert np.array_equal(with_guesses.p, without.p)
-    f = HeadingFilter()
-    f.fix(0.0, 1.0, 0.0, 104 * DEG)
-    assert float(np.ptp(f.p, axis=1).max()) == 0.0  # every heading still as likely
-
-
-def test_a_guess_with_a_confidence_points_to_its_heading_not_its_mirror_nor_its_noise():
-    """A guess the calibration gives some confidence (0.2, std 104 deg) is a chance direction
-    when wrong: from an unknown heading it favours its own heading, and guesses 30 degrees off
-    do not widen the fixes' noise estimate, so good fixes 2 degrees away still move the heading."""
-    f = HeadingFilter()
-    f.fix(0.0, 1.0, 0.2, 104 * DEG)
-    assert err_deg(f.belief(0.0).heading, 1.0) < 1.0
-    f, t = HeadingFilter(), 0.0
-    for k in range(60):  # 20 good fixes, 30 guesses, 10 good fixes 2 degrees away
-        for _ in range(40):
-            f.gyro(t, 20 * DEG)
-            t += 0.005
-        truth = 20 * DEG * t
-        if k < 20:
-            f.fix(t, truth, 0.9, 0.5 * DEG)
-        elif k < 50:
-            f.fix(t, truth + (30 if k % 2 else -30) * DEG, 0.2, 104 * DEG)
-        else:
-            f.fix(t, truth + 2 * DEG, 0.9, 0.5 * DEG)
-    assert err_deg(f.belief(t).heading, truth + 2 * DEG) < 0.5
