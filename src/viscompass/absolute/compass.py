@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -17,7 +18,7 @@ from ..camera import CameraModel, CameraMount
 from ..errors import ViscompassError
 from ..features import Features, detector_from_spec
 from ..geometry import angle_diff, wrap_2pi
-from ..matching import DEFAULT_RATIO, DescriptorIndex, consistent_ratio_test, ratio_test
+from ..matching import DEFAULT_RATIO, DescriptorIndex, Neighbours, consistent_ratio_test, ratio_test
 from .calibration import ConfidenceCalibration
 from .coarse_position import RecordingPositions
 from .estimators import (
@@ -58,6 +59,16 @@ MOUNT_FIT_MARGIN = 0.5
 #: pose first would only cost its solve. Measured: 98 % of the rendered hall's level views are
 #: within it (median 0.07, 95th percentile 0.47 degree). Past it a frame takes the 6-DOF path.
 RANSAC_LEVEL = math.radians(1.0)
+#: A raw confidence below this is a weak answer. On a multi-position map the default estimator
+#: matches such a view again with Lowe's ratio threshold loosened by :data:`RATIO_RELAXATION`
+#: and keeps the second answer when it is a pose (:data:`POSE_METHODS`) more confident than the
+#: first: a pose is verified by the geometry of its inliers, so the wrong matches a looser test
+#: lets in cost it little, where the bearing votes would take their chance agreement for
+#: evidence. Measured on the five-position hall (ORB), such views are mostly near the goals and
+#: boards, whose near features match badly across recording positions (``docs/results.md``).
+WEAK_CONFIDENCE = 0.1
+RATIO_RELAXATION = 0.05
+POSE_METHODS = ("pose3d", "pose")
 
 
 @dataclass(frozen=True)
@@ -122,6 +133,18 @@ class Detections:
     #: the mount the rays were computed with, and whether its pitch and roll are the frame's own
     mount: CameraMount = field(default_factory=CameraMount)
     attitude_known: bool = False
+
+
+class Stage(NamedTuple):
+    """What the estimate stage found for one set of matches (the estimate before calibration)."""
+
+    estimate: HeadingEstimate
+    position: tuple[float, float] | None
+    position_cov: NDArray[np.float64] | None
+    method: str
+    query: NDArray[np.intp]  # the matched detections
+    matched: NDArray[np.intp]  # their rows of the searched map
+    votes: NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -246,7 +269,7 @@ class AbsoluteCompass:
     ) -> Prediction:
         """The match and estimate stages for :meth:`detect`'s output (reusable across
         compasses that share a detector, e.g. to compare estimators on the same detections)."""
-        feats, bearing = detections.features, detections.bearings
+        feats = detections.features
         t1 = time.perf_counter()
         if self.settings.estimator == "seed":  # the paper's: k = 2 and Lowe's test
             neighbours = self.index.knn(feats.descriptors, k=2)
@@ -254,10 +277,46 @@ class AbsoluteCompass:
         else:
             neighbours = self.index.knn(feats.descriptors, k=3)
             good = consistent_ratio_test(neighbours, self._map_bearings, ratio=self.settings.ratio)
+        t2 = time.perf_counter()
+        stage = self._estimate(detections, neighbours, good, position_prior)
+        if self._retries(stage.estimate):
+            relaxed = consistent_ratio_test(neighbours, self._map_bearings, ratio=self.settings.ratio + RATIO_RELAXATION)
+            retry = self._estimate(detections, neighbours, relaxed, position_prior)
+            if retry.method in POSE_METHODS and retry.estimate.confidence > stage.estimate.confidence:
+                stage = retry
+        estimate, position, position_cov, method, query, matched, votes = stage
+        raw_confidence = estimate.confidence
+        if self.calibration is not None and estimate.heading is not None:
+            estimate = calibrated_estimate(estimate, float(self.calibration(raw_confidence)), votes)
+        t3 = time.perf_counter()
+        return Prediction(
+            estimate=estimate,
+            n_features=len(feats),
+            detect_s=detect_s,
+            match_s=t2 - t1,
+            estimate_s=t3 - t2,
+            points=feats.points[query],
+            votes=np.asarray(votes, dtype=np.float64),
+            raw_confidence=raw_confidence,
+            position=position,
+            position_cov=position_cov,
+            method=method,
+            matched_features=query,
+            matched_map_rows=self._map_rows[matched],
+        )
+
+    def _estimate(
+        self,
+        detections: Detections,
+        neighbours: Neighbours,
+        good: NDArray[np.bool_],
+        position_prior: tuple[float, float, float] | None,
+    ) -> Stage:
+        """The estimate stage for the matches that passed the ratio test (``good``)."""
+        feats, bearing = detections.features, detections.bearings
         query = np.flatnonzero(good)
         matched = neighbours.indices[query, 0]  # rows of the searched (possibly masked) map
         map_bearings = self._map_bearings[matched]
-        t2 = time.perf_counter()
         if self.settings.estimator == "seed":
             votes = map_bearings
             estimate = seed_estimate(map_bearings, scale=self._seed_scale)
@@ -284,24 +343,17 @@ class AbsoluteCompass:
             estimate, position, position_cov, method = self._landmark_answer(
                 estimate, matched, bearing[query], votes, position_prior, method
             )
-        raw_confidence = estimate.confidence
-        if self.calibration is not None and estimate.heading is not None:
-            estimate = calibrated_estimate(estimate, float(self.calibration(raw_confidence)), votes)
-        t3 = time.perf_counter()
-        return Prediction(
-            estimate=estimate,
-            n_features=len(feats),
-            detect_s=detect_s,
-            match_s=t2 - t1,
-            estimate_s=t3 - t2,
-            points=feats.points[query],
-            votes=np.asarray(votes, dtype=np.float64),
-            raw_confidence=raw_confidence,
-            position=position,
-            position_cov=position_cov,
-            method=method,
-            matched_features=query,
-            matched_map_rows=self._map_rows[matched],
+        return Stage(estimate, position, position_cov, method, query, matched, votes)
+
+    def _retries(self, estimate: HeadingEstimate) -> bool:
+        """Whether a weak answer (raw confidence below :data:`WEAK_CONFIDENCE`) is tried again
+        with the ratio threshold loosened by :data:`RATIO_RELAXATION`: with the default
+        estimator, on a map that can solve a pose, below a threshold of 1."""
+        return (
+            self.settings.estimator == "default"
+            and estimate.confidence < WEAK_CONFIDENCE
+            and self.settings.ratio + RATIO_RELAXATION <= 1.0
+            and (self._points3d is not None or self._landmarks is not None)
         )
 
     def _pose3d_answer(
