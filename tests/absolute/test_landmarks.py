@@ -11,7 +11,8 @@ import pytest
 import viscompass.absolute.compass as compass_module
 from tests.support.datasets import shared
 from viscompass.absolute import AbsoluteCompass, CompassSettings, MapView, build_feature_map, compact_map
-from viscompass.absolute.compass import mount_agrees
+from viscompass.absolute.compass import Stage, mount_agrees
+from viscompass.absolute.estimators import HeadingEstimate
 from viscompass.absolute.landmarks import with_landmarks
 from viscompass.absolute.mapfile import map_from_bytes, map_to_bytes, save_map
 from viscompass.camera import CameraModel, CameraMount
@@ -122,6 +123,43 @@ def test_a_wrong_pose_is_not_confident(hall, compass):
     p = compass().predict(scene.render(camera, -3.5, 2.0, math.radians(200.0)))
     error = abs(math.degrees(float(angle_diff(p.heading, math.radians(200.0)))))
     assert error < 2.0 or p.confidence < 0.2
+
+
+@pytest.mark.parametrize("x, y, heading_deg", [(-3.5, -3.0, 120.0), (3.5, -1.0, 20.0), (3.5, 1.0, 300.0), (4.5, -3.0, 100.0)])
+def test_a_weak_view_is_matched_again_with_a_looser_ratio_test(hall, compass, monkeypatch, x, y, heading_deg):
+    """On the goal and touch lines the near boards and goals match badly across recording
+    positions: the first matches give only a weak bearing answer; matched again with the ratio
+    test loosened, the view has a pose."""
+    scene, camera = hall
+    image = scene.render(camera, x, y, math.radians(heading_deg))
+    p = compass().predict(image)
+    assert p.method in ("pose3d", "pose")
+    assert abs(math.degrees(float(angle_diff(p.heading, math.radians(heading_deg))))) < 2.0
+    monkeypatch.setattr(compass_module, "WEAK_CONFIDENCE", 0.0)  # no second try
+    first = compass().predict(image)
+    assert first.method == "bearing" and first.raw_confidence < 0.1 < p.raw_confidence
+    assert len(p.votes) > len(first.votes)
+
+
+def test_only_a_more_confident_pose_replaces_a_weak_answer(hall, compass, monkeypatch):
+    """The second try's bearing votes are not taken, however confident: a looser ratio test lets
+    in wrong matches whose chance agreement the votes would count as evidence."""
+    scene, camera = hall
+    c = compass()
+    weak = HeadingEstimate(1.0, 0.05, 40, 3.0, 2.0, 0.5, "default")
+    stronger = HeadingEstimate(2.0, 0.5, 60, 9.0, 0.1, 0.5, "default")
+    nothing = (np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0))
+    for second_method, taken in (("bearing", False), ("pose", True), ("pose3d", True)):
+        second = Stage(stronger, (1.0, 1.0), np.eye(2), second_method, *nothing)
+        stages = iter([Stage(weak, None, None, "bearing", *nothing), second])
+        monkeypatch.setattr(c, "_estimate", lambda *args, stages=stages: next(stages))
+        p = c.predict(scene.render(camera, 0.0, 0.0, 0.0))
+        assert (p.method, p.raw_confidence) == ((second_method, 0.5) if taken else ("bearing", 0.05))
+    bearing, pose = Stage(weak, None, None, "bearing", *nothing), Stage(weak, (1.0, 1.0), np.eye(2), "pose", *nothing)
+    assert compass()._retries(bearing) and not compass()._retries(pose)  # a weak pose stays as it is
+    assert not compass(use_landmarks=False)._retries(bearing)  # one recording position: no pose to hope for
+    assert not compass(estimator="seed")._retries(bearing) and not compass(ratio=0.98)._retries(bearing)
+    assert not compass()._retries(Stage(stronger, None, None, "bearing", *nothing))
 
 
 def test_position_prior_is_used(hall, compass):

@@ -60,12 +60,14 @@ MOUNT_FIT_MARGIN = 0.5
 #: within it (median 0.07, 95th percentile 0.47 degree). Past it a frame takes the 6-DOF path.
 RANSAC_LEVEL = math.radians(1.0)
 #: A raw confidence below this is a weak answer. On a multi-position map the default estimator
-#: matches such a view again with Lowe's ratio threshold loosened by :data:`RATIO_RELAXATION`
-#: and keeps the second answer when it is a pose (:data:`POSE_METHODS`) more confident than the
-#: first: a pose is verified by the geometry of its inliers, so the wrong matches a looser test
-#: lets in cost it little, where the bearing votes would take their chance agreement for
-#: evidence. Measured on the five-position hall (ORB), such views are mostly near the goals and
-#: boards, whose near features match badly across recording positions (``docs/results.md``).
+#: matches a view that only the bearing votes answered, weakly, again with Lowe's ratio threshold
+#: loosened by :data:`RATIO_RELAXATION`, and keeps the second answer when it is a pose
+#: (:data:`POSE_METHODS`) more confident than the first: a pose is verified by the geometry of
+#: its inliers, so the wrong matches a looser test lets in cost it little, where the bearing
+#: votes would take their chance agreement for evidence. A weak pose is kept as it is (matched
+#: again, such poses came out more confident but less accurate). On the five-position hall
+#: (ORB) the views it answers are near the goals and boards, whose near features match badly
+#: across recording positions (``docs/results.md``).
 WEAK_CONFIDENCE = 0.1
 RATIO_RELAXATION = 0.05
 POSE_METHODS = ("pose3d", "pose")
@@ -279,7 +281,7 @@ class AbsoluteCompass:
             good = consistent_ratio_test(neighbours, self._map_bearings, ratio=self.settings.ratio)
         t2 = time.perf_counter()
         stage = self._estimate(detections, neighbours, good, position_prior)
-        if self._retries(stage.estimate):
+        if self._retries(stage):
             relaxed = consistent_ratio_test(neighbours, self._map_bearings, ratio=self.settings.ratio + RATIO_RELAXATION)
             retry = self._estimate(detections, neighbours, relaxed, position_prior)
             if retry.method in POSE_METHODS and retry.estimate.confidence > stage.estimate.confidence:
@@ -345,13 +347,15 @@ class AbsoluteCompass:
             )
         return Stage(estimate, position, position_cov, method, query, matched, votes)
 
-    def _retries(self, estimate: HeadingEstimate) -> bool:
-        """Whether a weak answer (raw confidence below :data:`WEAK_CONFIDENCE`) is tried again
-        with the ratio threshold loosened by :data:`RATIO_RELAXATION`: with the default
-        estimator, on a map that can solve a pose, below a threshold of 1."""
+    def _retries(self, stage: Stage) -> bool:
+        """Whether a view is matched again with the ratio threshold loosened by
+        :data:`RATIO_RELAXATION`: with the default estimator, on a map that can solve a pose, a
+        view answered by the bearing votes alone (no pose) with a raw confidence below
+        :data:`WEAK_CONFIDENCE`, when the loosened threshold is still at most 1."""
         return (
             self.settings.estimator == "default"
-            and estimate.confidence < WEAK_CONFIDENCE
+            and stage.method not in POSE_METHODS
+            and stage.estimate.confidence < WEAK_CONFIDENCE
             and self.settings.ratio + RATIO_RELAXATION <= 1.0
             and (self._points3d is not None or self._landmarks is not None)
         )
