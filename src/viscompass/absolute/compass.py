@@ -71,6 +71,11 @@ RANSAC_LEVEL = math.radians(1.0)
 WEAK_CONFIDENCE = 0.1
 RATIO_RELAXATION = 0.05
 POSE_METHODS = ("pose3d", "pose")
+#: The second try is made only when the loosened test adds matches on at least this many
+#: landmarks (a minimal set of the planar pose, plus one to verify it): with fewer, the poses
+#: could only come out as they did. Measured on the five-position hall (ORB): it skips a third
+#: of the second tries, none of which found a pose.
+MIN_NEW_LANDMARKS = 4
 
 
 @dataclass(frozen=True)
@@ -283,9 +288,10 @@ class AbsoluteCompass:
         stage = self._estimate(detections, neighbours, good, position_prior)
         if self._retries(stage):
             relaxed = consistent_ratio_test(neighbours, self._map_bearings, ratio=self.settings.ratio + RATIO_RELAXATION)
-            retry = self._estimate(detections, neighbours, relaxed, position_prior)
-            if retry.method in POSE_METHODS and retry.estimate.confidence > stage.estimate.confidence:
-                stage = retry
+            if self._new_landmarks(neighbours.indices[relaxed & ~good, 0]) >= MIN_NEW_LANDMARKS:
+                retry = self._estimate(detections, neighbours, relaxed, position_prior)
+                if retry.method in POSE_METHODS and retry.estimate.confidence > stage.estimate.confidence:
+                    stage = retry
         estimate, position, position_cov, method, query, matched, votes = stage
         raw_confidence = estimate.confidence
         if self.calibration is not None and estimate.heading is not None:
@@ -359,6 +365,13 @@ class AbsoluteCompass:
             and self.settings.ratio + RATIO_RELAXATION <= 1.0
             and (self._points3d is not None or self._landmarks is not None)
         )
+
+    def _new_landmarks(self, matched: NDArray[np.intp]) -> int:
+        """How many distinct landmarks the map rows ``matched`` (of the searched map) are on."""
+        if self._landmarks is None:
+            return 0
+        ids = self._landmarks.ids[self._map_rows[matched]]
+        return int(np.unique(ids[ids >= 0]).size)
 
     def _pose3d_answer(
         self,
