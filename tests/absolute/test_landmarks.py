@@ -125,7 +125,7 @@ def test_a_wrong_pose_is_not_confident(hall, compass):
     assert error < 2.0 or p.confidence < 0.2
 
 
-@pytest.mark.parametrize("x, y, heading_deg", [(-3.5, -3.0, 120.0), (3.5, -1.0, 20.0), (3.5, 1.0, 300.0), (4.5, -3.0, 100.0)])
+@pytest.mark.parametrize("x, y, heading_deg", [(-3.5, -3.0, 120.0), (3.5, -1.0, 20.0), (3.5, -2.0, 40.0), (4.5, -3.0, 100.0)])
 def test_a_weak_view_is_matched_again_with_a_looser_ratio_test(hall, compass, monkeypatch, x, y, heading_deg):
     """On the goal and touch lines the near boards and goals match badly across recording
     positions: the first matches give only a weak bearing answer; matched again with the ratio
@@ -143,16 +143,22 @@ def test_a_weak_view_is_matched_again_with_a_looser_ratio_test(hall, compass, mo
 
 def test_only_a_more_confident_pose_replaces_a_weak_answer(hall, compass, monkeypatch):
     """The second try's bearing votes are not taken, however confident: a looser ratio test lets
-    in wrong matches whose chance agreement the votes would count as evidence."""
+    in wrong matches whose chance agreement the votes would count as evidence. Without matches on
+    4 more landmarks there is no second try."""
     scene, camera = hall
     c = compass()
+    on = np.flatnonzero(c.map.landmarks.ids >= 0)[:6]  # map rows (none masked) on landmarks
+    assert c._new_landmarks(np.repeat(on, 2)) == np.unique(c.map.landmarks.ids[on]).size > 0
+    assert compass(use_landmarks=False)._new_landmarks(on) == 0
     weak = HeadingEstimate(1.0, 0.05, 40, 3.0, 2.0, 0.5, "default")
     stronger = HeadingEstimate(2.0, 0.5, 60, 9.0, 0.1, 0.5, "default")
     nothing = (np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0))
-    for second_method, taken in (("bearing", False), ("pose", True), ("pose3d", True)):
+    cases = (("bearing", 9, False), ("pose", 9, True), ("pose3d", 9, True), ("pose", 3, False))
+    for second_method, new_landmarks, taken in cases:  # 3 new landmarks: no second try
         second = Stage(stronger, (1.0, 1.0), np.eye(2), second_method, *nothing)
         stages = iter([Stage(weak, None, None, "bearing", *nothing), second])
         monkeypatch.setattr(c, "_estimate", lambda *args, stages=stages: next(stages))
+        monkeypatch.setattr(c, "_new_landmarks", lambda matched, n=new_landmarks: n)
         p = c.predict(scene.render(camera, 0.0, 0.0, 0.0))
         assert (p.method, p.raw_confidence) == ((second_method, 0.5) if taken else ("bearing", 0.05))
     bearing, pose = Stage(weak, None, None, "bearing", *nothing), Stage(weak, (1.0, 1.0), np.eye(2), "pose", *nothing)
