@@ -72,9 +72,9 @@ WEAK_CONFIDENCE = 0.1
 RATIO_RELAXATION = 0.05
 POSE_METHODS = ("pose3d", "pose")
 #: The second try is made only when the loosened test adds matches on at least this many
-#: landmarks (a minimal set of the planar pose, plus one to verify it): with fewer, the poses
-#: could only come out as they did. Measured on the five-position hall (ORB): it skips a third
-#: of the second tries, none of which found a pose.
+#: landmarks (a minimal set of the planar pose, plus one to verify it): with fewer, a new pose
+#: would rest on the landmarks the first try had. Measured on the five-position hall (ORB): it
+#: skips a third of the second tries (a fifth of their CPU) and no view's answer within 45 degrees.
 MIN_NEW_LANDMARKS = 4
 
 
