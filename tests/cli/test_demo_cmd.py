@@ -7,7 +7,7 @@ from viscompass.cli import main
 
 def test_demo_on_a_reduced_grid(tmp_path, capsys):
     out = tmp_path / "demo"
-    args = ["demo", "-o", str(out), "--grid", "2x2", "--headings", "4", "--size", "240x180", "-q"]
+    args = ["demo", "-o", str(out), "--grid", "2x2", "--headings", "4", "--size", "320x240", "-q"]
     assert main([*args, "--keep-images"]) == 0
     table = capsys.readouterr().out
     assert "orb_default (cal.)" in table and "orb_seed (cal.)" in table and "sift" not in table
