@@ -284,9 +284,6 @@ class CompassNode:
         except (AttributeError, TypeError, ValueError) as exc:
             self._report_bad("imu", f"malformed IMU message ({type(exc).__name__})")
             return
-        if not stamp:
-            self._report_bad("imu_unstamped", "an IMU message without a header stamp cannot be fused")
-            return
         self._imu_sample(stamp, rate)
 
     def imu_cdr(self, data: bytes) -> None:
@@ -297,12 +294,12 @@ class CompassNode:
         except (TypeError, ValueError, struct.error) as exc:
             self._report_bad("imu", f"malformed IMU message ({type(exc).__name__})")
             return
-        if not stamp:
-            self._report_bad("imu_unstamped", "an IMU message without a header stamp cannot be fused")
-            return
         self._imu_sample(stamp, rate)
 
     def _imu_sample(self, stamp_ns: int, rate: float) -> None:
+        if not stamp_ns:
+            self._report_bad("imu_unstamped", "an IMU message without a header stamp cannot be fused")
+            return
         with self._imu_lock:
             self._imu.append((stamp_ns * 1e-9, rate))
 
