@@ -365,22 +365,29 @@ def test_ctrl_c_during_predict_on_workers_writes_the_finished_tasks_rows(tmp_pat
     pytest.importorskip("distributed")
     inputs = [str(queries[h]) for h in sorted(queries)] * 200  # 3 tasks of 200 images at least
     out = tmp_path / "pred.csv"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "viscompass.cli", "predict", "--map", str(orb_map), *inputs[:600], "-o", str(out),
-         "--workers", "1"],
-        stderr=subprocess.PIPE, text=True, start_new_session=True,
-    )  # fmt: skip
-    try:
-        assert proc.stderr is not None
-        for line in proc.stderr:
-            if line.startswith("predict: "):  # the first task's rows are counted
-                os.killpg(proc.pid, signal.SIGINT)
-                break
-        err = line + proc.stderr.read()
-        code = proc.wait(timeout=60)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
+    for _attempt in range(3):  # on a starved machine the run may end before this test reads its first line
+        out.unlink(missing_ok=True)
+        finished_first = False
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "viscompass.cli", "predict", "--map", str(orb_map), *inputs[:600], "-o", str(out),
+             "--workers", "1"],
+            stderr=subprocess.PIPE, text=True, start_new_session=True,
+        )  # fmt: skip
+        try:
+            assert proc.stderr is not None
+            for line in proc.stderr:
+                if line.startswith("predict: "):  # the first task's rows are counted
+                    finished_first = proc.poll() is not None
+                    if not finished_first:
+                        os.killpg(proc.pid, signal.SIGINT)
+                    break
+            err = line + proc.stderr.read()
+            code = proc.wait(timeout=60)
+        finally:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+        if not finished_first:
+            break
     assert code == 130 and "Traceback" not in err, err
     assert err.splitlines()[-1] == "viscompass: interrupted"
     rows = read_csv(out)
