@@ -44,7 +44,8 @@ CHANCE_STD = math.pi / math.sqrt(3.0)  # the std of a direction uniform on the c
 #: (:func:`chance_peak`): the out-of-map budget (confidence <= 0.1 for 99% of other scenes).
 #: A view past the floor gets a small raw confidence that a calibration fitted where other
 #: scenes stay at 0 may lift; at 0.05, 1 in 64 rendered and 1 in 337 held-out other-scene
-#: views passed it, at 0.01 none of them (the demo's map).
+#: views passed it on the default demo's map, at 0.01 none of them (on the full-scale demo's
+#: map 1 of its 64 rendered ones still does: real scenes' matches are not independent votes).
 CHANCE_ALPHA = 0.01
 _HIST_BIN = math.radians(0.5)
 _N_BINS = 720
