@@ -16,7 +16,6 @@ The ratio ``bag run / baseline`` is the overhead of bag I/O and decoding (target
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import shutil
@@ -29,7 +28,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from benchmarks.common import courtyard  # noqa: E402
+from benchmarks.common import courtyard, write_json  # noqa: E402
 from tests.support.bags import Frame, write_bag  # noqa: E402  (the tests' bag writer: real rosbags bags)
 from viscompass.absolute import (  # noqa: E402
     AbsoluteCompass,  # noqa: E402
@@ -134,7 +133,7 @@ def main_(argv: list[str] | None = None) -> int:
     for k, v in result["runs"].items():
         print(f"{k:<36} {v['fps']:>7} {v['paired_wall_ratio']:>18.3f} {v['min_wall_ratio']:>15.3f} {v['min_cpu_ratio']:>14.3f}")
     if args.output:
-        args.output.write_text(json.dumps(result, indent=2) + "\n")
+        write_json(args.output, result)
     return 0
 
 

@@ -3,6 +3,7 @@ of game-like frames (random headings, tilt, light, blur, noise) rendered from it
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import subprocess
@@ -15,6 +16,7 @@ import cv2
 import numpy as np
 
 from viscompass.absolute import FeatureMap, MapView, build_feature_map, compact_map
+from viscompass.atomic import write_bytes_atomic
 from viscompass.camera import CameraModel
 from viscompass.data import DEFAULT_PANORAMA, data_path
 from viscompass.features import create_detector
@@ -84,3 +86,15 @@ def wait_until_matched(driver: Any, proc: subprocess.Popen, work: Path, timeout:
         if time.monotonic() > deadline or proc.poll() is not None:
             raise SystemExit((work / "node.log").read_text())
         time.sleep(0.05)
+
+
+def write_json(path: Path, result: Any) -> None:
+    """A benchmark's result as indented JSON at ``path``, written atomically."""
+    write_bytes_atomic(path, (json.dumps(result, indent=2) + "\n").encode())
+
+
+def report_json(result: Any, output: Path | None) -> None:
+    """Print a benchmark's result as JSON and, with ``output``, write it there (:func:`write_json`)."""
+    print(json.dumps(result, indent=2))
+    if output:
+        write_json(output, result)

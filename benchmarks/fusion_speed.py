@@ -27,6 +27,9 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from benchmarks.common import report_json  # noqa: E402
 
 
 def stream(seconds: float, seed: int = 0) -> dict[str, np.ndarray]:
@@ -133,9 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     same = a.size == b.size and bool(np.array_equal(np.isnan(a), np.isnan(b)))
     diff = np.abs(np.angle(np.exp(1j * (a - b)))) if same else np.array([math.inf])
     result["fused_heading_max_diff_deg"] = float(np.degrees(np.nanmax(diff))) if diff.size else 0.0
-    print(json.dumps(result, indent=2))
-    if args.output:
-        args.output.write_text(json.dumps(result, indent=2) + "\n")
+    report_json(result, args.output)
     return 0
 
 

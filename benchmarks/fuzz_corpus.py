@@ -47,6 +47,7 @@ sys.path.insert(0, str(REPO))
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
+from benchmarks.common import write_json  # noqa: E402
 from tests.support.bags import mutate, write_small_bag  # noqa: E402
 from tests.support.datasets import camera_yaml, write_dataset  # noqa: E402
 from viscompass.absolute import mapfile  # noqa: E402
@@ -352,7 +353,7 @@ def main(argv: list[str] | None = None) -> int:
         f: {o: outcomes[(f, o)] for o in ("ok", "refused", "traceback", "hang", "memory") if outcomes[(f, o)]} for f in families
     }
     result = {"inputs": len(cases), "by_family": table, "worst": worst, "failures": failures}
-    args.output.write_text(json.dumps(result, indent=2) + "\n")
+    write_json(args.output, result)
     for family in families:
         print(f"{family:8s} {table[family]}  slowest {worst[family]['seconds']} s, peak {worst[family]['peak_mb']} MB")
     print(f"{len(cases)} inputs, {len(failures)} tracebacks/hangs/memory; written {args.output}")

@@ -55,6 +55,11 @@ from viscompass.ros.rosmsg import image_fields
 from viscompass.synthetic.hall.scene import FIVE_MAP_POSITIONS, HallScene
 from viscompass.synthetic.imu import GyroSpec, gyro_rates
 
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from benchmarks.common import report_json  # noqa: E402
+
 T0 = 1_700_000_000.0
 TOPIC = "/camera/image_raw"
 IMU_TOPIC = "/imu/data"
@@ -300,9 +305,7 @@ def main(argv: list[str] | None = None) -> int:
     result["load_average_1_5_15"] = [round(v, 2) for v in os.getloadavg()]
     if baseline is not None:
         result["baseline"] = {"src": str(args.baseline), **baseline}
-    print(json.dumps(result, indent=2))
-    if args.output:
-        args.output.write_text(json.dumps(result, indent=2) + "\n")
+    report_json(result, args.output)
     return 0
 
 

@@ -42,7 +42,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from benchmarks.common import bench_node_params, courtyard, start_node, wait_until_matched  # noqa: E402
+from benchmarks.common import bench_node_params, courtyard, report_json, start_node, wait_until_matched  # noqa: E402
 from viscompass.absolute import AbsoluteCompass, load_map, save_map  # noqa: E402
 from viscompass.ros.dds_camera import CameraDriver, CompassListener, loopback_config  # noqa: E402
 
@@ -264,9 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in runs:
         median = runs[name]["node_latency"]["median_ms"]
         result[f"{name}_latency_median_over_no_fusion"] = round(median / plain, 2) if median and plain else None
-    print(json.dumps(result, indent=2))
-    if args.output:
-        args.output.write_text(json.dumps(result, indent=2) + "\n")
+    report_json(result, args.output)
     return 0
 
 

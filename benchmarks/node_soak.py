@@ -26,7 +26,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from benchmarks.common import bench_node_params, courtyard, start_node, wait_until_matched  # noqa: E402
+from benchmarks.common import bench_node_params, courtyard, start_node, wait_until_matched, write_json  # noqa: E402
 from viscompass.absolute import save_map  # noqa: E402
 from viscompass.ros.dds_camera import CameraDriver, CompassListener, image_message, loopback_config  # noqa: E402
 
@@ -115,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
         "samples": samples,
         "load_average": os.getloadavg(),
     }
-    args.output.write_text(json.dumps(result, indent=2) + "\n")
+    write_json(args.output, result)
     print(json.dumps({k: v for k, v in result.items() if k != "samples"}, indent=2))
     return 0
 

@@ -39,7 +39,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from benchmarks.common import courtyard  # noqa: E402
+from benchmarks.common import courtyard, report_json  # noqa: E402
 from viscompass.absolute import AbsoluteCompass, load_map, save_map  # noqa: E402
 from viscompass.ros.dds_camera import loopback_config  # noqa: E402
 from viscompass.ros.rclpy_camera import PeerSpec, fastdds_loopback_profile  # noqa: E402
@@ -188,9 +188,7 @@ def main(argv: list[str] | None = None) -> int:
             run["node_latency_over_compass_median"] = round(
                 run["node_latency"]["median_ms"] / out["compass_alone"]["median_ms"], 2
             )
-    print(json.dumps(out, indent=2))
-    if args.output:
-        args.output.write_text(json.dumps(out, indent=2) + "\n")
+    report_json(out, args.output)
     return 0
 
 

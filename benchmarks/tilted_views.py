@@ -20,7 +20,6 @@ recorded with a level camera:
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -35,6 +34,11 @@ from viscompass.evaluation.walk import hall_map
 from viscompass.features import create_detector
 from viscompass.matching import consistent_ratio_test
 from viscompass.synthetic.hall.scene import FIVE_MAP_POSITIONS, HallScene
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from benchmarks.common import report_json  # noqa: E402
 
 BANDS = (-60, -20, -10, -5, 0, 5, 10, 20, 30)
 
@@ -149,9 +153,7 @@ def main(argv: list[str] | None = None) -> int:
         }
         print(f"tilt {tilt:g} done", file=sys.stderr)
     result["load_average_1_5_15"] = [round(v, 2) for v in os.getloadavg()]
-    print(json.dumps(result, indent=2))
-    if args.output:
-        args.output.write_text(json.dumps(result, indent=2) + "\n")
+    report_json(result, args.output)
     return 0
 
 
