@@ -59,6 +59,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from benchmarks.common import report_json  # noqa: E402
+from tests.support.bags import imu_message  # noqa: E402
 
 T0 = 1_700_000_000.0
 TOPIC = "/camera/image_raw"
@@ -134,17 +135,8 @@ def write_bag(  # type: ignore[no-untyped-def]
             transform(float(t), "head_pan", "head_tilt", (0.0, math.sin(tilt / 2), 0.0, math.cos(tilt / 2))),
         ]
         messages.append((float(t), "/tf", T["tf2_msgs/msg/TFMessage"](transforms=trs), "tf2_msgs/msg/TFMessage"))
-    zero = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
     for t, rate in zip(*(a.tolist() for a in imu)):
-        msg = T["sensor_msgs/msg/Imu"](
-            header=T["std_msgs/msg/Header"](stamp=stamp(t), frame_id="imu_link"),
-            orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
-            orientation_covariance=np.array([-1.0] + [0.0] * 8),
-            angular_velocity=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=rate),
-            angular_velocity_covariance=np.zeros(9),
-            linear_acceleration=zero,
-            linear_acceleration_covariance=np.zeros(9),
-        )
+        msg = imu_message(T, T["std_msgs/msg/Header"](stamp=stamp(t), frame_id="imu_link"), rate)
         messages.append((t, IMU_TOPIC, msg, "sensor_msgs/msg/Imu"))
     static = transform(frames[0][0] - 0.1, "head_tilt", "camera_optical_frame", (-0.5, 0.5, -0.5, 0.5))
     messages.append(

@@ -8,6 +8,7 @@ import shutil
 import struct
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -164,16 +165,7 @@ def write_bag(
         times = np.arange(frames[0].t - 0.1, frames[-1].t + 0.1, 1.0 / imu.rate_hz)
         rates = gyro_rates(yaw_rate(times, ft, np.array([f.heading for f in frames])), imu, np.random.default_rng(imu_seed))
         for t, rate in zip(times, rates.tolist()):
-            zero = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
-            msg = T["sensor_msgs/msg/Imu"](
-                header=_header(store, float(t), "imu_link", ros1),
-                orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
-                orientation_covariance=np.array([-1.0] + [0.0] * 8),
-                angular_velocity=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=rate),
-                angular_velocity_covariance=np.zeros(9),
-                linear_acceleration=zero,
-                linear_acceleration_covariance=np.zeros(9),
-            )
+            msg = imu_message(T, _header(store, float(t), "imu_link", ros1), rate)
             messages.append((float(t), "/imu/data", msg, "sensor_msgs/msg/Imu"))
     for t, x, y, variance in priors or []:
         pose = T["geometry_msgs/msg/Pose"](
@@ -296,3 +288,18 @@ def damaged_copy(bag: Path, into: Path, ops: list[tuple[str, int, int]]) -> Path
     target = storage_file(copy)
     target.write_bytes(mutate(target.read_bytes(), ops))
     return copy
+
+
+def imu_message(types: Any, header: Any, z_rate: float) -> Any:
+    """A ``sensor_msgs/Imu`` of ``types`` (a rosbags typestore's ``types``) with only the z
+    rate (rad/s): no orientation (covariance -1, as REP 145 marks it), no acceleration."""
+    zero = types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+    return types["sensor_msgs/msg/Imu"](
+        header=header,
+        orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+        orientation_covariance=np.array([-1.0] + [0.0] * 8),
+        angular_velocity=types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=z_rate),
+        angular_velocity_covariance=np.zeros(9),
+        linear_acceleration=zero,
+        linear_acceleration_covariance=np.zeros(9),
+    )
