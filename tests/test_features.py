@@ -59,3 +59,25 @@ def test_featureless_but_valid_image_gives_empty_features():
     ramp = np.tile(np.arange(128, dtype=np.uint8), (128, 1))
     feats = create_detector("orb").detect(ramp)
     assert len(feats) == 0 and feats.descriptors.shape == (0, 32)
+
+
+@pytest.mark.parametrize("size", [(640, 480), (200, 150)])
+def test_orb_on_several_threads_finds_the_same_features(panorama, size) -> None:
+    """ORB's levels on two threads (viscompass.orb_levels) or one call: the same Features."""
+    import cv2
+
+    image = cv2.resize(panorama, (size[0] * 2, size[1]))[:, : size[0]]
+    before = cv2.getNumThreads()
+    try:
+        for budget in (1000, 150):
+            det = create_detector("orb", budget)
+            cv2.setNumThreads(1)
+            one = det.detect(image)
+            cv2.setNumThreads(2)
+            two = det.detect(image)
+            assert len(one) > 100
+            for field in ("points", "descriptors", "responses", "sizes"):
+                a, b = getattr(one, field), getattr(two, field)
+                assert a.dtype == b.dtype and np.array_equal(a, b)
+    finally:
+        cv2.setNumThreads(before)

@@ -17,8 +17,8 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 
 #: Bottom to top. A layer is a set of "units": a root module or a subpackage of ``viscompass``.
 LAYERS: tuple[frozenset[str], ...] = (
-    frozenset({"__init__", "errors", "inputs", "geometry", "camera", "images", "atomic", "progress", "data"}),
-    frozenset({"features", "matching"}),
+    frozenset({"__init__", "errors", "inputs", "geometry", "camera", "images", "atomic", "progress", "parallel", "data"}),
+    frozenset({"features", "orb_levels", "matching"}),
     frozenset({"absolute", "relative", "fusion"}),
     frozenset({"io"}),
     frozenset({"ros", "synthetic"}),

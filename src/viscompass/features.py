@@ -16,8 +16,12 @@ from numpy.typing import NDArray
 
 from .errors import ViscompassError
 from .images import to_gray
+from .orb_levels import LevelwiseOrb
+from .parallel import thread_count
 
 NORM_HAMMING = "hamming"
+#: ORB runs its pyramid levels on several threads (:mod:`viscompass.orb_levels`) from this image size up.
+LEVELWISE_MIN_PIXELS = 160 * 120
 NORM_L2 = "l2"
 
 
@@ -70,6 +74,17 @@ class FeatureDetector:
         self.norm = norm
         self.descriptor_dtype = descriptor_dtype
         self.max_features = max_features
+        self._levelwise = (
+            LevelwiseOrb(
+                max_features,
+                float(spec.params["scale_factor"]),
+                int(spec.params["n_levels"]),
+                int(spec.params["edge_threshold"]),
+                int(spec.params["fast_threshold"]),
+            )
+            if spec.name == "orb"
+            else None
+        )
 
     @property
     def name(self) -> str:
@@ -84,7 +99,7 @@ class FeatureDetector:
                 f"{gray.shape[1]}x{gray.shape[0]}; give a mask of the image size"
             )
         try:
-            keypoints, descriptors = self._impl.detectAndCompute(gray, mask)
+            found = self._detect(gray, mask)
         except cv2.error as exc:  # parameters OpenCV accepts alone but not together (or for this size)
             params = ", ".join(f"{k}={v}" for k, v in self.spec.params.items() if k != "max_features")
             hint = "use fewer n_levels or a smaller scale_factor" if self.spec.name == "orb" else "change the parameters"
@@ -92,15 +107,24 @@ class FeatureDetector:
                 f"OpenCV cannot run the {self.spec.name} detector with {params} on a {gray.shape[1]}x{gray.shape[0]} "
                 f"image ({_cv2_reason(exc)}); {hint}"
             ) from None
-        if descriptors is None or len(keypoints) == 0:
+        if found is None or len(found.points) == 0:
             return empty_features(self.descriptor_dtype, descriptor_width(self.spec.name))
-        responses = np.array([k.response for k in keypoints], dtype=np.float32)
-        if len(keypoints) > self.max_features:
-            order = np.argsort(-responses, kind="stable")[: self.max_features]
-            keypoints = [keypoints[i] for i in order]
-            descriptors = descriptors[order]
-            responses = responses[order]
+        if len(found) > self.max_features:
+            order = np.argsort(-found.responses, kind="stable")[: self.max_features]
+            return Features(found.points[order], found.descriptors[order], found.responses[order], found.sizes[order])
+        return found
+
+    def _detect(self, gray: NDArray[np.uint8], mask: NDArray[np.uint8] | None) -> Features | None:
+        """All the backend's features, or None when it found none."""
+        threads = thread_count()
+        if self._levelwise is not None and threads > 1 and gray.size >= LEVELWISE_MIN_PIXELS:
+            found = self._levelwise.detect(gray, mask, threads)
+            return Features(found.points, found.descriptors, found.responses, found.sizes)
+        keypoints, descriptors = self._impl.detectAndCompute(gray, mask)
+        if descriptors is None or len(keypoints) == 0:
+            return None
         points = np.asarray(cv2.KeyPoint.convert(keypoints), dtype=np.float32).reshape(-1, 2)  # 50x a list of k.pt
+        responses = np.array([k.response for k in keypoints], dtype=np.float32)
         sizes = np.array([k.size for k in keypoints], dtype=np.float32)
         return Features(points, np.ascontiguousarray(descriptors, dtype=self.descriptor_dtype), responses, sizes)
 
