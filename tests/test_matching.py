@@ -103,3 +103,27 @@ def test_search_is_single_threaded_in_any_calling_thread() -> None:
     t.start()
     t.join()
     assert seen == [1]
+
+
+@pytest.mark.parametrize(
+    ("norm", "method"), [("hamming", "exact"), ("hamming", "approx"), ("l2", "exact"), ("l2", "approx")]
+)  # exact L2 is not split (BLAS): it must be equal too
+def test_a_search_split_over_threads_finds_what_one_search_finds(norm, method) -> None:
+    import cv2
+
+    rng = np.random.default_rng(11)
+    if norm == "hamming":
+        train, query = _binary(4000, 12), rng.integers(0, 256, (1100, 32), dtype=np.uint8)
+    else:
+        train, query = rng.normal(size=(4000, 128)).astype(np.float32), rng.normal(size=(1100, 128)).astype(np.float32)
+    index = DescriptorIndex(train, norm, method)
+    before = cv2.getNumThreads()
+    try:
+        cv2.setNumThreads(1)
+        one = index.knn(query, k=3)
+        cv2.setNumThreads(4)  # four chunks of 275 queries
+        split = index.knn(query, k=3)
+    finally:
+        cv2.setNumThreads(before)
+    assert np.array_equal(one.indices, split.indices) and np.array_equal(one.distances, split.distances)
+    assert (one.indices[:, 0] >= 0).all()

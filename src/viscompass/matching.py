@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import threading
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import cv2
@@ -24,8 +25,11 @@ from numpy.typing import NDArray
 
 from .features import NORM_HAMMING, NORM_L2
 from .geometry import angle_diff
+from .parallel import run_all, thread_count
 
 DEFAULT_RATIO = 0.8
+#: The map search splits its queries over threads only into chunks of at least this many.
+SPLIT_MIN_QUERIES = 256
 MATCHER_METHODS = ("auto", "approx", "exact", "opencv")
 
 
@@ -146,9 +150,10 @@ class DescriptorIndex:
     * ``opencv``: OpenCV's ``BFMatcher`` (the seed's matcher, kept as a reference);
     * ``auto``: ``approx`` for maps of 2,000 descriptors or more, else ``exact``.
 
-    faiss runs single-threaded here: on a small robot computer a second thread mostly adds
-    latency jitter. OpenMP keeps that setting per calling thread, so it is made in every thread
-    that searches (a ROS node's worker thread, not only the main thread).
+    faiss' own OpenMP threads are off here: on a small robot computer they mostly add latency
+    jitter (OpenMP keeps that setting per calling thread, so it is made in every thread that
+    searches). Instead, a search of many queries is split into chunks searched side by side on
+    :func:`viscompass.parallel.thread_count` threads, with the same result as one search.
 
     Parameters
     ----------
@@ -250,14 +255,36 @@ class DescriptorIndex:
             raise ValueError(f"query descriptors have shape {q.shape}, the map has {self.descriptors.shape[1]} columns")
         if self.method == "opencv":
             return self._knn_opencv(self._index, q, k)
-        _single_threaded_here()
-        distances, indices = self._index.search(q, k)
+        distances, indices = self._search(q, k)
         indices = indices.astype(np.int64)
         distances = distances.astype(np.float32)
         if self.norm == NORM_L2:
             distances = np.sqrt(np.maximum(distances, 0.0))  # faiss returns squared L2
         distances[indices < 0] = np.inf
         return Neighbours(indices, distances)
+
+    def _search(self, q: NDArray, k: int) -> tuple[NDArray, NDArray]:
+        """faiss' search, the queries split into chunks searched side by side (:mod:`viscompass.parallel`).
+
+        Each query's search is independent of the others', so the chunks give the same
+        neighbours and distances as one search. Not so ``IndexFlatL2``'s, whose distances come
+        from one matrix product over all queries (BLAS rounds them differently for other
+        chunks), so exact L2 search is never split.
+        """
+        splits = not (self.norm == NORM_L2 and self.method == "exact")
+        chunks = min(thread_count(), len(q) // SPLIT_MIN_QUERIES) if splits else 1
+        if chunks <= 1:
+            return self._search_chunk(q, k)
+        bounds = np.linspace(0, len(q), chunks + 1).astype(int)
+        found = run_all([partial(self._search_chunk, q[lo:hi], k) for lo, hi in zip(bounds[:-1], bounds[1:])])
+        return np.concatenate([d for d, _ in found]), np.concatenate([i for _, i in found])
+
+    def _search_chunk(self, q: NDArray, k: int) -> tuple[NDArray, NDArray]:
+        """One faiss search on one OpenMP thread."""
+        _single_threaded_here()
+        assert self._index is not None  # knn answers an empty map itself
+        distances, indices = self._index.search(q, k)
+        return distances, indices
 
     @staticmethod
     def _knn_opencv(matcher: cv2.BFMatcher, q: NDArray, k: int) -> Neighbours:
