@@ -19,6 +19,7 @@ the moving and level bags with a map that also holds views tilted 20 degrees dow
 recorded while the head moves holds).
 
     python benchmarks/moving_head.py -o benchmarks/results/moving_head.json [--baseline SRC] [--work DIR]
+    python benchmarks/moving_head.py --seeds 5 6 7 8 -o benchmarks/results/moving_head_seeds.json
 
 Per bag also the honesty figures: the share of answered frames within 2 heading_std of the
 truth, the number of confidently wrong frames (confidence >= 0.5, more than 10 degrees off),
@@ -26,7 +27,9 @@ the share answered with confidence >= 0.5 and their p90, and per band of the hea
 the frames, those answered and their median error. ``--baseline SRC`` first runs the
 same frames with another checkout's package (a subprocess with ``SRC`` on ``PYTHONPATH``) and
 puts its figures under ``baseline`` (SRC needs ``viscompass.synthetic.imu``). ``--work`` keeps
-the bags and the runs' CSVs.
+the bags and the runs' CSVs. ``--seeds`` runs the whole benchmark for each seed (other robot
+poses, the same head motion) and adds a ``summary``: each "moving / fixed" ratio per seed, its
+median and its worst.
 """
 
 from __future__ import annotations
@@ -211,36 +214,65 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=120)
     parser.add_argument("--seed", type=int, default=5)
+    parser.add_argument(
+        "--seeds", type=int, nargs="+", metavar="SEED", help="run these seeds instead of --seed; summarise the ratios"
+    )
     parser.add_argument("-o", "--output", type=Path)
     parser.add_argument(
         "--baseline", type=Path, metavar="SRC", help="also run another checkout's package (its src) first, in a subprocess"
     )
     parser.add_argument("--work", type=Path, help="keep the bags and the runs' CSVs in this folder (default: a temporary one)")
     args = parser.parse_args(argv)
+    if args.seeds:
+        if args.baseline is not None:
+            parser.error("--baseline runs one --seed; leave out --seeds")
+        runs = {str(seed): measure(args.frames, seed, args.work / str(seed) if args.work else None) for seed in args.seeds}
+        report_json({"frames": args.frames, "seeds": runs, "summary": summary(runs)}, args.output)
+        return 0
     baseline = None
     if args.baseline is not None:
         env = {**os.environ, "PYTHONPATH": str(args.baseline)}
         command = [sys.executable, __file__, "--frames", str(args.frames), "--seed", str(args.seed)]
         baseline = json.loads(subprocess.run(command, env=env, check=True, capture_output=True, text=True).stdout)
+    result = measure(args.frames, args.seed, args.work)
+    if baseline is not None:
+        result["baseline"] = {"src": str(args.baseline), **baseline}
+    report_json(result, args.output)
+    return 0
+
+
+def summary(runs: dict[str, dict[str, object]]) -> dict[str, object]:
+    """Per seed and over the seeds (median, worst): each ratio "moving / fixed" of the runs."""
+    ratios = sorted({k for run in runs.values() for k in run if k.startswith(("median moving", "fused median moving"))})
+    out: dict[str, object] = {}
+    for key in ratios:
+        values = [float(run[key]) for run in runs.values()]  # type: ignore[arg-type]
+        out[key] = {"per_seed": values, "median": round(float(np.median(values)), 2), "max": max(values)}
+    return out
+
+
+def measure(frames: int, seed: int, work: Path | None) -> dict[str, object]:
+    """Every bag of one seed's robot poses, run and scored (see the module's docstring)."""
     scene = HallScene()
     camera = CameraModel.from_fov(320, 240, 70.0)
     fmap = hall_map(scene, camera, FIVE_MAP_POSITIONS)
     source = MapHeadingSource(AbsoluteCompass(fmap, camera=camera))
-    rng = np.random.default_rng(args.seed)
-    times = np.arange(args.frames) * 0.2
+    rng = np.random.default_rng(seed)
+    times = np.arange(frames) * 0.2
     base = (rng.uniform(0, 2 * math.pi) + np.radians(TURN_RATE) * times) % (2 * math.pi)
-    xy = rng.uniform([-2.0, -1.5], [2.0, 1.5], (args.frames, 2))
+    xy = rng.uniform([-2.0, -1.5], [2.0, 1.5], (frames, 2))
     imu_t = np.arange(times[0] - 0.1, times[-1] + 0.1, 1.0 / GYRO.rate_hz)
-    imu = (imu_t, gyro_rates(np.full(imu_t.size, math.radians(TURN_RATE)), GYRO, np.random.default_rng(args.seed)))
+    imu = (imu_t, gyro_rates(np.full(imu_t.size, math.radians(TURN_RATE)), GYRO, np.random.default_rng(seed)))
     heads = {
         "moving head (pan +-60, tilt 0-30), mount from tf": lambda t: (pan_at(t), tilt_at(t)),
         "fixed head, tilt 0, mount from tf": lambda t: (0.0, 0.0),
         "fixed head, tilt 15, mount from tf": lambda t: (0.0, math.radians(15.0)),
         "tilting head (pan 0, tilt 0-30), mount from tf": lambda t: (0.0, tilt_at(t)),
     }
-    work = args.work or Path(tempfile.mkdtemp(prefix="vc_head_"))
+    work = work or Path(tempfile.mkdtemp(prefix="vc_head_"))
     work.mkdir(parents=True, exist_ok=True)
-    result: dict[str, object] = {"frames": args.frames, "size": "320x240, 70 deg", "map": "hall, five positions, level camera"}
+    result: dict[str, object] = {"frames": frames, "seed": seed, "size": "320x240, 70 deg"}
+    result["map"] = "hall, five positions, level camera"
     bags, tilts = {}, {}
     for name, head in heads.items():
         tilts[name] = np.array([math.degrees(head(float(t))[1]) for t in times])
@@ -295,10 +327,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     result["gyro"] = {**vars(GYRO), "base_turn_rate_deg_s": TURN_RATE}
     result["load_average_1_5_15"] = [round(v, 2) for v in os.getloadavg()]
-    if baseline is not None:
-        result["baseline"] = {"src": str(args.baseline), **baseline}
-    report_json(result, args.output)
-    return 0
+    return result
 
 
 if __name__ == "__main__":
