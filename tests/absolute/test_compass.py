@@ -199,6 +199,37 @@ def test_colocated_detections_count_once():
     assert detections_cell(CameraModel.from_fov(640, 480, 70.0)) == pytest.approx(8.0)
 
 
+def _unique_inverse_counts(keys):
+    """The reference: ``1 / count`` of each key from ``np.unique`` (what the counting table replaced)."""
+    _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    return 1.0 / counts[inverse.ravel()].astype(np.float64)
+
+
+@pytest.mark.parametrize(
+    "low, high, n",
+    [(0, 50, 700), (0, 20_000, 700), (0, 1 << 40, 300), (-5, 5, 100), (0, 3, 1)],  # table, table, sort, sort, one key
+)
+def test_inverse_counts_match_the_sorted_count(low, high, n):
+    from viscompass.absolute.compass import inverse_counts
+
+    keys = np.random.default_rng(high).integers(low, high, n)
+    assert np.array_equal(inverse_counts(keys), _unique_inverse_counts(keys))
+
+
+def test_colocation_and_shared_match_weights_match_the_sorted_count():
+    from viscompass.absolute.compass import colocation_weights, shared_match_weights
+
+    rng = np.random.default_rng(5)
+    points = rng.uniform(0, 640, (700, 2)) * np.array([1.0, 0.75]) - 3.0
+    cells = np.floor(points / 8.0).astype(np.int64)
+    _, row = np.unique(cells, axis=0, return_inverse=True)
+    assert np.array_equal(colocation_weights(points, 8.0), _unique_inverse_counts(row.ravel()))
+    far = np.array([[0.0, 0.0], [1e18, 1e18], [0.5, 0.5]])  # cells too many for one integer: the 2-D sort
+    assert colocation_weights(far, 1.0).tolist() == [0.5, 1.0, 0.5]
+    rows = rng.integers(0, 16_000, 700)
+    assert np.array_equal(shared_match_weights(rows), _unique_inverse_counts(rows))
+
+
 def test_the_frame_attitude_removes_the_tilt_error(orb_map, panorama, small_camera):
     """A view pitched 8 degrees down and rolled 6: told its attitude, the compass is as exact as
     for a level view; not told, the roll shears its bearings."""

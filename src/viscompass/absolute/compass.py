@@ -587,10 +587,9 @@ def colocation_weights(points: NDArray[np.floating], cell: float) -> NDArray[np.
     cells = np.floor(p / cell).astype(np.int64)
     cells -= cells.min(axis=0)
     width = int(cells[:, 1].max()) + 1
-    if int(cells[:, 0].max()) < (1 << 62) // width:  # one integer per cell: a 1-D unique, ~10x faster than axis=0
-        _, inverse, counts = np.unique(cells[:, 0] * width + cells[:, 1], return_inverse=True, return_counts=True)
-    else:
-        _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+    if int(cells[:, 0].max()) < (1 << 62) // width:  # one integer per cell: a 1-D count, ~10x faster than axis=0
+        return inverse_counts(cells[:, 0] * width + cells[:, 1])
+    _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
     return 1.0 / counts[inverse.ravel()].astype(np.float64)
 
 
@@ -617,8 +616,34 @@ def shared_match_weights(rows: NDArray[np.integer]) -> NDArray[np.float64]:
     r = np.asarray(rows).ravel()
     if r.size == 0:
         return np.zeros(0)
-    _, inverse, counts = np.unique(r, return_inverse=True, return_counts=True)
-    return 1.0 / counts[inverse.ravel()].astype(np.float64)
+    return inverse_counts(r)
+
+
+#: :func:`inverse_counts` counts with a table (``np.bincount``) up to this many keys beyond 64 per
+#: key given (a table of ~0.5 MB for a frame's matches); larger ones are sorted (``np.unique``).
+DENSE_KEYS = 1 << 16
+
+
+def inverse_counts(keys: NDArray[np.integer]) -> NDArray[np.float64]:
+    """``1 / (how many of the keys equal this one)`` for each key (a non-empty 1-D integer array).
+
+    Non-negative keys below ``DENSE_KEYS + 64 * len(keys)`` (image cells, map rows) are counted
+    in a table, a tenth of the cost of the sort behind ``np.unique``; others are sorted. Both
+    give the same integer counts.
+
+    Examples
+    --------
+    >>> inverse_counts(np.array([3, 1, 3])).tolist()
+    [0.5, 1.0, 0.5]
+    >>> inverse_counts(np.array([-1, 1 << 40, -1])).tolist()
+    [0.5, 1.0, 0.5]
+    """
+    if int(keys.min()) >= 0 and int(keys.max()) < DENSE_KEYS + 64 * keys.size:
+        counts = np.bincount(keys)[keys]
+    else:
+        _, inverse, unique_counts = np.unique(keys, return_inverse=True, return_counts=True)
+        counts = unique_counts[inverse.ravel()]
+    return 1.0 / counts.astype(np.float64)
 
 
 def calibrated_estimate(estimate: HeadingEstimate, confidence: float, votes: NDArray[np.float64]) -> HeadingEstimate:
