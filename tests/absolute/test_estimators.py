@@ -7,10 +7,12 @@ from viscompass.absolute.estimators import (
     CHANCE_ALPHA,
     CHANCE_STD,
     field_side_probability,
+    median,
     robust_mode,
     seed_confidence,
     seed_estimate,
     tukey_weights,
+    vote_density,
     vote_estimate,
 )
 
@@ -46,6 +48,45 @@ def test_seed_opposite_pair_has_no_direction():
 
 def test_tukey_weights_exact():
     np.testing.assert_allclose(tukey_weights(np.array([0.0, 0.5, 1.0, -2.0]), 1.0), [1.0, 0.5625, 0.0, 0.0])
+
+
+def test_tukey_weights_equal_the_formula_bit_for_bit():
+    """The in-place evaluation gives exactly ``where(|u| < 1, (1 - u^2)^2, 0)``, edges and NaN included."""
+    c = math.radians(5.0)
+    edges = [0.0, -0.0, c, -c, np.nextafter(c, 0.0), np.nextafter(c, 1.0), np.nan, np.inf, -np.inf]
+    r = np.concatenate([np.random.default_rng(3).normal(0.0, c, 2000), edges])
+    u = r / c
+    reference = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
+    assert np.array_equal(tukey_weights(r, c), reference)
+    assert tukey_weights(0.5, 1.0).shape == ()  # a scalar gives a 0-d array, as np.where does
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 699, 700])
+def test_median_is_numpys(n):
+    rng = np.random.default_rng(n)
+    for values in (rng.normal(size=n), rng.integers(0, 3, n).astype(np.float64)):  # ties too
+        assert median(values) == float(np.median(values))
+    assert math.isnan(median(np.array([1.0, np.nan, 2.0][: max(n, 2)])))
+
+
+def test_vote_estimate_refuses_bad_weights():
+    votes = np.radians([10.0, 11.0, 12.0])
+    for bad in ([1.0, -0.5, 1.0], [1.0, np.nan, 1.0], [1.0, np.inf, 1.0]):
+        with pytest.raises(ValueError, match="weights"):
+            vote_estimate(votes, weights=np.array(bad))
+        with pytest.raises(ValueError, match="evidence weights"):
+            vote_estimate(votes, evidence_weights=np.array(bad))
+
+
+def test_vote_density_is_the_kernel_sum():
+    """The binned FFT density equals the direct sum of Tukey kernels at the bin centres of the votes' bins."""
+    votes = np.random.default_rng(4).uniform(0.0, 2 * math.pi, 50)
+    w = math.radians(5.0)
+    d = vote_density(votes, w)
+    centres = (np.arange(720) + 0.5) * math.radians(0.5)
+    binned = (np.floor(votes / math.radians(0.5)) + 0.5) * math.radians(0.5)
+    direct = tukey_weights(np.angle(np.exp(1j * (centres[:, None] - binned[None, :]))), w).sum(axis=1)
+    np.testing.assert_allclose(d, direct, atol=1e-9)
 
 
 def test_vote_estimate_ignores_outliers_and_wraps():

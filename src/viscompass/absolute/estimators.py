@@ -186,8 +186,11 @@ def tukey_weights(residuals: NDArray[np.floating], window: float) -> NDArray[np.
     >>> tukey_weights(np.array([0.0, 0.5, 1.0]), 1.0).tolist()
     [1.0, 0.5625, 0.0]
     """
-    u = np.asarray(residuals, dtype=np.float64) / window
-    return np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
+    u = np.array(residuals, dtype=np.float64)  # a copy, worked on in place
+    u /= window
+    w = np.subtract(1.0, np.multiply(u, u, out=u), out=u)  # 1 - (r/c)^2
+    # fmax: |r| >= c (and NaN) weigh 0, the same values as where(|u| < 1, (1 - u^2)^2, 0)
+    return np.square(np.fmax(w, 0.0, out=w), out=w)
 
 
 def vote_density(votes: NDArray[np.float64], window: float, weights: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
@@ -214,8 +217,17 @@ def vote_density(votes: NDArray[np.float64], window: float, weights: NDArray[np.
     >>> d.shape, int(np.argmax(d)), round(float(d.max()), 6)
     ((720,), 20, 1.0)
     """
-    idx = np.floor(wrap_2pi(votes) / _HIST_BIN).astype(np.int64) % _N_BINS
-    hist = np.bincount(idx, weights=weights, minlength=_N_BINS).astype(np.float64)
+    return _binned_density(_vote_bins(votes), window, weights)
+
+
+def _vote_bins(votes: NDArray[np.float64]) -> NDArray[np.int64]:
+    """The 0.5-degree bin of each vote (:func:`vote_density`'s histogram)."""
+    return np.floor(wrap_2pi(votes) / _HIST_BIN).astype(np.int64) % _N_BINS
+
+
+def _binned_density(bins: NDArray[np.int64], window: float, weights: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    """:func:`vote_density` of votes already binned by :func:`_vote_bins` (one binning for several windows)."""
+    hist = np.bincount(bins, weights=weights, minlength=_N_BINS).astype(np.float64)
     return np.fft.irfft(np.fft.rfft(hist) * _kernel_spectrum(window), n=_N_BINS)
 
 
@@ -282,6 +294,7 @@ def robust_mode(
     mode = float(start)
     prior_w = np.ones_like(votes) if prior is None else prior
     t = np.zeros_like(votes) if slopes is None else slopes
+    tt = t * t
     roll = 0.0
     offsets = angle_diff(votes, mode)  # no wrapping needed later: everything stays near the mode
     residuals = offsets
@@ -296,7 +309,7 @@ def robust_mode(
             # ridge = (residual scale / roll prior)^2: a Gaussian prior on the roll, so noisy
             # votes (parallax) cannot pass off their scatter as a roll
             noise = float(weights @ (residuals * residuals)) / total
-            swt, swtt = float(weights @ t), float(weights @ (t * t)) + total * noise / _ROLL_PRIOR**2
+            swt, swtt = float(weights @ t), float(weights @ tt) + total * noise / _ROLL_PRIOR**2
             swr, swrt = float(weights @ offsets), float(weights @ (offsets * t))
             det = total * swtt - swt * swt
             if det <= 0.0:  # every vote at one elevation and no scatter: no roll to fit
@@ -426,20 +439,21 @@ def vote_estimate(
     v = wrap_2pi(np.asarray(votes, dtype=np.float64).ravel())
     n = int(v.size)
     prior = np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64).ravel()
-    if prior.shape != v.shape or np.any(prior < 0) or not np.all(np.isfinite(prior)):
+    if prior.shape != v.shape or not _finite_non_negative(prior):
         raise ValueError("weights must be finite, non-negative and one per vote")
     share = np.ones(n) if evidence_weights is None else np.asarray(evidence_weights, dtype=np.float64).ravel()
-    if share.shape != v.shape or np.any(share < 0) or not np.all(np.isfinite(share)):
+    if share.shape != v.shape or not _finite_non_negative(share):
         raise ValueError("evidence weights must be finite, non-negative and one per vote")
     if n < 2:
         return HeadingEstimate.none(n, "default")
-    coarse = _peak(vote_density(v, max_window, prior))
+    bins = _vote_bins(v)
+    coarse = _peak(_binned_density(bins, max_window, prior))
     residuals = angle_diff(v, coarse)
-    near = (np.abs(residuals) < max_window) & (prior > 0)
-    if near.sum() < 2:
+    near = residuals[(np.abs(residuals) < max_window) & (prior > 0)]
+    if near.size < 2:
         return HeadingEstimate.none(n, "default")
-    centre = float(np.median(residuals[near]))
-    spread = 1.4826 * float(np.median(np.abs(residuals[near] - centre)))
+    centre = median(near)
+    spread = 1.4826 * median(np.abs(near - centre))
     w = min(max_window, max(window, 3.0 * spread))
     t = None if slopes is None else np.asarray(slopes, dtype=np.float64).ravel()
     if t is not None and (t.shape != v.shape or not np.all(np.isfinite(t))):
@@ -452,7 +466,7 @@ def vote_estimate(
     m_chance = chance_peak(evidence_prior, w)
     if agreeing < 2 or m <= 0.0:  # no two votes agree within the window
         return HeadingEstimate.none(n, "default")
-    density = vote_density(v, w, evidence_prior)
+    density = _binned_density(bins, w, evidence_prior)
     far = np.abs(angle_diff(_CENTRES, mode)) >= max(2.0 * w, rival_distance)
     m_alt = float(density[far].max()) if np.any(far) else 0.0
     dominance = max(0.0, 1.0 - m_alt / m)
@@ -471,6 +485,29 @@ def vote_estimate(
         p_opponent_half=field_side_probability(mode, std, confidence, v),
         estimator="default",
     )
+
+
+def _finite_non_negative(values: NDArray[np.float64]) -> bool:
+    """Whether all of ``values`` are finite and >= 0 (a NaN fails ``min >= 0``): two reductions."""
+    return values.size == 0 or bool(values.min() >= 0.0 and math.isfinite(values.max()))
+
+
+def median(values: NDArray[np.float64]) -> float:
+    """The median of a non-empty 1-D array, with ``np.median``'s arithmetic (the mean of the two
+    middle values for an even count; NaN when one is NaN) on one ``np.partition``, without the
+    rest of its array machinery (a third of its cost on a frame's ~700 votes).
+
+    Examples
+    --------
+    >>> median(np.array([3.0, 1.0, 2.0])), median(np.array([4.0, 1.0, 3.0, 2.0]))
+    (2.0, 2.5)
+    """
+    n = values.size
+    half = n // 2
+    part = np.partition(values, (half - 1, half, n - 1) if n % 2 == 0 else (half, n - 1))
+    if math.isnan(part[-1]):  # partition puts NaN last
+        return math.nan
+    return float(part[half]) if n % 2 else (float(part[half - 1]) + float(part[half])) / 2.0
 
 
 def chance_peak(weights: NDArray[np.float64], window: float, alpha: float = CHANCE_ALPHA) -> float:
