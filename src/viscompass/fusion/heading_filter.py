@@ -381,7 +381,7 @@ class HeadingFilter:
                 np.multiply(ramps[i - 1], ratio, out=ramps[i])
             spectrum *= ramps
         self.p = np.fft.irfft(spectrum, n=self.settings.bins, axis=1)
-        np.clip(self.p, 0.0, None, out=self.p)
+        np.maximum(self.p, 0.0, out=self.p)  # the round trip's negative ripples (np.clip's values, without its wrapper)
         self._normalise()
 
     def _diffuse_bias(self) -> None:
@@ -435,11 +435,12 @@ def _half_circle_moments(headings: NDArray, density: NDArray, centre: float) -> 
     """Circular mean and std of the density within 90 degrees of ``centre``, and the mass outside."""
     delta = angle_diff(headings, centre)
     near = np.abs(delta) < math.pi / 2
-    mass = float(density[near].sum())
+    w, delta = density[near], delta[near]
+    mass = float(w.sum())
     if mass <= 0:
         return float(wrap_2pi(centre)), math.pi, 1.0
-    w = density[near] / mass
-    c, s = float(w @ np.cos(delta[near])), float(w @ np.sin(delta[near]))
+    w = w / mass
+    c, s = float(w @ np.cos(delta)), float(w @ np.sin(delta))
     r = min(math.hypot(c, s), 1.0)
     std = math.sqrt(max(-2.0 * math.log(max(r, 1e-12)), 0.0))
     return float(wrap_2pi(centre + math.atan2(s, c))), std, 1.0 - mass
