@@ -204,3 +204,16 @@ def test_a_mount_comes_back_from_its_rotation_and_its_optical_rotation(yaw: floa
 def test_a_mount_at_gimbal_lock_keeps_its_rotation() -> None:
     mount = CameraMount(0.4, math.pi / 2, 0.0)
     np.testing.assert_allclose(CameraMount.from_rotation(mount.rotation()).rotation(), mount.rotation(), atol=1e-9)
+
+
+@pytest.mark.parametrize("distortion", [(), (-0.2, 0.05, 0.001, -0.002, 0.0)])
+def test_rays_are_the_normalised_optical_vectors_rotated(distortion):
+    """``rays`` gives exactly (bit for bit) ``[x, y, 1] / |[x, y, 1]|`` rotated into the base frame."""
+    matrix = (500.0, 0.5, 320.0, 0.0, 505.0, 240.0, 0.0, 0.0, 1.0)
+    camera = CameraModel(640, 480, matrix, distortion, mount=CameraMount(0.3, 0.1, -0.05))
+    points = np.random.default_rng(0).uniform(0.0, 640.0, (500, 2)).astype(np.float32)
+    xy = camera.normalized_points(points)
+    optical = np.column_stack([xy, np.ones(len(xy))])
+    reference = (optical / np.linalg.norm(optical, axis=1, keepdims=True)) @ camera.optical_to_base().T
+    assert np.array_equal(camera.rays(points), reference)
+    assert camera.rays(np.zeros((0, 2))).shape == (0, 3)

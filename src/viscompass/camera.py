@@ -449,8 +449,11 @@ class CameraModel:
         [[1.0, 0.0, 0.0]]
         """
         xy = self.normalized_points(points)
-        optical = np.column_stack([xy, np.ones(len(xy))])
-        optical /= np.linalg.norm(optical, axis=1, keepdims=True)
+        optical = np.empty((len(xy), 3))
+        optical[:, :2] = xy
+        optical[:, 2] = 1.0
+        # the row norms as np.linalg.norm computes them (sqrt of the summed squares), without its checks
+        optical /= np.sqrt(np.add.reduce(optical * optical, axis=1, keepdims=True))
         return optical @ self.optical_to_base().T
 
     def bearings(self, points: NDArray[np.floating]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
