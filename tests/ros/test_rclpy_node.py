@@ -319,3 +319,21 @@ def test_rclpy_node_takes_each_frames_mount_from_tf_and_skips_a_stale_one(
     assert stale not in poses and node.stats.no_tf >= 1
     if importlib.util.find_spec("tf2_msgs") is None:
         assert any("tf2_msgs is not installed" in s and f"domain {domain}" in s for s in said), said
+
+
+def test_a_refilled_pose_message_equals_a_new_one() -> None:  # pragma: no cover - needs ROS 2
+    """The node refills one message per topic: every field a pose carries is overwritten."""
+    import numpy as np
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+
+    from viscompass.ros.pose import PoseFields, pose_covariance
+    from viscompass.ros.rclpy_node import pose_message
+    from viscompass.ros.rosmsg import quaternion_from_yaw
+
+    first = PoseFields(1_500_000_001, "map", 1.0, -2.0, quaternion_from_yaw(0.3), pose_covariance(0.05, None))
+    position_cov = np.array([[0.5, 0.1], [0.1, 0.4]])
+    second = PoseFields(2_000_000_002, "field", 0.0, 0.0, quaternion_from_yaw(2.0), pose_covariance(0.1, position_cov))
+    reused = pose_message(PoseWithCovarianceStamped(), first)
+    assert pose_message(reused, second) == pose_message(PoseWithCovarianceStamped(), second)
+    assert reused.pose.covariance.tolist() == list(second.covariance)
+    assert (reused.header.stamp.sec, reused.header.stamp.nanosec, reused.header.frame_id) == (2, 2, "field")

@@ -48,7 +48,7 @@ def pose_covariance(yaw_std: float, position_cov: np.ndarray | None = None) -> t
     cov[YAW, YAW] = min(float(yaw_std) ** 2, UNKNOWN_VARIANCE) if math.isfinite(yaw_std) else UNKNOWN_VARIANCE
     if position_cov is not None:
         cov[:2, :2] = np.asarray(position_cov, dtype=np.float64)[:2, :2]
-    return tuple(float(v) for v in cov.ravel())
+    return tuple(cov.ravel().tolist())  # Python floats
 
 
 def flipped(reading: HeadingReading) -> HeadingReading:

@@ -25,6 +25,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import fields
 from typing import Any
 
+import numpy as np
+
 from ..errors import ViscompassError
 from .live_feed import DEBUG_IMAGE_FORMAT, DebugImage, start_live_feed
 from .node import CompassNode, NodeOutput
@@ -150,16 +152,22 @@ def run_rclpy_node(
         debug_pub.publish(msg)
 
     confidence_pub = ros.create_publisher(Float32, params.confidence_topic, default)
+    # one message per topic, refilled every frame: publish() serialises it before it returns, and
+    # pose_message sets every field a pose carries (making the nested messages anew costs more)
+    pose_msg, fused_msg, number = PoseWithCovarianceStamped(), PoseWithCovarianceStamped(), Float32()
 
     def publish(output: NodeOutput) -> None:
         if output.pose is not None:
-            pose_pub.publish(pose_message(PoseWithCovarianceStamped(), output.pose))
-        confidence_pub.publish(Float32(data=float(output.confidence)))
+            pose_pub.publish(pose_message(pose_msg, output.pose))
+        number.data = float(output.confidence)
+        confidence_pub.publish(number)
         if side is not None and output.p_opponent_half is not None:
-            side.publish(Float32(data=float(output.p_opponent_half)))
+            number.data = float(output.p_opponent_half)
+            side.publish(number)
         if fused_pub is not None and flip_pub is not None and output.fused is not None and output.fused_pose is not None:
-            fused_pub.publish(pose_message(PoseWithCovarianceStamped(), output.fused_pose))
-            flip_pub.publish(Float32(data=float(output.fused.flip_probability)))
+            fused_pub.publish(pose_message(fused_msg, output.fused_pose))
+            number.data = float(output.fused.flip_probability)
+            flip_pub.publish(number)
 
     try:
         feed = start_live_feed(node, params, publish_debug, info or log_info, warn or log_warning)
@@ -197,13 +205,15 @@ def _executor(context: Any, fallback: Callable[..., Any]) -> Any:
 
 
 def pose_message(msg: Any, p: PoseFields) -> Any:
-    """Fill an rclpy ``geometry_msgs/PoseWithCovarianceStamped`` ``msg`` with ``p``; returns it."""
+    """Fill an rclpy ``geometry_msgs/PoseWithCovarianceStamped`` ``msg`` with ``p`` (every field
+    but ``position.z``, which stays 0); returns it. The covariance goes in as a float64 array,
+    which the message takes as it is (a list is checked value by value, then converted)."""
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(p.stamp_ns, 1_000_000_000)
     msg.header.frame_id = p.frame_id
     msg.pose.pose.position.x, msg.pose.pose.position.y = p.x, p.y
     o = msg.pose.pose.orientation
     o.x, o.y, o.z, o.w = p.quaternion
-    msg.pose.covariance = list(p.covariance)
+    msg.pose.covariance = np.array(p.covariance, dtype=np.float64)
     return msg
 
 
