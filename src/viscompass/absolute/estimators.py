@@ -26,7 +26,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..geometry import angle_diff, circular_mean, circular_std, probability_within, wrap_2pi
+from ..geometry import angle_diff, circular_mean, circular_std, probability_within, wrap_2pi, wrap_pi
 
 #: Half-width of the Tukey kernel for the default estimator (rad).
 DEFAULT_INLIER_WINDOW = math.radians(5.0)
@@ -186,8 +186,7 @@ def tukey_weights(residuals: NDArray[np.floating], window: float) -> NDArray[np.
     >>> tukey_weights(np.array([0.0, 0.5, 1.0]), 1.0).tolist()
     [1.0, 0.5625, 0.0]
     """
-    u = np.array(residuals, dtype=np.float64)  # a copy, worked on in place
-    u /= window
+    u = np.asarray(np.divide(residuals, window, dtype=np.float64))  # a new array (0-d for a scalar), worked on in place
     w = np.subtract(1.0, np.multiply(u, u, out=u), out=u)  # 1 - (r/c)^2
     # fmax: |r| >= c (and NaN) weigh 0, the same values as where(|u| < 1, (1 - u^2)^2, 0)
     return np.square(np.fmax(w, 0.0, out=w), out=w)
@@ -217,12 +216,13 @@ def vote_density(votes: NDArray[np.float64], window: float, weights: NDArray[np.
     >>> d.shape, int(np.argmax(d)), round(float(d.max()), 6)
     ((720,), 20, 1.0)
     """
-    return _binned_density(_vote_bins(votes), window, weights)
+    return _binned_density(_vote_bins(wrap_2pi(votes)), window, weights)
 
 
-def _vote_bins(votes: NDArray[np.float64]) -> NDArray[np.int64]:
-    """The 0.5-degree bin of each vote (:func:`vote_density`'s histogram)."""
-    return np.floor(wrap_2pi(votes) / _HIST_BIN).astype(np.int64) % _N_BINS
+def _vote_bins(wrapped: NDArray[np.float64]) -> NDArray[np.int64]:
+    """The 0.5-degree bin of each vote (:func:`vote_density`'s histogram), given wrapped into
+    ``[0, 2*pi)`` (:func:`~viscompass.geometry.wrap_2pi` leaves such angles as they are)."""
+    return np.floor(wrapped / _HIST_BIN).astype(np.int64) % _N_BINS
 
 
 def _binned_density(bins: NDArray[np.int64], window: float, weights: NDArray[np.float64] | None) -> NDArray[np.float64]:
@@ -592,7 +592,7 @@ def field_side_probability(heading: float, heading_std: float, confidence: float
     0.5
     """
     v = np.asarray(votes, dtype=np.float64).ravel()
-    inside = float(np.sum(np.abs(angle_diff(v, 0.0)) < 0.5 * math.pi))
+    inside = np.count_nonzero(np.abs(wrap_pi(v)) < 0.5 * math.pi)  # wrap_pi(v) is angle_diff(v, 0)
     share = (inside + 1.0) / (v.size + 2.0)
     p_model = probability_within(heading, heading_std, 0.0, 0.5 * math.pi)
     c = min(1.0, max(0.0, confidence))
