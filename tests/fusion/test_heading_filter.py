@@ -285,23 +285,3 @@ def test_the_float_angle_difference_is_the_array_ones_bit_for_bit():
     values = [*rng.uniform(-20, 20, 400), 0.0, math.pi, -math.pi, 2 * math.pi, 1e-17, -1e-17, 3 * math.pi]
     for a, b in zip(values, values[::-1]):
         assert _angle_diff(a, b) == float(angle_diff(a, b))
-
-
-@pytest.mark.parametrize("rows", [1, 2, 3, 41, 64])
-def test_phase_ramps_are_the_row_by_row_products(rows):
-    """The doubling table equals ``first * ratio**i`` made one row at a time (to a few ulp) and
-    the exponentials themselves."""
-    from viscompass.fusion.heading_filter import phase_ramps
-
-    k = np.arange(361.0)
-    first = np.exp(-1j * 0.7 * k) * np.exp(-0.5 * 1e-5 * k**2)
-    ratio = np.exp(1j * 3e-4 * k)
-    reference = np.empty((rows, k.size), dtype=np.complex128)
-    reference[0] = first
-    for i in range(1, rows):
-        reference[i] = reference[i - 1] * ratio
-    ramps = phase_ramps(first, ratio, rows)
-    assert ramps.shape == (rows, k.size)
-    np.testing.assert_allclose(ramps, reference, rtol=0, atol=1e-13)
-    exact = np.exp(-1j * (0.7 - 3e-4 * np.arange(rows))[:, None] * k) * np.exp(-0.5 * 1e-5 * k**2)
-    np.testing.assert_allclose(ramps, exact, rtol=0, atol=1e-12)

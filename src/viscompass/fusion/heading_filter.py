@@ -360,9 +360,9 @@ class HeadingFilter:
         ``k > 0``, on the rows' spectra.
 
         The shifts are linear in the row (the bias grid is evenly spaced), so the table of phase
-        ramps is ``first(k) * ratio(k)^i``: two exponentials of the modes and :func:`phase_ramps`'
-        products -- no (bias x modes) table of exponentials, and no table at all when every row
-        turns alike (``slope`` 0).
+        ramps is ``first(k) * ratio(k)^i``: two exponentials of the modes and a product row by
+        row -- no (bias x modes) table of exponentials, and no table at all when every row turns
+        alike (``slope`` 0). The error after ``i`` products is ~``i`` ulp.
         """
         spectrum = np.fft.rfft(self.p, axis=1)
         k = self._k
@@ -375,7 +375,11 @@ class HeadingFilter:
             spectrum *= first[None, :]
         else:
             ratio = np.exp(1j * (slope * float(self.biases[1] - self.biases[0])) * k)  # row i + 1 over row i
-            spectrum *= phase_ramps(first, ratio, self.biases.size)
+            ramps = np.empty((self.biases.size, k.size), dtype=np.complex128)
+            ramps[0] = first
+            for i in range(1, self.biases.size):
+                np.multiply(ramps[i - 1], ratio, out=ramps[i])
+            spectrum *= ramps
         self.p = np.fft.irfft(spectrum, n=self.settings.bins, axis=1)
         np.maximum(self.p, 0.0, out=self.p)  # the round trip's negative ripples (np.clip's values, without its wrapper)
         self._normalise()
@@ -425,28 +429,6 @@ class HeadingFilter:
             self.p = np.full_like(self.p, 1.0 / self.p.size)
         else:
             self.p /= total
-
-
-def phase_ramps(first: NDArray[np.complex128], ratio: NDArray[np.complex128], rows: int) -> NDArray[np.complex128]:
-    """The table ``first * ratio**i`` for rows ``i = 0 .. rows - 1`` by doubling: rows ``[m, 2m)``
-    are rows ``[0, m)`` times ``ratio**m``, with ``ratio**m`` by squaring -- ``2 log2(rows)``
-    array products instead of ``rows - 1``, and an error of ~``2 log2(i)`` ulp instead of ``i``.
-
-    Examples
-    --------
-    >>> np.angle(phase_ramps(np.array([1.0 + 0j]), np.exp([0.5j]), 5)).ravel().round(9).tolist()
-    [0.0, 0.5, 1.0, 1.5, 2.0]
-    """
-    ramps = np.empty((rows, first.size), dtype=np.complex128)
-    ramps[0] = first
-    power, filled = ratio, 1  # power = ratio ** filled
-    while filled < rows:
-        step = min(filled, rows - filled)
-        np.multiply(ramps[:step], power, out=ramps[filled : filled + step])
-        filled += step
-        if filled < rows:
-            power = power * power
-    return ramps
 
 
 def _half_circle_moments(headings: NDArray, density: NDArray, centre: float) -> tuple[float, float, float]:
