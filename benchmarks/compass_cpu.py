@@ -8,7 +8,8 @@ checked out elsewhere) runs in its own process on the same map file and frames, 
 ``--repeats`` times. Reported per tree: the per-frame CPU time (``time.thread_time``, median
 over frames, then the median and the least over repeats, ms) of detection, search, the rest
 and in all; and the largest difference between the two trees' headings, confidences and
-heading stds frame by frame (0 when a change is a pure speed-up).
+heading stds frame by frame (0 when a change is a pure speed-up). ``thread_time`` is the
+calling thread's: work a tree hands to other threads (ORB's levels, split searches) is not in it.
 
     python benchmarks/compass_cpu.py --baseline-src ../base/src [--frames 60] [--repeats 3] [-o results/compass_cpu.json]
 """
