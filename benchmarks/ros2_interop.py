@@ -134,6 +134,10 @@ def _run(  # type: ignore[no-untyped-def]
         "dropped_for_processing": stats["dropped"] + stats["stale"],
         "fused_poses": len(result.get("fused", [])),
         "node_cpu_ms": {k: stats.get(k) for k in ("compass_cpu_ms_median", "fusion_cpu_ms_median", "publish_cpu_ms_median")},
+        # wall time per stage (the wait for the worker, compass + fusion, publishing) beside the worker's CPU above
+        "node_stages_ms": {k: stats.get(f"{k}_ms_median") for k in ("wait", "compass", "publish")},
+        "node_thread_cpu_s": stats.get("thread_cpu_s"),
+        "node_process_cpu_s": stats.get("process_cpu_s"),
     }
 
 
