@@ -20,9 +20,9 @@ from .orb_levels import LevelwiseOrb
 from .parallel import thread_count
 
 NORM_HAMMING = "hamming"
+NORM_L2 = "l2"
 #: ORB runs its pyramid levels on several threads (:mod:`viscompass.orb_levels`) from this image size up.
 LEVELWISE_MIN_PIXELS = 160 * 120
-NORM_L2 = "l2"
 
 
 @dataclass(frozen=True)
