@@ -32,6 +32,7 @@ from typing import Any
 
 from ..atomic import write_bytes_atomic
 from ..errors import ViscompassError
+from .rclpy_node import preferred_executor
 
 #: Socket buffers for large images (both vendors' loopback configurations): with the kernel's
 #: default (about 200 KiB) a 640x480 stream loses frames over UDP. The kernel caps them at
@@ -194,7 +195,9 @@ class _Peer:
             self.listener.create_subscription(PoseWithCovarianceStamped, spec.fused_pose_topic, self._on_fused, default)
         from rclpy.executors import SingleThreadedExecutor
 
-        self.executor = SingleThreadedExecutor()
+        # the node's executor choice: a Python loop per message would cost the peer about a
+        # fifth of a core for the 200 Hz IMU alone, taken from the node it measures
+        self.executor = preferred_executor(self.talker.context, SingleThreadedExecutor)
         self.executor.add_node(self.talker)
         self.executor.add_node(self.listener)
 

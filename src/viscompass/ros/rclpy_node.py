@@ -176,7 +176,7 @@ def run_rclpy_node(
         raise
     worker = threading.Thread(target=node.spin, args=(publish, stop, max_frames), name="compass-worker", daemon=True)
     worker.start()
-    executor = _executor(ros.context, SingleThreadedExecutor)
+    executor = preferred_executor(ros.context, SingleThreadedExecutor)
     executor.add_node(ros)
     try:
         while not stop.is_set() and rclpy.ok():
@@ -192,7 +192,7 @@ def run_rclpy_node(
             node.stats.bad += tf_over_dds.errors
 
 
-def _executor(context: Any, fallback: Callable[..., Any]) -> Any:
+def preferred_executor(context: Any, fallback: Callable[..., Any]) -> Any:
     """rclpy's events executor where it has one (``rclpy.experimental``, from Kilted): its C++
     loop costs the Python side about a third of the single-threaded executor's CPU per message
     (0.36-0.46 ms instead of 1.1-1.15 ms per ``sensor_msgs/Imu``, measured), which at an IMU's
