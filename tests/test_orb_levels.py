@@ -41,10 +41,9 @@ def test_the_same_features_as_one_call(size, threads) -> None:
                 expected = _one_call(gray, m, n)
                 found = LevelwiseOrb(n, 1.2, 8, 31, 20).detect(gray, m, threads)
                 if expected is None:
-                    assert len(found.points) == 0, (name, size, n)
+                    assert len(found[0]) == 0, (name, size, n)
                     continue
-                got = (found.points, found.descriptors, found.responses, found.sizes)
-                for what, a, b in zip(("points", "descriptors", "responses", "sizes"), expected, got):
+                for what, a, b in zip(("points", "descriptors", "responses", "sizes"), expected, found):
                     assert a.dtype == b.dtype and np.array_equal(a, b), (name, size, n, m is not None, what)
 
 
@@ -54,7 +53,7 @@ def test_the_same_features_with_other_parameters() -> None:
         expected = _one_call(gray, None, 800, scale_factor, n_levels, edge, fast)
         found = LevelwiseOrb(800, scale_factor, n_levels, edge, fast).detect(gray, None, 2)
         assert expected is not None
-        assert np.array_equal(expected[0], found.points) and np.array_equal(expected[1], found.descriptors)
+        assert np.array_equal(expected[0], found[0]) and np.array_equal(expected[1], found[1])
 
 
 def test_too_small_an_image_fails_as_one_call_does() -> None:

@@ -118,8 +118,7 @@ class FeatureDetector:
         """All the backend's features, or None when it found none."""
         threads = thread_count()
         if self._levelwise is not None and threads > 1 and gray.size >= LEVELWISE_MIN_PIXELS:
-            found = self._levelwise.detect(gray, mask, threads)
-            return Features(found.points, found.descriptors, found.responses, found.sizes)
+            return Features(*self._levelwise.detect(gray, mask, threads))
         keypoints, descriptors = self._impl.detectAndCompute(gray, mask)
         if descriptors is None or len(keypoints) == 0:
             return None

@@ -14,8 +14,6 @@ One call is single-threaded; two threads take ~0.6 of its time on a 640x480 imag
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import cv2
 import numpy as np
 from numpy.typing import NDArray
@@ -26,23 +24,9 @@ from .parallel import balanced_groups, run_all
 PATCH_SIZE = 31
 
 
-@dataclass(frozen=True)
-class LevelFeatures:
-    """Keypoints of one or more levels in full-image coordinates, with their descriptors."""
-
-    points: NDArray[np.float32]
-    descriptors: NDArray[np.uint8]
-    responses: NDArray[np.float32]
-    sizes: NDArray[np.float32]
-
-    @staticmethod
-    def concatenate(parts: list[LevelFeatures]) -> LevelFeatures:
-        return LevelFeatures(
-            np.concatenate([p.points for p in parts]).reshape(-1, 2),
-            np.concatenate([p.descriptors for p in parts]).reshape(-1, 32),
-            np.concatenate([p.responses for p in parts]),
-            np.concatenate([p.sizes for p in parts]),
-        )
+#: Keypoints in full-image coordinates (N, 2), descriptors (N, 32), responses (N,) and sizes (N,):
+#: the fields of :class:`viscompass.features.Features`, in that order.
+LevelArrays = tuple[NDArray[np.float32], NDArray[np.uint8], NDArray[np.float32], NDArray[np.float32]]
 
 
 def level_budgets(max_features: int, scale_factor: float, n_levels: int) -> list[int]:
@@ -88,7 +72,7 @@ class LevelwiseOrb:
             for budget in self.budgets
         ]
 
-    def detect(self, gray: NDArray[np.uint8], mask: NDArray[np.uint8] | None, threads: int) -> LevelFeatures:
+    def detect(self, gray: NDArray[np.uint8], mask: NDArray[np.uint8] | None, threads: int) -> LevelArrays:
         """The features of ``gray`` (8-bit, one channel), on up to ``threads`` threads.
 
         Raises ``cv2.error`` where the one call would (a level too small for the parameters).
@@ -98,7 +82,8 @@ class LevelwiseOrb:
         groups = balanced_groups(areas, threads)
         parts = run_all([lambda group=group: self._run(group, images, masks) for group in groups])  # type: ignore[misc]
         by_level = {level: part for group, found in zip(groups, parts) for level, part in zip(group, found)}
-        return LevelFeatures.concatenate([by_level[level] for level in range(len(images))])
+        points, descriptors, responses, sizes = zip(*(by_level[level] for level in range(len(images))))
+        return np.concatenate(points), np.concatenate(descriptors), np.concatenate(responses), np.concatenate(sizes)
 
     def _pyramid(
         self, gray: NDArray[np.uint8], mask: NDArray[np.uint8] | None
@@ -117,19 +102,17 @@ class LevelwiseOrb:
                 masks.append(None)
         return images, masks
 
-    def _run(
-        self, group: list[int], images: list[NDArray[np.uint8]], masks: list[NDArray[np.uint8] | None]
-    ) -> list[LevelFeatures]:
+    def _run(self, group: list[int], images: list[NDArray[np.uint8]], masks: list[NDArray[np.uint8] | None]) -> list[LevelArrays]:
         return [self._run_level(level, images[level], masks[level]) for level in group]
 
-    def _run_level(self, level: int, image: NDArray[np.uint8], mask: NDArray[np.uint8] | None) -> LevelFeatures:
+    def _run_level(self, level: int, image: NDArray[np.uint8], mask: NDArray[np.uint8] | None) -> LevelArrays:
         """One level: a one-level ORB, its keypoints scaled to the full image as ORB does."""
         scale = self.scales[level]
         keypoints, descriptors = self._levels[level].detectAndCompute(image, mask) if self.budgets[level] > 0 else ((), None)
         if descriptors is None or not keypoints:
             empty = np.zeros(0, np.float32)
-            return LevelFeatures(np.zeros((0, 2), np.float32), np.zeros((0, 32), np.uint8), empty, empty)
+            return np.zeros((0, 2), np.float32), np.zeros((0, 32), np.uint8), empty, empty
         points = np.asarray(cv2.KeyPoint.convert(keypoints), dtype=np.float32).reshape(-1, 2) * scale
         responses = np.array([k.response for k in keypoints], dtype=np.float32)
         sizes = np.full(len(keypoints), np.float32(PATCH_SIZE) * scale, dtype=np.float32)
-        return LevelFeatures(points, np.asarray(descriptors, np.uint8), responses, sizes)
+        return points, np.asarray(descriptors, np.uint8), responses, sizes
