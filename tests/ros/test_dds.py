@@ -350,6 +350,29 @@ def test_a_closed_transport_calls_back_no_more(loopback_network) -> None:
     assert len(got) == before
 
 
+def test_a_latched_sample_written_before_the_reader_reaches_its_callback(loopback_network) -> None:
+    """A transient-local sample (``/tf_static``) that is there before the reader is made is
+    delivered once, also when Cyclone calls the listener while the reader is being made."""
+    from viscompass.ros.dds import STATIC_QOS
+
+    writer_side = DdsTransport(232, print)
+    writer = writer_side.writer("/vclatched/flag", m.Float32, STATIC_QOS)
+    writer.write(m.Float32(7.0))
+    got: list[float] = []
+    reader_side = DdsTransport(232, print)
+    try:
+        reader_side.subs.add("/vclatched/flag", m.Float32, STATIC_QOS, lambda msg, _received: got.append(msg.data))
+        deadline = time.monotonic() + 10.0
+        while not got and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.2)  # a second delivery would land now
+        assert got == [7.0]
+        assert reader_side.errors == 0
+    finally:
+        reader_side.close()
+        writer_side.close()
+
+
 @pytest.mark.skipif(importlib.util.find_spec("rclpy") is None, reason="rclpy is not importable here (no ROS 2 installation)")
 def test_ros_2_lists_the_dds_node_and_its_endpoints(dds_env, panorama, small_camera) -> None:  # pragma: no cover - needs ROS 2
     """``ros_discovery_info``: rclpy's graph API (rmw_fastrtps_cpp) lists the DDS node by its name."""

@@ -128,7 +128,17 @@ class _Subscriptions:
         self.readers: list[DataReader] = []
 
     def add(self, topic: str, msgtype: type, qos: Qos, callback: Callable[[Any, float], None]) -> None:
-        def on_data(reader: DataReader) -> None:
+        """Call ``callback(sample, received)`` for each sample of ``topic``.
+
+        Latched samples (transient local, e.g. ``/tf_static``) can arrive while the reader is
+        being made. Cyclone then calls the listener with no reader (``None``), so they are taken
+        once the reader exists, as well as when the listener fires."""
+        made: list[DataReader] = []
+
+        def on_data(reader: DataReader | None) -> None:
+            reader = reader if reader is not None else (made[0] if made else None)
+            if reader is None:  # called back from inside the DataReader's construction: taken below
+                return
             received = time.monotonic()
             try:
                 samples = reader.take(N=32)
@@ -144,7 +154,10 @@ class _Subscriptions:
                     self.on_error(exc)
 
         dds_topic: Topic[Any] = Topic(self.participant, m.dds_topic(topic), msgtype)
-        self.readers.append(DataReader(self.participant, dds_topic, qos=qos, listener=Listener(on_data_available=on_data)))
+        reader = DataReader(self.participant, dds_topic, qos=qos, listener=Listener(on_data_available=on_data))
+        made.append(reader)
+        self.readers.append(reader)
+        on_data(reader)  # what arrived while the reader was being made
 
     def queued(self, topic: str, msgtype: type, qos: Qos, depth: int) -> Callable[[], list[Any]]:
         """A reader without a callback: its samples wait in its history (``qos``, keeping the last
